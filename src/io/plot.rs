@@ -1,0 +1,114 @@
+//! Pictures: the four-panel profile plot of a 1D run (rho, u, p, v against x), particles as
+//! points and the exact solution as a line. Text is drawn with the DejaVu Sans font shipped
+//! in `assets/fonts`, so no system font library is needed.
+
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+static FONT: Once = Once::new();
+
+fn register_font() {
+    FONT.call_once(|| {
+        plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            include_bytes!("../../assets/fonts/DejaVuSans.ttf"),
+        )
+        .unwrap_or_else(|_| panic!("the shipped font is a valid TrueType file"));
+    });
+}
+
+/// One panel: a name, the particles' values and the exact curve.
+pub struct Panel {
+    pub name: &'static str,
+    pub points: Vec<(f64, f64)>,
+    pub exact: Vec<(f64, f64)>,
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let pad = 0.05 * (hi - lo).max(1e-12 * hi.abs().max(1.0));
+    (lo - pad, hi + pad)
+}
+
+/// Draw the panels in a 2 x 2 grid into `path` (PNG), written atomically.
+pub fn profiles(
+    path: &Path,
+    title: &str,
+    x_range: (f64, f64),
+    panels: &[Panel],
+) -> Result<(), String> {
+    register_font();
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".tmp-{name}"));
+    {
+        let root = BitMapBackend::new(&tmp, (1400, 1000)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let root = root
+            .titled(title, ("sans-serif", 26))
+            .map_err(|e| e.to_string())?;
+        let areas = root.split_evenly((2, 2));
+        for (area, panel) in areas.iter().zip(panels) {
+            let in_range = |&&(x, _): &&(f64, f64)| x >= x_range.0 && x <= x_range.1;
+            let y_range = range(
+                panel
+                    .points
+                    .iter()
+                    .filter(in_range)
+                    .chain(panel.exact.iter().filter(in_range))
+                    .map(|p| p.1),
+            );
+            let mut chart = ChartBuilder::on(area)
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(70)
+                .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_desc("x")
+                .y_desc(panel.name)
+                .label_style(("sans-serif", 16))
+                .draw()
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(
+                    panel
+                        .points
+                        .iter()
+                        .filter(in_range)
+                        .map(|&(x, y)| Circle::new((x, y), 2, BLUE.mix(0.6).filled())),
+                )
+                .map_err(|e| e.to_string())?
+                .label("SPH")
+                .legend(|(x, y)| Circle::new((x, y), 3, BLUE.filled()));
+            if !panel.exact.is_empty() {
+                chart
+                    .draw_series(LineSeries::new(
+                        panel.exact.iter().copied(),
+                        BLACK.stroke_width(2),
+                    ))
+                    .map_err(|e| e.to_string())?
+                    .label("exact")
+                    .legend(|(x, y)| PathElement::new(vec![(x - 10, y), (x + 10, y)], BLACK));
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 16))
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    std::fs::rename(&tmp, path).map_err(|e| e.to_string())
+}

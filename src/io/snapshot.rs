@@ -1,0 +1,110 @@
+//! Particle snapshots: one CSV row per particle, sorted by id, header
+//! `id,x[,y,z],vx[,vy,vz],m,h,rho,p,u` (`u` the specific internal energy, `h` the smoothing
+//! length with kernel support `2h`). Numbers are written in the shortest form that reads
+//! back to the same `f64`.
+
+use crate::components::*;
+use crate::dim::Vector;
+use bevy_ecs::prelude::World;
+use std::fmt::Write;
+
+/// One particle's state as written to a snapshot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row<V: Vector> {
+    pub id: u64,
+    pub x: V,
+    pub v: V,
+    pub m: f64,
+    pub h: f64,
+    pub rho: f64,
+    pub p: f64,
+    pub u: f64,
+}
+
+/// Every particle's state, sorted by id.
+pub fn rows<V: Vector>(world: &mut World) -> Vec<Row<V>> {
+    let mut q = world.query::<(
+        &ParticleId,
+        &Position<V>,
+        &Velocity<V>,
+        &Mass,
+        &SmoothingLength,
+        &Density,
+        &Pressure,
+        &InternalEnergy,
+    )>();
+    let mut out: Vec<Row<V>> = q
+        .iter(world)
+        .map(|(id, x, v, m, h, rho, p, u)| Row {
+            id: id.0,
+            x: x.0,
+            v: v.0,
+            m: m.0,
+            h: h.0,
+            rho: rho.0,
+            p: p.0,
+            u: u.0,
+        })
+        .collect();
+    out.sort_by_key(|r| r.id);
+    out
+}
+
+const AXES: [&str; 3] = ["x", "y", "z"];
+
+pub fn header(d: usize) -> String {
+    let mut h = String::from("id");
+    for a in AXES.iter().take(d) {
+        h.push(',');
+        h.push_str(a);
+    }
+    for a in AXES.iter().take(d) {
+        h.push_str(",v");
+        h.push_str(a);
+    }
+    h.push_str(",m,h,rho,p,u");
+    h
+}
+
+pub fn to_csv<V: Vector>(rows: &[Row<V>]) -> String {
+    let mut s = header(V::D);
+    s.push('\n');
+    for r in rows {
+        write!(s, "{}", r.id).unwrap();
+        for a in 0..V::D {
+            write!(s, ",{:?}", r.x.get(a)).unwrap();
+        }
+        for a in 0..V::D {
+            write!(s, ",{:?}", r.v.get(a)).unwrap();
+        }
+        writeln!(s, ",{:?},{:?},{:?},{:?},{:?}", r.m, r.h, r.rho, r.p, r.u).unwrap();
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec2;
+
+    #[test]
+    fn header_and_rows_follow_the_contract() {
+        assert_eq!(header(1), "id,x,vx,m,h,rho,p,u");
+        assert_eq!(header(3), "id,x,y,z,vx,vy,vz,m,h,rho,p,u");
+        let row = Row {
+            id: 3,
+            x: DVec2::new(0.1, 0.2),
+            v: DVec2::new(-1.0, 0.0),
+            m: 1.0,
+            h: 0.5,
+            rho: 2.0,
+            p: 0.4,
+            u: 0.5,
+        };
+        let csv = to_csv(&[row]);
+        assert_eq!(
+            csv,
+            "id,x,y,vx,vy,m,h,rho,p,u\n3,0.1,0.2,-1.0,0.0,1.0,0.5,2.0,0.4,0.5\n"
+        );
+    }
+}

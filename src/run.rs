@@ -1,0 +1,592 @@
+//! The headless driver: build a world from a scenario, advance it step by step, write the
+//! outputs, and measure the result against an exact solution when the scenario names one.
+
+use crate::components::spawn_particles;
+use crate::dim::{DVec1, Vector};
+use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
+use crate::exact::Riemann;
+use crate::io::atomic::write_atomic;
+use crate::io::diagnostics::{Drift, Totals};
+use crate::io::plot::{self, Panel};
+use crate::io::snapshot::{self, Row};
+use crate::particles::Particles;
+use crate::plugin::Plugin;
+use crate::resources::{Health, NeighbourList, Settings, SimTime, SystemStat, Timings, Unphysical};
+use crate::scenario::{Boundary, Integrator, Scenario, SwitchKind, Verify, init};
+use crate::schedule::{self, Derivatives, Step};
+use crate::tree::Tree;
+use bevy_ecs::prelude::World;
+use glam::{DVec2, DVec3};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// How the run reports its progress.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProgressMode {
+    /// A progress bar (for a terminal).
+    Bar,
+    /// A plain line every tenth of the run.
+    Lines,
+    Quiet,
+}
+
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Output folder; `None` writes nothing.
+    pub out: Option<PathBuf>,
+    pub progress: ProgressMode,
+}
+
+/// L1 errors, `mean |numerical - exact|` over the particles in the interval.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct L1 {
+    pub rho: f64,
+    pub v: f64,
+    pub p: f64,
+    pub u: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct VerifyReport {
+    pub solution: &'static str,
+    pub interval: (f64, f64),
+    pub particles: usize,
+    #[serde(rename = "L1")]
+    pub l1: L1,
+}
+
+/// What a finished (or stopped) run measured.
+#[derive(Clone, Debug)]
+pub struct Report {
+    pub name: String,
+    pub dimension: usize,
+    pub particles: usize,
+    pub steps: u64,
+    pub end_time: f64,
+    pub wall_seconds: f64,
+    pub systems: Vec<SystemStat>,
+    pub drift: Drift,
+    pub mean_neighbours: f64,
+    pub verify: Option<VerifyReport>,
+    pub failure: Option<Unphysical>,
+    pub snapshots: Vec<PathBuf>,
+}
+
+impl Report {
+    /// Wall time per particle per step.
+    pub fn seconds_per_particle_step(&self) -> f64 {
+        self.wall_seconds / (self.particles as f64 * self.steps.max(1) as f64)
+    }
+
+    pub fn summary_json(&self) -> serde_json::Value {
+        let systems: serde_json::Map<String, serde_json::Value> = self
+            .systems
+            .iter()
+            .map(|s| {
+                (
+                    s.name.to_string(),
+                    serde_json::json!({"calls": s.calls, "seconds": s.time.as_secs_f64()}),
+                )
+            })
+            .collect();
+        serde_json::json!({
+            "name": self.name,
+            "dimension": self.dimension,
+            "status": match &self.failure {
+                None => "completed".to_string(),
+                Some(f) => format!("stopped: {f}"),
+            },
+            "steps": self.steps,
+            "particles": self.particles,
+            "end_time": self.end_time,
+            "wall_seconds": self.wall_seconds,
+            "seconds_per_particle_step": self.seconds_per_particle_step(),
+            "mean_neighbours": self.mean_neighbours,
+            "systems": systems,
+            "conservation_drift": self.drift,
+            "verify": self.verify,
+        })
+    }
+
+    /// The end-of-run summary for people.
+    pub fn text(&self) -> String {
+        let mut s = String::new();
+        let status = match &self.failure {
+            None => "completed".to_string(),
+            Some(f) => format!("STOPPED: {f}"),
+        };
+        writeln!(s, "{}: {status}", self.name).unwrap();
+        writeln!(
+            s,
+            "  {} particles, {} steps to t = {}, wall {:.3} s, {:.3e} s per particle-step, {:.1} neighbours",
+            self.particles,
+            self.steps,
+            self.end_time,
+            self.wall_seconds,
+            self.seconds_per_particle_step(),
+            self.mean_neighbours
+        )
+        .unwrap();
+        writeln!(s, "  system              calls     seconds").unwrap();
+        for st in &self.systems {
+            if st.calls == 0 {
+                writeln!(s, "  {:<18} skipped", st.name).unwrap();
+            } else {
+                writeln!(
+                    s,
+                    "  {:<18} {:>6} {:>11.4}",
+                    st.name,
+                    st.calls,
+                    st.time.as_secs_f64()
+                )
+                .unwrap();
+            }
+        }
+        writeln!(
+            s,
+            "  drift: energy {:.3e}, momentum {:.3e}, angular momentum {:.3e}, mass {:.1e}",
+            self.drift.energy, self.drift.momentum, self.drift.angular_momentum, self.drift.mass
+        )
+        .unwrap();
+        if let Some(v) = &self.verify {
+            writeln!(
+                s,
+                "  L1 vs {} on [{}, {}] ({} particles): rho {:.4e}  v {:.4e}  p {:.4e}  u {:.4e}",
+                v.solution,
+                v.interval.0,
+                v.interval.1,
+                v.particles,
+                v.l1.rho,
+                v.l1.v,
+                v.l1.p,
+                v.l1.u
+            )
+            .unwrap();
+        }
+        s
+    }
+}
+
+#[derive(Debug)]
+pub enum RunError {
+    /// The run went unphysical; the report and the final snapshot were written.
+    Unphysical(Box<Report>),
+    Output {
+        path: PathBuf,
+        error: String,
+    },
+    Setup(String),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Unphysical(r) => {
+                let failure = r.failure.as_ref().expect("an unphysical run has a failure");
+                write!(f, "run stopped: {failure}")?;
+                if let Some(last) = r.snapshots.last() {
+                    write!(f, "; final snapshot {}", last.display())?;
+                }
+                Ok(())
+            }
+            RunError::Output { path, error } => write!(f, "{}: {error}", path.display()),
+            RunError::Setup(m) => write!(f, "{m}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+/// Physics settings of a scenario.
+pub fn settings(s: &Scenario) -> Settings {
+    let Integrator::Rk2 {
+        courant,
+        acceleration,
+        min_dt,
+    } = s.integrator;
+    Settings {
+        gamma: s.gamma,
+        eta: s.hydro.eta,
+        h_tolerance: s.hydro.h_tolerance,
+        neighbour_margin: s.hydro.neighbour_margin,
+        alpha: s.hydro.viscosity.alpha,
+        beta: s.hydro.viscosity.beta,
+        epsilon: s.hydro.viscosity.epsilon,
+        grad_h: s.hydro.grad_h,
+        balsara: s.hydro.viscosity.switch == SwitchKind::Balsara,
+        courant,
+        acceleration_factor: acceleration,
+        min_dt,
+        ..Settings::default()
+    }
+}
+
+fn axis(b: Boundary) -> AxisBoundary {
+    match b {
+        Boundary::Open => AxisBoundary::Open,
+        Boundary::Periodic { min, max } => AxisBoundary::Periodic { min, max },
+        Boundary::Wall { min, max } => AxisBoundary::Wall { min, max },
+    }
+}
+
+/// A world built from a scenario, ready to step.
+pub struct Simulation<V: Vector> {
+    pub world: World,
+    pub scenario: Scenario,
+    _dim: std::marker::PhantomData<V>,
+}
+
+impl<V: Vector> Simulation<V> {
+    pub fn new(scenario: Scenario, plugins: &[Box<dyn Plugin<V>>]) -> Result<Self, RunError> {
+        assert_eq!(scenario.dimension as usize, V::D, "dimension mismatch");
+        let particles = init::particles::<V>(&scenario);
+        if particles.len() > MAX_PARTICLES {
+            return Err(RunError::Setup(format!(
+                "{} particles: at most {MAX_PARTICLES} are supported",
+                particles.len()
+            )));
+        }
+        let mut world = World::new();
+        spawn_particles(&mut world, &particles);
+        let b = &scenario.boundaries;
+        world.insert_resource(Domain::<V>::new([axis(b.x), axis(b.y), axis(b.z)]));
+        world.insert_resource(settings(&scenario));
+        world.insert_resource(SimTime::default());
+        world.insert_resource(Particles::<V>::default());
+        world.insert_resource(Tree::<V>::default());
+        world.insert_resource(NeighbourList::default());
+        world.insert_resource(Timings::default());
+        world.insert_resource(Health::default());
+        schedule::install::<V>(&mut world, plugins);
+        Ok(Simulation {
+            world,
+            scenario,
+            _dim: std::marker::PhantomData,
+        })
+    }
+
+    /// Evaluate the derivatives of the current state.
+    pub fn evaluate(&mut self) {
+        self.world.run_schedule(Derivatives);
+    }
+
+    /// One RK2 step towards `next_stop` (the derivatives at `t` must be current).
+    pub fn step(&mut self, next_stop: f64) {
+        self.world.resource_mut::<SimTime>().next_stop = next_stop;
+        self.world.run_schedule(Step);
+    }
+
+    pub fn time(&self) -> &SimTime {
+        self.world.resource::<SimTime>()
+    }
+
+    pub fn failure(&self) -> Option<Unphysical> {
+        self.world.resource::<Health>().0.clone()
+    }
+
+    pub fn rows(&mut self) -> Vec<Row<V>> {
+        snapshot::rows::<V>(&mut self.world)
+    }
+
+    /// Run to the end time, writing outputs as the scenario asks.
+    pub fn run(&mut self, opts: &RunOptions) -> Result<Report, RunError> {
+        let wall = Instant::now();
+        let out = opts.out.as_deref();
+        let riemann = self.riemann()?;
+        if let Some(dir) = out {
+            let text = format!(
+                "// resolved by nebula {}\n{}\n",
+                env!("CARGO_PKG_VERSION"),
+                self.scenario.to_ron()
+            );
+            write(&dir.join("scenario.ron"), text.as_bytes())?;
+        }
+        let stops = self.scenario.output_times();
+        let end = self.scenario.end_time;
+        let mut progress = Progress::new(opts.progress, end);
+        let mut snapshots = Vec::new();
+        let mut log = vec![Totals::<V>::header()];
+
+        self.evaluate();
+        let mut rows = self.rows();
+        let first = Totals::of(&rows, 0.0, 0.0, 0);
+        let mut momentum_scale = first.momentum_scale;
+        let mut last = first.clone();
+        log.push(first.csv_row());
+        self.snapshot(out, &rows, &mut snapshots)?;
+        let mut next = 0;
+        while self.failure().is_none() && next < stops.len() {
+            self.step(stops[next]);
+            if self.failure().is_none() {
+                self.evaluate();
+            }
+            let time = self.time().clone();
+            let landed = time.t == stops[next];
+            let failed = self.failure().is_some();
+            if landed || failed {
+                rows = self.rows();
+                last = Totals::of(&rows, time.t, time.dt, time.step);
+            } else {
+                last = self.totals(time.t, time.dt, time.step);
+            }
+            momentum_scale = momentum_scale.max(last.momentum_scale);
+            log.push(last.csv_row());
+            progress.update(time.t, time.step);
+            if landed || failed {
+                self.snapshot(out, &rows, &mut snapshots)?;
+                if let Some(dir) = out {
+                    write(
+                        &dir.join("diagnostics.csv"),
+                        (log.join("\n") + "\n").as_bytes(),
+                    )?;
+                }
+                if landed {
+                    next += 1;
+                }
+            }
+        }
+        progress.finish();
+
+        let verify = riemann.map(|(r, x0, interval)| verify_riemann(&r, x0, interval, &rows, end));
+        let report = Report {
+            name: self.scenario.name.clone(),
+            dimension: V::D,
+            particles: rows.len(),
+            steps: self.time().step,
+            end_time: self.time().t,
+            wall_seconds: wall.elapsed().as_secs_f64(),
+            systems: self.world.resource::<Timings>().systems.clone(),
+            drift: Drift::between(&first, &last, momentum_scale),
+            mean_neighbours: self.world.resource::<NeighbourList>().mean_count(),
+            verify,
+            failure: self.failure(),
+            snapshots,
+        };
+        if let Some(dir) = out {
+            write(
+                &dir.join("diagnostics.csv"),
+                (log.join("\n") + "\n").as_bytes(),
+            )?;
+            let json = serde_json::to_string_pretty(&report.summary_json()).expect("plain data");
+            write(&dir.join("summary.json"), json.as_bytes())?;
+            if self.scenario.outputs.profile_plot && report.failure.is_none() {
+                self.plot(&dir.join("profiles.png"), &rows, riemann)?;
+            }
+        }
+        if report.failure.is_some() {
+            return Err(RunError::Unphysical(Box::new(report)));
+        }
+        Ok(report)
+    }
+
+    fn totals(&mut self, t: f64, dt: f64, step: u64) -> Totals<V> {
+        Totals::of(&self.rows(), t, dt, step)
+    }
+
+    fn riemann(&self) -> Result<Option<(Riemann, f64, (f64, f64))>, RunError> {
+        match &self.scenario.verify {
+            None => Ok(None),
+            Some(Verify::Riemann {
+                left,
+                right,
+                x0,
+                interval,
+            }) => Riemann::new(*left, *right, self.scenario.gamma)
+                .map(|r| Some((r, *x0, *interval)))
+                .map_err(|_| {
+                    RunError::Setup(format!(
+                        "{}: verify: the Riemann states generate a vacuum, which the exact solver does not cover",
+                        self.scenario.name
+                    ))
+                }),
+        }
+    }
+
+    fn snapshot(
+        &self,
+        out: Option<&Path>,
+        rows: &[Row<V>],
+        written: &mut Vec<PathBuf>,
+    ) -> Result<(), RunError> {
+        let Some(dir) = out else { return Ok(()) };
+        if !self.scenario.outputs.snapshots {
+            return Ok(());
+        }
+        let path = dir
+            .join("snapshots")
+            .join(format!("snap_{:04}.csv", written.len()));
+        write(&path, snapshot::to_csv(rows).as_bytes())?;
+        written.push(path);
+        Ok(())
+    }
+
+    fn plot(
+        &self,
+        path: &Path,
+        rows: &[Row<V>],
+        riemann: Option<(Riemann, f64, (f64, f64))>,
+    ) -> Result<(), RunError> {
+        let t = self.time().t;
+        let xs = rows.iter().map(|r| r.x.get(0));
+        let (lo, hi) = match riemann {
+            Some((_, _, interval)) => interval,
+            None => xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x), b.max(x))
+            }),
+        };
+        let exact: Vec<(f64, [f64; 4])> = match riemann {
+            Some((r, x0, _)) => (0..=2000)
+                .map(|k| {
+                    let x = lo + (hi - lo) * k as f64 / 2000.0;
+                    let s = r.at(x, x0, t);
+                    let u = s.pressure / ((self.scenario.gamma - 1.0) * s.density);
+                    (x, [s.density, u, s.pressure, s.velocity])
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        let names = [
+            "density",
+            "specific internal energy",
+            "pressure",
+            "velocity",
+        ];
+        let panels: Vec<Panel> = (0..4)
+            .map(|k| Panel {
+                name: names[k],
+                points: rows
+                    .iter()
+                    .map(|r| {
+                        let y = [r.rho, r.u, r.p, r.v.get(0)][k];
+                        (r.x.get(0), y)
+                    })
+                    .collect(),
+                exact: exact.iter().map(|(x, q)| (*x, q[k])).collect(),
+            })
+            .collect();
+        let title = format!("{}: N = {}, t = {}", self.scenario.name, rows.len(), t);
+        plot::profiles(path, &title, (lo, hi), &panels).map_err(|error| RunError::Output {
+            path: path.to_path_buf(),
+            error,
+        })
+    }
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+    write_atomic(path, bytes).map_err(|e| RunError::Output {
+        path: path.to_path_buf(),
+        error: e.to_string(),
+    })
+}
+
+/// L1 errors of a 1D run against the exact Riemann solution on `interval`.
+pub fn verify_riemann<V: Vector>(
+    r: &Riemann,
+    x0: f64,
+    interval: (f64, f64),
+    rows: &[Row<V>],
+    t: f64,
+) -> VerifyReport {
+    let mut sum = L1 {
+        rho: 0.0,
+        v: 0.0,
+        p: 0.0,
+        u: 0.0,
+    };
+    let mut n = 0usize;
+    for row in rows {
+        let x = row.x.get(0);
+        if x < interval.0 || x > interval.1 {
+            continue;
+        }
+        let e = r.at(x, x0, t);
+        let u = e.pressure / ((r.gamma - 1.0) * e.density);
+        sum.rho += (row.rho - e.density).abs();
+        sum.v += (row.v.get(0) - e.velocity).abs();
+        sum.p += (row.p - e.pressure).abs();
+        sum.u += (row.u - u).abs();
+        n += 1;
+    }
+    let k = 1.0 / n.max(1) as f64;
+    VerifyReport {
+        solution: "exact Riemann solution",
+        interval,
+        particles: n,
+        l1: L1 {
+            rho: sum.rho * k,
+            v: sum.v * k,
+            p: sum.p * k,
+            u: sum.u * k,
+        },
+    }
+}
+
+struct Progress {
+    mode: ProgressMode,
+    bar: Option<ProgressBar>,
+    end: f64,
+    next_line: f64,
+    start: Instant,
+}
+
+impl Progress {
+    fn new(mode: ProgressMode, end: f64) -> Self {
+        let bar = (mode == ProgressMode::Bar).then(|| {
+            let bar = ProgressBar::new(1000);
+            bar.set_style(
+                ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} [{elapsed} < {eta}]")
+                    .expect("a valid template"),
+            );
+            bar
+        });
+        Progress {
+            mode,
+            bar,
+            end,
+            next_line: 0.1,
+            start: Instant::now(),
+        }
+    }
+
+    fn update(&mut self, t: f64, step: u64) {
+        let frac = (t / self.end).clamp(0.0, 1.0);
+        match self.mode {
+            ProgressMode::Bar => {
+                if let Some(bar) = &self.bar {
+                    bar.set_position((frac * 1000.0) as u64);
+                    bar.set_message(format!("t = {t:.5} step {step}"));
+                }
+            }
+            ProgressMode::Lines => {
+                if frac >= self.next_line * (1.0 - 1e-12) {
+                    eprintln!(
+                        "t = {t:.6} ({:.0}%), step {step}, wall {:.1} s",
+                        frac * 100.0,
+                        self.start.elapsed().as_secs_f64()
+                    );
+                    while self.next_line <= frac * (1.0 + 1e-12) {
+                        self.next_line += 0.1;
+                    }
+                }
+            }
+            ProgressMode::Quiet => {}
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// Build and run a scenario in its dimension.
+pub fn run_scenario(scenario: Scenario, opts: &RunOptions) -> Result<Report, RunError> {
+    match scenario.dimension {
+        1 => Simulation::<DVec1>::new(scenario, &[])?.run(opts),
+        2 => Simulation::<DVec2>::new(scenario, &[])?.run(opts),
+        _ => Simulation::<DVec3>::new(scenario, &[])?.run(opts),
+    }
+}

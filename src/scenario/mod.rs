@@ -1,0 +1,239 @@
+//! Scenarios: the RON schema, loading with clear errors, overrides and initial conditions.
+
+pub mod init;
+pub mod locate;
+pub mod overrides;
+pub mod schema;
+pub mod validate;
+
+pub use schema::*;
+
+use locate::locate;
+use std::fmt;
+use std::path::{Path as FsPath, PathBuf};
+
+/// Why a scenario cannot be run. Every variant names the file and, where it can, the line
+/// and column.
+#[derive(Debug)]
+pub enum ScenarioError {
+    Read {
+        file: PathBuf,
+        error: std::io::Error,
+    },
+    Syntax {
+        file: PathBuf,
+        line: usize,
+        col: usize,
+        message: String,
+    },
+    Override {
+        file: PathBuf,
+        error: overrides::OverrideError,
+    },
+    Invalid {
+        file: PathBuf,
+        problems: Vec<LocatedProblem>,
+    },
+}
+
+/// A validation problem with its place in the file.
+#[derive(Debug, Clone)]
+pub struct LocatedProblem {
+    pub line: Option<(usize, usize)>,
+    pub path: String,
+    pub message: String,
+    pub from_command_line: bool,
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ScenarioError::Read { file, error } => {
+                write!(f, "{}: cannot read the scenario: {error}", file.display())
+            }
+            ScenarioError::Syntax {
+                file,
+                line,
+                col,
+                message,
+            } => write!(f, "{}:{line}:{col}: {message}", file.display()),
+            ScenarioError::Override { file, error } => write!(
+                f,
+                "{}: --set {}: {}",
+                file.display(),
+                error.arg,
+                error.message
+            ),
+            ScenarioError::Invalid { file, problems } => {
+                for (k, p) in problems.iter().enumerate() {
+                    if k > 0 {
+                        writeln!(f)?;
+                    }
+                    write!(f, "{}", file.display())?;
+                    if let Some((line, col)) = p.line {
+                        write!(f, ":{line}:{col}")?;
+                    }
+                    write!(f, ": {}: {}", p.path, p.message)?;
+                    if p.from_command_line {
+                        write!(f, " (set on the command line)")?;
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+/// Parse, override and validate the scenario held in `source` (read from `file`).
+pub fn parse(file: &FsPath, source: &str, sets: &[String]) -> Result<Scenario, ScenarioError> {
+    let parsed: Scenario = ron::from_str(source).map_err(|e| ScenarioError::Syntax {
+        file: file.to_path_buf(),
+        line: e.span.start.line,
+        col: e.span.start.col,
+        message: e.code.to_string(),
+    })?;
+    let scenario = if sets.is_empty() {
+        parsed
+    } else {
+        let mut doc = serde_json::to_value(&parsed).expect("a scenario is plain data");
+        overrides::apply(&mut doc, sets).map_err(|error| ScenarioError::Override {
+            file: file.to_path_buf(),
+            error,
+        })?;
+        serde_json::from_value(doc).map_err(|e| ScenarioError::Override {
+            file: file.to_path_buf(),
+            error: overrides::OverrideError {
+                arg: sets.join(" "),
+                message: e.to_string(),
+            },
+        })?
+    };
+    let problems = validate::validate(&scenario);
+    if problems.is_empty() {
+        return Ok(scenario);
+    }
+    let set_paths: Vec<String> = sets
+        .iter()
+        .filter_map(|s| s.split_once('=').map(|(k, _)| k.to_string()))
+        .collect();
+    Err(ScenarioError::Invalid {
+        file: file.to_path_buf(),
+        problems: problems
+            .into_iter()
+            .map(|p| {
+                let dotted = p.path.to_string().replace('[', ".").replace(']', "");
+                LocatedProblem {
+                    line: locate(source, &p.path),
+                    path: p.path.to_string(),
+                    message: p.message,
+                    from_command_line: set_paths.iter().any(|s| dotted.starts_with(s.as_str())),
+                }
+            })
+            .collect(),
+    })
+}
+
+/// Read and [`parse`] a scenario file.
+pub fn load(file: &FsPath, sets: &[String]) -> Result<Scenario, ScenarioError> {
+    let source = std::fs::read_to_string(file).map_err(|error| ScenarioError::Read {
+        file: file.to_path_buf(),
+        error,
+    })?;
+    parse(file, &source, sets)
+}
+
+impl Scenario {
+    /// The resolved scenario as RON, every default filled in: a run can be repeated from it.
+    pub fn to_ron(&self) -> String {
+        let config = ron::ser::PrettyConfig::new().struct_names(true);
+        ron::ser::to_string_pretty(self, config).expect("a scenario is plain data")
+    }
+
+    /// Snapshot times in `(0, end_time]`, sorted, the end time last.
+    pub fn output_times(&self) -> Vec<f64> {
+        let mut times: Vec<f64> = self
+            .outputs
+            .times
+            .iter()
+            .copied()
+            .filter(|&t| t > 0.0 && t < self.end_time)
+            .collect();
+        if let Some(every) = self.outputs.every {
+            let n = (self.end_time / every).floor() as u64;
+            times.extend(
+                (1..=n)
+                    .map(|k| k as f64 * every)
+                    .filter(|&t| t < self.end_time * (1.0 - 1e-12)),
+            );
+        }
+        times.sort_by(f64::total_cmp);
+        times.dedup();
+        times.push(self.end_time);
+        times
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"Scenario(
+    name: "tube",
+    dimension: 1,
+    end_time: 0.2,
+    regions: [
+        (shape: Box(min: [0.0], max: [0.5]), spacing: 0.01,
+         state: (density: 1.0, velocity: [0.0], pressure: 1.0)),
+        (shape: Box(min: [0.5], max: [1.0]), spacing: 0.02,
+         state: (density: 0.125, velocity: [0.0], pressure: 0.1)),
+    ],
+    outputs: (every: Some(0.05)),
+)"#;
+
+    fn parse_str(src: &str, sets: &[&str]) -> Result<Scenario, ScenarioError> {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        parse(FsPath::new("t.ron"), src, &sets)
+    }
+
+    #[test]
+    fn defaults_are_filled_and_survive_a_round_trip() {
+        let s = parse_str(GOOD, &[]).unwrap();
+        assert_eq!(s.gamma, 1.4);
+        assert_eq!(s.hydro.viscosity.alpha, 1.0);
+        let again = parse_str(&s.to_ron(), &[]).unwrap();
+        assert_eq!(s, again);
+        assert_eq!(s.output_times(), vec![0.05, 0.1, 0.15000000000000002, 0.2]);
+    }
+
+    #[test]
+    fn overrides_change_settings_and_are_validated() {
+        let s = parse_str(
+            GOOD,
+            &["hydro.viscosity.alpha=0.5", "regions.1.state.density=0.25"],
+        )
+        .unwrap();
+        assert_eq!(s.hydro.viscosity.alpha, 0.5);
+        assert_eq!(s.regions[1].state.density, 0.25);
+        let e = parse_str(GOOD, &["gamma=0.9"]).unwrap_err().to_string();
+        assert!(
+            e.contains("gamma must be > 1") && e.contains("command line"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn problems_name_file_line_and_setting() {
+        let bad = GOOD.replace("density: 0.125", "density: -0.125");
+        let e = parse_str(&bad, &[]).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "t.ron:9:27: regions[1].state.density: density must be > 0, got -0.125"
+        );
+        let e = parse_str(&GOOD.replace("spacing: 0.02", "spcing: 0.02"), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("t.ron:8:") && e.contains("spcing"), "{e}");
+    }
+}

@@ -1,0 +1,229 @@
+//! Refuse unphysical or inconsistent scenarios before anything runs.
+
+use super::locate::Path;
+use super::schema::*;
+
+/// One thing wrong with a scenario, at a path into it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Problem {
+    pub path: Path,
+    pub message: String,
+}
+
+fn positive(out: &mut Vec<Problem>, path: Path, what: &str, value: f64) {
+    if !(value.is_finite() && value > 0.0) {
+        out.push(Problem {
+            path,
+            message: format!("{what} must be > 0, got {value}"),
+        });
+    }
+}
+
+fn non_negative(out: &mut Vec<Problem>, path: Path, what: &str, value: f64) {
+    if !(value.is_finite() && value >= 0.0) {
+        out.push(Problem {
+            path,
+            message: format!("{what} must be >= 0, got {value}"),
+        });
+    }
+}
+
+fn length(out: &mut Vec<Problem>, path: Path, what: &str, got: usize, dim: usize) -> bool {
+    if got != dim {
+        out.push(Problem {
+            path,
+            message: format!("{what} needs {dim} entries (dimension {dim}), got {got}"),
+        });
+        return false;
+    }
+    true
+}
+
+/// Every problem found in `s`.
+pub fn validate(s: &Scenario) -> Vec<Problem> {
+    let mut out = Vec::new();
+    let root = Path::default();
+    let dim = s.dimension as usize;
+    if !(1..=3).contains(&dim) {
+        out.push(Problem {
+            path: root.field("dimension"),
+            message: format!("dimension must be 1, 2 or 3, got {}", s.dimension),
+        });
+        return out;
+    }
+    if !(s.gamma.is_finite() && s.gamma > 1.0) {
+        out.push(Problem {
+            path: root.field("gamma"),
+            message: format!("gamma must be > 1, got {}", s.gamma),
+        });
+    }
+    positive(&mut out, root.field("end_time"), "end_time", s.end_time);
+    if s.regions.is_empty() {
+        out.push(Problem {
+            path: root.field("regions"),
+            message: "no regions: the scenario has no gas".into(),
+        });
+    }
+    for (k, r) in s.regions.iter().enumerate() {
+        region(&mut out, root.field("regions").index(k), r, dim);
+    }
+    boundaries(&mut out, root.field("boundaries"), &s.boundaries, dim);
+    let h = root.field("hydro");
+    positive(&mut out, h.field("eta"), "eta", s.hydro.eta);
+    positive(
+        &mut out,
+        h.field("h_tolerance"),
+        "h_tolerance",
+        s.hydro.h_tolerance,
+    );
+    non_negative(
+        &mut out,
+        h.field("neighbour_margin"),
+        "neighbour_margin",
+        s.hydro.neighbour_margin,
+    );
+    let v = h.field("viscosity");
+    non_negative(&mut out, v.field("alpha"), "alpha", s.hydro.viscosity.alpha);
+    non_negative(&mut out, v.field("beta"), "beta", s.hydro.viscosity.beta);
+    positive(
+        &mut out,
+        v.field("epsilon"),
+        "epsilon",
+        s.hydro.viscosity.epsilon,
+    );
+    let Integrator::Rk2 {
+        courant,
+        acceleration,
+        min_dt,
+    } = s.integrator;
+    let i = root.field("integrator");
+    positive(&mut out, i.field("courant"), "courant", courant);
+    if courant > 1.0 {
+        out.push(Problem {
+            path: i.field("courant"),
+            message: format!("courant must be <= 1 for stability, got {courant}"),
+        });
+    }
+    positive(
+        &mut out,
+        i.field("acceleration"),
+        "acceleration",
+        acceleration,
+    );
+    positive(&mut out, i.field("min_dt"), "min_dt", min_dt);
+    let o = root.field("outputs");
+    if let Some(every) = s.outputs.every {
+        positive(&mut out, o.field("every"), "outputs.every", every);
+    }
+    for (k, &t) in s.outputs.times.iter().enumerate() {
+        if !(t.is_finite() && t >= 0.0 && t <= s.end_time) {
+            out.push(Problem {
+                path: o.field("times").index(k),
+                message: format!("output time {t} is outside [0, end_time = {}]", s.end_time),
+            });
+        }
+    }
+    if let Some(Verify::Riemann {
+        left,
+        right,
+        interval,
+        ..
+    }) = &s.verify
+    {
+        let vpath = root.field("verify");
+        if dim != 1 {
+            out.push(Problem {
+                path: vpath.clone(),
+                message: "a Riemann verification needs dimension 1".into(),
+            });
+        }
+        for (side, st) in [("left", left), ("right", right)] {
+            positive(
+                &mut out,
+                vpath.field(side).field("density"),
+                "density",
+                st.density,
+            );
+            non_negative(
+                &mut out,
+                vpath.field(side).field("pressure"),
+                "pressure",
+                st.pressure,
+            );
+        }
+        if interval.0.partial_cmp(&interval.1) != Some(std::cmp::Ordering::Less) {
+            out.push(Problem {
+                path: vpath.field("interval"),
+                message: format!("interval must have min < max, got {interval:?}"),
+            });
+        }
+    }
+    out
+}
+
+fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
+    let st = path.field("state");
+    positive(out, st.field("density"), "density", r.state.density);
+    non_negative(out, st.field("pressure"), "pressure", r.state.pressure);
+    length(
+        out,
+        st.field("velocity"),
+        "velocity",
+        r.state.velocity.len(),
+        dim,
+    );
+    positive(out, path.field("spacing"), "spacing", r.spacing);
+    let Shape::Box { min, max } = &r.shape;
+    let shape = path.field("shape");
+    let ok = length(out, shape.field("min"), "min", min.len(), dim)
+        & length(out, shape.field("max"), "max", max.len(), dim);
+    if ok && r.spacing > 0.0 {
+        for a in 0..dim {
+            // The lattice puts particles at min + (k + 1/2) spacing < max.
+            if !(max[a] - min[a] > 0.5 * r.spacing) {
+                out.push(Problem {
+                    path: shape.clone(),
+                    message: format!(
+                        "empty region: axis {a} spans [{}, {}], no particle fits at spacing {}",
+                        min[a], max[a], r.spacing
+                    ),
+                });
+                break;
+            }
+        }
+    }
+}
+
+fn boundaries(out: &mut Vec<Problem>, path: Path, b: &Boundaries, dim: usize) {
+    for (a, (name, bc)) in [("x", b.x), ("y", b.y), ("z", b.z)].into_iter().enumerate() {
+        let p = path.field(name);
+        if a >= dim && bc != Boundary::Open {
+            out.push(Problem {
+                path: p,
+                message: format!("axis {name} does not exist in dimension {dim}"),
+            });
+            continue;
+        }
+        match bc {
+            Boundary::Periodic { min, max } if !(max > min) => out.push(Problem {
+                path: p,
+                message: format!("periodic axis needs min < max, got [{min}, {max})"),
+            }),
+            Boundary::Wall {
+                min: Some(lo),
+                max: Some(hi),
+            } if !(hi > lo) => out.push(Problem {
+                path: p,
+                message: format!("walls need min < max, got {lo} and {hi}"),
+            }),
+            Boundary::Wall {
+                min: None,
+                max: None,
+            } => out.push(Problem {
+                path: p,
+                message: "a wall boundary needs min, max or both".into(),
+            }),
+            _ => {}
+        }
+    }
+}

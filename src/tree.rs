@@ -1,0 +1,299 @@
+//! The spatial tree shared by the neighbour search and (later) gravity.
+//!
+//! Particles are sorted along a Morton (Z-order) curve of their positions inside the bounding
+//! box, and the tree is the binary radix tree of those keys: each node holds a contiguous range
+//! of the sorted particles, splitting on the next key bit (so the axes alternate). Particles
+//! laid out in this order are neighbours in memory as well as in space, which is what makes the
+//! pair loops fast. Each node keeps its tight bounding box and the largest `h` inside, so
+//! one walk finds the symmetric neighbours `|r_ij| < 2 max(h_i, h_j)`.
+
+use crate::dim::Vector;
+use bevy_ecs::prelude::Resource;
+use rayon::prelude::*;
+
+/// Index meaning "no child": the node is a leaf.
+const LEAF: u32 = u32::MAX;
+
+#[derive(Clone, Debug)]
+pub struct Node<V: Vector> {
+    pub lo: V,
+    pub hi: V,
+    pub start: u32,
+    pub end: u32,
+    pub left: u32,
+    pub right: u32,
+    pub hmax: f64,
+}
+
+impl<V: Vector> Node<V> {
+    pub fn is_leaf(&self) -> bool {
+        self.left == LEAF
+    }
+
+    /// Squared distance from `q` to the node's box (0 inside).
+    #[inline(always)]
+    fn dist2(&self, q: V) -> f64 {
+        let mut d2 = 0.0;
+        for axis in 0..V::D {
+            let x = q.get(axis);
+            let d = (self.lo.get(axis) - x).max(x - self.hi.get(axis)).max(0.0);
+            d2 += d * d;
+        }
+        d2
+    }
+}
+
+/// The tree over particles in tree order (node 0 is the root; children follow parents).
+#[derive(Resource, Clone, Debug)]
+pub struct Tree<V: Vector> {
+    pub nodes: Vec<Node<V>>,
+    pub leaf_size: usize,
+}
+
+impl<V: Vector> Default for Tree<V> {
+    fn default() -> Self {
+        Tree {
+            nodes: Vec::new(),
+            leaf_size: 8,
+        }
+    }
+}
+
+/// Bits of the Morton key per axis.
+fn bits_per_axis(d: usize) -> u32 {
+    63 / d as u32
+}
+
+/// Spread the low `bits` bits of `v` so that consecutive bits land `d` apart.
+fn spread(v: u64, d: usize, bits: u32) -> u64 {
+    if d == 1 {
+        return v;
+    }
+    let mut out = 0u64;
+    for b in 0..bits {
+        out |= ((v >> b) & 1) << (b as usize * d);
+    }
+    out
+}
+
+/// Morton keys of `x` inside the box `[lo, hi]`.
+pub fn morton_keys<V: Vector>(x: &[V], lo: V, hi: V) -> Vec<u64> {
+    let bits = bits_per_axis(V::D);
+    let cells = (1u64 << bits) as f64;
+    let scale: Vec<f64> = (0..V::D)
+        .map(|a| {
+            let ext = hi.get(a) - lo.get(a);
+            if ext > 0.0 { cells / ext } else { 0.0 }
+        })
+        .collect();
+    x.par_iter()
+        .with_min_len(1024)
+        .map(|p| {
+            let mut key = 0u64;
+            for (axis, s) in scale.iter().enumerate() {
+                let c = ((p.get(axis) - lo.get(axis)) * s).clamp(0.0, cells - 1.0) as u64;
+                key |= spread(c, V::D, bits) << (V::D - 1 - axis);
+            }
+            key
+        })
+        .collect()
+}
+
+/// Bounding box of a set of points.
+pub fn bounds<V: Vector>(x: &[V]) -> (V, V) {
+    let mut lo = V::from_fn(|_| f64::INFINITY);
+    let mut hi = V::from_fn(|_| f64::NEG_INFINITY);
+    for p in x {
+        for axis in 0..V::D {
+            lo.set(axis, lo.get(axis).min(p.get(axis)));
+            hi.set(axis, hi.get(axis).max(p.get(axis)));
+        }
+    }
+    (lo, hi)
+}
+
+impl<V: Vector> Tree<V> {
+    /// The order in which to lay out `x`: `order[slot]` is the index into `x` of the particle
+    /// that goes to `slot`. Ties in the key are broken by the index, so the order is
+    /// deterministic.
+    pub fn sort_order(x: &[V]) -> Vec<u32> {
+        let (lo, hi) = bounds(x);
+        let keys = morton_keys(x, lo, hi);
+        let mut pairs: Vec<(u64, u32)> = keys
+            .into_iter()
+            .enumerate()
+            .map(|(i, k)| (k, i as u32))
+            .collect();
+        pairs.par_sort_unstable();
+        pairs.into_iter().map(|(_, i)| i).collect()
+    }
+
+    /// Build the tree over positions already in sort order.
+    pub fn build(&mut self, x: &[V]) {
+        self.nodes.clear();
+        if x.is_empty() {
+            return;
+        }
+        let (lo, hi) = bounds(x);
+        let keys = morton_keys(x, lo, hi);
+        let top_bit = (bits_per_axis(V::D) * V::D as u32) as i32 - 1;
+        self.split(x, &keys, 0, x.len(), top_bit);
+    }
+
+    fn split(&mut self, x: &[V], keys: &[u64], start: usize, end: usize, mut bit: i32) -> usize {
+        let me = self.nodes.len();
+        let (lo, hi) = bounds(&x[start..end]);
+        self.nodes.push(Node {
+            lo,
+            hi,
+            start: start as u32,
+            end: end as u32,
+            left: LEAF,
+            right: LEAF,
+            hmax: 0.0,
+        });
+        if end - start <= self.leaf_size {
+            return me;
+        }
+        // Keys in a node share their high bits; find the first bit that divides the range.
+        while bit >= 0 {
+            let mid = start + keys[start..end].partition_point(|k| (k >> bit) & 1 == 0);
+            if mid > start && mid < end {
+                let left = self.split(x, keys, start, mid, bit - 1);
+                let right = self.split(x, keys, mid, end, bit - 1);
+                self.nodes[me].left = left as u32;
+                self.nodes[me].right = right as u32;
+                return me;
+            }
+            bit -= 1;
+        }
+        me
+    }
+
+    /// Refresh each node's largest smoothing length from `h` (in tree order).
+    pub fn update_hmax(&mut self, h: &[f64]) {
+        for k in (0..self.nodes.len()).rev() {
+            let n = &self.nodes[k];
+            let hmax = if n.is_leaf() {
+                h[n.start as usize..n.end as usize]
+                    .iter()
+                    .fold(0.0, |a: f64, &b| a.max(b))
+            } else {
+                self.nodes[n.left as usize]
+                    .hmax
+                    .max(self.nodes[n.right as usize].hmax)
+            };
+            self.nodes[k].hmax = hmax;
+        }
+    }
+
+    /// Call `found(j)` for every particle `j` with `|q - x_j| < max(radius, scale * h_j)`,
+    /// in a fixed order. `scale = 0` gives a plain gather search; `scale = 2` (times a margin)
+    /// also finds the particles whose own kernel reaches `q`.
+    pub fn walk(
+        &self,
+        x: &[V],
+        h: &[f64],
+        q: V,
+        radius: f64,
+        scale: f64,
+        mut found: impl FnMut(usize),
+    ) {
+        if self.nodes.is_empty() {
+            return;
+        }
+        let mut stack = [0u32; 128];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let node = &self.nodes[stack[top] as usize];
+            let reach = radius.max(scale * node.hmax);
+            if node.dist2(q) >= reach * reach {
+                continue;
+            }
+            if node.is_leaf() {
+                for j in node.start as usize..node.end as usize {
+                    let r2 = (q - x[j]).norm2();
+                    let rj = radius.max(scale * h[j]);
+                    if r2 < rj * rj {
+                        found(j);
+                    }
+                }
+            } else {
+                stack[top] = node.right;
+                stack[top + 1] = node.left;
+                top += 2;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{DVec2, DVec3};
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn nodes_partition_the_particles_and_bound_them() {
+        let mut s = 7;
+        let raw: Vec<DVec3> = (0..5000)
+            .map(|_| DVec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)))
+            .collect();
+        let order = Tree::sort_order(&raw);
+        let x: Vec<DVec3> = order.iter().map(|&i| raw[i as usize]).collect();
+        let mut tree = Tree::default();
+        tree.build(&x);
+        let mut covered = vec![0u32; x.len()];
+        for n in &tree.nodes {
+            for (j, p) in x
+                .iter()
+                .enumerate()
+                .take(n.end as usize)
+                .skip(n.start as usize)
+            {
+                assert!(p.cmpge(n.lo).all() && p.cmple(n.hi).all());
+                if n.is_leaf() {
+                    covered[j] += 1;
+                }
+            }
+            if !n.is_leaf() {
+                let (l, r) = (&tree.nodes[n.left as usize], &tree.nodes[n.right as usize]);
+                assert_eq!(
+                    (l.start, l.end, r.start, r.end),
+                    (n.start, l.end, l.end, n.end)
+                );
+            }
+        }
+        assert!(covered.iter().all(|&c| c == 1));
+    }
+
+    #[test]
+    fn walk_equals_brute_force() {
+        let mut s = 11;
+        let raw: Vec<DVec2> = (0..3000)
+            .map(|_| DVec2::new(lcg(&mut s), lcg(&mut s)))
+            .collect();
+        let order = Tree::sort_order(&raw);
+        let x: Vec<DVec2> = order.iter().map(|&i| raw[i as usize]).collect();
+        let h: Vec<f64> = (0..x.len()).map(|_| 0.01 + 0.03 * lcg(&mut s)).collect();
+        let mut tree = Tree::default();
+        tree.build(&x);
+        tree.update_hmax(&h);
+        for i in (0..x.len()).step_by(37) {
+            let mut found = Vec::new();
+            tree.walk(&x, &h, x[i], 2.0 * h[i], 2.0, |j| found.push(j));
+            found.sort();
+            let brute: Vec<usize> = (0..x.len())
+                .filter(|&j| (x[i] - x[j]).length() < 2.0 * h[i].max(h[j]))
+                .collect();
+            assert_eq!(found, brute);
+        }
+    }
+}

@@ -1,0 +1,17 @@
+//! The ECS systems, one per file. Each doc comment names the equation the system implements
+//! and the components and resources it reads and writes.
+
+pub mod boundaries;
+pub mod density;
+pub mod eos;
+pub mod hydro_forces;
+pub mod neighbours;
+pub mod rk2_correct;
+pub mod rk2_predict;
+pub mod save_state;
+pub mod timestep;
+pub mod tree_rebuild;
+pub mod viscosity_switch;
+
+#[cfg(test)]
+pub(crate) mod testing;

@@ -1,0 +1,207 @@
+//! Neighbour search: the symmetric lists `{ j : |x_i - x_j| < 2 (1 + margin) max(h_i, h_j) }`,
+//! periodic and mirror images included, from one walk of the tree per particle.
+//!
+//! The lists are symmetric (j lists i when i lists j, with the same image), which is what lets
+//! a gather-only loop conserve momentum. The margin lets `h` grow that much in the density
+//! iteration without a new search.
+//!
+//! Reads: `Particles` (`x, h`), `Tree`, `Domain`, `Settings` (`neighbour_margin`).
+//! Writes: `NeighbourList`.
+
+use crate::dim::Vector;
+use crate::domain::{Domain, MAX_PARTICLES, encode};
+use crate::kernel::SUPPORT;
+use crate::particles::Particles;
+use crate::resources::{NeighbourList, Settings, Timings};
+use crate::tree::Tree;
+use bevy_ecs::prelude::*;
+use rayon::prelude::*;
+use std::time::Instant;
+
+pub const NAME: &str = "neighbours";
+
+/// Slots per parallel task; fixed so that the list layout is independent of the thread count.
+const CHUNK: usize = 256;
+
+pub fn neighbours<V: Vector>(
+    particles: Res<Particles<V>>,
+    tree: Res<Tree<V>>,
+    domain: Res<Domain<V>>,
+    settings: Res<Settings>,
+    mut list: ResMut<NeighbourList>,
+    mut timings: ResMut<Timings>,
+) {
+    let start = Instant::now();
+    build(
+        &particles,
+        &tree,
+        &domain,
+        settings.neighbour_margin,
+        &mut list,
+    );
+    timings.record(NAME, start);
+}
+
+/// Build the lists for the current `h` (the tree's `hmax` must be up to date).
+pub fn build<V: Vector>(
+    particles: &Particles<V>,
+    tree: &Tree<V>,
+    domain: &Domain<V>,
+    margin: f64,
+    list: &mut NeighbourList,
+) {
+    let n = particles.len();
+    assert!(n <= MAX_PARTICLES, "more than {MAX_PARTICLES} particles");
+    let scale = SUPPORT * (1.0 + margin);
+    let hmax = tree.nodes.first().map_or(0.0, |root| root.hmax);
+    let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut counts = Vec::with_capacity(CHUNK);
+            let mut entries = Vec::new();
+            let mut points = Vec::new();
+            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let before = entries.len();
+                let radius = scale * particles.h[i];
+                domain.query_points(particles.x[i], radius.max(scale * hmax), &mut points);
+                for &(q, image) in &points {
+                    tree.walk(&particles.x, &particles.h, q, radius, scale, |j| {
+                        if j != i || image != 0 {
+                            entries.push(encode(j, image));
+                        }
+                    });
+                }
+                counts.push((entries.len() - before) as u32);
+            }
+            (counts, entries)
+        })
+        .collect();
+
+    list.offsets.clear();
+    list.entries.clear();
+    list.offsets.push(0);
+    let mut total = 0u32;
+    for (counts, entries) in chunks {
+        for c in counts {
+            total += c;
+            list.offsets.push(total);
+        }
+        list.entries.extend_from_slice(&entries);
+    }
+    list.reach_h.clear();
+    list.reach_h
+        .extend(particles.h.iter().map(|h| h * (1.0 + margin)));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::components::ParticleInit;
+    use crate::domain::{AxisBoundary, decode};
+    use crate::systems::testing::world_with;
+    use crate::systems::tree_rebuild::tree_rebuild;
+    use glam::DVec2;
+
+    fn random_set(n: usize, seed: u64) -> Vec<ParticleInit<DVec2>> {
+        let mut s = seed;
+        let mut next = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        (0..n)
+            .map(|k| ParticleInit {
+                id: k as u64,
+                x: DVec2::new(next(), next()),
+                v: DVec2::ZERO,
+                m: 1.0,
+                u: 1.0,
+                h: 0.01 + 0.04 * next(),
+            })
+            .collect()
+    }
+
+    /// Brute-force symmetric neighbour sets, with images, as sorted (id, image) pairs.
+    fn brute(p: &Particles<DVec2>, domain: &Domain<DVec2>, margin: f64) -> Vec<Vec<(u64, u32)>> {
+        let images: Vec<u32> = match domain.axis(0) {
+            AxisBoundary::Wall { .. } => vec![0, 1, 2],
+            _ => vec![0],
+        };
+        (0..p.len())
+            .map(|i| {
+                let mut out = Vec::new();
+                for j in 0..p.len() {
+                    for &img in &images {
+                        if i == j && img == 0 {
+                            continue;
+                        }
+                        let r = domain.separation(p.x[i], p.x[j], img).length();
+                        if r < 2.0 * (1.0 + margin) * p.h[i].max(p.h[j]) {
+                            out.push((p.id[j], img));
+                        }
+                    }
+                }
+                out.sort();
+                out
+            })
+            .collect()
+    }
+
+    fn check(domain: Domain<DVec2>, seed: u64) {
+        let init = random_set(1500, seed);
+        let mut world = world_with(&init, domain.clone());
+        let mut schedule = Schedule::default();
+        schedule.add_systems((tree_rebuild::<DVec2>, neighbours::<DVec2>).chain());
+        schedule.run(&mut world);
+        let p = world.resource::<Particles<DVec2>>();
+        let list = world.resource::<NeighbourList>();
+        let margin = world.resource::<Settings>().neighbour_margin;
+        let expect = brute(p, &domain, margin);
+        for i in 0..p.len() {
+            let mut got: Vec<(u64, u32)> = list
+                .of(i)
+                .iter()
+                .map(|&e| {
+                    let (j, img) = decode(e);
+                    (p.id[j], img)
+                })
+                .collect();
+            got.sort();
+            assert_eq!(got, expect[i], "particle {}", p.id[i]);
+        }
+        assert!(list.mean_count() > 5.0);
+    }
+
+    #[test]
+    fn equal_brute_force_open() {
+        check(Domain::open(), 1);
+    }
+
+    #[test]
+    fn equal_brute_force_periodic() {
+        check(
+            Domain::new([
+                AxisBoundary::Periodic { min: 0.0, max: 1.0 },
+                AxisBoundary::Periodic { min: 0.0, max: 1.0 },
+                AxisBoundary::Open,
+            ]),
+            2,
+        );
+    }
+
+    #[test]
+    fn equal_brute_force_walls() {
+        check(
+            Domain::new([
+                AxisBoundary::Wall {
+                    min: Some(0.0),
+                    max: Some(1.0),
+                },
+                AxisBoundary::Open,
+                AxisBoundary::Open,
+            ]),
+            3,
+        );
+    }
+}
