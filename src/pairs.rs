@@ -51,7 +51,32 @@ impl<V: Vector> PairContext<'_, V> {
     }
 }
 
+/// Below this many particles a loop runs on the calling thread: the work is smaller than
+/// the cost of waking the pool.
+pub const PARALLEL_MIN: usize = 2048;
+
+/// Slots per parallel task.
+const MIN_TASK: usize = 256;
+
+/// `f(scratch, i)` for every slot, in parallel, collected in slot order; each task gets its
+/// own `scratch` from `init`.
+pub fn par_map_with<S, T: Send>(
+    n: usize,
+    init: impl Fn() -> S + Sync + Send,
+    f: impl Fn(&mut S, usize) -> T + Sync + Send,
+) -> Vec<T> {
+    if n < PARALLEL_MIN {
+        let mut scratch = init();
+        return (0..n).map(|i| f(&mut scratch, i)).collect();
+    }
+    (0..n)
+        .into_par_iter()
+        .with_min_len(MIN_TASK)
+        .map_init(init, f)
+        .collect()
+}
+
 /// `f(i)` for every slot, in parallel, collected in slot order.
 pub fn par_map<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
-    (0..n).into_par_iter().with_min_len(64).map(f).collect()
+    par_map_with(n, || (), |_, i| f(i))
 }

@@ -291,7 +291,16 @@ impl<V: Vector> Simulation<V> {
     }
 
     /// Run to the end time, writing outputs as the scenario asks.
+    ///
+    /// The loop runs on a thread of rayon's pool, so that a system whose loop is too small to
+    /// split runs inline instead of waking another thread.
     pub fn run(&mut self, opts: &RunOptions) -> Result<Report, RunError> {
+        let mut result = None;
+        rayon::scope(|_| result = Some(self.run_in_pool(opts)));
+        result.expect("the scope ran its body")
+    }
+
+    fn run_in_pool(&mut self, opts: &RunOptions) -> Result<Report, RunError> {
         let wall = Instant::now();
         let out = opts.out.as_deref();
         let riemann = self.riemann()?;

@@ -114,60 +114,75 @@ pub fn bounds<V: Vector>(x: &[V]) -> (V, V) {
 
 impl<V: Vector> Tree<V> {
     /// The order in which to lay out `x`: `order[slot]` is the index into `x` of the particle
-    /// that goes to `slot`. Ties in the key are broken by the index, so the order is
-    /// deterministic.
-    pub fn sort_order(x: &[V]) -> Vec<u32> {
+    /// that goes to `slot`, with the sorted keys. `previous` (a permutation of the indices, such
+    /// as the last layout) is the starting order: the particles move little between
+    /// evaluations, so it is nearly sorted already and the stable sort takes linear time. Ties
+    /// keep their order in `previous`, so the layout is deterministic.
+    pub fn sort_order(x: &[V], previous: Option<&[u32]>) -> (Vec<u32>, Vec<u64>) {
         let (lo, hi) = bounds(x);
         let keys = morton_keys(x, lo, hi);
-        let mut pairs: Vec<(u64, u32)> = keys
-            .into_iter()
-            .enumerate()
-            .map(|(i, k)| (k, i as u32))
-            .collect();
-        pairs.par_sort_unstable();
-        pairs.into_iter().map(|(_, i)| i).collect()
+        let mut pairs: Vec<(u64, u32)> = match previous {
+            Some(order) if order.len() == x.len() => {
+                order.iter().map(|&i| (keys[i as usize], i)).collect()
+            }
+            _ => (0..x.len() as u32).map(|i| (keys[i as usize], i)).collect(),
+        };
+        pairs.par_sort_by_key(|p| p.0);
+        pairs.into_iter().map(|(k, i)| (i, k)).unzip()
     }
 
-    /// Build the tree over positions already in sort order.
-    pub fn build(&mut self, x: &[V]) {
+    /// Build the tree over positions already in sort order, with their sorted keys.
+    pub fn build(&mut self, x: &[V], keys: &[u64]) {
         self.nodes.clear();
         if x.is_empty() {
             return;
         }
-        let (lo, hi) = bounds(x);
-        let keys = morton_keys(x, lo, hi);
         let top_bit = (bits_per_axis(V::D) * V::D as u32) as i32 - 1;
-        self.split(x, &keys, 0, x.len(), top_bit);
+        self.split(x, keys, 0, x.len(), top_bit);
     }
 
     fn split(&mut self, x: &[V], keys: &[u64], start: usize, end: usize, mut bit: i32) -> usize {
         let me = self.nodes.len();
-        let (lo, hi) = bounds(&x[start..end]);
         self.nodes.push(Node {
-            lo,
-            hi,
+            lo: V::ZERO,
+            hi: V::ZERO,
             start: start as u32,
             end: end as u32,
             left: LEAF,
             right: LEAF,
             hmax: 0.0,
         });
-        if end - start <= self.leaf_size {
-            return me;
-        }
-        // Keys in a node share their high bits; find the first bit that divides the range.
-        while bit >= 0 {
-            let mid = start + keys[start..end].partition_point(|k| (k >> bit) & 1 == 0);
-            if mid > start && mid < end {
-                let left = self.split(x, keys, start, mid, bit - 1);
-                let right = self.split(x, keys, mid, end, bit - 1);
-                self.nodes[me].left = left as u32;
-                self.nodes[me].right = right as u32;
-                return me;
+        if end - start > self.leaf_size {
+            // Keys in a node share their high bits; find the first bit that divides the range.
+            while bit >= 0 {
+                let mid = start + keys[start..end].partition_point(|k| (k >> bit) & 1 == 0);
+                if mid > start && mid < end {
+                    let left = self.split(x, keys, start, mid, bit - 1);
+                    let right = self.split(x, keys, mid, end, bit - 1);
+                    let (l, r) = (&self.nodes[left], &self.nodes[right]);
+                    let lo = V::from_fn(|a| l.lo.get(a).min(r.lo.get(a)));
+                    let hi = V::from_fn(|a| l.hi.get(a).max(r.hi.get(a)));
+                    let node = &mut self.nodes[me];
+                    node.left = left as u32;
+                    node.right = right as u32;
+                    node.lo = lo;
+                    node.hi = hi;
+                    return me;
+                }
+                bit -= 1;
             }
-            bit -= 1;
         }
+        let (lo, hi) = bounds(&x[start..end]);
+        self.nodes[me].lo = lo;
+        self.nodes[me].hi = hi;
         me
+    }
+
+    /// Indices of the leaves, in slot order.
+    pub fn leaves(&self) -> Vec<usize> {
+        (0..self.nodes.len())
+            .filter(|&k| self.nodes[k].is_leaf())
+            .collect()
     }
 
     /// Refresh each node's largest smoothing length from `h` (in tree order).
@@ -187,14 +202,17 @@ impl<V: Vector> Tree<V> {
         }
     }
 
-    /// Call `found(j)` for every particle `j` with `|q - x_j| < max(radius, scale * h_j)`,
+    /// Call `found(j)` for every particle `j` with `|q - x_j| < pad + max(radius, scale * h_j)`,
     /// in a fixed order. `scale = 0` gives a plain gather search; `scale = 2` (times a margin)
-    /// also finds the particles whose own kernel reaches `q`.
+    /// also finds the particles whose own kernel reaches `q`; `pad` widens the search to
+    /// everything a ball of radius `pad` about `q` may need.
+    #[allow(clippy::too_many_arguments)]
     pub fn walk(
         &self,
         x: &[V],
         h: &[f64],
         q: V,
+        pad: f64,
         radius: f64,
         scale: f64,
         mut found: impl FnMut(usize),
@@ -207,14 +225,14 @@ impl<V: Vector> Tree<V> {
         while top > 0 {
             top -= 1;
             let node = &self.nodes[stack[top] as usize];
-            let reach = radius.max(scale * node.hmax);
+            let reach = pad + radius.max(scale * node.hmax);
             if node.dist2(q) >= reach * reach {
                 continue;
             }
             if node.is_leaf() {
                 for j in node.start as usize..node.end as usize {
                     let r2 = (q - x[j]).norm2();
-                    let rj = radius.max(scale * h[j]);
+                    let rj = pad + radius.max(scale * h[j]);
                     if r2 < rj * rj {
                         found(j);
                     }
@@ -246,10 +264,13 @@ mod tests {
         let raw: Vec<DVec3> = (0..5000)
             .map(|_| DVec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)))
             .collect();
-        let order = Tree::sort_order(&raw);
+        let (order, keys) = Tree::sort_order(&raw, None);
         let x: Vec<DVec3> = order.iter().map(|&i| raw[i as usize]).collect();
         let mut tree = Tree::default();
-        tree.build(&x);
+        tree.build(&x, &keys);
+        let mut again = order.clone();
+        again.reverse();
+        assert_eq!(Tree::sort_order(&raw, Some(&again)).0, order);
         let mut covered = vec![0u32; x.len()];
         for n in &tree.nodes {
             for (j, p) in x
@@ -280,15 +301,15 @@ mod tests {
         let raw: Vec<DVec2> = (0..3000)
             .map(|_| DVec2::new(lcg(&mut s), lcg(&mut s)))
             .collect();
-        let order = Tree::sort_order(&raw);
+        let (order, keys) = Tree::sort_order(&raw, None);
         let x: Vec<DVec2> = order.iter().map(|&i| raw[i as usize]).collect();
         let h: Vec<f64> = (0..x.len()).map(|_| 0.01 + 0.03 * lcg(&mut s)).collect();
         let mut tree = Tree::default();
-        tree.build(&x);
+        tree.build(&x, &keys);
         tree.update_hmax(&h);
         for i in (0..x.len()).step_by(37) {
             let mut found = Vec::new();
-            tree.walk(&x, &h, x[i], 2.0 * h[i], 2.0, |j| found.push(j));
+            tree.walk(&x, &h, x[i], 0.0, 2.0 * h[i], 2.0, |j| found.push(j));
             found.sort();
             let brute: Vec<usize> = (0..x.len())
                 .filter(|&j| (x[i] - x[j]).length() < 2.0 * h[i].max(h[j]))

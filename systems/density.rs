@@ -18,13 +18,12 @@ use crate::components::{Density, SmoothingLength};
 use crate::dim::Vector;
 use crate::domain::Domain;
 use crate::kernel::{SUPPORT, kernel_dh, kernel_value};
-use crate::pairs::PairContext;
+use crate::pairs::{PairContext, par_map_with};
 use crate::particles::Particles;
 use crate::resources::{Health, NeighbourList, Settings, SimTime, Timings, Unphysical};
 use crate::systems::neighbours;
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
-use rayon::prelude::*;
 use std::time::Instant;
 
 pub const NAME: &str = "density";
@@ -59,11 +58,9 @@ pub fn density<V: Vector>(
             neighbours: &list,
             domain: &domain,
         };
-        (0..particles.len())
-            .into_par_iter()
-            .with_min_len(64)
-            .map_init(Vec::new, |pairs, i| solve(i, &ctx, &tree, &settings, pairs))
-            .collect()
+        par_map_with(particles.len(), Vec::new, |pairs, i| {
+            solve(i, &ctx, &tree, &settings, pairs)
+        })
     };
 
     let p = &mut *particles;
@@ -109,7 +106,7 @@ fn gather<V: Vector>(
     let mut points = Vec::new();
     ctx.domain.query_points(p.x[i], radius, &mut points);
     for &(q, image) in &points {
-        tree.walk(&p.x, &p.h, q, radius, 0.0, |j| {
+        tree.walk(&p.x, &p.h, q, 0.0, radius, 0.0, |j| {
             if j != i || image != 0 {
                 let r = ctx.domain.separation(p.x[i], p.x[j], image).norm2().sqrt();
                 out.push((r, p.m[j]));

@@ -9,7 +9,7 @@ use crate::dim::Vector;
 use crate::particles::Particles;
 use crate::resources::{Health, Settings, SimTime, Timings, Unphysical};
 use bevy_ecs::prelude::*;
-use rayon::prelude::*;
+use crate::pairs::par_map;
 use std::time::Instant;
 
 pub const NAME: &str = "eos";
@@ -25,12 +25,15 @@ pub fn eos<V: Vector>(
     let start = Instant::now();
     let gamma = settings.gamma;
     let p = &mut *particles;
-    (&mut p.p, &mut p.c, &p.rho, &p.u)
-        .into_par_iter()
-        .for_each(|(pressure, c, &rho, &u)| {
-            *pressure = (gamma - 1.0) * rho * u;
-            *c = (gamma * *pressure / rho).sqrt();
-        });
+    let (rho, u) = (&p.rho, &p.u);
+    let state = par_map(p.len(), |i| {
+        let pressure = (gamma - 1.0) * rho[i] * u[i];
+        (pressure, (gamma * pressure / rho[i]).sqrt())
+    });
+    for (i, (pressure, c)) in state.into_iter().enumerate() {
+        p.p[i] = pressure;
+        p.c[i] = c;
+    }
     if let Some(i) = p.u.iter().position(|u| !(u.is_finite() && *u >= 0.0)) {
         health.fail(Unphysical {
             system: NAME,

@@ -9,7 +9,7 @@
 //! Writes: `NeighbourList`.
 
 use crate::dim::Vector;
-use crate::domain::{Domain, MAX_PARTICLES, encode};
+use crate::domain::{Domain, MAX_PARTICLES, decode, encode};
 use crate::kernel::SUPPORT;
 use crate::particles::Particles;
 use crate::resources::{NeighbourList, Settings, Timings};
@@ -20,8 +20,9 @@ use std::time::Instant;
 
 pub const NAME: &str = "neighbours";
 
-/// Slots per parallel task; fixed so that the list layout is independent of the thread count.
-const CHUNK: usize = 256;
+/// Leaves per parallel task; the lists are concatenated in leaf order, so their layout does
+/// not depend on the thread count.
+const LEAVES_PER_TASK: usize = 32;
 
 pub fn neighbours<V: Vector>(
     particles: Res<Particles<V>>,
@@ -43,6 +44,11 @@ pub fn neighbours<V: Vector>(
 }
 
 /// Build the lists for the current `h` (the tree's `hmax` must be up to date).
+///
+/// One walk per tree leaf collects the candidates of all its particles (everything within
+/// the leaf's half-diagonal plus the reach), and each particle then keeps the candidates that
+/// pass the exact test on the same separation the pair loops use, so that the lists are
+/// exactly symmetric.
 pub fn build<V: Vector>(
     particles: &Particles<V>,
     tree: &Tree<V>,
@@ -54,24 +60,47 @@ pub fn build<V: Vector>(
     assert!(n <= MAX_PARTICLES, "more than {MAX_PARTICLES} particles");
     let scale = SUPPORT * (1.0 + margin);
     let hmax = tree.nodes.first().map_or(0.0, |root| root.hmax);
-    let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|c| {
-            let mut counts = Vec::with_capacity(CHUNK);
+    let leaves = tree.leaves();
+    let (x, h) = (&particles.x, &particles.h);
+    let chunks: Vec<(Vec<u32>, Vec<u32>)> = leaves
+        .par_chunks(LEAVES_PER_TASK)
+        .map(|chunk| {
+            let mut counts = Vec::new();
             let mut entries = Vec::new();
             let mut points = Vec::new();
-            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                let before = entries.len();
-                let radius = scale * particles.h[i];
-                domain.query_points(particles.x[i], radius.max(scale * hmax), &mut points);
+            let mut candidates = Vec::new();
+            for &leaf in chunk {
+                let node = &tree.nodes[leaf];
+                let centre = (node.lo + node.hi) * 0.5;
+                // Rounding slack, so the candidates are a superset of what the exact test keeps.
+                let pad = 0.5 * (node.hi - node.lo).norm2().sqrt() * (1.0 + 1e-9) + 1e-300;
+                let reach = scale * node.hmax;
+                domain.query_points(centre, pad + reach.max(scale * hmax), &mut points);
+                candidates.clear();
                 for &(q, image) in &points {
-                    tree.walk(&particles.x, &particles.h, q, radius, scale, |j| {
-                        if j != i || image != 0 {
-                            entries.push(encode(j, image));
-                        }
+                    tree.walk(x, h, q, pad, reach, scale, |j| {
+                        candidates.push(encode(j, image))
                     });
                 }
-                counts.push((entries.len() - before) as u32);
+                if points.len() > 1 {
+                    candidates.sort_unstable();
+                    candidates.dedup();
+                }
+                for i in node.start as usize..node.end as usize {
+                    let before = entries.len();
+                    let ri = scale * h[i];
+                    for &c in &candidates {
+                        let (j, image) = decode(c);
+                        if j == i && image == 0 {
+                            continue;
+                        }
+                        let r = ri.max(scale * h[j]);
+                        if domain.separation(x[i], x[j], image).norm2() < r * r {
+                            entries.push(c);
+                        }
+                    }
+                    counts.push((entries.len() - before) as u32);
+                }
             }
             (counts, entries)
         })
@@ -97,7 +126,7 @@ pub fn build<V: Vector>(
 mod tests {
     use super::*;
     use crate::components::ParticleInit;
-    use crate::domain::{AxisBoundary, decode};
+    use crate::domain::AxisBoundary;
     use crate::systems::testing::world_with;
     use crate::systems::tree_rebuild::tree_rebuild;
     use glam::DVec2;

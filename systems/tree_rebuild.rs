@@ -35,9 +35,17 @@ pub fn tree_rebuild<V: Vector>(
     let start = Instant::now();
     let rows: Vec<_> = query.iter().collect();
     let raw_x: Vec<V> = rows.iter().map(|r| r.2.0).collect();
-    let order = Tree::sort_order(&raw_x);
-
     let p = &mut *particles;
+    // The last layout, as rows in slot order, is where the sort starts.
+    let previous = (p.slot_of_row.len() == rows.len()).then(|| {
+        let mut row_of_slot = vec![0u32; rows.len()];
+        for (row, &slot) in p.slot_of_row.iter().enumerate() {
+            row_of_slot[slot as usize] = row as u32;
+        }
+        row_of_slot
+    });
+    let (order, keys) = Tree::sort_order(&raw_x, previous.as_deref());
+
     p.slot_of_row.resize(rows.len(), 0);
     p.entity.clear();
     p.id.clear();
@@ -60,7 +68,7 @@ pub fn tree_rebuild<V: Vector>(
     p.resize_derived();
 
     tree.leaf_size = settings.leaf_size;
-    tree.build(&p.x);
+    tree.build(&p.x, &keys);
     tree.update_hmax(&p.h);
     timings.record(NAME, start);
 }
