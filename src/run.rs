@@ -231,6 +231,14 @@ fn axis(b: Boundary) -> AxisBoundary {
     }
 }
 
+/// The exact Riemann solution a run is measured against.
+#[derive(Copy, Clone, Debug)]
+struct RiemannCheck {
+    solution: Riemann,
+    x0: f64,
+    interval: (f64, f64),
+}
+
 /// A world built from a scenario, ready to step.
 pub struct Simulation<V: Vector> {
     pub world: World,
@@ -358,7 +366,7 @@ impl<V: Vector> Simulation<V> {
         }
         progress.finish();
 
-        let verify = riemann.map(|(r, x0, interval)| verify_riemann(&r, x0, interval, &rows, end));
+        let verify = riemann.map(|c| verify_riemann(&c.solution, c.x0, c.interval, &rows, end));
         let report = Report {
             name: self.scenario.name.clone(),
             dimension: V::D,
@@ -394,7 +402,7 @@ impl<V: Vector> Simulation<V> {
         Totals::of(&self.rows(), t, dt, step)
     }
 
-    fn riemann(&self) -> Result<Option<(Riemann, f64, (f64, f64))>, RunError> {
+    fn riemann(&self) -> Result<Option<RiemannCheck>, RunError> {
         match &self.scenario.verify {
             None => Ok(None),
             Some(Verify::Riemann {
@@ -403,7 +411,13 @@ impl<V: Vector> Simulation<V> {
                 x0,
                 interval,
             }) => Riemann::new(*left, *right, self.scenario.gamma)
-                .map(|r| Some((r, *x0, *interval)))
+                .map(|solution| {
+                    Some(RiemannCheck {
+                        solution,
+                        x0: *x0,
+                        interval: *interval,
+                    })
+                })
                 .map_err(|_| {
                     RunError::Setup(format!(
                         "{}: verify: the Riemann states generate a vacuum, which the exact solver does not cover",
@@ -435,21 +449,21 @@ impl<V: Vector> Simulation<V> {
         &self,
         path: &Path,
         rows: &[Row<V>],
-        riemann: Option<(Riemann, f64, (f64, f64))>,
+        riemann: Option<RiemannCheck>,
     ) -> Result<(), RunError> {
         let t = self.time().t;
         let xs = rows.iter().map(|r| r.x.get(0));
         let (lo, hi) = match riemann {
-            Some((_, _, interval)) => interval,
+            Some(c) => c.interval,
             None => xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
                 (a.min(x), b.max(x))
             }),
         };
         let exact: Vec<(f64, [f64; 4])> = match riemann {
-            Some((r, x0, _)) => (0..=2000)
+            Some(c) => (0..=2000)
                 .map(|k| {
                     let x = lo + (hi - lo) * k as f64 / 2000.0;
-                    let s = r.at(x, x0, t);
+                    let s = c.solution.at(x, c.x0, t);
                     let u = s.pressure / ((self.scenario.gamma - 1.0) * s.density);
                     (x, [s.density, u, s.pressure, s.velocity])
                 })

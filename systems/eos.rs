@@ -6,10 +6,10 @@
 
 use crate::components::{Pressure, SoundSpeed};
 use crate::dim::Vector;
+use crate::pairs::par_map;
 use crate::particles::Particles;
 use crate::resources::{Health, Settings, SimTime, Timings, Unphysical};
 use bevy_ecs::prelude::*;
-use crate::pairs::par_map;
 use std::time::Instant;
 
 pub const NAME: &str = "eos";

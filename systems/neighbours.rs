@@ -187,7 +187,7 @@ mod tests {
         let list = world.resource::<NeighbourList>();
         let margin = world.resource::<Settings>().neighbour_margin;
         let expect = brute(p, &domain, margin);
-        for i in 0..p.len() {
+        for (i, expect_i) in expect.iter().enumerate() {
             let mut got: Vec<(u64, u32)> = list
                 .of(i)
                 .iter()
@@ -197,7 +197,7 @@ mod tests {
                 })
                 .collect();
             got.sort();
-            assert_eq!(got, expect[i], "particle {}", p.id[i]);
+            assert_eq!(&got, expect_i, "particle {}", p.id[i]);
         }
         assert!(list.mean_count() > 5.0);
     }

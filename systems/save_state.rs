@@ -10,15 +10,14 @@ use std::time::Instant;
 
 pub const NAME: &str = "save_state";
 
-pub fn save_state<V: Vector>(
-    mut query: Query<(
-        &Position<V>,
-        &Velocity<V>,
-        &InternalEnergy,
-        &mut SavedState<V>,
-    )>,
-    mut timings: ResMut<Timings>,
-) {
+type State<'a, V> = (
+    &'a Position<V>,
+    &'a Velocity<V>,
+    &'a InternalEnergy,
+    &'a mut SavedState<V>,
+);
+
+pub fn save_state<V: Vector>(mut query: Query<State<V>>, mut timings: ResMut<Timings>) {
     let start = Instant::now();
     for (x, v, u, mut saved) in query.iter_mut() {
         *saved = SavedState {

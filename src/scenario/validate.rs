@@ -10,6 +10,11 @@ pub struct Problem {
     pub message: String,
 }
 
+/// `a < b`, false when either is NaN.
+fn below(a: f64, b: f64) -> bool {
+    a < b
+}
+
 fn positive(out: &mut Vec<Problem>, path: Path, what: &str, value: f64) {
     if !(value.is_finite() && value > 0.0) {
         out.push(Problem {
@@ -180,7 +185,7 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
     if ok && r.spacing > 0.0 {
         for a in 0..dim {
             // The lattice puts particles at min + (k + 1/2) spacing < max.
-            if !(max[a] - min[a] > 0.5 * r.spacing) {
+            if !below(0.5 * r.spacing, max[a] - min[a]) {
                 out.push(Problem {
                     path: shape.clone(),
                     message: format!(
@@ -205,14 +210,14 @@ fn boundaries(out: &mut Vec<Problem>, path: Path, b: &Boundaries, dim: usize) {
             continue;
         }
         match bc {
-            Boundary::Periodic { min, max } if !(max > min) => out.push(Problem {
+            Boundary::Periodic { min, max } if !below(min, max) => out.push(Problem {
                 path: p,
                 message: format!("periodic axis needs min < max, got [{min}, {max})"),
             }),
             Boundary::Wall {
                 min: Some(lo),
                 max: Some(hi),
-            } if !(hi > lo) => out.push(Problem {
+            } if !below(lo, hi) => out.push(Problem {
                 path: p,
                 message: format!("walls need min < max, got {lo} and {hi}"),
             }),

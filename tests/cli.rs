@@ -1,0 +1,185 @@
+//! The `nebula` command on good and bad input: bad input gets a clear message naming the
+//! file, the place and the problem, and a non-zero exit, never a panic.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const GOOD: &str = r#"Scenario(
+    name: "tiny",
+    dimension: 1,
+    end_time: 0.01,
+    regions: [
+        (shape: Box(min: [0.0], max: [0.5]), spacing: 0.01,
+         state: (density: 1.0, velocity: [0.0], pressure: 1.0)),
+        (shape: Box(min: [0.5], max: [1.0]), spacing: 0.02,
+         state: (density: 0.5, velocity: [0.0], pressure: 0.5)),
+    ],
+)
+"#;
+
+fn nebula(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nebula"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Run `check` and `run` on a bad file; both must fail cleanly with `expect` in the message.
+fn refused(name: &str, text: &str, expect: &[&str]) {
+    let dir = common::scratch(&format!("cli_{name}"));
+    let file = write(&dir, &format!("{name}.ron"), text);
+    let out_dir = dir.join("out");
+    for args in [
+        vec!["check", file.to_str().unwrap()],
+        vec![
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ],
+    ] {
+        let out = nebula(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+        assert!(
+            err.contains(&format!("{name}.ron:")),
+            "{name}: no file in {err}"
+        );
+        for e in expect {
+            assert!(err.contains(e), "{name}: `{e}` not in {err}");
+        }
+    }
+    assert!(!out_dir.exists(), "{name}: a refused run wrote output");
+}
+
+#[test]
+fn syntax_error() {
+    refused(
+        "syntax",
+        &GOOD.replace("end_time: 0.01,", "end_time: 0.01"),
+        &[":5:"],
+    );
+}
+
+#[test]
+fn unknown_key() {
+    refused(
+        "unknown",
+        &GOOD.replace("spacing: 0.02", "spaceing: 0.02"),
+        &[":8:", "spaceing"],
+    );
+}
+
+#[test]
+fn negative_density() {
+    refused(
+        "negative",
+        &GOOD.replace("density: 0.5", "density: -0.5"),
+        &[":9:27:", "regions[1].state.density", "must be > 0"],
+    );
+}
+
+#[test]
+fn gamma_at_most_one() {
+    refused(
+        "gamma",
+        &GOOD.replace("dimension: 1,", "dimension: 1,\n    gamma: 1.0,"),
+        &[":4:12:", "gamma must be > 1"],
+    );
+}
+
+#[test]
+fn empty_region() {
+    refused(
+        "empty",
+        &GOOD.replace("min: [0.5], max: [1.0]", "min: [0.5], max: [0.505]"),
+        &[":8:", "regions[1].shape", "empty region"],
+    );
+}
+
+#[test]
+fn end_time_and_missing_value() {
+    refused(
+        "end",
+        &GOOD.replace("end_time: 0.01", "end_time: -1.0"),
+        &["end_time must be > 0"],
+    );
+    refused(
+        "missing",
+        &GOOD.replace("    end_time: 0.01,\n", ""),
+        &["end_time"],
+    );
+}
+
+#[test]
+fn bad_override() {
+    let dir = common::scratch("cli_override");
+    let file = write(&dir, "good.ron", GOOD);
+    let out = nebula(&["check", file.to_str().unwrap(), "--set", "hydro.etta=2"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(err.contains("no setting `hydro.etta`"), "{err}");
+}
+
+#[test]
+fn every_shipped_scenario_checks() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "ron") {
+            let out = nebula(&["check", path.to_str().unwrap()]);
+            assert!(
+                out.status.success(),
+                "{}: {}",
+                path.display(),
+                String::from_utf8_lossy(&out.stderr)
+            );
+            n += 1;
+        }
+    }
+    assert!(n >= 3);
+}
+
+#[test]
+fn a_run_writes_its_outputs_and_prints_the_summary() {
+    let dir = common::scratch("cli_run");
+    let file = write(&dir, "good.ron", GOOD);
+    let out_dir = dir.join("out");
+    let out = nebula(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--threads",
+        "1",
+        "--set",
+        "hydro.viscosity.alpha=0.8",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("tiny: completed") && text.contains("drift: energy"),
+        "{text}"
+    );
+    assert!(
+        text.contains("viscosity_switch") && text.contains("boundaries         skipped"),
+        "{text}"
+    );
+    let resolved = std::fs::read_to_string(out_dir.join("scenario.ron")).unwrap();
+    assert!(resolved.contains("alpha: 0.8"), "{resolved}");
+    assert!(out_dir.join("snapshots/snap_0001.csv").exists());
+}
