@@ -328,7 +328,7 @@ impl<V: Vector> Simulation<V> {
 
         self.evaluate();
         let mut rows = self.rows();
-        let first = Totals::of(&rows, 0.0, 0.0, 0);
+        let first = Totals::<V>::of_world(&mut self.world, 0.0, 0.0, 0);
         let mut momentum_scale = first.momentum_scale;
         let mut last = first.clone();
         log.push(first.csv_row());
@@ -342,16 +342,12 @@ impl<V: Vector> Simulation<V> {
             let time = self.time().clone();
             let landed = time.t == stops[next];
             let failed = self.failure().is_some();
-            if landed || failed {
-                rows = self.rows();
-                last = Totals::of(&rows, time.t, time.dt, time.step);
-            } else {
-                last = self.totals(time.t, time.dt, time.step);
-            }
+            last = Totals::of_world(&mut self.world, time.t, time.dt, time.step);
             momentum_scale = momentum_scale.max(last.momentum_scale);
             log.push(last.csv_row());
             progress.update(time.t, time.step);
             if landed || failed {
+                rows = self.rows();
                 self.snapshot(out, &rows, &mut snapshots)?;
                 if let Some(dir) = out {
                     write(
@@ -396,10 +392,6 @@ impl<V: Vector> Simulation<V> {
             return Err(RunError::Unphysical(Box::new(report)));
         }
         Ok(report)
-    }
-
-    fn totals(&mut self, t: f64, dt: f64, step: u64) -> Totals<V> {
-        Totals::of(&self.rows(), t, dt, step)
     }
 
     fn riemann(&self) -> Result<Option<RiemannCheck>, RunError> {

@@ -137,11 +137,10 @@ impl<V: Vector> Tree<V> {
         if x.is_empty() {
             return;
         }
-        let top_bit = (bits_per_axis(V::D) * V::D as u32) as i32 - 1;
-        self.split(x, keys, 0, x.len(), top_bit);
+        self.split(x, keys, 0, x.len());
     }
 
-    fn split(&mut self, x: &[V], keys: &[u64], start: usize, end: usize, mut bit: i32) -> usize {
+    fn split(&mut self, x: &[V], keys: &[u64], start: usize, end: usize) -> usize {
         let me = self.nodes.len();
         self.nodes.push(Node {
             lo: V::ZERO,
@@ -152,25 +151,23 @@ impl<V: Vector> Tree<V> {
             right: LEAF,
             hmax: 0.0,
         });
-        if end - start > self.leaf_size {
-            // Keys in a node share their high bits; find the first bit that divides the range.
-            while bit >= 0 {
-                let mid = start + keys[start..end].partition_point(|k| (k >> bit) & 1 == 0);
-                if mid > start && mid < end {
-                    let left = self.split(x, keys, start, mid, bit - 1);
-                    let right = self.split(x, keys, mid, end, bit - 1);
-                    let (l, r) = (&self.nodes[left], &self.nodes[right]);
-                    let lo = V::from_fn(|a| l.lo.get(a).min(r.lo.get(a)));
-                    let hi = V::from_fn(|a| l.hi.get(a).max(r.hi.get(a)));
-                    let node = &mut self.nodes[me];
-                    node.left = left as u32;
-                    node.right = right as u32;
-                    node.lo = lo;
-                    node.hi = hi;
-                    return me;
-                }
-                bit -= 1;
-            }
+        // Sorted keys share their high bits; the highest bit in which the first and last
+        // differ divides the range. Equal keys cannot be split.
+        let differ = keys[start] ^ keys[end - 1];
+        if end - start > self.leaf_size && differ != 0 {
+            let bit = 63 - differ.leading_zeros();
+            let mid = start + keys[start..end].partition_point(|k| (k >> bit) & 1 == 0);
+            let left = self.split(x, keys, start, mid);
+            let right = self.split(x, keys, mid, end);
+            let (l, r) = (&self.nodes[left], &self.nodes[right]);
+            let lo = V::from_fn(|a| l.lo.get(a).min(r.lo.get(a)));
+            let hi = V::from_fn(|a| l.hi.get(a).max(r.hi.get(a)));
+            let node = &mut self.nodes[me];
+            node.left = left as u32;
+            node.right = right as u32;
+            node.lo = lo;
+            node.hi = hi;
+            return me;
         }
         let (lo, hi) = bounds(&x[start..end]);
         self.nodes[me].lo = lo;

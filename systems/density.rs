@@ -146,7 +146,12 @@ fn solve<V: Vector>(
     let mut outgrew_list = false;
 
     let mut h = h0;
-    for _ in 0..MAX_ITERATIONS {
+    for iteration in 1.. {
+        if h > reach {
+            gather(i, ctx, tree, h, margin, pairs);
+            reach = h * (1.0 + margin);
+            outgrew_list = true;
+        }
         let (rho, drho) = sums::<V>(m, pairs, h);
         let f = rho - m * eta_d / h.powi(d);
         let fp = drho + d as f64 * m * eta_d / h.powi(d + 1);
@@ -155,24 +160,20 @@ fn solve<V: Vector>(
             next = settings.eta * (m / rho).powf(1.0 / d as f64);
         }
         let next = next.clamp(0.7 * h, 1.3 * h).clamp(0.5 * h0, 2.0 * h0);
-        let done = (next - h).abs() <= settings.h_tolerance * h || next == h;
+        // Converged: keep this h, at which rho is the exact sum, rather than the next
+        // (closer by less than the tolerance) at the price of another pass.
+        if (next - h).abs() <= settings.h_tolerance * h || next == h || iteration == MAX_ITERATIONS
+        {
+            return Solved {
+                h,
+                rho,
+                omega: 1.0 + h / (d as f64 * rho) * drho,
+                outgrew_list,
+            };
+        }
         h = next;
-        if h > reach {
-            gather(i, ctx, tree, h, margin, pairs);
-            reach = h * (1.0 + margin);
-            outgrew_list = true;
-        }
-        if done {
-            break;
-        }
     }
-    let (rho, drho) = sums::<V>(m, pairs, h);
-    Solved {
-        h,
-        rho,
-        omega: 1.0 + h / (V::D as f64 * rho) * drho,
-        outgrew_list,
-    }
+    unreachable!("the loop returns by MAX_ITERATIONS")
 }
 
 #[cfg(test)]

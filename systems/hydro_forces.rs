@@ -42,12 +42,37 @@ use std::time::Instant;
 
 pub const NAME: &str = "hydro_forces";
 
+/// Per-particle factors of the pair terms, computed once per evaluation rather than per pair.
+pub struct Terms {
+    pub inv_h: Vec<f64>,
+    /// `p / (Omega rho^2)` (`Omega = 1` without grad-h).
+    pub pressure: Vec<f64>,
+}
+
+impl Terms {
+    pub fn of<V: Vector>(p: &Particles<V>, s: &Settings) -> Terms {
+        Terms {
+            inv_h: p.h.iter().map(|h| 1.0 / h).collect(),
+            pressure: (0..p.len())
+                .map(|i| {
+                    let omega = if s.grad_h { p.omega[i] } else { 1.0 };
+                    p.p[i] / (omega * p.rho[i] * p.rho[i])
+                })
+                .collect(),
+        }
+    }
+}
+
 /// `(dv/dt, du/dt, v_sig)` of slot `i`.
-pub fn pair_forces<V: Vector>(ctx: &PairContext<V>, s: &Settings, i: usize) -> (V, f64, f64) {
+pub fn pair_forces<V: Vector>(
+    ctx: &PairContext<V>,
+    t: &Terms,
+    s: &Settings,
+    i: usize,
+) -> (V, f64, f64) {
     let p = ctx.particles;
-    let inv_hi = 1.0 / p.h[i];
-    let omega = |k: usize| if s.grad_h { p.omega[k] } else { 1.0 };
-    let a_i = p.p[i] / (omega(i) * p.rho[i] * p.rho[i]);
+    let inv_hi = t.inv_h[i];
+    let a_i = t.pressure[i];
     let mut acc = V::ZERO;
     let mut du = 0.0;
     let mut mu_max: f64 = 0.0;
@@ -58,7 +83,7 @@ pub fn pair_forces<V: Vector>(ctx: &PairContext<V>, s: &Settings, i: usize) -> (
         }
         let e = pair.dx * (1.0 / pair.r);
         let dw_i = kernel_dr::<V>(pair.r, inv_hi);
-        let dw_j = kernel_dr::<V>(pair.r, 1.0 / p.h[j]);
+        let dw_j = kernel_dr::<V>(pair.r, t.inv_h[j]);
         let dw_bar = 0.5 * (dw_i + dw_j);
         let vr = pair.dv.dot(pair.dx);
         let mut visc = 0.0;
@@ -70,7 +95,7 @@ pub fn pair_forces<V: Vector>(ctx: &PairContext<V>, s: &Settings, i: usize) -> (
             visc = 0.5 * (p.f[i] + p.f[j]) * (-s.alpha * cbar * mu + s.beta * mu * mu) / rhobar;
             mu_max = mu_max.max(-mu);
         }
-        let a_j = p.p[j] / (omega(j) * p.rho[j] * p.rho[j]);
+        let a_j = t.pressure[j];
         let (w_i, w_j) = if s.grad_h {
             (dw_i, dw_j)
         } else {
@@ -107,7 +132,8 @@ pub fn hydro_forces<V: Vector>(
             neighbours: &list,
             domain: &domain,
         };
-        par_map(particles.len(), |i| pair_forces(&ctx, &settings, i))
+        let terms = Terms::of(&particles, &settings);
+        par_map(particles.len(), |i| pair_forces(&ctx, &terms, &settings, i))
     };
     let p = &mut *particles;
     for (i, (a, du, vsig)) in out.into_iter().enumerate() {

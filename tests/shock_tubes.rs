@@ -25,9 +25,9 @@ fn toro5_converges_and_conserves_momentum() {
         "{c:?} -> {f:?}"
     );
     // ... and at 400 per unit length they are small against the star state
-    // (p* = 1691.64, rho*_R = 31.04, u* = 8.69); measured: 0.103, 0.041, 8.1, 0.60.
+    // (p* = 1691.64, rho*_R = 31.04, u* = 8.69); measured: 0.077, 0.043, 5.5, 0.52.
     assert!(
-        f.rho < 0.12 && f.v < 0.05 && f.p < 9.5 && f.u < 0.7,
+        f.rho < 0.09 && f.v < 0.05 && f.p < 6.5 && f.u < 0.6,
         "{f:?}"
     );
     for r in [&coarse, &fine] {
@@ -47,8 +47,8 @@ fn sod_matches_the_exact_solution() {
     let s = common::shipped("sod.ron", &["outputs.profile_plot=false"]);
     let r = run_scenario(s, &quiet(None)).unwrap();
     let l1 = r.verify.unwrap().l1;
-    // Measured: 5.3e-3, 9.8e-3, 6.4e-3.
-    assert!(l1.rho < 6e-3 && l1.v < 1.1e-2 && l1.p < 7e-3, "{l1:?}");
+    // Measured: 4.3e-3, 8.6e-3, 5.1e-3.
+    assert!(l1.rho < 5e-3 && l1.v < 1e-2 && l1.p < 6e-3, "{l1:?}");
     assert!(r.drift.momentum < 1e-12);
 }
 
@@ -56,7 +56,7 @@ fn sod_matches_the_exact_solution() {
 fn outputs_follow_the_contract() {
     let dir = common::scratch("outputs_contract");
     let s = common::shipped("sod.ron", &["end_time=0.1"]);
-    let r = run_scenario(s, &quiet(Some(dir.clone()))).unwrap();
+    let r = run_scenario(s.clone(), &quiet(Some(dir.clone()))).unwrap();
     // t = 0, 0.05 and the end time 0.1.
     assert_eq!(r.snapshots.len(), 3);
     let last = std::fs::read_to_string(dir.join("snapshots/snap_0002.csv")).unwrap();
@@ -80,10 +80,9 @@ fn outputs_follow_the_contract() {
     assert!(summary["systems"]["density"]["calls"].as_u64().unwrap() > 0);
     let png = std::fs::read(dir.join("profiles.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
-    // The resolved scenario reproduces the run's settings.
+    // The resolved scenario is the one that ran, every setting included.
     let again = nebula::scenario::load(&dir.join("scenario.ron"), &[]).unwrap();
-    assert_eq!(again.end_time, 0.1);
-    assert_eq!(again.hydro, nebula::scenario::Hydro::default());
+    assert_eq!(again, s);
     let leftovers: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().to_string())

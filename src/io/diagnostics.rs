@@ -1,9 +1,12 @@
 //! Conserved quantities of the whole system, logged every step to `diagnostics.csv` with
 //! columns `t,dt,e_kin,e_int,e_pot,e_tot,px[,py,pz],lz,step,rho_min,rho_max`.
-//! Sums run in a fixed order (by particle id), so the log is deterministic.
+//! Sums run in a fixed order (the world's table order, or snapshot rows by id), so the log is
+//! deterministic.
 
 use super::snapshot::Row;
+use crate::components::{Density, InternalEnergy, Mass, Position, Velocity};
 use crate::dim::Vector;
+use bevy_ecs::prelude::World;
 use std::fmt::Write;
 
 #[derive(Clone, Debug, PartialEq)]
@@ -25,7 +28,34 @@ pub struct Totals<V: Vector> {
 }
 
 impl<V: Vector> Totals<V> {
+    /// Totals over snapshot rows.
     pub fn of(rows: &[Row<V>], t: f64, dt: f64, step: u64) -> Self {
+        Self::sum(
+            rows.iter().map(|r| (r.m, r.x, r.v, r.u, r.rho)),
+            t,
+            dt,
+            step,
+        )
+    }
+
+    /// Totals over the particles of a world, in its (fixed) table order.
+    pub fn of_world(world: &mut World, t: f64, dt: f64, step: u64) -> Self {
+        let mut q = world.query::<(&Mass, &Position<V>, &Velocity<V>, &InternalEnergy, &Density)>();
+        Self::sum(
+            q.iter(world)
+                .map(|(m, x, v, u, rho)| (m.0, x.0, v.0, u.0, rho.0)),
+            t,
+            dt,
+            step,
+        )
+    }
+
+    fn sum(
+        particles: impl Iterator<Item = (f64, V, V, f64, f64)>,
+        t: f64,
+        dt: f64,
+        step: u64,
+    ) -> Self {
         let mut tot = Totals {
             t,
             dt,
@@ -41,17 +71,17 @@ impl<V: Vector> Totals<V> {
             rho_min: f64::INFINITY,
             rho_max: 0.0,
         };
-        for r in rows {
-            tot.mass += r.m;
-            tot.e_kin += 0.5 * r.m * r.v.norm2();
-            tot.e_int += r.m * r.u;
-            tot.momentum += r.v * r.m;
-            tot.momentum_scale += r.m * r.v.norm2().sqrt();
-            let l = r.m * V::cross_z(r.x, r.v);
+        for (m, x, v, u, rho) in particles {
+            tot.mass += m;
+            tot.e_kin += 0.5 * m * v.norm2();
+            tot.e_int += m * u;
+            tot.momentum += v * m;
+            tot.momentum_scale += m * v.norm2().sqrt();
+            let l = m * V::cross_z(x, v);
             tot.lz += l;
             tot.lz_scale += l.abs();
-            tot.rho_min = tot.rho_min.min(r.rho);
-            tot.rho_max = tot.rho_max.max(r.rho);
+            tot.rho_min = tot.rho_min.min(rho);
+            tot.rho_max = tot.rho_max.max(rho);
         }
         tot
     }
