@@ -3,25 +3,94 @@
 use super::schema::{Lattice, Region, Scenario, Shape};
 use crate::components::ParticleInit;
 use crate::dim::Vector;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
-/// Positions of a regular lattice filling a box: `min + (k + 1/2) spacing < max` per axis.
-fn regular_box<V: Vector>(min: &[f64], max: &[f64], spacing: f64) -> Vec<V> {
-    let counts: Vec<usize> = (0..V::D)
+/// Lattice sites per axis of a box: the `k` with `min + (k + 1/2) spacing < max`.
+fn counts(min: &[f64], max: &[f64], spacing: f64, d: usize) -> Vec<usize> {
+    (0..d)
         .map(|a| {
             let n = ((max[a] - min[a]) / spacing - 0.5).ceil();
             if n > 0.0 { n as usize } else { 0 }
         })
-        .collect();
-    let total: usize = counts.iter().product();
+        .collect()
+}
+
+/// Sites of a box lattice; `offset(index, axis)` is the site's position along `axis` in
+/// spacings, given the integer indices of the site.
+fn box_lattice<V: Vector>(
+    min: &[f64],
+    max: &[f64],
+    spacing: f64,
+    offset: impl Fn(&[usize; 3], usize) -> f64,
+) -> Vec<V> {
+    let n = counts(min, max, spacing, V::D);
+    let total: usize = n.iter().product();
     (0..total)
         .map(|mut k| {
-            V::from_fn(|a| {
-                let i = k % counts[a];
-                k /= counts[a];
-                min[a] + (i as f64 + 0.5) * spacing
-            })
+            let mut idx = [0usize; 3];
+            for (a, i) in idx.iter_mut().enumerate().take(V::D) {
+                *i = k % n[a];
+                k /= n[a];
+            }
+            V::from_fn(|a| min[a] + offset(&idx, a) * spacing)
         })
         .collect()
+}
+
+fn regular(idx: &[usize; 3], axis: usize) -> f64 {
+    idx[axis] as f64 + 0.5
+}
+
+/// Rows along x alternate between `1/4` and `3/4` of a spacing; in 3D alternate layers are
+/// also shifted in y. The last axis is a plain row index.
+fn staggered<const D: usize>(idx: &[usize; 3], axis: usize) -> f64 {
+    let shifted = match (D, axis) {
+        (1, _) => return regular(idx, axis),
+        (2, 0) => idx[1] % 2 == 1,
+        (3, 0) => (idx[1] + idx[2]) % 2 == 1,
+        (3, 1) => idx[2] % 2 == 1,
+        _ => return regular(idx, axis),
+    };
+    idx[axis] as f64 + if shifted { 0.75 } else { 0.25 }
+}
+
+fn staggered_box<V: Vector>(min: &[f64], max: &[f64], spacing: f64) -> Vec<V> {
+    match V::D {
+        1 => box_lattice::<V>(min, max, spacing, staggered::<1>),
+        2 => box_lattice::<V>(min, max, spacing, staggered::<2>),
+        _ => box_lattice::<V>(min, max, spacing, staggered::<3>),
+    }
+}
+
+/// Positions and the particle mass of a region.
+fn place<V: Vector>(r: &Region) -> (Vec<V>, f64) {
+    let Shape::Box { min, max } = &r.shape;
+    let dx = r.spacing;
+    let cell_mass = r.state.density * dx.powi(V::D as i32);
+    match r.lattice {
+        Lattice::Regular => (box_lattice::<V>(min, max, dx, regular), cell_mass),
+        Lattice::Staggered => (staggered_box::<V>(min, max, dx), cell_mass),
+        Lattice::StaggeredRandom { fraction, seed } => {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut x = staggered_box::<V>(min, max, dx);
+            for p in &mut x {
+                for a in 0..V::D {
+                    p.set(a, p.get(a) + fraction * dx * rng.random::<f64>());
+                }
+            }
+            (x, cell_mass)
+        }
+        Lattice::Random { seed } => {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let volume: f64 = (0..V::D).map(|a| max[a] - min[a]).product();
+            let n = (volume / dx.powi(V::D as i32)).round().max(1.0) as usize;
+            let x = (0..n)
+                .map(|_| V::from_fn(|a| min[a] + (max[a] - min[a]) * rng.random::<f64>()))
+                .collect();
+            (x, r.state.density * volume / n as f64)
+        }
+    }
 }
 
 /// The particles of one region, numbered from `first_id`.
@@ -31,11 +100,7 @@ pub fn region_particles<V: Vector>(
     eta: f64,
     first_id: u64,
 ) -> Vec<ParticleInit<V>> {
-    let Shape::Box { min, max } = &r.shape;
-    let positions = match r.lattice {
-        Lattice::Regular => regular_box::<V>(min, max, r.spacing),
-    };
-    let m = r.state.density * r.spacing.powi(V::D as i32);
+    let (positions, m) = place::<V>(r);
     let u = r.state.pressure / ((gamma - 1.0) * r.state.density);
     let v = V::from_fn(|a| r.state.velocity[a]);
     positions
@@ -96,6 +161,97 @@ mod tests {
         assert!(
             ps.iter()
                 .all(|p| p.x.x > 0.0 && p.x.x < 1.0 && p.x.y > 0.0 && p.x.y < 0.5)
+        );
+    }
+
+    fn with(lattice: Lattice) -> Region {
+        Region {
+            lattice,
+            ..region(vec![0.0, 0.0], vec![1.0, 1.0], 0.05)
+        }
+    }
+
+    #[test]
+    fn staggered_rows_alternate_by_half_a_spacing() {
+        let ps = region_particles::<DVec2>(&with(Lattice::Staggered), 1.4, 1.2, 0);
+        assert_eq!(ps.len(), 400);
+        let row = |y: f64| -> Vec<f64> {
+            let mut xs: Vec<f64> = ps
+                .iter()
+                .filter(|p| (p.x.y - y).abs() < 1e-9)
+                .map(|p| p.x.x)
+                .collect();
+            xs.sort_by(f64::total_cmp);
+            xs
+        };
+        let (r0, r1) = (row(0.025), row(0.075));
+        assert_eq!((r0.len(), r1.len()), (20, 20));
+        assert!((r0[0] - 0.0125).abs() < 1e-12 && (r1[0] - 0.0375).abs() < 1e-12);
+        assert!((r1[3] - r0[3] - 0.025).abs() < 1e-12);
+        assert!((ps[0].m - 2.0 * 0.0025).abs() < 1e-15);
+    }
+
+    #[test]
+    fn staggered_3d_shifts_alternate_rows_and_layers() {
+        let mut r = with(Lattice::Staggered);
+        r.shape = Shape::Box {
+            min: vec![0.0; 3],
+            max: vec![0.2; 3],
+        };
+        r.state.velocity = vec![0.0; 3];
+        let ps = region_particles::<glam::DVec3>(&r, 1.4, 1.2, 0);
+        assert_eq!(ps.len(), 64);
+        let first_x = |y: f64, z: f64| {
+            ps.iter()
+                .filter(|p| (p.x.y - y).abs() < 0.01 && (p.x.z - z).abs() < 1e-9)
+                .map(|p| p.x.x)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let dx = 0.05;
+        // Layer 0: rows at y = dx/4 and 5dx/4 start at x = dx/4 and 3dx/4.
+        assert!((first_x(0.25 * dx, 0.5 * dx) - 0.25 * dx).abs() < 1e-12);
+        assert!((first_x(1.25 * dx, 0.5 * dx) - 0.75 * dx).abs() < 1e-12);
+        // Layer 1 is shifted by half a spacing in x and in y.
+        assert!((first_x(0.75 * dx, 1.5 * dx) - 0.75 * dx).abs() < 1e-12);
+        assert!((first_x(1.75 * dx, 1.5 * dx) - 0.25 * dx).abs() < 1e-12);
+    }
+
+    #[test]
+    fn staggered_random_shifts_are_bounded_and_seeded() {
+        let lattice = Lattice::StaggeredRandom {
+            fraction: 0.25,
+            seed: 3,
+        };
+        let a = region_particles::<DVec2>(&with(lattice), 1.4, 1.2, 0);
+        let b = region_particles::<DVec2>(&with(lattice), 1.4, 1.2, 0);
+        let base = region_particles::<DVec2>(&with(Lattice::Staggered), 1.4, 1.2, 0);
+        let other = Lattice::StaggeredRandom {
+            fraction: 0.25,
+            seed: 4,
+        };
+        let c = region_particles::<DVec2>(&with(other), 1.4, 1.2, 0);
+        assert!(a.iter().zip(&b).all(|(p, q)| p.x == q.x));
+        assert!(a.iter().zip(&c).any(|(p, q)| p.x != q.x));
+        let mut largest: f64 = 0.0;
+        for (p, q) in a.iter().zip(&base) {
+            for axis in 0..2 {
+                let d = p.x[axis] - q.x[axis];
+                assert!((0.0..0.25 * 0.05).contains(&d));
+                largest = largest.max(d);
+            }
+        }
+        assert!(largest > 0.2 * 0.05);
+    }
+
+    #[test]
+    fn random_lattice_keeps_the_mean_density() {
+        let ps = region_particles::<DVec2>(&with(Lattice::Random { seed: 1 }), 1.4, 1.2, 0);
+        assert_eq!(ps.len(), 400);
+        let mass: f64 = ps.iter().map(|p| p.m).sum();
+        assert!((mass - 2.0).abs() < 1e-12);
+        assert!(
+            ps.iter()
+                .all(|p| (0.0..1.0).contains(&p.x.x) && (0.0..1.0).contains(&p.x.y))
         );
     }
 

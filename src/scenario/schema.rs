@@ -48,11 +48,35 @@ pub enum Shape {
     Box { min: Vec<f64>, max: Vec<f64> },
 }
 
+/// How a region's particles are placed. Every lattice has one particle per `spacing^D` of
+/// volume, so the particle mass is `rho * spacing^D` (for `Random`, `rho V / N`).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
 pub enum Lattice {
-    /// Particles at `min + (k + 1/2) spacing` along every axis.
+    /// Rows: particles at `min + (k + 1/2) spacing` along every axis (square / cubic).
     #[default]
     Regular,
+    /// The paper's "chessboard": rows along x at `(k + 1/4)` and `(k + 3/4)` spacings in
+    /// turn; in 3D each layer is such a plane and alternate layers are also shifted by half a
+    /// spacing in y (the body-centred analogue). Use an even number of rows across a periodic
+    /// axis, so the pattern closes on itself.
+    Staggered,
+    /// `Staggered`, then each coordinate of each particle shifted by a random amount from
+    /// `[0, fraction * spacing)` (the paper: 1/4), from a seeded generator.
+    StaggeredRandom {
+        #[serde(default = "default_fraction")]
+        fraction: f64,
+        #[serde(default)]
+        seed: u64,
+    },
+    /// `V / spacing^D` particles placed uniformly at random (seeded); noisy as `N^-1/2`.
+    Random {
+        #[serde(default)]
+        seed: u64,
+    },
+}
+
+fn default_fraction() -> f64 {
+    0.25
 }
 
 /// Uniform gas state of a region.
