@@ -66,6 +66,18 @@ impl<const D: usize> CubicSpline<D> {
         Self::C * Self::inv_h_pow(inv_h) * inv_h * dw(r * inv_h)
     }
 
+    /// `(W, dW/dh)` together, sharing the work.
+    #[inline(always)]
+    pub fn value_dh(r: f64, inv_h: f64) -> (f64, f64) {
+        let q = r * inv_h;
+        let a = (2.0 - q).max(0.0);
+        let b = (1.0 - q).max(0.0);
+        let w = 0.25 * a * a * a - b * b * b;
+        let dw = -0.75 * a * a + 3.0 * b * b;
+        let norm = Self::C * Self::inv_h_pow(inv_h);
+        (norm * w, -norm * inv_h * (D as f64 * w + q * dw))
+    }
+
     /// `dW/dh = -(D w(q) + q w'(q)) C_D / h^(D+1)`.
     #[inline(always)]
     pub fn dh(r: f64, inv_h: f64) -> f64 {
@@ -101,6 +113,16 @@ pub fn kernel_dr<V: Vector>(r: f64, inv_h: f64) -> f64 {
         1 => CubicSpline::<1>::dr(r, inv_h),
         2 => CubicSpline::<2>::dr(r, inv_h),
         _ => CubicSpline::<3>::dr(r, inv_h),
+    }
+}
+
+/// `(W, dW/dh)` for the dimension of `V`.
+#[inline(always)]
+pub fn kernel_value_dh<V: Vector>(r: f64, inv_h: f64) -> (f64, f64) {
+    match V::D {
+        1 => CubicSpline::<1>::value_dh(r, inv_h),
+        2 => CubicSpline::<2>::value_dh(r, inv_h),
+        _ => CubicSpline::<3>::value_dh(r, inv_h),
     }
 }
 
@@ -210,6 +232,9 @@ mod tests {
                 - CubicSpline::<2>::value(r, 1.0 / (h - eps)))
                 / (2.0 * eps);
             assert_relative_eq!(CubicSpline::<2>::dh(r, 1.0 / h), fd, max_relative = 1e-6);
+            let (w, dh) = CubicSpline::<2>::value_dh(r, 1.0 / h);
+            assert_eq!(w, CubicSpline::<2>::value(r, 1.0 / h));
+            assert_relative_eq!(dh, fd, max_relative = 1e-6);
         }
     }
 }

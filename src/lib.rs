@@ -22,6 +22,7 @@ pub mod run;
 pub mod scenario;
 pub mod schedule;
 pub mod tree;
+pub mod verify;
 
 #[path = "../systems/mod.rs"]
 pub mod systems;

@@ -22,6 +22,9 @@ pub struct Particles<V: Vector> {
     pub omega: Vec<f64>,
     pub p: Vec<f64>,
     pub c: Vec<f64>,
+    /// `div v` and `|curl v|`, from the density pass.
+    pub div_v: Vec<f64>,
+    pub curl_v: Vec<f64>,
     /// Balsara factor.
     pub f: Vec<f64>,
     pub acc: Vec<V>,
@@ -29,6 +32,8 @@ pub struct Particles<V: Vector> {
     pub vsig: Vec<f64>,
     /// `slot_of_row[k]`: the slot of the `k`-th particle in query order.
     pub slot_of_row: Vec<u32>,
+    /// Time of the last density evaluation.
+    pub evaluated_at: f64,
 }
 
 impl<V: Vector> Particles<V> {
@@ -65,6 +70,8 @@ impl<V: Vector> Particles<V> {
         for a in [
             &mut self.rho,
             &mut self.omega,
+            &mut self.div_v,
+            &mut self.curl_v,
             &mut self.p,
             &mut self.c,
             &mut self.du,

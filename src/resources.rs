@@ -51,7 +51,7 @@ impl Default for Settings {
         Settings {
             gamma: 1.4,
             eta: 1.2,
-            h_tolerance: 1e-6,
+            h_tolerance: 1e-4,
             neighbour_margin: 0.1,
             alpha: 1.0,
             beta: 0.5,

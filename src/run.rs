@@ -4,7 +4,6 @@
 use crate::components::spawn_particles;
 use crate::dim::{DVec1, Vector};
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
-use crate::exact::Riemann;
 use crate::io::atomic::write_atomic;
 use crate::io::diagnostics::{Drift, Totals};
 use crate::io::plot::{self, Panel};
@@ -12,9 +11,10 @@ use crate::io::snapshot::{self, Row};
 use crate::particles::Particles;
 use crate::plugin::Plugin;
 use crate::resources::{Health, NeighbourList, Settings, SimTime, SystemStat, Timings, Unphysical};
-use crate::scenario::{Boundary, Integrator, Scenario, SwitchKind, Verify, init};
+use crate::scenario::{Boundary, Integrator, Scenario, SwitchKind, init};
 use crate::schedule::{self, Derivatives, Step};
 use crate::tree::Tree;
+use crate::verify::{Check, VerifyReport};
 use bevy_ecs::prelude::World;
 use glam::{DVec2, DVec3};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -37,24 +37,6 @@ pub struct RunOptions {
     /// Output folder; `None` writes nothing.
     pub out: Option<PathBuf>,
     pub progress: ProgressMode,
-}
-
-/// L1 errors, `mean |numerical - exact|` over the particles in the interval.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct L1 {
-    pub rho: f64,
-    pub v: f64,
-    pub p: f64,
-    pub u: f64,
-}
-
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct VerifyReport {
-    pub solution: &'static str,
-    pub interval: (f64, f64),
-    pub particles: usize,
-    #[serde(rename = "L1")]
-    pub l1: L1,
 }
 
 /// What a finished (or stopped) run measured.
@@ -164,6 +146,25 @@ impl Report {
                 v.l1.u
             )
             .unwrap();
+            if let Some(h) = &v.head {
+                writeln!(
+                    s,
+                    "  rarefaction head (density {:.0}% down) at x = {:.4}, exact {:.4} (kink at {:.4})",
+                    h.drop * 100.0,
+                    h.measured,
+                    h.exact,
+                    h.exact_kink
+                )
+                .unwrap();
+            }
+            if let Some(spread) = v.y_spread {
+                writeln!(
+                    s,
+                    "  density spread across y in the flat band: {:.3}%",
+                    spread * 100.0
+                )
+                .unwrap();
+            }
         }
         s
     }
@@ -229,14 +230,6 @@ fn axis(b: Boundary) -> AxisBoundary {
         Boundary::Periodic { min, max } => AxisBoundary::Periodic { min, max },
         Boundary::Wall { min, max } => AxisBoundary::Wall { min, max },
     }
-}
-
-/// The exact Riemann solution a run is measured against.
-#[derive(Copy, Clone, Debug)]
-struct RiemannCheck {
-    solution: Riemann,
-    x0: f64,
-    interval: (f64, f64),
 }
 
 /// A world built from a scenario, ready to step.
@@ -311,7 +304,8 @@ impl<V: Vector> Simulation<V> {
     fn run_in_pool(&mut self, opts: &RunOptions) -> Result<Report, RunError> {
         let wall = Instant::now();
         let out = opts.out.as_deref();
-        let riemann = self.riemann()?;
+        let check = Check::of(&self.scenario)
+            .map_err(|e| RunError::Setup(format!("{}: {e}", self.scenario.name)))?;
         if let Some(dir) = out {
             let text = format!(
                 "// resolved by nebula {}\n{}\n",
@@ -362,7 +356,7 @@ impl<V: Vector> Simulation<V> {
         }
         progress.finish();
 
-        let verify = riemann.map(|c| verify_riemann(&c.solution, c.x0, c.interval, &rows, end));
+        let verify = check.map(|c| c.measure(&rows, end));
         let report = Report {
             name: self.scenario.name.clone(),
             dimension: V::D,
@@ -385,38 +379,13 @@ impl<V: Vector> Simulation<V> {
             let json = serde_json::to_string_pretty(&report.summary_json()).expect("plain data");
             write(&dir.join("summary.json"), json.as_bytes())?;
             if self.scenario.outputs.profile_plot && report.failure.is_none() {
-                self.plot(&dir.join("profiles.png"), &rows, riemann)?;
+                self.plot(&dir.join("profiles.png"), &rows, check)?;
             }
         }
         if report.failure.is_some() {
             return Err(RunError::Unphysical(Box::new(report)));
         }
         Ok(report)
-    }
-
-    fn riemann(&self) -> Result<Option<RiemannCheck>, RunError> {
-        match &self.scenario.verify {
-            None => Ok(None),
-            Some(Verify::Riemann {
-                left,
-                right,
-                x0,
-                interval,
-            }) => Riemann::new(*left, *right, self.scenario.gamma)
-                .map(|solution| {
-                    Some(RiemannCheck {
-                        solution,
-                        x0: *x0,
-                        interval: *interval,
-                    })
-                })
-                .map_err(|_| {
-                    RunError::Setup(format!(
-                        "{}: verify: the Riemann states generate a vacuum, which the exact solver does not cover",
-                        self.scenario.name
-                    ))
-                }),
-        }
     }
 
     fn snapshot(
@@ -437,25 +406,20 @@ impl<V: Vector> Simulation<V> {
         Ok(())
     }
 
-    fn plot(
-        &self,
-        path: &Path,
-        rows: &[Row<V>],
-        riemann: Option<RiemannCheck>,
-    ) -> Result<(), RunError> {
+    fn plot(&self, path: &Path, rows: &[Row<V>], check: Option<Check>) -> Result<(), RunError> {
         let t = self.time().t;
         let xs = rows.iter().map(|r| r.x.get(0));
-        let (lo, hi) = match riemann {
+        let (lo, hi) = match check {
             Some(c) => c.interval,
             None => xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
                 (a.min(x), b.max(x))
             }),
         };
-        let exact: Vec<(f64, [f64; 4])> = match riemann {
+        let exact: Vec<(f64, [f64; 4])> = match check {
             Some(c) => (0..=2000)
                 .map(|k| {
                     let x = lo + (hi - lo) * k as f64 / 2000.0;
-                    let s = c.solution.at(x, c.x0, t);
+                    let s = c.exact.at(x, t);
                     let u = s.pressure / ((self.scenario.gamma - 1.0) * s.density);
                     (x, [s.density, u, s.pressure, s.velocity])
                 })
@@ -494,48 +458,6 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
         path: path.to_path_buf(),
         error: e.to_string(),
     })
-}
-
-/// L1 errors of a 1D run against the exact Riemann solution on `interval`.
-pub fn verify_riemann<V: Vector>(
-    r: &Riemann,
-    x0: f64,
-    interval: (f64, f64),
-    rows: &[Row<V>],
-    t: f64,
-) -> VerifyReport {
-    let mut sum = L1 {
-        rho: 0.0,
-        v: 0.0,
-        p: 0.0,
-        u: 0.0,
-    };
-    let mut n = 0usize;
-    for row in rows {
-        let x = row.x.get(0);
-        if x < interval.0 || x > interval.1 {
-            continue;
-        }
-        let e = r.at(x, x0, t);
-        let u = e.pressure / ((r.gamma - 1.0) * e.density);
-        sum.rho += (row.rho - e.density).abs();
-        sum.v += (row.v.get(0) - e.velocity).abs();
-        sum.p += (row.p - e.pressure).abs();
-        sum.u += (row.u - u).abs();
-        n += 1;
-    }
-    let k = 1.0 / n.max(1) as f64;
-    VerifyReport {
-        solution: "exact Riemann solution",
-        interval,
-        particles: n,
-        l1: L1 {
-            rho: sum.rho * k,
-            v: sum.v * k,
-            p: sum.p * k,
-            u: sum.u * k,
-        },
-    }
 }
 
 struct Progress {

@@ -33,14 +33,21 @@ impl<V: Vector> Node<V> {
     /// Squared distance from `q` to the node's box (0 inside).
     #[inline(always)]
     fn dist2(&self, q: V) -> f64 {
-        let mut d2 = 0.0;
-        for axis in 0..V::D {
-            let x = q.get(axis);
-            let d = (self.lo.get(axis) - x).max(x - self.hi.get(axis)).max(0.0);
-            d2 += d * d;
-        }
-        d2
+        box_dist2(q, q, self.lo, self.hi)
     }
+}
+
+/// Squared distance between the boxes `[a_lo, a_hi]` and `[b_lo, b_hi]` (0 if they overlap).
+#[inline(always)]
+pub fn box_dist2<V: Vector>(a_lo: V, a_hi: V, b_lo: V, b_hi: V) -> f64 {
+    let mut d2 = 0.0;
+    for axis in 0..V::D {
+        let d = (b_lo.get(axis) - a_hi.get(axis))
+            .max(a_lo.get(axis) - b_hi.get(axis))
+            .max(0.0);
+        d2 += d * d;
+    }
+    d2
 }
 
 /// The tree over particles in tree order (node 0 is the root; children follow parents).
@@ -127,7 +134,9 @@ impl<V: Vector> Tree<V> {
             }
             _ => (0..x.len() as u32).map(|i| (keys[i as usize], i)).collect(),
         };
-        pairs.par_sort_by_key(|p| p.0);
+        // Sequential: the stable sort finds the runs of nearly sorted input in linear time,
+        // which the parallel merge sort does not.
+        pairs.sort_by_key(|p| p.0);
         pairs.into_iter().map(|(k, i)| (i, k)).unzip()
     }
 
@@ -196,6 +205,46 @@ impl<V: Vector> Tree<V> {
                     .max(self.nodes[n.right as usize].hmax)
             };
             self.nodes[k].hmax = hmax;
+        }
+    }
+
+    /// Call `found(j)` for every particle `j` within `max(radius, scale * h_j)` of the box
+    /// `[lo, hi]`, in a fixed order: all that a particle inside the box may need.
+    #[allow(clippy::too_many_arguments)]
+    pub fn walk_box(
+        &self,
+        x: &[V],
+        h: &[f64],
+        lo: V,
+        hi: V,
+        radius: f64,
+        scale: f64,
+        mut found: impl FnMut(usize),
+    ) {
+        if self.nodes.is_empty() {
+            return;
+        }
+        let mut stack = [0u32; 128];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let node = &self.nodes[stack[top] as usize];
+            let reach = radius.max(scale * node.hmax);
+            if box_dist2(lo, hi, node.lo, node.hi) >= reach * reach {
+                continue;
+            }
+            if node.is_leaf() {
+                for j in node.start as usize..node.end as usize {
+                    let rj = radius.max(scale * h[j]);
+                    if box_dist2(lo, hi, x[j], x[j]) < rj * rj {
+                        found(j);
+                    }
+                }
+            } else {
+                stack[top] = node.right;
+                stack[top + 1] = node.left;
+                top += 2;
+            }
         }
     }
 

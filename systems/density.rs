@@ -6,24 +6,28 @@
 //! solved per particle by Newton-Raphson on `F(h) = rho(h) - m_i (eta / h)^D` to the relative
 //! tolerance `h_tolerance`, starting from the previous `h`. The density is the sum at the
 //! returned `h`, and with it the grad-h factor `Omega_i = 1 + h_i / (D rho_i) sum_j m_j dW_ij/dh_i`
-//! (Springel & Hernquist 2002) that the force loop needs. `h` may change by at most a factor 2 per evaluation. A particle whose `h`
+//! (Springel & Hernquist 2002) that the force loop needs. With the Balsara switch on, the same
+//! neighbour pass also gives the velocity derivatives at the returned `h` (as SWIFT's density
+//! loop does), `div v_i = -1/rho_i sum_j m_j v_ij . grad_i W(r_ij, h_i)` and
+//! `curl v_i = -1/rho_i sum_j m_j v_ij x grad_i W(r_ij, h_i)` (zero in 1D). `h` may change by at most a factor 2 per evaluation. A particle whose `h`
 //! outgrows its neighbour list gathers afresh from the tree, and the lists are then rebuilt for
 //! everyone so that the force loop sees every pair.
 //!
 //! Reads: `Particles` (`x, m, h`), `NeighbourList`, `Tree`, `Domain`, `Settings`, `SimTime`.
-//! Writes: `Particles` (`h, rho, omega`), `Density`, `SmoothingLength`, `NeighbourList` and `Tree`
+//! Writes: `Particles` (`h, rho, omega, div_v, curl_v`), `Density`, `SmoothingLength`, `NeighbourList` and `Tree`
 //! (`hmax`) when a list was outgrown, `Health` on a non-finite or non-positive density.
 
 use crate::components::{Density, SmoothingLength};
 use crate::dim::Vector;
 use crate::domain::Domain;
-use crate::kernel::{SUPPORT, kernel_dh, kernel_value};
+use crate::kernel::{SUPPORT, grad, kernel_value_dh};
 use crate::pairs::{PairContext, par_map_with};
 use crate::particles::Particles;
 use crate::resources::{Health, NeighbourList, Settings, SimTime, Timings, Unphysical};
 use crate::systems::neighbours;
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
+use glam::DVec3;
 use std::time::Instant;
 
 pub const NAME: &str = "density";
@@ -36,6 +40,8 @@ struct Solved {
     h: f64,
     rho: f64,
     omega: f64,
+    div_v: f64,
+    curl_v: f64,
     outgrew_list: bool,
 }
 
@@ -58,16 +64,20 @@ pub fn density<V: Vector>(
             neighbours: &list,
             domain: &domain,
         };
+        let since = time.t - particles.evaluated_at;
         par_map_with(particles.len(), Vec::new, |pairs, i| {
-            solve(i, &ctx, &tree, &settings, pairs)
+            solve(i, &ctx, &tree, &settings, since, pairs)
         })
     };
 
     let p = &mut *particles;
+    p.evaluated_at = time.t;
     for (i, s) in solved.iter().enumerate() {
         p.h[i] = s.h;
         p.rho[i] = s.rho;
         p.omega[i] = s.omega;
+        p.div_v[i] = s.div_v;
+        p.curl_v[i] = s.curl_v;
         if !(s.rho.is_finite() && s.rho > 0.0 && s.h.is_finite()) {
             health.fail(Unphysical {
                 system: NAME,
@@ -98,7 +108,7 @@ fn gather<V: Vector>(
     tree: &Tree<V>,
     h: f64,
     margin: f64,
-    out: &mut Vec<(f64, f64)>,
+    out: &mut Vec<Near<V>>,
 ) {
     out.clear();
     let p = ctx.particles;
@@ -108,22 +118,51 @@ fn gather<V: Vector>(
     for &(q, image) in &points {
         tree.walk(&p.x, &p.h, q, 0.0, radius, 0.0, |j| {
             if j != i || image != 0 {
-                let r = ctx.domain.separation(p.x[i], p.x[j], image).norm2().sqrt();
-                out.push((r, p.m[j]));
+                let dx = ctx.domain.separation(p.x[i], p.x[j], image);
+                let dv = p.v[i] - ctx.domain.image_velocity(p.v[j], image);
+                out.push(Near {
+                    r: dx.norm2().sqrt(),
+                    m: p.m[j],
+                    dx,
+                    dv,
+                });
             }
         });
     }
 }
 
-fn sums<V: Vector>(m_i: f64, pairs: &[(f64, f64)], h: f64) -> (f64, f64) {
+/// A neighbour as the iteration needs it.
+#[derive(Copy, Clone, Debug)]
+pub struct Near<V: Vector> {
+    r: f64,
+    m: f64,
+    dx: V,
+    dv: V,
+}
+
+fn sums<V: Vector>(m_i: f64, pairs: &[Near<V>], h: f64) -> (f64, f64) {
     let inv_h = 1.0 / h;
-    let mut rho = m_i * kernel_value::<V>(0.0, inv_h);
-    let mut drho = m_i * kernel_dh::<V>(0.0, inv_h);
-    for &(r, m) in pairs {
-        rho += m * kernel_value::<V>(r, inv_h);
-        drho += m * kernel_dh::<V>(r, inv_h);
+    let (w0, dh0) = kernel_value_dh::<V>(0.0, inv_h);
+    let (mut rho, mut drho) = (m_i * w0, m_i * dh0);
+    for n in pairs {
+        let (w, dh) = kernel_value_dh::<V>(n.r, inv_h);
+        rho += n.m * w;
+        drho += n.m * dh;
     }
     (rho, drho)
+}
+
+/// `(div v, |curl v|)` at `h`: `-1/rho sum_j m_j v_ij . grad W(r_ij, h)` and the same with `x`.
+fn velocity_derivatives<V: Vector>(pairs: &[Near<V>], h: f64, rho: f64) -> (f64, f64) {
+    let inv_h = 1.0 / h;
+    let mut div = 0.0;
+    let mut curl = DVec3::ZERO;
+    for n in pairs {
+        let g = grad(n.dx, n.r, inv_h);
+        div -= n.m * n.dv.dot(g);
+        curl -= V::cross3(n.dv, g) * n.m;
+    }
+    (div / rho, curl.length() / rho)
 }
 
 fn solve<V: Vector>(
@@ -131,7 +170,8 @@ fn solve<V: Vector>(
     ctx: &PairContext<V>,
     tree: &Tree<V>,
     settings: &Settings,
-    pairs: &mut Vec<(f64, f64)>,
+    since: f64,
+    pairs: &mut Vec<Near<V>>,
 ) -> Solved {
     let p = ctx.particles;
     let d = V::D as i32;
@@ -139,13 +179,23 @@ fn solve<V: Vector>(
     let eta_d = settings.eta.powi(d);
     let h0 = p.h[i];
     let margin = settings.neighbour_margin;
+    // Start from h advanced by the continuity equation, dh/dt = h div v / D, with the
+    // divergence of the last evaluation: most particles then converge in one pass.
+    let guess = h0 * (1.0 + since * p.div_v[i] / d as f64).clamp(0.8, 1.25);
 
     pairs.clear();
-    ctx.for_each_pair(i, |pair| pairs.push((pair.r, p.m[pair.j])));
+    ctx.for_each_pair(i, |pair| {
+        pairs.push(Near {
+            r: pair.r,
+            m: p.m[pair.j],
+            dx: pair.dx,
+            dv: pair.dv,
+        })
+    });
     let mut reach = ctx.neighbours.reach_h[i];
     let mut outgrew_list = false;
 
-    let mut h = h0;
+    let mut h = guess;
     for iteration in 1.. {
         if h > reach {
             gather(i, ctx, tree, h, margin, pairs);
@@ -164,10 +214,17 @@ fn solve<V: Vector>(
         // (closer by less than the tolerance) at the price of another pass.
         if (next - h).abs() <= settings.h_tolerance * h || next == h || iteration == MAX_ITERATIONS
         {
+            let (div_v, curl_v) = if settings.balsara {
+                velocity_derivatives(pairs, h, rho)
+            } else {
+                (0.0, 0.0)
+            };
             return Solved {
                 h,
                 rho,
                 omega: 1.0 + h / (d as f64 * rho) * drho,
+                div_v,
+                curl_v,
                 outgrew_list,
             };
         }
@@ -181,6 +238,7 @@ mod tests {
     use super::*;
     use crate::dim::DVec1;
     use crate::domain::AxisBoundary;
+    use crate::kernel::kernel_value;
     use crate::systems::testing::{lattice_1d, lattice_2d, world_with};
     use crate::systems::tree_rebuild::tree_rebuild;
     use glam::DVec2;
@@ -205,7 +263,13 @@ mod tests {
         for i in 0..p.len() {
             assert!((p.rho[i] / 2.5 - 1.0).abs() < 1e-3, "rho = {}", p.rho[i]);
             let h_expect = eta * (p.m[i] / p.rho[i]).sqrt();
-            assert!((p.h[i] / h_expect - 1.0).abs() < 1e-5);
+            // The iteration stops on a Newton step below the tolerance: h is within about that
+            // step of eta (m/rho)^(1/D).
+            assert!(
+                (p.h[i] / h_expect - 1.0).abs() < 2.0 * Settings::default().h_tolerance,
+                "{i}: {} vs {h_expect}",
+                p.h[i]
+            );
         }
         assert_eq!(world.resource::<Timings>().calls(NAME), 1);
     }
@@ -226,7 +290,13 @@ mod tests {
                 .sum();
             assert!((p.rho[i] - brute).abs() < 1e-12 * brute);
             let h_expect = 1.2 * p.m[i] / p.rho[i];
-            assert!((p.h[i] / h_expect - 1.0).abs() < 1e-5);
+            // The iteration stops on a Newton step below the tolerance: h is within about that
+            // step of eta (m/rho)^(1/D).
+            assert!(
+                (p.h[i] / h_expect - 1.0).abs() < 2.0 * Settings::default().h_tolerance,
+                "{i}: {} vs {h_expect}",
+                p.h[i]
+            );
         }
     }
 

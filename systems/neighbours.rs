@@ -46,9 +46,10 @@ pub fn neighbours<V: Vector>(
 /// Build the lists for the current `h` (the tree's `hmax` must be up to date).
 ///
 /// One walk per tree leaf collects the candidates of all its particles (everything within
-/// the leaf's half-diagonal plus the reach), and each particle then keeps the candidates that
-/// pass the exact test on the same separation the pair loops use, so that the lists are
-/// exactly symmetric.
+/// the leaf's half-diagonal plus the reach), each resolved once to the image position nearest
+/// the leaf, and each particle then keeps the candidates within its reach. A pair at the very
+/// edge of the reach may round differently from its two ends; that cannot matter, since the
+/// kernel vanishes there (`2 (1 + margin) h >= 2h`).
 pub fn build<V: Vector>(
     particles: &Particles<V>,
     tree: &Tree<V>,
@@ -69,16 +70,19 @@ pub fn build<V: Vector>(
             let mut entries = Vec::new();
             let mut points = Vec::new();
             let mut candidates = Vec::new();
+            let mut resolved: Vec<(u32, V, f64)> = Vec::new();
             for &leaf in chunk {
                 let node = &tree.nodes[leaf];
                 let centre = (node.lo + node.hi) * 0.5;
-                // Rounding slack, so the candidates are a superset of what the exact test keeps.
-                let pad = 0.5 * (node.hi - node.lo).norm2().sqrt() * (1.0 + 1e-9) + 1e-300;
-                let reach = scale * node.hmax;
+                let half = (node.hi - node.lo) * 0.5;
+                // Rounding slack, so the candidates are a superset of what the test keeps.
+                let reach = scale * node.hmax * (1.0 + 1e-9);
+                let pad = half.norm2().sqrt();
                 domain.query_points(centre, pad + reach.max(scale * hmax), &mut points);
                 candidates.clear();
                 for &(q, image) in &points {
-                    tree.walk(x, h, q, pad, reach, scale, |j| {
+                    // The image of the leaf's box: shifted or mirrored, it keeps its extent.
+                    tree.walk_box(x, h, q - half, q + half, reach, scale, |j| {
                         candidates.push(encode(j, image))
                     });
                 }
@@ -86,16 +90,19 @@ pub fn build<V: Vector>(
                     candidates.sort_unstable();
                     candidates.dedup();
                 }
+                resolved.clear();
+                resolved.extend(candidates.iter().map(|&c| {
+                    let (j, image) = decode(c);
+                    let xj = centre - domain.separation(centre, x[j], image);
+                    (c, xj, scale * h[j])
+                }));
                 for i in node.start as usize..node.end as usize {
                     let before = entries.len();
-                    let ri = scale * h[i];
-                    for &c in &candidates {
-                        let (j, image) = decode(c);
-                        if j == i && image == 0 {
-                            continue;
-                        }
-                        let r = ri.max(scale * h[j]);
-                        if domain.separation(x[i], x[j], image).norm2() < r * r {
+                    let (xi, ri) = (x[i], scale * h[i]);
+                    let own = encode(i, 0);
+                    for &(c, xj, rj) in &resolved {
+                        let r = ri.max(rj);
+                        if (xi - xj).norm2() < r * r && c != own {
                             entries.push(c);
                         }
                     }

@@ -3,7 +3,8 @@
 //!
 //! Reads: `ParticleId, Position, Velocity, Mass, InternalEnergy, SmoothingLength` (the `h`
 //! of the previous evaluation is the starting guess of the density iteration), `Settings`.
-//! Writes: `Particles` (all gathered arrays, `slot_of_row`), `Tree` (nodes, `hmax`).
+//! Writes: `Particles` (all gathered arrays, `slot_of_row`, and `div_v` carried over to the new
+//! layout), `Tree` (nodes, `hmax`).
 
 use crate::components::{InternalEnergy, Mass, ParticleId, Position, SmoothingLength, Velocity};
 use crate::dim::Vector;
@@ -45,6 +46,16 @@ pub fn tree_rebuild<V: Vector>(
         row_of_slot
     });
     let (order, keys) = Tree::sort_order(&raw_x, previous.as_deref());
+    // The last velocity divergence follows its particle into the new layout: the density
+    // iteration starts from it.
+    let div_v: Vec<f64> = if previous.is_some() && p.div_v.len() == rows.len() {
+        order
+            .iter()
+            .map(|&row| p.div_v[p.slot_of_row[row as usize] as usize])
+            .collect()
+    } else {
+        vec![0.0; rows.len()]
+    };
 
     p.slot_of_row.resize(rows.len(), 0);
     p.entity.clear();
@@ -66,6 +77,7 @@ pub fn tree_rebuild<V: Vector>(
         p.h.push(h.0);
     }
     p.resize_derived();
+    p.div_v = div_v;
 
     tree.leaf_size = settings.leaf_size;
     tree.build(&p.x, &keys);

@@ -1,63 +1,39 @@
-//! Balsara switch: `f_i = |div v|_i / (|div v|_i + |curl v|_i + 0.0001 c_i / h_i)` with
+//! Balsara switch: `f_i = |div v|_i / (|div v|_i + |curl v|_i + 0.0001 c_i / h_i)`, from the
+//! velocity derivatives the density pass computed (the curl vanishes identically in 1D).
+//! Runs only when the scenario asks for the switch; otherwise `f_i = 1`.
 //!
-//! `div v_i = -1/rho_i sum_j m_j (v_i - v_j) . grad_i W(r_ij, h_i)`,
-//! `curl v_i = -1/rho_i sum_j m_j (v_i - v_j) x grad_i W(r_ij, h_i)`
-//!
-//! (the curl vanishes identically in 1D). Runs only when the scenario asks for the switch;
-//! otherwise `f_i = 1`.
-//!
-//! Reads: `Particles` (`x, v, m, h, rho, c`), `NeighbourList`, `Domain`.
-//! Writes: `Particles` (`f`), `SwitchFactor`.
+//! Reads: `Particles` (`div_v, curl_v, c, h`). Writes: `Particles` (`f`), `SwitchFactor`.
 
 use crate::components::SwitchFactor;
 use crate::dim::Vector;
-use crate::domain::Domain;
-use crate::kernel::grad;
-use crate::pairs::{PairContext, par_map};
+use crate::pairs::par_map;
 use crate::particles::Particles;
-use crate::resources::{NeighbourList, Timings};
+use crate::resources::Timings;
 use bevy_ecs::prelude::*;
-use glam::DVec3;
 use std::time::Instant;
 
 pub const NAME: &str = "viscosity_switch";
 
-/// `(div v, |curl v|)` of slot `i`.
-pub fn div_curl<V: Vector>(ctx: &PairContext<V>, i: usize) -> (f64, f64) {
-    let p = ctx.particles;
-    let inv_h = 1.0 / p.h[i];
-    let mut div = 0.0;
-    let mut curl = DVec3::ZERO;
-    ctx.for_each_pair(i, |pair| {
-        let g = grad(pair.dx, pair.r, inv_h);
-        let m = p.m[pair.j];
-        div -= m * pair.dv.dot(g);
-        curl -= V::cross3(pair.dv, g) * m;
-    });
-    (div / p.rho[i], curl.length() / p.rho[i])
+/// The Balsara factor of one particle.
+pub fn balsara(div_v: f64, curl_v: f64, c: f64, h: f64) -> f64 {
+    let denom = div_v.abs() + curl_v + 1e-4 * c / h;
+    if denom > 0.0 {
+        div_v.abs() / denom
+    } else {
+        1.0
+    }
 }
 
 pub fn viscosity_switch<V: Vector>(
     mut query: Query<(Entity, &mut SwitchFactor)>,
     mut particles: ResMut<Particles<V>>,
-    list: Res<NeighbourList>,
-    domain: Res<Domain<V>>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let f = {
-        let ctx = PairContext {
-            particles: &particles,
-            neighbours: &list,
-            domain: &domain,
-        };
-        par_map(particles.len(), |i| {
-            let (div, curl) = div_curl(&ctx, i);
-            let floor = 1e-4 * ctx.particles.c[i] / ctx.particles.h[i];
-            let denom = div.abs() + curl + floor;
-            if denom > 0.0 { div.abs() / denom } else { 1.0 }
-        })
-    };
+    let p = &*particles;
+    let f = par_map(p.len(), |i| {
+        balsara(p.div_v[i], p.curl_v[i], p.c[i], p.h[i])
+    });
     particles.f = f;
     let p = &*particles;
     p.for_each_row(query.iter_mut(), |slot, mut s| s.0 = p.f[slot]);
@@ -67,13 +43,14 @@ pub fn viscosity_switch<V: Vector>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::domain::AxisBoundary;
+    use crate::domain::{AxisBoundary, Domain};
     use crate::systems::testing::{lattice_2d, world_with};
     use crate::systems::{
         density::density, eos::eos, neighbours::neighbours, tree_rebuild::tree_rebuild,
     };
     use glam::DVec2;
 
+    /// `(f, div v, |curl v|)` of the particle nearest the centre of a 30 x 30 lattice.
     fn switch_in_centre(vel: impl Fn(DVec2) -> DVec2) -> (f64, f64, f64) {
         let n = 30;
         let init = lattice_2d(n, 1.0 / n as f64, 1.0, 1.0, vel);
@@ -91,13 +68,6 @@ mod tests {
         );
         schedule.run(&mut world);
         let p = world.resource::<Particles<DVec2>>();
-        let list = world.resource::<NeighbourList>();
-        let domain = world.resource::<Domain<DVec2>>();
-        let ctx = PairContext {
-            particles: p,
-            neighbours: list,
-            domain,
-        };
         let centre = (0..p.len())
             .min_by(|&a, &b| {
                 let da = (p.x[a] - DVec2::splat(0.5)).length();
@@ -105,8 +75,7 @@ mod tests {
                 da.total_cmp(&db)
             })
             .unwrap();
-        let (div, curl) = div_curl(&ctx, centre);
-        (p.f[centre], div, curl)
+        (p.f[centre], p.div_v[centre], p.curl_v[centre])
     }
 
     #[test]
@@ -127,5 +96,12 @@ mod tests {
         assert!(f > 0.999, "f = {f}");
         assert!((div + 2.0).abs() < 2e-2, "div = {div}");
         assert!(curl < 1e-8);
+    }
+
+    #[test]
+    fn factor_limits() {
+        assert_eq!(balsara(0.0, 0.0, 0.0, 1.0), 1.0);
+        assert_eq!(balsara(-2.0, 0.0, 0.0, 1.0), 1.0);
+        assert!((balsara(1.0, 1.0, 0.0, 1.0) - 0.5).abs() < 1e-15);
     }
 }

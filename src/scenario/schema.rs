@@ -135,7 +135,7 @@ impl Default for Hydro {
         Hydro {
             kernel: KernelKind::CubicSpline,
             eta: 1.2,
-            h_tolerance: 1e-6,
+            h_tolerance: 1e-4,
             neighbour_margin: 0.1,
             grad_h: true,
             viscosity: Viscosity::default(),
@@ -246,6 +246,23 @@ pub enum Verify {
         x0: f64,
         interval: (f64, f64),
     },
+    /// Gas `(density, pressure)` at rest for `x < edge`, vacuum beyond: the centred
+    /// rarefaction. Errors of the y-averaged profile (in `bins` bins) on `interval`, the head
+    /// position, and the spread across y of the density in the band `flat`.
+    VacuumFan {
+        density: f64,
+        pressure: f64,
+        edge: f64,
+        interval: (f64, f64),
+        #[serde(default = "default_bins")]
+        bins: usize,
+        #[serde(default)]
+        flat: Option<(f64, f64)>,
+    },
+}
+
+fn default_bins() -> usize {
+    200
 }
 
 /// A 1D primitive state `(rho, v, p)`.

@@ -128,42 +128,75 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             });
         }
     }
-    if let Some(Verify::Riemann {
-        left,
-        right,
-        interval,
-        ..
-    }) = &s.verify
-    {
-        let vpath = root.field("verify");
-        if dim != 1 {
-            out.push(Problem {
-                path: vpath.clone(),
-                message: "a Riemann verification needs dimension 1".into(),
-            });
+    let vpath = root.field("verify");
+    match &s.verify {
+        None => {}
+        Some(Verify::Riemann {
+            left,
+            right,
+            interval,
+            ..
+        }) => {
+            if dim != 1 {
+                out.push(Problem {
+                    path: vpath.clone(),
+                    message: "a Riemann verification needs dimension 1".into(),
+                });
+            }
+            for (side, st) in [("left", left), ("right", right)] {
+                positive(
+                    &mut out,
+                    vpath.field(side).field("density"),
+                    "density",
+                    st.density,
+                );
+                non_negative(
+                    &mut out,
+                    vpath.field(side).field("pressure"),
+                    "pressure",
+                    st.pressure,
+                );
+            }
+            ordered(&mut out, vpath.field("interval"), "interval", *interval);
         }
-        for (side, st) in [("left", left), ("right", right)] {
-            positive(
-                &mut out,
-                vpath.field(side).field("density"),
-                "density",
-                st.density,
-            );
-            non_negative(
-                &mut out,
-                vpath.field(side).field("pressure"),
-                "pressure",
-                st.pressure,
-            );
-        }
-        if interval.0.partial_cmp(&interval.1) != Some(std::cmp::Ordering::Less) {
-            out.push(Problem {
-                path: vpath.field("interval"),
-                message: format!("interval must have min < max, got {interval:?}"),
-            });
+        Some(Verify::VacuumFan {
+            density,
+            pressure,
+            interval,
+            bins,
+            flat,
+            ..
+        }) => {
+            positive(&mut out, vpath.field("density"), "density", *density);
+            positive(&mut out, vpath.field("pressure"), "pressure", *pressure);
+            ordered(&mut out, vpath.field("interval"), "interval", *interval);
+            if let Some(band) = flat {
+                ordered(&mut out, vpath.field("flat"), "flat", *band);
+            }
+            if *bins == 0 {
+                out.push(Problem {
+                    path: vpath.field("bins"),
+                    message: "bins must be at least 1".into(),
+                });
+            }
         }
     }
+    if s.outputs.profile_plot && dim != 1 {
+        out.push(Problem {
+            path: root.field("outputs").field("profile_plot"),
+            message: "profile plots are drawn for dimension 1 only".into(),
+        });
+    }
     out
+}
+
+fn ordered(out: &mut Vec<Problem>, path: Path, what: &str, (lo, hi): (f64, f64)) {
+    if !below(lo, hi) {
+        out.push(Problem {
+            path,
+            message: format!("{what} must have min < max, got ({lo}, {hi})"),
+        });
+    }
 }
 
 fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
