@@ -185,8 +185,8 @@ impl Check {
         for r in rows {
             let b = (((r.x.get(0) - lo) / width) as usize).min(n - 1);
             let q = [r.rho, r.v.get(0), r.p, r.u];
-            for k in 0..4 {
-                acc[b].0[k] += q[k];
+            for (sum, value) in acc[b].0.iter_mut().zip(q) {
+                *sum += value;
             }
             acc[b].1 += 1;
         }
