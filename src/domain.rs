@@ -34,6 +34,8 @@ pub struct Domain<V: Vector> {
     axes: [AxisBoundary; 3],
     any_periodic: bool,
     any_wall: bool,
+    /// Period of each axis, 0 where not periodic.
+    periods: [f64; 3],
     _dim: std::marker::PhantomData<V>,
 }
 
@@ -58,6 +60,10 @@ impl<V: Vector> Domain<V> {
                 .iter()
                 .any(|a| matches!(a, AxisBoundary::Periodic { .. })),
             any_wall: used.iter().any(|a| matches!(a, AxisBoundary::Wall { .. })),
+            periods: axes.map(|a| match a {
+                AxisBoundary::Periodic { min, max } => max - min,
+                _ => 0.0,
+            }),
             _dim: std::marker::PhantomData,
         }
     }
@@ -167,15 +173,10 @@ impl<V: Vector> Domain<V> {
         };
         let mut d = xi - xj;
         if self.any_periodic {
-            for axis in 0..V::D {
-                if let AxisBoundary::Periodic { min, max } = self.axes[axis] {
-                    let l = max - min;
-                    let da = d.get(axis);
-                    if da > 0.5 * l {
-                        d.set(axis, da - l);
-                    } else if da < -0.5 * l {
-                        d.set(axis, da + l);
-                    }
+            for (axis, &l) in self.periods.iter().enumerate().take(V::D) {
+                let da = d.get(axis);
+                if l > 0.0 && da.abs() > 0.5 * l {
+                    d.set(axis, da - l.copysign(da));
                 }
             }
         }

@@ -71,16 +71,28 @@ fn bits_per_axis(d: usize) -> u32 {
     63 / d as u32
 }
 
-/// Spread the low `bits` bits of `v` so that consecutive bits land `d` apart.
-fn spread(v: u64, d: usize, bits: u32) -> u64 {
-    if d == 1 {
-        return v;
+/// Spread the bits of `v` (at most `bits_per_axis(d)` of them) so that consecutive bits land
+/// `d` apart, by the usual shift-and-mask steps.
+fn spread(v: u64, d: usize) -> u64 {
+    match d {
+        1 => v,
+        2 => {
+            let mut x = v & 0x7fff_ffff;
+            x = (x | (x << 16)) & 0x0000_ffff_0000_ffff;
+            x = (x | (x << 8)) & 0x00ff_00ff_00ff_00ff;
+            x = (x | (x << 4)) & 0x0f0f_0f0f_0f0f_0f0f;
+            x = (x | (x << 2)) & 0x3333_3333_3333_3333;
+            (x | (x << 1)) & 0x5555_5555_5555_5555
+        }
+        _ => {
+            let mut x = v & 0x1f_ffff;
+            x = (x | (x << 32)) & 0x001f_0000_0000_ffff;
+            x = (x | (x << 16)) & 0x001f_0000_ff00_00ff;
+            x = (x | (x << 8)) & 0x100f_00f0_0f00_f00f;
+            x = (x | (x << 4)) & 0x10c3_0c30_c30c_30c3;
+            (x | (x << 2)) & 0x1249_2492_4924_9249
+        }
     }
-    let mut out = 0u64;
-    for b in 0..bits {
-        out |= ((v >> b) & 1) << (b as usize * d);
-    }
-    out
 }
 
 /// Morton keys of `x` inside the box `[lo, hi]`.
@@ -99,7 +111,7 @@ pub fn morton_keys<V: Vector>(x: &[V], lo: V, hi: V) -> Vec<u64> {
             let mut key = 0u64;
             for (axis, s) in scale.iter().enumerate() {
                 let c = ((p.get(axis) - lo.get(axis)) * s).clamp(0.0, cells - 1.0) as u64;
-                key |= spread(c, V::D, bits) << (V::D - 1 - axis);
+                key |= spread(c, V::D) << (V::D - 1 - axis);
             }
             key
         })
@@ -302,6 +314,17 @@ mod tests {
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
         (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn spreading_interleaves_bits() {
+        for v in [0u64, 1, 2, 3, 0x7fff_ffff, 0x1234_5678] {
+            let slow = |d: usize, bits: u32| {
+                (0..bits).fold(0u64, |out, b| out | (((v >> b) & 1) << (b as usize * d)))
+            };
+            assert_eq!(spread(v & 0x7fff_ffff, 2), slow(2, 31));
+            assert_eq!(spread(v & 0x1f_ffff, 3), slow(3, 21));
+        }
     }
 
     #[test]
