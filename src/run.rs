@@ -6,12 +6,14 @@ use crate::dim::{DVec1, Vector};
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
 use crate::io::atomic::write_atomic;
 use crate::io::diagnostics::{Drift, Totals};
+use crate::io::hdf5;
 use crate::io::plot::{self, Panel};
+use crate::io::render::{self, FieldKind};
 use crate::io::snapshot::{self, Row};
 use crate::particles::Particles;
 use crate::plugin::Plugin;
 use crate::resources::{Health, NeighbourList, Settings, SimTime, SystemStat, Timings, Unphysical};
-use crate::scenario::{Boundary, Integrator, Scenario, SwitchKind, init};
+use crate::scenario::{Boundary, Integrator, Scenario, SnapshotFormat, SwitchKind, init};
 use crate::schedule::{self, Derivatives, Step};
 use crate::tree::Tree;
 use crate::verify::{Check, VerifyReport};
@@ -398,11 +400,78 @@ impl<V: Vector> Simulation<V> {
         if !self.scenario.outputs.snapshots {
             return Ok(());
         }
-        let path = dir
+        let stem = dir
             .join("snapshots")
-            .join(format!("snap_{:04}.csv", written.len()));
-        write(&path, snapshot::to_csv(rows).as_bytes())?;
-        written.push(path);
+            .join(format!("snap_{:04}", written.len()));
+        let format = self.scenario.outputs.format;
+        let mut first = None;
+        if format != SnapshotFormat::Hdf5 {
+            let path = stem.with_extension("csv");
+            write(&path, snapshot::to_csv(rows).as_bytes())?;
+            first = Some(path);
+        }
+        if format != SnapshotFormat::Csv {
+            let path = stem.with_extension("hdf5");
+            let bytes = hdf5::to_hdf5(rows, self.time().t, &self.scenario).map_err(|error| {
+                RunError::Output {
+                    path: path.clone(),
+                    error,
+                }
+            })?;
+            write(&path, &bytes)?;
+            first.get_or_insert(path);
+        }
+        let index = written.len();
+        written.extend(first);
+        if V::D == 2 {
+            self.maps(dir, index, rows)?;
+        }
+        Ok(())
+    }
+
+    /// The maps of `outputs.maps` for snapshot `index`.
+    fn maps(&self, dir: &Path, index: usize, rows: &[Row<V>]) -> Result<(), RunError> {
+        let specs = &self.scenario.outputs.maps;
+        if specs.is_empty() {
+            return Ok(());
+        }
+        let t = self.time().t;
+        let domain = self.world.resource::<Domain<V>>();
+        let mut plane: Vec<Row<DVec2>> = rows.iter().map(to_plane).collect();
+        mirror_walls(&mut plane, domain);
+        let periods = [0, 1].map(|a| domain.period(a).unwrap_or(0.0));
+        let check = Check::of(&self.scenario).ok().flatten();
+        let exact = check.map(|c| move |x: f64| c.exact.at(x, t).density);
+        let title = format!("{}: t = {t}", self.scenario.name);
+        for (k, spec) in specs.iter().enumerate() {
+            let suffix = if specs.len() > 1 {
+                format!("_{k}")
+            } else {
+                String::new()
+            };
+            let map_path = dir.join("maps").join(format!("map_{index:04}{suffix}.png"));
+            let particles_path = dir
+                .join("maps")
+                .join(format!("particles_{index:04}{suffix}.png"));
+            let overlay = exact
+                .as_ref()
+                .filter(|_| spec.field == FieldKind::Density)
+                .map(|f| f as &dyn Fn(f64) -> f64);
+            render::render(
+                &plane,
+                spec,
+                None,
+                periods,
+                &title,
+                overlay,
+                &map_path,
+                &particles_path,
+            )
+            .map_err(|error| RunError::Output {
+                path: map_path.clone(),
+                error,
+            })?;
+        }
         Ok(())
     }
 
@@ -450,6 +519,42 @@ impl<V: Vector> Simulation<V> {
             path: path.to_path_buf(),
             error,
         })
+    }
+}
+
+/// Add the mirror images of the particles near walls, which the pair loops see, so that a
+/// map does not fade at a wall.
+fn mirror_walls<V: Vector>(plane: &mut Vec<Row<DVec2>>, domain: &Domain<V>) {
+    for axis in 0..2 {
+        let AxisBoundary::Wall { min, max } = domain.axis(axis) else {
+            continue;
+        };
+        let mut images = Vec::new();
+        for r in plane.iter() {
+            for w in [min, max].into_iter().flatten() {
+                if (r.x[axis] - w).abs() < 2.0 * r.h {
+                    let mut m = r.clone();
+                    m.x[axis] = 2.0 * w - r.x[axis];
+                    m.v[axis] = -r.v[axis];
+                    images.push(m);
+                }
+            }
+        }
+        plane.extend(images);
+    }
+}
+
+/// A row of a 2D run as a plane row (the first two axes).
+fn to_plane<V: Vector>(r: &Row<V>) -> Row<DVec2> {
+    Row {
+        id: r.id,
+        x: DVec2::new(r.x.get(0), r.x.get(1)),
+        v: DVec2::new(r.v.get(0), r.v.get(1)),
+        m: r.m,
+        h: r.h,
+        rho: r.rho,
+        p: r.p,
+        u: r.u,
     }
 }
 

@@ -2,5 +2,7 @@
 
 pub mod atomic;
 pub mod diagnostics;
+pub mod hdf5;
 pub mod plot;
+pub mod render;
 pub mod snapshot;

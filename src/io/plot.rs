@@ -8,7 +8,7 @@ use std::sync::Once;
 
 static FONT: Once = Once::new();
 
-fn register_font() {
+pub fn register_font() {
     FONT.call_once(|| {
         plotters::style::register_font(
             "sans-serif",
@@ -17,6 +17,18 @@ fn register_font() {
         )
         .unwrap_or_else(|_| panic!("the shipped font is a valid TrueType file"));
     });
+}
+
+/// The temporary name a picture is drawn to before it is renamed to `path` (it keeps the
+/// `.png` ending the encoder goes by); the folder is created.
+pub fn temporary(path: &Path) -> Result<std::path::PathBuf, String> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    Ok(dir.join(format!(".tmp-{name}")))
 }
 
 /// One panel: a name, the particles' values and the exact curve.
@@ -42,13 +54,7 @@ pub fn profiles(
     panels: &[Panel],
 ) -> Result<(), String> {
     register_font();
-    let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".tmp-{name}"));
+    let tmp = temporary(path)?;
     {
         let root = BitMapBackend::new(&tmp, (1400, 1000)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;

@@ -82,6 +82,59 @@ pub fn to_csv<V: Vector>(rows: &[Row<V>]) -> String {
     s
 }
 
+/// Read a snapshot CSV written by [`to_csv`] for dimension `V`.
+pub fn read_csv<V: Vector>(path: &std::path::Path) -> Result<Vec<Row<V>>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut lines = text.lines();
+    let head = lines.next().unwrap_or_default();
+    if head != header(V::D) {
+        return Err(format!(
+            "{}:1: expected the header `{}` of a {}D snapshot, found `{head}`",
+            path.display(),
+            header(V::D),
+            V::D
+        ));
+    }
+    let d = V::D;
+    lines
+        .enumerate()
+        .map(|(k, line)| {
+            let bad = |what: &str| format!("{}:{}: {what}", path.display(), k + 2);
+            let f: Vec<&str> = line.split(',').collect();
+            if f.len() != 2 * d + 6 {
+                return Err(bad(&format!(
+                    "expected {} columns, found {}",
+                    2 * d + 6,
+                    f.len()
+                )));
+            }
+            let num = |i: usize| {
+                f[i].parse::<f64>()
+                    .map_err(|_| bad(&format!("`{}` is not a number", f[i])))
+            };
+            Ok(Row {
+                id: f[0]
+                    .parse()
+                    .map_err(|_| bad(&format!("`{}` is not an id", f[0])))?,
+                x: V::from_fn(|a| num(1 + a).unwrap_or(f64::NAN)),
+                v: V::from_fn(|a| num(1 + d + a).unwrap_or(f64::NAN)),
+                m: num(2 * d + 1)?,
+                h: num(2 * d + 2)?,
+                rho: num(2 * d + 3)?,
+                p: num(2 * d + 4)?,
+                u: num(2 * d + 5)?,
+            })
+            .and_then(|r: Row<V>| {
+                if (0..d).all(|a| r.x.get(a).is_finite() && r.v.get(a).is_finite()) {
+                    Ok(r)
+                } else {
+                    Err(bad("a position or velocity is not a number"))
+                }
+            })
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -101,10 +154,20 @@ mod tests {
             p: 0.4,
             u: 0.5,
         };
-        let csv = to_csv(&[row]);
+        let csv = to_csv(std::slice::from_ref(&row));
         assert_eq!(
             csv,
             "id,x,y,vx,vy,m,h,rho,p,u\n3,0.1,0.2,-1.0,0.0,1.0,0.5,2.0,0.4,0.5\n"
         );
+        let path = std::env::temp_dir().join(format!("nebula-csv-{}.csv", std::process::id()));
+        std::fs::write(&path, &csv).unwrap();
+        assert_eq!(read_csv::<DVec2>(&path).unwrap(), vec![row]);
+        std::fs::write(&path, csv.replace("0.4", "x")).unwrap();
+        assert!(
+            read_csv::<DVec2>(&path)
+                .unwrap_err()
+                .contains(":2: `x` is not a number")
+        );
+        std::fs::remove_file(&path).unwrap();
     }
 }

@@ -219,10 +219,15 @@ pub struct Outputs {
     pub every: Option<f64>,
     /// Further snapshot times.
     pub times: Vec<f64>,
-    /// Write CSV snapshots.
+    /// Write snapshots.
     pub snapshots: bool,
+    /// Which snapshot files: CSV (`id,x,...`), HDF5 in SWIFT's layout, or both.
+    pub format: SnapshotFormat,
     /// Draw `profiles.png` (rho, u, p, v against x) at the end, with the exact solution.
     pub profile_plot: bool,
+    /// 2D maps (with cuts, and the particles if asked) drawn at every snapshot into
+    /// `maps/map_NNNN.png` and `maps/particles_NNNN.png`.
+    pub maps: Vec<crate::io::render::MapSpec>,
 }
 
 impl Default for Outputs {
@@ -231,9 +236,19 @@ impl Default for Outputs {
             every: None,
             times: Vec::new(),
             snapshots: true,
+            format: SnapshotFormat::Both,
             profile_plot: false,
+            maps: Vec::new(),
         }
     }
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+pub enum SnapshotFormat {
+    Csv,
+    Hdf5,
+    #[default]
+    Both,
 }
 
 /// An exact solution to measure the run against.

@@ -181,6 +181,27 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             }
         }
     }
+    if !s.outputs.maps.is_empty() && dim != 2 {
+        out.push(Problem {
+            path: root.field("outputs").field("maps"),
+            message: "maps are drawn for dimension 2 only".into(),
+        });
+    }
+    for (k, m) in s.outputs.maps.iter().enumerate() {
+        let mp = root.field("outputs").field("maps").index(k);
+        if m.pixels == 0 || m.pixels > 8192 {
+            out.push(Problem {
+                path: mp.field("pixels"),
+                message: format!("pixels must be in 1..=8192, got {}", m.pixels),
+            });
+        }
+        for (name, w) in [("window", m.window), ("particle_window", m.particle_window)] {
+            if let Some([x0, x1, y0, y1]) = w {
+                ordered(&mut out, mp.field(name), name, (x0, x1));
+                ordered(&mut out, mp.field(name), name, (y0, y1));
+            }
+        }
+    }
     if s.outputs.profile_plot && dim != 1 {
         out.push(Problem {
             path: root.field("outputs").field("profile_plot"),

@@ -1,0 +1,276 @@
+//! Snapshots in the HDF5 layout of SWIFT (and, for the common part, Gadget), written by a
+//! pure-Rust HDF5 writer: `h5py`, `swiftsimio`, `yt` and `sarracen` read them.
+//!
+//! Layout: `/Header` (`Time`, `Dimension`, `BoxSize`, `NumPart_ThisFile`, `NumPart_Total`,
+//! `NumPart_Total_HighWord`, `MassTable`, `NumFilesPerSnapshot`, `Redshift`, `Scale-factor`,
+//! `Flag_Entropy_ICs`, `Code`, ...), `/Units` and `/InternalCodeUnits` (code units = 1 in
+//! cgs: the runs are dimensionless), `/Cosmology` (not cosmological), `/HydroScheme`,
+//! `/Parameters` (every setting of the resolved scenario as a string attribute) and
+//! `/PartType0` with `Coordinates` and `Velocities` (N x 3, zero-padded below 3D),
+//! `Masses`, `Densities`, `InternalEnergies`, `SmoothingLengths`, `Pressures`, `ParticleIDs`.
+//! Every dataset carries SWIFT's unit attributes.
+//!
+//! **Smoothing lengths.** nebula's `h` has kernel support `2h`. SWIFT writes
+//! `H / gamma_K` instead, `H` the support and `gamma_K` the kernel's ratio of support to
+//! standard deviation (1.732051, 1.778002, 1.825742 for the cubic spline in 1, 2, 3D), and
+//! swiftsimio's projections assume that. So `SmoothingLengths = 2 h / gamma_K`: the kernel of a
+//! SWIFT-aware tool then reaches exactly nebula's support. The CSV snapshots keep nebula's `h`.
+//! The dataset's attributes say so (`Kernel support in units of this quantity`).
+
+use super::snapshot::Row;
+use crate::dim::Vector;
+use crate::scenario::Scenario;
+use hdf5_pure::{AttrValue, FileBuilder};
+
+/// `gamma_K = H / h_SWIFT` of the cubic spline (SWIFT, Dehnen & Aly 2012).
+pub fn kernel_gamma(d: usize) -> f64 {
+    match d {
+        1 => 1.732051,
+        2 => 1.778002,
+        _ => 1.825742,
+    }
+}
+
+/// SWIFT's unit exponents of a field: `(U_M, U_L, U_t)`.
+struct Field {
+    name: &'static str,
+    description: &'static str,
+    units: (f64, f64, f64),
+}
+
+const FIELDS: [Field; 8] = [
+    Field {
+        name: "Coordinates",
+        description: "Positions of the particles",
+        units: (0.0, 1.0, 0.0),
+    },
+    Field {
+        name: "Velocities",
+        description: "Velocities of the particles",
+        units: (0.0, 1.0, -1.0),
+    },
+    Field {
+        name: "Masses",
+        description: "Masses of the particles",
+        units: (1.0, 0.0, 0.0),
+    },
+    Field {
+        name: "Densities",
+        description: "Densities of the particles (SPH sums)",
+        units: (1.0, -3.0, 0.0),
+    },
+    Field {
+        name: "InternalEnergies",
+        description: "Specific internal energies of the particles",
+        units: (0.0, 2.0, -2.0),
+    },
+    Field {
+        name: "SmoothingLengths",
+        description: "Smoothing lengths in SWIFT's convention: the kernel reaches gamma_K times this",
+        units: (0.0, 1.0, 0.0),
+    },
+    Field {
+        name: "Pressures",
+        description: "Pressures of the particles",
+        units: (1.0, -1.0, -2.0),
+    },
+    Field {
+        name: "ParticleIDs",
+        description: "Unique identifiers of the particles",
+        units: (0.0, 0.0, 0.0),
+    },
+];
+
+fn unit_attrs(builder: &mut hdf5_pure::GroupBuilder, name: &str) {
+    let _ = name;
+    for (key, value) in [
+        ("Unit mass in cgs (U_M)", 1.0),
+        ("Unit length in cgs (U_L)", 1.0),
+        ("Unit time in cgs (U_t)", 1.0),
+        ("Unit current in cgs (U_I)", 1.0),
+        ("Unit temperature in cgs (U_T)", 1.0),
+    ] {
+        builder.set_attr(key, AttrValue::F64Array(vec![value]));
+    }
+}
+
+/// Flatten a JSON view of the scenario into `key.path = value` strings.
+fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, String)>) {
+    match v {
+        serde_json::Value::Object(map) => {
+            for (k, x) in map {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}:{k}")
+                };
+                flatten(&key, x, out);
+            }
+        }
+        other => out.push((prefix.to_string(), other.to_string())),
+    }
+}
+
+/// The snapshot of `rows` at time `t` as HDF5 bytes.
+pub fn to_hdf5<V: Vector>(rows: &[Row<V>], t: f64, scenario: &Scenario) -> Result<Vec<u8>, String> {
+    let d = V::D;
+    let n = rows.len() as u64;
+    let mut file = FileBuilder::new();
+
+    let mut header = file.create_group("Header");
+    header.set_attr("Time", AttrValue::F64Array(vec![t]));
+    header.set_attr("Dimension", AttrValue::I32Array(vec![d as i32]));
+    header.set_attr(
+        "BoxSize",
+        AttrValue::F64Array(box_size(rows, scenario).to_vec()),
+    );
+    let mut counts = vec![0u64; 7];
+    counts[0] = n;
+    header.set_attr("NumPart_ThisFile", AttrValue::U64Array(counts.clone()));
+    header.set_attr("NumPart_Total", AttrValue::U64Array(counts));
+    header.set_attr("NumPart_Total_HighWord", AttrValue::U64Array(vec![0; 7]));
+    header.set_attr("MassTable", AttrValue::F64Array(vec![0.0; 7]));
+    header.set_attr("NumFilesPerSnapshot", AttrValue::I32Array(vec![1]));
+    header.set_attr("ThisFile", AttrValue::I32Array(vec![0]));
+    header.set_attr("Redshift", AttrValue::F64Array(vec![0.0]));
+    header.set_attr("Scale-factor", AttrValue::F64Array(vec![1.0]));
+    header.set_attr("Flag_Entropy_ICs", AttrValue::I32Array(vec![0; 7]));
+    header.set_attr("Code", AttrValue::String("nebula".into()));
+    header.set_attr("RunName", AttrValue::String(scenario.name.clone()));
+    header.set_attr("OutputType", AttrValue::String("FullVolume".into()));
+    header.set_attr("SelectOutput", AttrValue::String("Default".into()));
+    header.set_attr("Virtual", AttrValue::I32Array(vec![0]));
+    header.set_attr(
+        "CanHaveTypes",
+        AttrValue::I32Array(vec![1, 0, 0, 0, 0, 0, 0]),
+    );
+    header.set_attr("PartTypeNames", AttrValue::String("Gas".into()));
+    file.add_group(header.finish());
+
+    for group in ["Units", "InternalCodeUnits"] {
+        let mut g = file.create_group(group);
+        unit_attrs(&mut g, group);
+        file.add_group(g.finish());
+    }
+
+    let mut cosmo = file.create_group("Cosmology");
+    cosmo.set_attr("Cosmological run", AttrValue::I32Array(vec![0]));
+    cosmo.set_attr("Redshift", AttrValue::F64Array(vec![0.0]));
+    cosmo.set_attr("Scale-factor", AttrValue::F64Array(vec![1.0]));
+    file.add_group(cosmo.finish());
+
+    let mut hydro = file.create_group("HydroScheme");
+    hydro.set_attr(
+        "Scheme",
+        AttrValue::String("nebula grad-h SPH with Monaghan viscosity".into()),
+    );
+    hydro.set_attr(
+        "Kernel function",
+        AttrValue::String("Cubic spline (M4)".into()),
+    );
+    hydro.set_attr("Adiabatic index", AttrValue::F64Array(vec![scenario.gamma]));
+    hydro.set_attr("Kernel eta", AttrValue::F64Array(vec![scenario.hydro.eta]));
+    hydro.set_attr("Kernel gamma", AttrValue::F64Array(vec![kernel_gamma(d)]));
+    hydro.set_attr("Dimension", AttrValue::I32Array(vec![d as i32]));
+    file.add_group(hydro.finish());
+
+    let mut params = file.create_group("Parameters");
+    let mut flat = Vec::new();
+    flatten(
+        "",
+        &serde_json::to_value(scenario).expect("plain data"),
+        &mut flat,
+    );
+    for (k, v) in flat {
+        params.set_attr(&k, AttrValue::String(v));
+    }
+    file.add_group(params.finish());
+
+    let mut gas = file.create_group("PartType0");
+    let vec3 = |f: &dyn Fn(&Row<V>) -> V| -> Vec<f64> {
+        rows.iter()
+            .flat_map(|r| {
+                let v = f(r);
+                [0, 1, 2].map(|a| if a < d { v.get(a) } else { 0.0 })
+            })
+            .collect()
+    };
+    let h_scale = 2.0 / kernel_gamma(d);
+    for field in &FIELDS {
+        let ds = gas.create_dataset(field.name);
+        match field.name {
+            "Coordinates" => ds.with_f64_data(&vec3(&|r| r.x)).with_shape(&[n, 3]),
+            "Velocities" => ds.with_f64_data(&vec3(&|r| r.v)).with_shape(&[n, 3]),
+            "Masses" => ds.with_f64_data(&rows.iter().map(|r| r.m).collect::<Vec<_>>()),
+            "Densities" => ds.with_f64_data(&rows.iter().map(|r| r.rho).collect::<Vec<_>>()),
+            "InternalEnergies" => ds.with_f64_data(&rows.iter().map(|r| r.u).collect::<Vec<_>>()),
+            "SmoothingLengths" => {
+                ds.with_f64_data(&rows.iter().map(|r| r.h * h_scale).collect::<Vec<_>>())
+            }
+            "Pressures" => ds.with_f64_data(&rows.iter().map(|r| r.p).collect::<Vec<_>>()),
+            _ => ds.with_u64_data(&rows.iter().map(|r| r.id).collect::<Vec<_>>()),
+        };
+        let (um, ul, ut) = field.units;
+        for (key, value) in [
+            ("U_M exponent", um),
+            ("U_L exponent", ul),
+            ("U_t exponent", ut),
+        ] {
+            ds.set_attr(key, AttrValue::F64Array(vec![value]));
+        }
+        for key in [
+            "U_I exponent",
+            "U_T exponent",
+            "a-scale exponent",
+            "h-scale exponent",
+        ] {
+            ds.set_attr(key, AttrValue::F64Array(vec![0.0]));
+        }
+        ds.set_attr(
+            "Conversion factor to CGS (not including cosmological corrections)",
+            AttrValue::F64Array(vec![1.0]),
+        );
+        ds.set_attr(
+            "Conversion factor to physical CGS (including cosmological corrections)",
+            AttrValue::F64Array(vec![1.0]),
+        );
+        ds.set_attr("Description", AttrValue::String(field.description.into()));
+        ds.set_attr(
+            "Expression for physical CGS units",
+            AttrValue::String("[ - ] ".into()),
+        );
+        ds.set_attr("Lossy compression filter", AttrValue::String("None".into()));
+        ds.set_attr("Value stored as physical", AttrValue::I32Array(vec![1]));
+        ds.set_attr(
+            "Property can be converted to comoving",
+            AttrValue::I32Array(vec![0]),
+        );
+        if field.name == "SmoothingLengths" {
+            ds.set_attr(
+                "Kernel support in units of this quantity",
+                AttrValue::F64Array(vec![kernel_gamma(d)]),
+            );
+        }
+    }
+    file.add_group(gas.finish());
+    file.finish().map_err(|e| e.to_string())
+}
+
+/// Box size: the periodic extent where an axis is periodic, otherwise the particles' extent
+/// (from the origin), 1 on unused axes.
+fn box_size<V: Vector>(rows: &[Row<V>], s: &Scenario) -> [f64; 3] {
+    use crate::scenario::Boundary;
+    let axes = [s.boundaries.x, s.boundaries.y, s.boundaries.z];
+    let mut size = [1.0; 3];
+    for (a, bc) in axes.iter().enumerate().take(V::D) {
+        size[a] = match bc {
+            Boundary::Periodic { min, max } => max - min,
+            _ => rows
+                .iter()
+                .map(|r| r.x.get(a))
+                .fold(0.0, f64::max)
+                .max(1e-300),
+        };
+    }
+    size
+}

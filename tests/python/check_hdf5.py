@@ -1,0 +1,85 @@
+"""Open a nebula HDF5 snapshot with h5py and swiftsimio and read every field.
+
+Usage: python3 tests/python/check_hdf5.py SNAPSHOT.hdf5 [SNAPSHOT.csv]
+
+With the CSV snapshot of the same output, the values are compared too. Exits 0 when every
+check passes; prints what it read. Needs h5py (and swiftsimio for the second half).
+"""
+import csv
+import sys
+
+import h5py
+import numpy as np
+
+FIELDS = ["Coordinates", "Velocities", "Masses", "Densities", "InternalEnergies",
+          "SmoothingLengths", "Pressures", "ParticleIDs"]
+GAMMA_K = {1: 1.732051, 2: 1.778002, 3: 1.825742}
+
+
+def check_h5py(path):
+    with h5py.File(path, "r") as f:
+        header = dict(f["Header"].attrs)
+        n = int(header["NumPart_ThisFile"][0])
+        dim = int(header["Dimension"][0])
+        print(f"h5py: {path}: t = {header['Time'][0]}, D = {dim}, N = {n}, "
+              f"BoxSize = {list(header['BoxSize'])}")
+        data = {}
+        for name in FIELDS:
+            ds = f["PartType0"][name]
+            values = ds[()]
+            assert values.shape[0] == n, (name, values.shape)
+            assert np.all(np.isfinite(values)), name
+            data[name] = values
+            print(f"  {name}: shape {values.shape}, dtype {values.dtype}, "
+                  f"min {values.min():.6g}, max {values.max():.6g}")
+        assert data["Coordinates"].shape == (n, 3)
+        assert len(set(data["ParticleIDs"].tolist())) == n
+        for group in ["Units", "Cosmology", "Parameters", "HydroScheme"]:
+            assert group in f, group
+        print(f"  Parameters: {len(f['Parameters'].attrs)} settings")
+        return data, dim
+
+
+def check_against_csv(data, dim, csv_path):
+    rows = list(csv.DictReader(open(csv_path)))
+    rows.sort(key=lambda r: int(r["id"]))
+    order = np.argsort(data["ParticleIDs"])
+    axes = "xyz"[:dim]
+    for k, a in enumerate(axes):
+        x = np.array([float(r[a]) for r in rows])
+        assert np.array_equal(x, data["Coordinates"][order, k]), a
+    rho = np.array([float(r["rho"]) for r in rows])
+    assert np.array_equal(rho, data["Densities"][order])
+    h = np.array([float(r["h"]) for r in rows])
+    # SmoothingLengths follow SWIFT: kernel support = gamma_K * SmoothingLengths = 2 h.
+    assert np.allclose(data["SmoothingLengths"][order] * GAMMA_K[dim], 2.0 * h, rtol=1e-12)
+    print(f"  matches {csv_path} (positions, densities, smoothing lengths)")
+
+
+def check_swiftsimio(path, n):
+    import swiftsimio as sw
+
+    d = sw.load(path)
+    gas = d.gas
+    for name in ["coordinates", "velocities", "masses", "densities", "internal_energies",
+                 "smoothing_lengths", "pressures", "particle_ids"]:
+        values = getattr(gas, name)
+        assert len(values) == n, name
+    print(f"swiftsimio: read {n} gas particles, every field; boxsize {d.metadata.boxsize}")
+
+
+def main():
+    path = sys.argv[1]
+    data, dim = check_h5py(path)
+    if len(sys.argv) > 2:
+        check_against_csv(data, dim, sys.argv[2])
+    try:
+        import swiftsimio  # noqa: F401
+    except ImportError:
+        print("swiftsimio not installed: skipped")
+        return
+    check_swiftsimio(path, len(data["Masses"]))
+
+
+if __name__ == "__main__":
+    main()
