@@ -29,12 +29,6 @@ impl<V: Vector> Node<V> {
     pub fn is_leaf(&self) -> bool {
         self.left == LEAF
     }
-
-    /// Squared distance from `q` to the node's box (0 inside).
-    #[inline(always)]
-    fn dist2(&self, q: V) -> f64 {
-        box_dist2(q, q, self.lo, self.hi)
-    }
 }
 
 /// Squared distance between the boxes `[a_lo, a_hi]` and `[b_lo, b_hi]` (0 if they overlap).
@@ -221,7 +215,9 @@ impl<V: Vector> Tree<V> {
     }
 
     /// Call `found(j)` for every particle `j` within `max(radius, scale * h_j)` of the box
-    /// `[lo, hi]`, in a fixed order: all that a particle inside the box may need.
+    /// `[lo, hi]`, in a fixed order: all that a particle inside the box may need. A point
+    /// (`lo = hi = q`) gives the neighbours of `q`; `scale = 0` a plain gather search, `scale = 2`
+    /// (times a margin) also the particles whose own kernel reaches the box.
     #[allow(clippy::too_many_arguments)]
     pub fn walk_box(
         &self,
@@ -249,49 +245,6 @@ impl<V: Vector> Tree<V> {
                 for j in node.start as usize..node.end as usize {
                     let rj = radius.max(scale * h[j]);
                     if box_dist2(lo, hi, x[j], x[j]) < rj * rj {
-                        found(j);
-                    }
-                }
-            } else {
-                stack[top] = node.right;
-                stack[top + 1] = node.left;
-                top += 2;
-            }
-        }
-    }
-
-    /// Call `found(j)` for every particle `j` with `|q - x_j| < pad + max(radius, scale * h_j)`,
-    /// in a fixed order. `scale = 0` gives a plain gather search; `scale = 2` (times a margin)
-    /// also finds the particles whose own kernel reaches `q`; `pad` widens the search to
-    /// everything a ball of radius `pad` about `q` may need.
-    #[allow(clippy::too_many_arguments)]
-    pub fn walk(
-        &self,
-        x: &[V],
-        h: &[f64],
-        q: V,
-        pad: f64,
-        radius: f64,
-        scale: f64,
-        mut found: impl FnMut(usize),
-    ) {
-        if self.nodes.is_empty() {
-            return;
-        }
-        let mut stack = [0u32; 128];
-        let mut top = 1;
-        while top > 0 {
-            top -= 1;
-            let node = &self.nodes[stack[top] as usize];
-            let reach = pad + radius.max(scale * node.hmax);
-            if node.dist2(q) >= reach * reach {
-                continue;
-            }
-            if node.is_leaf() {
-                for j in node.start as usize..node.end as usize {
-                    let r2 = (q - x[j]).norm2();
-                    let rj = pad + radius.max(scale * h[j]);
-                    if r2 < rj * rj {
                         found(j);
                     }
                 }
@@ -378,7 +331,7 @@ mod tests {
         tree.update_hmax(&h);
         for i in (0..x.len()).step_by(37) {
             let mut found = Vec::new();
-            tree.walk(&x, &h, x[i], 0.0, 2.0 * h[i], 2.0, |j| found.push(j));
+            tree.walk_box(&x, &h, x[i], x[i], 2.0 * h[i], 2.0, |j| found.push(j));
             found.sort();
             let brute: Vec<usize> = (0..x.len())
                 .filter(|&j| (x[i] - x[j]).length() < 2.0 * h[i].max(h[j]))

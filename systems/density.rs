@@ -116,7 +116,7 @@ fn gather<V: Vector>(
     let mut points = Vec::new();
     ctx.domain.query_points(p.x[i], radius, &mut points);
     for &(q, image) in &points {
-        tree.walk(&p.x, &p.h, q, 0.0, radius, 0.0, |j| {
+        tree.walk_box(&p.x, &p.h, q, q, radius, 0.0, |j| {
             if j != i || image != 0 {
                 let dx = ctx.domain.separation(p.x[i], p.x[j], image);
                 let dv = p.v[i] - ctx.domain.image_velocity(p.v[j], image);
