@@ -44,30 +44,7 @@ enum Command {
         sets: Vec<String>,
     },
     /// Draw a 2D CSV snapshot as a map by SPH interpolation, with cuts.
-    Render {
-        snapshot: PathBuf,
-        /// rho, p, u, vx or vy.
-        #[arg(long, default_value = "rho")]
-        field: String,
-        /// A cut: y=C1 (plotted above the map) or x=C2 (plotted to its right); repeatable.
-        #[arg(long = "cut", value_name = "AXIS=VALUE")]
-        cuts: Vec<String>,
-        /// Output PNG (default: the snapshot's name with .png).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Draw the particles as dots instead of the map.
-        #[arg(long)]
-        particles: bool,
-        /// x0,x1,y0,y1 (default: the periodic box, else the particles' extent).
-        #[arg(long, value_name = "X0,X1,Y0,Y1")]
-        window: Option<String>,
-        /// Pixels along the longer side.
-        #[arg(long, default_value_t = 400)]
-        pixels: usize,
-        /// grey (white = dense, black = vacuum) or viridis.
-        #[arg(long, default_value = "grey")]
-        colours: String,
-    },
+    Render(render::Request),
 }
 
 /// Exit code for a scenario that cannot be run as written.
@@ -76,25 +53,7 @@ const BAD_INPUT: u8 = 2;
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Render {
-            snapshot,
-            field,
-            cuts,
-            out,
-            particles,
-            window,
-            pixels,
-            colours,
-        } => match render::command(&render::Request {
-            snapshot,
-            field,
-            cuts,
-            out,
-            particles,
-            window,
-            pixels,
-            colours,
-        }) {
+        Command::Render(request) => match render::command(&request) {
             Ok(path) => {
                 println!("{}", path.display());
                 ExitCode::SUCCESS

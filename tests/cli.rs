@@ -183,3 +183,68 @@ fn a_run_writes_its_outputs_and_prints_the_summary() {
     assert!(resolved.contains("alpha: 0.8"), "{resolved}");
     assert!(out_dir.join("snapshots/snap_0001.csv").exists());
 }
+
+#[test]
+fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
+    let dir = common::scratch("cli_render");
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/vacuum_staggered.ron");
+    let out_dir = dir.join("out");
+    let run = nebula(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--quiet",
+        "--set",
+        "regions.0.spacing=0.05",
+        "--set",
+        "end_time=0.01",
+        "--set",
+        "outputs.every=null",
+        "--set",
+        "outputs.maps=[]",
+        "--set",
+        "verify.bins=20",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let snap = out_dir.join("snapshots/snap_0001.csv");
+    let png = dir.join("map.png");
+    let ok = nebula(&[
+        "render",
+        snap.to_str().unwrap(),
+        "--cut",
+        "y=0.5",
+        "--cut",
+        "x=0.7",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+    for (args, expect) in [
+        (vec!["--cut", "z=1"], "the axis is x or y"),
+        (
+            vec!["--field", "temperature"],
+            "expected rho, p, u, vx or vy",
+        ),
+        (vec!["--window", "1,0,0,1"], "x0 < x1"),
+    ] {
+        let mut all = vec!["render", snap.to_str().unwrap()];
+        all.extend(args);
+        let out = nebula(&all);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(expect) && !err.contains("panicked"), "{err}");
+    }
+    let missing = nebula(&["render", dir.join("nothing.csv").to_str().unwrap()]);
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("nothing.csv"));
+}

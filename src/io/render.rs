@@ -74,32 +74,34 @@ impl Map {
         ((x1 - x0) / self.nx as f64, (y1 - y0) / self.ny as f64)
     }
 
-    /// The row of pixels nearest `y`, as `(x, value)`.
-    pub fn cut_y(&self, y: f64) -> Vec<(f64, f64)> {
+    /// The line of pixels nearest `at` on `axis` (0: the column at `x = at`, 1: the row at
+    /// `y = at`), as `(position along the line, value)`.
+    fn cut(&self, axis: usize, at: f64) -> Vec<(f64, f64)> {
         let (dx, dy) = self.pixel();
-        let iy = (((y - self.window[2]) / dy) as usize).min(self.ny - 1);
-        (0..self.nx)
-            .map(|ix| {
-                (
-                    self.window[0] + (ix as f64 + 0.5) * dx,
-                    self.values[iy * self.nx + ix],
-                )
+        let (step, lo, n) = [(dx, self.window[0], self.nx), (dy, self.window[2], self.ny)][axis];
+        let (along_step, along_lo, along_n) =
+            [(dy, self.window[2], self.ny), (dx, self.window[0], self.nx)][axis];
+        let k = (((at - lo) / step) as usize).min(n - 1);
+        (0..along_n)
+            .map(|i| {
+                let index = if axis == 0 {
+                    i * self.nx + k
+                } else {
+                    k * self.nx + i
+                };
+                (along_lo + (i as f64 + 0.5) * along_step, self.values[index])
             })
             .collect()
     }
 
+    /// The row of pixels nearest `y`, as `(x, value)`.
+    pub fn cut_y(&self, y: f64) -> Vec<(f64, f64)> {
+        self.cut(1, y)
+    }
+
     /// The column of pixels nearest `x`, as `(y, value)`.
     pub fn cut_x(&self, x: f64) -> Vec<(f64, f64)> {
-        let (dx, dy) = self.pixel();
-        let ix = (((x - self.window[0]) / dx) as usize).min(self.nx - 1);
-        (0..self.ny)
-            .map(|iy| {
-                (
-                    self.window[2] + (iy as f64 + 0.5) * dy,
-                    self.values[iy * self.nx + ix],
-                )
-            })
-            .collect()
+        self.cut(0, x)
     }
 }
 
@@ -581,15 +583,30 @@ pub fn render(
     Ok(written)
 }
 
-/// `nebula render`: what the command line asked for.
+/// `nebula render`: draw a 2D CSV snapshot as a map by SPH interpolation, with cuts.
+#[derive(clap::Args, Debug, Clone)]
 pub struct Request {
     pub snapshot: std::path::PathBuf,
+    /// rho, p, u, vx or vy.
+    #[arg(long, default_value = "rho")]
     pub field: String,
+    /// A cut: y=C1 (plotted above the map) or x=C2 (plotted to its right); repeatable.
+    #[arg(long = "cut", value_name = "AXIS=VALUE")]
     pub cuts: Vec<String>,
+    /// Output PNG (default: the snapshot's name with .png).
+    #[arg(long)]
     pub out: Option<std::path::PathBuf>,
+    /// Draw the particles as dots instead of the map.
+    #[arg(long)]
     pub particles: bool,
+    /// x0,x1,y0,y1 (default: the periodic box, else the particles' extent).
+    #[arg(long, value_name = "X0,X1,Y0,Y1")]
     pub window: Option<String>,
+    /// Pixels along the longer side.
+    #[arg(long, default_value_t = 400)]
     pub pixels: usize,
+    /// grey (white = dense, black = vacuum) or viridis.
+    #[arg(long, default_value = "grey")]
     pub colours: String,
 }
 
