@@ -373,22 +373,22 @@ pub fn draw_particles(
             .label_style(("sans-serif", 15))
             .draw()
             .map_err(err)?;
-        let inside = rows
+        let inside: Vec<DVec2> = rows
             .iter()
-            .filter(|r| r.x.x >= x0 && r.x.x <= x1 && r.x.y >= y0 && r.x.y <= y1);
-        let n = rows
-            .iter()
-            .filter(|r| r.x.x >= x0 && r.x.x <= x1 && r.x.y >= y0 && r.x.y <= y1)
-            .count();
-        let size = if n > 20_000 {
-            1
-        } else if n > 2_000 {
-            2
-        } else {
-            3
+            .map(|r| r.x)
+            .filter(|x| x.x >= x0 && x.x <= x1 && x.y >= y0 && x.y <= y1)
+            .collect();
+        let size = match inside.len() {
+            n if n > 20_000 => 1,
+            n if n > 2_000 => 2,
+            _ => 3,
         };
         chart
-            .draw_series(inside.map(|r| Circle::new((r.x.x, r.x.y), size, BLACK.filled())))
+            .draw_series(
+                inside
+                    .iter()
+                    .map(|x| Circle::new((x.x, x.y), size, BLACK.filled())),
+            )
             .map_err(err)?;
         root.present().map_err(err)?;
     }
