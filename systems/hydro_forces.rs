@@ -43,69 +43,81 @@ use std::time::Instant;
 pub const NAME: &str = "hydro_forces";
 
 /// Per-particle factors of the pair terms, computed once per evaluation rather than per pair.
+/// Packed in one record per particle, so a pair reads its neighbour's factors from one place.
+#[derive(Copy, Clone, Debug)]
 pub struct Terms {
-    pub inv_h: Vec<f64>,
+    pub h: f64,
+    pub inv_h: f64,
     /// `p / (Omega rho^2)` (`Omega = 1` without grad-h).
-    pub pressure: Vec<f64>,
+    pub pressure: f64,
+    pub c: f64,
+    pub rho: f64,
+    pub f: f64,
+    pub m: f64,
 }
 
 impl Terms {
-    pub fn of<V: Vector>(p: &Particles<V>, s: &Settings) -> Terms {
-        Terms {
-            inv_h: p.h.iter().map(|h| 1.0 / h).collect(),
-            pressure: (0..p.len())
-                .map(|i| {
-                    let omega = if s.grad_h { p.omega[i] } else { 1.0 };
-                    p.p[i] / (omega * p.rho[i] * p.rho[i])
-                })
-                .collect(),
-        }
+    pub fn of<V: Vector>(p: &Particles<V>, s: &Settings) -> Vec<Terms> {
+        (0..p.len())
+            .map(|i| {
+                let omega = if s.grad_h { p.omega[i] } else { 1.0 };
+                Terms {
+                    h: p.h[i],
+                    inv_h: 1.0 / p.h[i],
+                    pressure: p.p[i] / (omega * p.rho[i] * p.rho[i]),
+                    c: p.c[i],
+                    rho: p.rho[i],
+                    f: p.f[i],
+                    m: p.m[i],
+                }
+            })
+            .collect()
     }
 }
 
 /// `(dv/dt, du/dt, v_sig)` of slot `i`.
 pub fn pair_forces<V: Vector>(
     ctx: &PairContext<V>,
-    t: &Terms,
+    terms: &[Terms],
     s: &Settings,
     i: usize,
 ) -> (V, f64, f64) {
-    let p = ctx.particles;
-    let inv_hi = t.inv_h[i];
-    let a_i = t.pressure[i];
+    let ti = terms[i];
+    let inv_hi = ti.inv_h;
+    let a_i = ti.pressure;
     let mut acc = V::ZERO;
     let mut du = 0.0;
     let mut mu_max: f64 = 0.0;
     ctx.for_each_pair(i, |pair| {
-        let j = pair.j;
+        let tj = &terms[pair.j];
         if pair.r == 0.0 {
             return;
         }
         let e = pair.dx * (1.0 / pair.r);
         let dw_i = kernel_dr::<V>(pair.r, inv_hi);
-        let dw_j = kernel_dr::<V>(pair.r, t.inv_h[j]);
+        let dw_j = kernel_dr::<V>(pair.r, tj.inv_h);
         let dw_bar = 0.5 * (dw_i + dw_j);
         let vr = pair.dv.dot(pair.dx);
         let mut visc = 0.0;
         if vr < 0.0 {
-            let hij = 0.5 * (p.h[i] + p.h[j]);
+            let hij = 0.5 * (ti.h + tj.h);
             let mu = hij * vr / (pair.r * pair.r + s.epsilon * hij * hij);
-            let cbar = 0.5 * (p.c[i] + p.c[j]);
-            let rhobar = 0.5 * (p.rho[i] + p.rho[j]);
-            visc = 0.5 * (p.f[i] + p.f[j]) * (-s.alpha * cbar * mu + s.beta * mu * mu) / rhobar;
+            let cbar = 0.5 * (ti.c + tj.c);
+            let rhobar = 0.5 * (ti.rho + tj.rho);
+            visc = 0.5 * (ti.f + tj.f) * (-s.alpha * cbar * mu + s.beta * mu * mu) / rhobar;
             mu_max = mu_max.max(-mu);
         }
-        let a_j = t.pressure[j];
+        let a_j = tj.pressure;
         let (w_i, w_j) = if s.grad_h {
             (dw_i, dw_j)
         } else {
             (dw_bar, dw_bar)
         };
-        let m = p.m[j];
+        let m = tj.m;
         acc -= e * (m * (a_i * w_i + a_j * w_j + visc * dw_bar));
         du += m * (a_i * w_i + 0.5 * visc * dw_bar) * pair.dv.dot(e);
     });
-    let vsig = p.c[i] + 1.2 * (s.alpha * p.c[i] + s.beta * mu_max);
+    let vsig = ti.c + 1.2 * (s.alpha * ti.c + s.beta * mu_max);
     (acc, du, vsig)
 }
 
