@@ -81,8 +81,8 @@ const FIELDS: [Field; 8] = [
     },
 ];
 
-fn unit_attrs(builder: &mut hdf5_pure::GroupBuilder, name: &str) {
-    let _ = name;
+/// Code units in cgs: 1 throughout (the runs are dimensionless).
+fn unit_attrs(builder: &mut hdf5_pure::GroupBuilder) {
     for (key, value) in [
         ("Unit mass in cgs (U_M)", 1.0),
         ("Unit length in cgs (U_L)", 1.0),
@@ -149,7 +149,7 @@ pub fn to_hdf5<V: Vector>(rows: &[Row<V>], t: f64, scenario: &Scenario) -> Resul
 
     for group in ["Units", "InternalCodeUnits"] {
         let mut g = file.create_group(group);
-        unit_attrs(&mut g, group);
+        unit_attrs(&mut g);
         file.add_group(g.finish());
     }
 
