@@ -328,7 +328,7 @@ impl<V: Vector> Simulation<V> {
         let mut momentum_scale = first.momentum_scale;
         let mut last = first.clone();
         log.push(first.csv_row());
-        self.snapshot(out, &rows, &mut snapshots)?;
+        self.snapshot(out, &rows, check, &mut snapshots)?;
         let mut next = 0;
         while self.failure().is_none() && next < stops.len() {
             self.step(stops[next]);
@@ -344,7 +344,7 @@ impl<V: Vector> Simulation<V> {
             progress.update(time.t, time.step);
             if landed || failed {
                 rows = self.rows();
-                self.snapshot(out, &rows, &mut snapshots)?;
+                self.snapshot(out, &rows, check, &mut snapshots)?;
                 if let Some(dir) = out {
                     write(
                         &dir.join("diagnostics.csv"),
@@ -394,6 +394,7 @@ impl<V: Vector> Simulation<V> {
         &self,
         out: Option<&Path>,
         rows: &[Row<V>],
+        check: Option<Check>,
         written: &mut Vec<PathBuf>,
     ) -> Result<(), RunError> {
         let Some(dir) = out else { return Ok(()) };
@@ -424,13 +425,19 @@ impl<V: Vector> Simulation<V> {
         let index = written.len();
         written.extend(first);
         if V::D == 2 {
-            self.maps(dir, index, rows)?;
+            self.maps(dir, index, rows, check)?;
         }
         Ok(())
     }
 
     /// The maps of `outputs.maps` for snapshot `index`.
-    fn maps(&self, dir: &Path, index: usize, rows: &[Row<V>]) -> Result<(), RunError> {
+    fn maps(
+        &self,
+        dir: &Path,
+        index: usize,
+        rows: &[Row<V>],
+        check: Option<Check>,
+    ) -> Result<(), RunError> {
         let specs = &self.scenario.outputs.maps;
         if specs.is_empty() {
             return Ok(());
@@ -440,7 +447,6 @@ impl<V: Vector> Simulation<V> {
         let mut plane: Vec<Row<DVec2>> = rows.iter().map(to_plane).collect();
         mirror_walls(&mut plane, domain);
         let periods = [0, 1].map(|a| domain.period(a).unwrap_or(0.0));
-        let check = Check::of(&self.scenario).ok().flatten();
         let exact = check.map(|c| move |x: f64| c.exact.at(x, t).density);
         let title = format!("{}: t = {t}", self.scenario.name);
         for (k, spec) in specs.iter().enumerate() {

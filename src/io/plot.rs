@@ -31,6 +31,61 @@ pub fn temporary(path: &Path) -> Result<std::path::PathBuf, String> {
     Ok(dir.join(format!(".tmp-{name}")))
 }
 
+/// The titled drawing area of a picture.
+pub type Canvas<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// Draw a `size` PNG with `title` on white through `draw`, then move it to `path`: nothing
+/// half-drawn is ever seen under the final name.
+pub fn draw_png(
+    path: &Path,
+    size: (u32, u32),
+    title: &str,
+    title_size: u32,
+    draw: impl FnOnce(&Canvas) -> Result<(), String>,
+) -> Result<(), String> {
+    register_font();
+    let tmp = temporary(path)?;
+    {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let root = root
+            .titled(title, ("sans-serif", title_size))
+            .map_err(|e| e.to_string())?;
+        draw(&root)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    std::fs::rename(&tmp, path).map_err(|e| e.to_string())
+}
+
+/// A chart over the plane `[x0, x1] x [y0, y1]` with labelled axes and no grid.
+pub fn plane_chart<'a, 'b>(
+    area: &'a Canvas<'b>,
+    [x0, x1, y0, y1]: [f64; 4],
+) -> Result<
+    ChartContext<
+        'a,
+        BitMapBackend<'b>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    String,
+> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(8)
+        .x_label_area_size(36)
+        .y_label_area_size(54)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x")
+        .y_desc("y")
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(chart)
+}
+
 /// One panel: a name, the particles' values and the exact curve.
 pub struct Panel {
     pub name: &'static str,
@@ -53,14 +108,7 @@ pub fn profiles(
     x_range: (f64, f64),
     panels: &[Panel],
 ) -> Result<(), String> {
-    register_font();
-    let tmp = temporary(path)?;
-    {
-        let root = BitMapBackend::new(&tmp, (1400, 1000)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let root = root
-            .titled(title, ("sans-serif", 26))
-            .map_err(|e| e.to_string())?;
+    draw_png(path, (1400, 1000), title, 26, |root| {
         let areas = root.split_evenly((2, 2));
         for (area, panel) in areas.iter().zip(panels) {
             let in_range = |&&(x, _): &&(f64, f64)| x >= x_range.0 && x <= x_range.1;
@@ -114,7 +162,6 @@ pub fn profiles(
                 .draw()
                 .map_err(|e| e.to_string())?;
         }
-        root.present().map_err(|e| e.to_string())?;
-    }
-    std::fs::rename(&tmp, path).map_err(|e| e.to_string())
+        Ok(())
+    })
 }

@@ -9,6 +9,7 @@
 //! kernel narrower than a pixel is widened to one pixel so no particle falls between pixel
 //! centres. Periodic axes wrap.
 
+use super::plot::{draw_png, plane_chart};
 use super::snapshot::Row;
 use crate::kernel::{SUPPORT, kernel_value};
 use glam::DVec2;
@@ -236,35 +237,16 @@ fn err(e: impl std::fmt::Display) -> String {
 
 /// Draw a map with its cuts into `path` (PNG, written atomically).
 pub fn draw_map(path: &Path, map: &Map, fig: &Figure) -> Result<(), String> {
-    super::plot::register_font();
-    let tmp = super::plot::temporary(path)?;
-    {
-        let side = 760u32;
-        let panel = 260u32;
-        let root =
-            BitMapBackend::new(&tmp, (side + panel + 40, side + panel + 40)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let root = root.titled(&fig.title, ("sans-serif", 22)).map_err(err)?;
+    let (side, panel) = (760u32, 260u32);
+    let size = (side + panel + 40, side + panel + 40);
+    draw_png(path, size, &fig.title, 22, |root| {
         let (top, bottom) = root.split_vertically(panel);
         let (map_area, right) = bottom.split_horizontally(side);
         let (top_left, _) = top.split_horizontally(side);
         let vmax = map.values.iter().cloned().fold(0.0, f64::max).max(1e-300);
         let [x0, x1, y0, y1] = map.window;
 
-        let mut chart = ChartBuilder::on(&map_area)
-            .margin(8)
-            .x_label_area_size(36)
-            .y_label_area_size(54)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("x")
-            .y_desc("y")
-            .label_style(("sans-serif", 15))
-            .draw()
-            .map_err(err)?;
+        let mut chart = plane_chart(&map_area, map.window)?;
         let (dx, dy) = map.pixel();
         chart
             .draw_series((0..map.ny).flat_map(|iy| {
@@ -342,9 +324,8 @@ pub fn draw_map(path: &Path, map: &Map, fig: &Figure) -> Result<(), String> {
                 ))
                 .map_err(err)?;
         }
-        root.present().map_err(err)?;
-    }
-    std::fs::rename(&tmp, path).map_err(err)
+        Ok(())
+    })
 }
 
 /// Draw the particles inside `window` as dots into `path` (PNG, written atomically).
@@ -354,25 +335,9 @@ pub fn draw_particles(
     window: [f64; 4],
     title: &str,
 ) -> Result<(), String> {
-    super::plot::register_font();
-    let tmp = super::plot::temporary(path)?;
-    {
-        let root = BitMapBackend::new(&tmp, (800, 840)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let root = root.titled(title, ("sans-serif", 22)).map_err(err)?;
+    draw_png(path, (800, 840), title, 22, |root| {
         let [x0, x1, y0, y1] = window;
-        let mut chart = ChartBuilder::on(&root)
-            .margin(10)
-            .x_label_area_size(36)
-            .y_label_area_size(54)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .label_style(("sans-serif", 15))
-            .draw()
-            .map_err(err)?;
+        let mut chart = plane_chart(root, window)?;
         let inside: Vec<DVec2> = rows
             .iter()
             .map(|r| r.x)
@@ -390,9 +355,8 @@ pub fn draw_particles(
                     .map(|x| Circle::new((x.x, x.y), size, BLACK.filled())),
             )
             .map_err(err)?;
-        root.present().map_err(err)?;
-    }
-    std::fs::rename(&tmp, path).map_err(err)
+        Ok(())
+    })
 }
 
 #[cfg(test)]
