@@ -1,5 +1,6 @@
 //! One derivative evaluation (tree rebuild, neighbours, density, EOS, switch, forces) on the
-//! paper's 1D start state and on a uniform 2D periodic box, per particle count.
+//! paper's 1D start state and on a uniform 2D periodic box, and with self-gravity on the
+//! start of the paper's Fig. 4 disk at 100 particles across (7860 particles).
 //!
 //! `cargo bench --bench systems`
 
@@ -35,6 +36,13 @@ fn derivatives(c: &mut Criterion) {
     let mut plane = Simulation::<DVec2>::new(s, &[]).unwrap();
     plane.evaluate();
     group.bench_function("periodic_box_2d_40000", |b| b.iter(|| plane.evaluate()));
+
+    let disk = load("disk_collapse.ron", &["regions.0.spacing=0.02".to_string()]);
+    let mut disk = Simulation::<DVec2>::new(disk, &[]).unwrap();
+    disk.evaluate();
+    group.bench_function("disk_collapse_gravity_2d_7855", |b| {
+        b.iter(|| disk.evaluate())
+    });
     group.finish();
 }
 

@@ -53,6 +53,32 @@ pub struct SwitchFactor(pub f64);
 #[derive(Component, Copy, Clone, Debug)]
 pub struct SignalSpeed(pub f64);
 
+/// Gravitational acceleration (self-gravity and point masses): the part of `Acceleration`
+/// that gravity contributes, written to snapshots.
+#[derive(Component, Copy, Clone, Debug)]
+pub struct GravityAcceleration<V: Vector>(pub V);
+
+/// Specific gravitational potential `phi` (self-gravity and point masses).
+#[derive(Component, Copy, Clone, Debug)]
+pub struct Potential(pub f64);
+
+/// A point mass (an external body or a sink): an entity with `PointMass, Position, Velocity,
+/// Mass, InternalEnergy (0), EnergyRate (0), Acceleration, SavedState`, so the RK2 systems move
+/// it with the gas, and no `SmoothingLength`, so no gas system sees it.
+#[derive(Component, Copy, Clone, Debug, PartialEq)]
+pub struct PointMass {
+    pub id: u64,
+    /// Softening length of its pull (support `2 softening`, see [`crate::gravity::softening`]).
+    pub softening: f64,
+    /// Moves under the gas's pull (a fixed body keeps its position and velocity).
+    pub live: bool,
+    /// Bound gas closer than this is accreted.
+    pub accretion_radius: Option<f64>,
+    /// Angular momentum of the accreted gas about the body's centre of mass (its spin), so
+    /// that accretion conserves the total angular momentum.
+    pub spin: glam::DVec3,
+}
+
 /// State at the start of the RK2 step: `x0, v0, u0`.
 #[derive(Component, Copy, Clone, Debug)]
 pub struct SavedState<V: Vector> {
@@ -92,6 +118,8 @@ pub fn spawn_particles<V: Vector>(world: &mut bevy_ecs::world::World, init: &[Pa
                 EnergyRate(0.0),
                 SwitchFactor(1.0),
                 SignalSpeed(0.0),
+                GravityAcceleration(V::ZERO),
+                Potential(0.0),
                 SavedState {
                     x: p.x,
                     v: p.v,
@@ -100,4 +128,34 @@ pub fn spawn_particles<V: Vector>(world: &mut bevy_ecs::world::World, init: &[Pa
             ),
         )
     }));
+}
+
+/// Spawn a point mass at `x` moving with `v`.
+pub fn spawn_point_mass<V: Vector>(
+    world: &mut bevy_ecs::world::World,
+    body: PointMass,
+    x: V,
+    v: V,
+    m: f64,
+) -> bevy_ecs::entity::Entity {
+    world.spawn(point_mass_bundle(body, x, v, m)).id()
+}
+
+/// The components of a point mass.
+pub fn point_mass_bundle<V: Vector>(
+    body: PointMass,
+    x: V,
+    v: V,
+    m: f64,
+) -> impl bevy_ecs::bundle::Bundle {
+    (
+        body,
+        Position(x),
+        Velocity(v),
+        Mass(m),
+        InternalEnergy(0.0),
+        EnergyRate(0.0),
+        Acceleration(V::ZERO),
+        SavedState { x, v, u: 0.0 },
+    )
 }

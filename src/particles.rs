@@ -30,6 +30,9 @@ pub struct Particles<V: Vector> {
     pub acc: Vec<V>,
     pub du: Vec<f64>,
     pub vsig: Vec<f64>,
+    /// Self-gravity `a` and `phi` (zero when self-gravity is off).
+    pub grav: Vec<V>,
+    pub phi: Vec<f64>,
     /// `slot_of_row[k]`: the slot of the `k`-th particle in query order.
     pub slot_of_row: Vec<u32>,
     /// Time of the last density evaluation.
@@ -76,10 +79,12 @@ impl<V: Vector> Particles<V> {
             &mut self.c,
             &mut self.du,
             &mut self.vsig,
+            &mut self.phi,
         ] {
             a.resize(n, 0.0);
         }
         self.f.resize(n, 1.0);
         self.acc.resize(n, V::ZERO);
+        self.grav.resize(n, V::ZERO);
     }
 }

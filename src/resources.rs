@@ -18,6 +18,10 @@ pub struct SimTime {
     pub lands: bool,
     /// Time at the start of the current step.
     pub step_start: f64,
+    /// The step the stability conditions allow (before any cut to land on a stop), and the
+    /// particle that sets it.
+    pub stable_dt: f64,
+    pub limiting: u64,
 }
 
 /// Physics and numerics of a run, resolved from the scenario (every default filled in).
@@ -44,6 +48,43 @@ pub struct Settings {
     /// A time step below this stops the run as collapsed.
     pub min_dt: f64,
     pub leaf_size: usize,
+    /// The gravitational constant (self-gravity and point masses).
+    pub g: f64,
+    /// Tree self-gravity, when on.
+    pub self_gravity: Option<crate::gravity::Params>,
+    /// Clean stops and sinks for a runaway collapse.
+    pub collapse: Collapse,
+}
+
+/// What to do when a collapse runs away.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Collapse {
+    /// Stop (cleanly, with a final snapshot) once the peak density exceeds this.
+    pub max_density: Option<f64>,
+    /// Stop (cleanly) once the time step falls below this.
+    pub min_dt: Option<f64>,
+    /// Turn gas denser than `density` into a sink of accretion radius `radius`.
+    pub sinks: Option<SinkRule>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SinkRule {
+    pub density: f64,
+    pub radius: f64,
+}
+
+/// Gravitational potential energy of the last evaluation: `self_gravity = 1/2 sum m phi_self`,
+/// `external` that of the gas in the point masses' field plus the point masses' mutual energy.
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
+pub struct PotentialEnergy {
+    pub self_gravity: f64,
+    pub external: f64,
+}
+
+impl PotentialEnergy {
+    pub fn total(&self) -> f64 {
+        self.self_gravity + self.external
+    }
 }
 
 impl Default for Settings {
@@ -62,6 +103,9 @@ impl Default for Settings {
             acceleration_factor: 0.25,
             min_dt: 1e-12,
             leaf_size: 8,
+            g: 1.0,
+            self_gravity: None,
+            collapse: Collapse::default(),
         }
     }
 }
@@ -153,6 +197,8 @@ pub struct Unphysical {
     pub particle: u64,
     pub time: f64,
     pub what: String,
+    /// A bound the scenario set (a clean stop), not a failure.
+    pub limit: bool,
 }
 
 impl std::fmt::Display for Unphysical {

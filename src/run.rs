@@ -1,20 +1,27 @@
 //! The headless driver: build a world from a scenario, advance it step by step, write the
 //! outputs, and measure the result against an exact solution when the scenario names one.
 
-use crate::components::spawn_particles;
+use crate::components::{PointMass, spawn_particles, spawn_point_mass};
 use crate::dim::{DVec1, Vector};
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
+use crate::gravity;
 use crate::io::atomic::write_atomic;
 use crate::io::diagnostics::{Drift, Totals};
 use crate::io::hdf5;
 use crate::io::plot::{self, Panel};
 use crate::io::render::{self, FieldKind};
 use crate::io::snapshot::{self, Row};
+use crate::measure::Record;
 use crate::particles::Particles;
 use crate::plugin::Plugin;
-use crate::resources::{Health, NeighbourList, Settings, SimTime, SystemStat, Timings, Unphysical};
+use crate::resources::{
+    Collapse, Health, NeighbourList, PotentialEnergy, Settings, SimTime, SinkRule, SystemStat,
+    Timings, Unphysical,
+};
 use crate::scenario::{Boundary, Integrator, Scenario, SnapshotFormat, SwitchKind, init};
 use crate::schedule::{self, Derivatives, Step};
+use crate::systems::gravity::GravityStats;
+use crate::systems::sinks::SinkLog;
 use crate::tree::Tree;
 use crate::verify::{Check, VerifyReport};
 use bevy_ecs::prelude::World;
@@ -56,6 +63,13 @@ pub struct Report {
     pub verify: Option<VerifyReport>,
     pub failure: Option<Unphysical>,
     pub snapshots: Vec<PathBuf>,
+    /// The scenario's measurements at every snapshot.
+    pub measurements: Vec<Record>,
+    /// Point masses at the end, sinks formed, gas accreted.
+    pub bodies: usize,
+    pub sinks: SinkLog,
+    /// Tree interactions per particle in the last gravity walk (nodes, pairs).
+    pub gravity_interactions: Option<(f64, f64)>,
 }
 
 impl Report {
@@ -91,6 +105,12 @@ impl Report {
             "systems": systems,
             "conservation_drift": self.drift,
             "verify": self.verify,
+            "measurements": self.measurements,
+            "point_masses": self.bodies,
+            "sinks_formed": self.sinks.formed,
+            "accreted_particles": self.sinks.accreted_particles,
+            "accreted_mass": self.sinks.accreted_mass,
+            "gravity_interactions_per_particle": self.gravity_interactions,
         })
     }
 
@@ -134,6 +154,32 @@ impl Report {
             self.drift.energy, self.drift.momentum, self.drift.angular_momentum, self.drift.mass
         )
         .unwrap();
+        if let Some((nodes, pairs)) = self.gravity_interactions {
+            writeln!(
+                s,
+                "  gravity: {nodes:.0} nodes and {pairs:.0} particles per particle in the last walk"
+            )
+            .unwrap();
+        }
+        if self.bodies > 0 {
+            writeln!(
+                s,
+                "  {} point masses at the end; {} sinks formed; {} gas particles ({:.4e} in mass) accreted",
+                self.bodies,
+                self.sinks.formed.len(),
+                self.sinks.accreted_particles,
+                self.sinks.accreted_mass
+            )
+            .unwrap();
+        }
+        for rec in &self.measurements {
+            let values: Vec<String> = rec
+                .values
+                .iter()
+                .map(|(k, v)| format!("{k} {v:.4e}"))
+                .collect();
+            writeln!(s, "  t = {:<8} {}", rec.t, values.join(", ")).unwrap();
+        }
         if let Some(v) = &self.verify {
             writeln!(
                 s,
@@ -222,6 +268,25 @@ pub fn settings(s: &Scenario) -> Settings {
         courant,
         acceleration_factor: acceleration,
         min_dt,
+        g: s.gravity.as_ref().map_or(1.0, |g| g.constant),
+        self_gravity: s
+            .gravity
+            .as_ref()
+            .filter(|g| g.self_gravity)
+            .map(|g| gravity::Params {
+                g: g.constant,
+                opening: g.opening,
+                quadrupole: g.quadrupole,
+                softening: g.softening,
+            }),
+        collapse: Collapse {
+            max_density: s.collapse.max_density,
+            min_dt: s.collapse.min_dt,
+            sinks: s.collapse.sinks.map(|k| SinkRule {
+                density: k.density,
+                radius: k.radius,
+            }),
+        },
         ..Settings::default()
     }
 }
@@ -253,6 +318,28 @@ impl<V: Vector> Simulation<V> {
         }
         let mut world = World::new();
         spawn_particles(&mut world, &particles);
+        for (k, pm) in scenario
+            .gravity
+            .iter()
+            .flat_map(|g| g.point_masses.iter())
+            .enumerate()
+        {
+            let vec = |c: &[f64]| V::from_fn(|a| c.get(a).copied().unwrap_or(0.0));
+            let v = if pm.live { vec(&pm.velocity) } else { V::ZERO };
+            spawn_point_mass(
+                &mut world,
+                PointMass {
+                    id: k as u64,
+                    softening: pm.softening,
+                    live: pm.live,
+                    accretion_radius: pm.accretion_radius,
+                    spin: glam::DVec3::ZERO,
+                },
+                vec(&pm.position),
+                v,
+                pm.mass,
+            );
+        }
         let b = &scenario.boundaries;
         world.insert_resource(Domain::<V>::new([axis(b.x), axis(b.y), axis(b.z)]));
         world.insert_resource(settings(&scenario));
@@ -262,6 +349,9 @@ impl<V: Vector> Simulation<V> {
         world.insert_resource(NeighbourList::default());
         world.insert_resource(Timings::default());
         world.insert_resource(Health::default());
+        world.insert_resource(PotentialEnergy::default());
+        world.insert_resource(GravityStats::default());
+        world.insert_resource(SinkLog::default());
         schedule::install::<V>(&mut world, plugins);
         Ok(Simulation {
             world,
@@ -293,6 +383,12 @@ impl<V: Vector> Simulation<V> {
         snapshot::rows::<V>(&mut self.world)
     }
 
+    /// Gravity fields and point masses for the snapshot.
+    pub fn extras(&mut self) -> snapshot::Extras<V> {
+        let gravity = self.scenario.gravity.is_some();
+        snapshot::extras::<V>(&mut self.world, gravity)
+    }
+
     /// Run to the end time, writing outputs as the scenario asks.
     ///
     /// The loop runs on a thread of rayon's pool, so that a system whose loop is too small to
@@ -321,14 +417,17 @@ impl<V: Vector> Simulation<V> {
         let mut progress = Progress::new(opts.progress, end);
         let mut snapshots = Vec::new();
         let mut log = vec![Totals::<V>::header()];
+        let mut measurements = Vec::new();
 
         self.evaluate();
         let mut rows = self.rows();
+        let extras = self.extras();
         let first = Totals::<V>::of_world(&mut self.world, 0.0, 0.0, 0);
         let mut momentum_scale = first.momentum_scale;
         let mut last = first.clone();
         log.push(first.csv_row());
-        self.snapshot(out, &rows, check, &mut snapshots)?;
+        self.snapshot(out, &rows, &extras, check, &mut snapshots)?;
+        self.measure(&rows, &mut measurements);
         let mut next = 0;
         while self.failure().is_none() && next < stops.len() {
             self.step(stops[next]);
@@ -344,7 +443,9 @@ impl<V: Vector> Simulation<V> {
             progress.update(time.t, time.step);
             if landed || failed {
                 rows = self.rows();
-                self.snapshot(out, &rows, check, &mut snapshots)?;
+                let extras = self.extras();
+                self.snapshot(out, &rows, &extras, check, &mut snapshots)?;
+                self.measure(&rows, &mut measurements);
                 if let Some(dir) = out {
                     write(
                         &dir.join("diagnostics.csv"),
@@ -372,28 +473,63 @@ impl<V: Vector> Simulation<V> {
             verify,
             failure: self.failure(),
             snapshots,
+            bodies: self.extras().bodies.len(),
+            sinks: self.world.resource::<SinkLog>().clone(),
+            gravity_interactions: self
+                .scenario
+                .gravity
+                .as_ref()
+                .filter(|g| g.self_gravity)
+                .map(|_| {
+                    let g = self.world.resource::<GravityStats>();
+                    let n = g.particles.max(1) as f64;
+                    (g.last.nodes as f64 / n, g.last.pairs as f64 / n)
+                }),
+            measurements,
         };
         if let Some(dir) = out {
             write(
                 &dir.join("diagnostics.csv"),
                 (log.join("\n") + "\n").as_bytes(),
             )?;
+            if !report.measurements.is_empty() {
+                write(
+                    &dir.join("measurements.csv"),
+                    measurements_csv(&report.measurements).as_bytes(),
+                )?;
+            }
             let json = serde_json::to_string_pretty(&report.summary_json()).expect("plain data");
             write(&dir.join("summary.json"), json.as_bytes())?;
             if self.scenario.outputs.profile_plot && report.failure.is_none() {
                 self.plot(&dir.join("profiles.png"), &rows, check)?;
             }
         }
-        if report.failure.is_some() {
+        if report.failure.as_ref().is_some_and(|f| !f.limit) {
             return Err(RunError::Unphysical(Box::new(report)));
         }
         Ok(report)
+    }
+
+    /// Take the scenario's measurements of `rows`.
+    fn measure(&self, rows: &[Row<V>], out: &mut Vec<Record>) {
+        let t = self.time().t;
+        let mut values = Vec::new();
+        let mut rings = Vec::new();
+        for m in &self.scenario.measure {
+            let r = m.take(rows, t);
+            values.extend(r.values);
+            rings.extend(r.rings);
+        }
+        if !self.scenario.measure.is_empty() {
+            out.push(Record { t, values, rings });
+        }
     }
 
     fn snapshot(
         &self,
         out: Option<&Path>,
         rows: &[Row<V>],
+        extras: &snapshot::Extras<V>,
         check: Option<Check>,
         written: &mut Vec<PathBuf>,
     ) -> Result<(), RunError> {
@@ -410,15 +546,22 @@ impl<V: Vector> Simulation<V> {
             let path = stem.with_extension("csv");
             write(&path, snapshot::to_csv(rows).as_bytes())?;
             first = Some(path);
+            if !extras.bodies.is_empty() {
+                let bodies = dir
+                    .join("snapshots")
+                    .join(format!("snap_{:04}_bodies.csv", written.len()));
+                write(&bodies, snapshot::bodies_csv(&extras.bodies).as_bytes())?;
+            }
         }
         if format != SnapshotFormat::Csv {
             let path = stem.with_extension("hdf5");
-            let bytes = hdf5::to_hdf5(rows, self.time().t, &self.scenario).map_err(|error| {
-                RunError::Output {
-                    path: path.clone(),
-                    error,
-                }
-            })?;
+            let bytes =
+                hdf5::to_hdf5(rows, extras, self.time().t, &self.scenario).map_err(|error| {
+                    RunError::Output {
+                        path: path.clone(),
+                        error,
+                    }
+                })?;
             write(&path, &bytes)?;
             first.get_or_insert(path);
         }
@@ -562,6 +705,23 @@ fn to_plane<V: Vector>(r: &Row<V>) -> Row<DVec2> {
         p: r.p,
         u: r.u,
     }
+}
+
+/// One line per snapshot: `t` and every measured value.
+fn measurements_csv(records: &[Record]) -> String {
+    let mut s = String::from("t");
+    for (k, _) in &records[0].values {
+        write!(s, ",{k}").unwrap();
+    }
+    s.push('\n');
+    for r in records {
+        write!(s, "{:?}", r.t).unwrap();
+        for (_, v) in &r.values {
+            write!(s, ",{v:?}").unwrap();
+        }
+        s.push('\n');
+    }
+    s
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), RunError> {

@@ -5,8 +5,9 @@
 //! HydroForces -> Gravity -> External -> Sources`. Boundary conditions come first so that
 //! the state being differentiated is inside the domain.
 //!
-//! `Step` advances one RK2 step: `Timestep -> SaveState -> Predict -> Evaluate -> Correct`,
-//! where `Evaluate` runs `Derivatives` at the midpoint. The driver runs `Derivatives` once at
+//! `Step` advances one RK2 step: `Timestep -> SaveState -> Predict -> Evaluate -> Correct ->
+//! Collapse`, where `Evaluate` runs `Derivatives` at the midpoint and `Collapse` (sinks, then
+//! the collapse guard) acts on the completed step. The driver runs `Derivatives` once at
 //! the start of every step (and writes outputs from that consistent state), then `Step`:
 //! two evaluations per step. Systems run in order on one thread; each parallelises inside
 //! itself on rayon's pool. Every set stops running once [`Health`](crate::resources::Health)
@@ -65,6 +66,7 @@ pub enum StepPhase {
     Predict,
     Evaluate,
     Correct,
+    Collapse,
 }
 
 fn evaluate(world: &mut World) {
@@ -112,6 +114,12 @@ pub fn derivatives<V: Vector>(plugins: &[Box<dyn Plugin<V>>]) -> Schedule {
             .in_set(Phase::ViscositySwitch)
             .run_if(balsara),
         hydro_forces::hydro_forces::<V>.in_set(Phase::HydroForces),
+        gravity::gravity::<V>
+            .in_set(Phase::Gravity)
+            .run_if(gravity::enabled),
+        point_masses::point_masses::<V>
+            .in_set(Phase::External)
+            .run_if(point_masses::present),
     ));
     for plugin in plugins {
         plugin.build(&mut s);
@@ -129,6 +137,7 @@ pub fn step<V: Vector>() -> Schedule {
             StepPhase::Predict,
             StepPhase::Evaluate,
             StepPhase::Correct,
+            StepPhase::Collapse,
         )
             .chain(),
     );
@@ -138,6 +147,7 @@ pub fn step<V: Vector>() -> Schedule {
         StepPhase::Predict,
         StepPhase::Evaluate,
         StepPhase::Correct,
+        StepPhase::Collapse,
     ] {
         s.configure_sets(phase.run_if(healthy));
     }
@@ -147,12 +157,18 @@ pub fn step<V: Vector>() -> Schedule {
         rk2_predict::rk2_predict::<V>.in_set(StepPhase::Predict),
         evaluate.in_set(StepPhase::Evaluate),
         rk2_correct::rk2_correct::<V>.in_set(StepPhase::Correct),
+        (
+            sinks::sinks::<V>.run_if(sinks::active),
+            collapse_guard::collapse_guard.run_if(collapse_guard::bounded),
+        )
+            .chain()
+            .in_set(StepPhase::Collapse),
     ));
     s
 }
 
 /// Names of the core systems in schedule order, so the log lists skipped ones too.
-pub const CORE_SYSTEMS: [&str; 11] = [
+pub const CORE_SYSTEMS: [&str; 15] = [
     boundaries::NAME,
     tree_rebuild::NAME,
     neighbours::NAME,
@@ -160,10 +176,14 @@ pub const CORE_SYSTEMS: [&str; 11] = [
     eos::NAME,
     viscosity_switch::NAME,
     hydro_forces::NAME,
+    gravity::NAME,
+    point_masses::NAME,
     timestep::NAME,
     save_state::NAME,
     rk2_predict::NAME,
     rk2_correct::NAME,
+    sinks::NAME,
+    collapse_guard::NAME,
 ];
 
 /// Add both schedules to `world` and register every system's name for the timings.

@@ -84,6 +84,7 @@ pub fn density<V: Vector>(
                 particle: p.id[i],
                 time: time.t,
                 what: format!("density {} with h = {}", s.rho, s.h),
+                limit: false,
             });
         }
     }

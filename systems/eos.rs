@@ -40,6 +40,7 @@ pub fn eos<V: Vector>(
             particle: p.id[i],
             time: time.t,
             what: format!("specific internal energy {}", p.u[i]),
+            limit: false,
         });
     }
     p.for_each_row(

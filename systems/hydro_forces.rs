@@ -155,6 +155,7 @@ pub fn hydro_forces<V: Vector>(
                 particle: p.id[i],
                 time: time.t,
                 what: format!("acceleration {a:?}, energy rate {du}"),
+                limit: false,
             });
         }
         p.acc[i] = a;

@@ -2,13 +2,17 @@
 //! and the components and resources it reads and writes.
 
 pub mod boundaries;
+pub mod collapse_guard;
 pub mod density;
 pub mod eos;
+pub mod gravity;
 pub mod hydro_forces;
 pub mod neighbours;
+pub mod point_masses;
 pub mod rk2_correct;
 pub mod rk2_predict;
 pub mod save_state;
+pub mod sinks;
 pub mod timestep;
 pub mod tree_rebuild;
 pub mod viscosity_switch;

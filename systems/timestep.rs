@@ -3,10 +3,18 @@
 //! and one that would leave less than half a step before it is halved, to avoid a sliver.
 //! A step below `min_dt` marks the run as collapsed.
 //!
-//! Reads: `SmoothingLength, SignalSpeed, Acceleration, ParticleId`, `Settings`.
-//! Writes: `SimTime` (`dt`), `Health` when the step collapses.
+//! Point masses add two limits: every gas particle's step stays below
+//! `C_acc sqrt(max(r_ib, eps_b)^3 / (G m_b))` for each body `b` (a fraction of the time to fall
+//! in, which the `h`-based limit misses for a particle with few neighbours), and a live body's
+//! below `C_acc sqrt(eps_b / |a_b|)`.
+//!
+//! Reads: `SmoothingLength, SignalSpeed, Acceleration, ParticleId, Position`, the bodies'
+//! `PointMass, Position, Mass, Acceleration`, `Settings`.
+//! Writes: `SimTime` (`dt`, `stable_dt`, `limiting`), `Health` when the step collapses.
 
-use crate::components::{Acceleration, ParticleId, SignalSpeed, SmoothingLength};
+use crate::components::{
+    Acceleration, Mass, ParticleId, PointMass, Position, SignalSpeed, SmoothingLength,
+};
 use crate::dim::Vector;
 use crate::resources::{Health, Settings, SimTime, Timings, Unphysical};
 use bevy_ecs::prelude::*;
@@ -29,13 +37,17 @@ pub fn particle_dt(h: f64, vsig: f64, acc: f64, s: &Settings) -> f64 {
     courant.min(accel)
 }
 
+type Gas<'a, V> = (
+    &'a ParticleId,
+    &'a SmoothingLength,
+    &'a SignalSpeed,
+    &'a Acceleration<V>,
+    &'a Position<V>,
+);
+
 pub fn timestep<V: Vector>(
-    query: Query<(
-        &ParticleId,
-        &SmoothingLength,
-        &SignalSpeed,
-        &Acceleration<V>,
-    )>,
+    query: Query<Gas<V>>,
+    bodies: Query<(&PointMass, &Position<V>, &Mass, &Acceleration<V>)>,
     settings: Res<Settings>,
     mut time: ResMut<SimTime>,
     mut health: ResMut<Health>,
@@ -43,8 +55,24 @@ pub fn timestep<V: Vector>(
 ) {
     let start = Instant::now();
     let (mut dt, mut limiting) = (f64::INFINITY, 0);
-    for (id, h, vsig, a) in query.iter() {
-        let dti = particle_dt(h.0, vsig.0, a.0.norm2().sqrt(), &settings);
+    let pulls: Vec<(V, f64, f64)> = bodies
+        .iter()
+        .map(|(b, x, m, a)| {
+            if b.live {
+                let ab = a.0.norm2().sqrt();
+                if ab > 0.0 {
+                    dt = dt.min(settings.acceleration_factor * (b.softening / ab).sqrt());
+                }
+            }
+            (x.0, settings.g * m.0, b.softening)
+        })
+        .collect();
+    for (id, h, vsig, a, x) in query.iter() {
+        let mut dti = particle_dt(h.0, vsig.0, a.0.norm2().sqrt(), &settings);
+        for &(xb, gm, eps) in &pulls {
+            let r = (x.0 - xb).norm2().sqrt().max(eps);
+            dti = dti.min(settings.acceleration_factor * (r * r * r / gm).sqrt());
+        }
         if dti < dt {
             dt = dti;
             limiting = id.0;
@@ -56,8 +84,11 @@ pub fn timestep<V: Vector>(
             particle: limiting,
             time: time.t,
             what: format!("time step {dt:e} below min_dt {:e}", settings.min_dt),
+            limit: false,
         });
     }
+    time.stable_dt = dt;
+    time.limiting = limiting;
     let left = time.next_stop - time.t;
     time.lands = dt >= left;
     time.dt = if time.lands {

@@ -8,23 +8,12 @@ use nebula::components::{EnergyRate, InternalEnergy};
 use nebula::dim::DVec1;
 use nebula::plugin::Plugin;
 use nebula::resources::Timings;
-use nebula::run::{ProgressMode, RunError, RunOptions, Simulation, run_scenario};
-use nebula::scenario::{self, Scenario};
+use nebula::run::{RunError, Simulation, run_scenario};
 use nebula::schedule::Phase;
 use std::path::Path;
 use std::time::Instant;
 
-fn quiet(out: Option<std::path::PathBuf>) -> RunOptions {
-    RunOptions {
-        out,
-        progress: ProgressMode::Quiet,
-    }
-}
-
-fn parse(text: &str, sets: &[&str]) -> Scenario {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    scenario::parse(Path::new("inline.ron"), text, &sets).unwrap_or_else(|e| panic!("{e}"))
-}
+use common::{parse, quiet};
 
 /// A 2D box of uniform gas with a sound wave along x, periodic in both axes.
 const WAVE_2D: &str = r#"Scenario(

@@ -2,14 +2,8 @@
 
 mod common;
 
-use nebula::run::{ProgressMode, RunOptions, run_scenario};
-
-fn quiet(out: Option<std::path::PathBuf>) -> RunOptions {
-    RunOptions {
-        out,
-        progress: ProgressMode::Quiet,
-    }
-}
+use common::quiet;
+use nebula::run::run_scenario;
 
 #[test]
 fn toro5_converges_and_conserves_momentum() {
@@ -68,7 +62,7 @@ fn outputs_follow_the_contract() {
     assert!(
         rows.next()
             .unwrap()
-            .starts_with("t,dt,e_kin,e_int,e_pot,e_tot,px,lz")
+            .starts_with("t,dt,e_kin,e_int,e_pot,e_acc,e_tot,px,lz")
     );
     let final_row = rows.last().unwrap();
     assert!(final_row.starts_with("0.1,"), "{final_row}");

@@ -1,11 +1,13 @@
 //! Conserved quantities of the whole system, logged every step to `diagnostics.csv` with
-//! columns `t,dt,e_kin,e_int,e_pot,e_tot,px[,py,pz],lz,step,rho_min,rho_max`.
+//! columns `t,dt,e_kin,e_int,e_pot,e_acc,e_tot,px[,py,pz],lz,step,rho_min,rho_max`, where
+//! `e_acc` is the energy accreted gas carried into point masses (so `e_tot` stays conserved).
 //! Sums run in a fixed order (the world's table order, or snapshot rows by id), so the log is
 //! deterministic.
 
 use super::snapshot::Row;
-use crate::components::{Density, InternalEnergy, Mass, Position, Velocity};
+use crate::components::{Density, InternalEnergy, Mass, PointMass, Position, Velocity};
 use crate::dim::Vector;
+use crate::resources::PotentialEnergy;
 use bevy_ecs::prelude::World;
 use std::fmt::Write;
 
@@ -18,6 +20,9 @@ pub struct Totals<V: Vector> {
     pub e_kin: f64,
     pub e_int: f64,
     pub e_pot: f64,
+    /// Energy removed with accreted gas: its internal energy, its kinetic energy relative to
+    /// the body and its potential energy in the body's field.
+    pub e_acc: f64,
     pub momentum: V,
     /// Sum of `m |v|`, the scale against which momentum drift is measured.
     pub momentum_scale: f64,
@@ -38,16 +43,41 @@ impl<V: Vector> Totals<V> {
         )
     }
 
-    /// Totals over the particles of a world, in its (fixed) table order.
+    /// Totals over the gas and the point masses of a world, in its (fixed) table order, with
+    /// the potential energy of the last evaluation.
     pub fn of_world(world: &mut World, t: f64, dt: f64, step: u64) -> Self {
         let mut q = world.query::<(&Mass, &Position<V>, &Velocity<V>, &InternalEnergy, &Density)>();
-        Self::sum(
+        let mut tot = Self::sum(
             q.iter(world)
                 .map(|(m, x, v, u, rho)| (m.0, x.0, v.0, u.0, rho.0)),
             t,
             dt,
             step,
-        )
+        );
+        let mut bodies = world.query::<(&PointMass, &Mass, &Position<V>, &Velocity<V>)>();
+        for (b, m, x, v) in bodies.iter(world) {
+            tot.add_motion(m.0, x.0, v.0);
+            tot.lz += b.spin.z;
+            tot.lz_scale += b.spin.z.abs();
+        }
+        if let Some(e) = world.get_resource::<PotentialEnergy>() {
+            tot.e_pot = e.total();
+        }
+        if let Some(log) = world.get_resource::<crate::systems::sinks::SinkLog>() {
+            tot.e_acc = log.accreted_energy;
+        }
+        tot
+    }
+
+    /// Mass, kinetic energy, momentum and angular momentum of one body.
+    fn add_motion(&mut self, m: f64, x: V, v: V) {
+        self.mass += m;
+        self.e_kin += 0.5 * m * v.norm2();
+        self.momentum += v * m;
+        self.momentum_scale += m * v.norm2().sqrt();
+        let l = m * V::cross_z(x, v);
+        self.lz += l;
+        self.lz_scale += l.abs();
     }
 
     fn sum(
@@ -64,6 +94,7 @@ impl<V: Vector> Totals<V> {
             e_kin: 0.0,
             e_int: 0.0,
             e_pot: 0.0,
+            e_acc: 0.0,
             momentum: V::ZERO,
             momentum_scale: 0.0,
             lz: 0.0,
@@ -72,14 +103,8 @@ impl<V: Vector> Totals<V> {
             rho_max: 0.0,
         };
         for (m, x, v, u, rho) in particles {
-            tot.mass += m;
-            tot.e_kin += 0.5 * m * v.norm2();
+            tot.add_motion(m, x, v);
             tot.e_int += m * u;
-            tot.momentum += v * m;
-            tot.momentum_scale += m * v.norm2().sqrt();
-            let l = m * V::cross_z(x, v);
-            tot.lz += l;
-            tot.lz_scale += l.abs();
             tot.rho_min = tot.rho_min.min(rho);
             tot.rho_max = tot.rho_max.max(rho);
         }
@@ -87,11 +112,11 @@ impl<V: Vector> Totals<V> {
     }
 
     pub fn e_tot(&self) -> f64 {
-        self.e_kin + self.e_int + self.e_pot
+        self.e_kin + self.e_int + self.e_pot + self.e_acc
     }
 
     pub fn header() -> String {
-        let mut h = String::from("t,dt,e_kin,e_int,e_pot,e_tot");
+        let mut h = String::from("t,dt,e_kin,e_int,e_pot,e_acc,e_tot");
         for a in ["px", "py", "pz"].iter().take(V::D) {
             h.push(',');
             h.push_str(a);
@@ -102,12 +127,13 @@ impl<V: Vector> Totals<V> {
 
     pub fn csv_row(&self) -> String {
         let mut s = format!(
-            "{:?},{:?},{:?},{:?},{:?},{:?}",
+            "{:?},{:?},{:?},{:?},{:?},{:?},{:?}",
             self.t,
             self.dt,
             self.e_kin,
             self.e_int,
             self.e_pot,
+            self.e_acc,
             self.e_tot()
         );
         for a in 0..V::D {
@@ -126,7 +152,8 @@ impl<V: Vector> Totals<V> {
 /// Drift of the conserved quantities from the first record to the last.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Drift {
-    /// `|E - E0| / |E0|`.
+    /// `|E - E0| / (E_kin + E_int + |E_pot|)_0`: relative to `|E0|` without gravity, and to the
+    /// size of the terms when a bound system's total is near zero.
     pub energy: f64,
     /// `|P - P0| / sum m |v|` (largest over time of the momentum scale).
     pub momentum: f64,
@@ -139,7 +166,11 @@ impl Drift {
     pub fn between<V: Vector>(first: &Totals<V>, last: &Totals<V>, scale: f64) -> Drift {
         let rel = |a: f64, b: f64, s: f64| if s > 0.0 { (b - a).abs() / s } else { 0.0 };
         Drift {
-            energy: rel(first.e_tot(), last.e_tot(), first.e_tot().abs()),
+            energy: rel(
+                first.e_tot(),
+                last.e_tot(),
+                first.e_kin + first.e_int + first.e_pot.abs(),
+            ),
             momentum: rel(0.0, (last.momentum - first.momentum).norm2().sqrt(), scale),
             angular_momentum: rel(first.lz, last.lz, first.lz_scale.max(last.lz_scale)),
             mass: rel(first.mass, last.mass, first.mass),
@@ -184,11 +215,11 @@ mod tests {
         assert_eq!((t.rho_min, t.rho_max), (1.0, 4.0));
         assert_eq!(
             Totals::<DVec2>::header(),
-            "t,dt,e_kin,e_int,e_pot,e_tot,px,py,lz,step,rho_min,rho_max"
+            "t,dt,e_kin,e_int,e_pot,e_acc,e_tot,px,py,lz,step,rho_min,rho_max"
         );
         assert_eq!(
             t.csv_row(),
-            "0.5,0.01,4.5,7.0,0.0,11.5,0.0,3.0,5.0,3,1.0,4.0"
+            "0.5,0.01,4.5,7.0,0.0,0.0,11.5,0.0,3.0,5.0,3,1.0,4.0"
         );
     }
 }

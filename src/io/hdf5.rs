@@ -7,8 +7,10 @@
 //! cgs: the runs are dimensionless), `/Cosmology` (not cosmological), `/HydroScheme`,
 //! `/Parameters` (every setting of the resolved scenario as a string attribute) and
 //! `/PartType0` with `Coordinates` and `Velocities` (N x 3, zero-padded below 3D),
-//! `Masses`, `Densities`, `InternalEnergies`, `SmoothingLengths`, `Pressures`, `ParticleIDs`.
-//! Every dataset carries SWIFT's unit attributes.
+//! `Masses`, `Densities`, `InternalEnergies`, `SmoothingLengths`, `Pressures`, `ParticleIDs`,
+//! and with gravity `Potentials` and `GravitationalAccelerations`; point masses (external bodies
+//! and sinks) go to `/PartType3` (SWIFT's sinks) with `Coordinates`, `Velocities`, `Masses`,
+//! `ParticleIDs`. Every dataset carries SWIFT's unit attributes.
 //!
 //! **Smoothing lengths.** nebula's `h` has kernel support `2h`. SWIFT writes
 //! `H / gamma_K` instead, `H` the support and `gamma_K` the kernel's ratio of support to
@@ -17,7 +19,7 @@
 //! SWIFT-aware tool then reaches exactly nebula's support. The CSV snapshots keep nebula's `h`.
 //! The dataset's attributes say so (`Kernel support in units of this quantity`).
 
-use super::snapshot::Row;
+use super::snapshot::{Extras, Row};
 use crate::dim::Vector;
 use crate::scenario::Scenario;
 use hdf5_pure::{AttrValue, FileBuilder};
@@ -37,6 +39,21 @@ struct Field {
     description: &'static str,
     units: (f64, f64, f64),
 }
+
+const GRAVITY_FIELDS: [Field; 2] = [
+    Field {
+        name: "Potentials",
+        description: "Specific gravitational potentials of the particles",
+        units: (0.0, 2.0, -2.0),
+    },
+    Field {
+        name: "GravitationalAccelerations",
+        description: "Gravitational accelerations of the particles (self-gravity and point masses)",
+        units: (0.0, 1.0, -2.0),
+    },
+];
+
+const BODY_FIELDS: [&str; 4] = ["Coordinates", "Velocities", "Masses", "ParticleIDs"];
 
 const FIELDS: [Field; 8] = [
     Field {
@@ -112,7 +129,12 @@ fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, String)>)
 }
 
 /// The snapshot of `rows` at time `t` as HDF5 bytes.
-pub fn to_hdf5<V: Vector>(rows: &[Row<V>], t: f64, scenario: &Scenario) -> Result<Vec<u8>, String> {
+pub fn to_hdf5<V: Vector>(
+    rows: &[Row<V>],
+    extras: &Extras<V>,
+    t: f64,
+    scenario: &Scenario,
+) -> Result<Vec<u8>, String> {
     let d = V::D;
     let n = rows.len() as u64;
     let mut file = FileBuilder::new();
@@ -126,6 +148,7 @@ pub fn to_hdf5<V: Vector>(rows: &[Row<V>], t: f64, scenario: &Scenario) -> Resul
     );
     let mut counts = vec![0u64; 7];
     counts[0] = n;
+    counts[3] = extras.bodies.len() as u64;
     header.set_attr("NumPart_ThisFile", AttrValue::U64Array(counts.clone()));
     header.set_attr("NumPart_Total", AttrValue::U64Array(counts));
     header.set_attr("NumPart_Total_HighWord", AttrValue::U64Array(vec![0; 7]));
@@ -142,9 +165,12 @@ pub fn to_hdf5<V: Vector>(rows: &[Row<V>], t: f64, scenario: &Scenario) -> Resul
     header.set_attr("Virtual", AttrValue::I32Array(vec![0]));
     header.set_attr(
         "CanHaveTypes",
-        AttrValue::I32Array(vec![1, 0, 0, 0, 0, 0, 0]),
+        AttrValue::I32Array(vec![1, 0, 0, i32::from(!extras.bodies.is_empty()), 0, 0, 0]),
     );
-    header.set_attr("PartTypeNames", AttrValue::String("Gas".into()));
+    header.set_attr(
+        "PartTypeNames",
+        AttrValue::String("Gas, DM, DMBackground, Sink, Stars, BH, Neutrino".into()),
+    );
     file.add_group(header.finish());
 
     for group in ["Units", "InternalCodeUnits"] {
@@ -187,20 +213,20 @@ pub fn to_hdf5<V: Vector>(rows: &[Row<V>], t: f64, scenario: &Scenario) -> Resul
     file.add_group(params.finish());
 
     let mut gas = file.create_group("PartType0");
-    let vec3 = |f: &dyn Fn(&Row<V>) -> V| -> Vec<f64> {
-        rows.iter()
-            .flat_map(|r| {
-                let v = f(r);
-                [0, 1, 2].map(|a| if a < d { v.get(a) } else { 0.0 })
-            })
+    let vec3 = |v: &mut dyn Iterator<Item = V>| -> Vec<f64> {
+        v.flat_map(|v| [0, 1, 2].map(|a| if a < d { v.get(a) } else { 0.0 }))
             .collect()
     };
     let h_scale = 2.0 / kernel_gamma(d);
     for field in &FIELDS {
         let ds = gas.create_dataset(field.name);
         match field.name {
-            "Coordinates" => ds.with_f64_data(&vec3(&|r| r.x)).with_shape(&[n, 3]),
-            "Velocities" => ds.with_f64_data(&vec3(&|r| r.v)).with_shape(&[n, 3]),
+            "Coordinates" => ds
+                .with_f64_data(&vec3(&mut rows.iter().map(|r| r.x)))
+                .with_shape(&[n, 3]),
+            "Velocities" => ds
+                .with_f64_data(&vec3(&mut rows.iter().map(|r| r.v)))
+                .with_shape(&[n, 3]),
             "Masses" => ds.with_f64_data(&rows.iter().map(|r| r.m).collect::<Vec<_>>()),
             "Densities" => ds.with_f64_data(&rows.iter().map(|r| r.rho).collect::<Vec<_>>()),
             "InternalEnergies" => ds.with_f64_data(&rows.iter().map(|r| r.u).collect::<Vec<_>>()),
@@ -210,50 +236,91 @@ pub fn to_hdf5<V: Vector>(rows: &[Row<V>], t: f64, scenario: &Scenario) -> Resul
             "Pressures" => ds.with_f64_data(&rows.iter().map(|r| r.p).collect::<Vec<_>>()),
             _ => ds.with_u64_data(&rows.iter().map(|r| r.id).collect::<Vec<_>>()),
         };
-        let (um, ul, ut) = field.units;
-        for (key, value) in [
-            ("U_M exponent", um),
-            ("U_L exponent", ul),
-            ("U_t exponent", ut),
-        ] {
-            ds.set_attr(key, AttrValue::F64Array(vec![value]));
-        }
-        for key in [
-            "U_I exponent",
-            "U_T exponent",
-            "a-scale exponent",
-            "h-scale exponent",
-        ] {
-            ds.set_attr(key, AttrValue::F64Array(vec![0.0]));
-        }
-        ds.set_attr(
-            "Conversion factor to CGS (not including cosmological corrections)",
-            AttrValue::F64Array(vec![1.0]),
-        );
-        ds.set_attr(
-            "Conversion factor to physical CGS (including cosmological corrections)",
-            AttrValue::F64Array(vec![1.0]),
-        );
-        ds.set_attr("Description", AttrValue::String(field.description.into()));
-        ds.set_attr(
-            "Expression for physical CGS units",
-            AttrValue::String("[ - ] ".into()),
-        );
-        ds.set_attr("Lossy compression filter", AttrValue::String("None".into()));
-        ds.set_attr("Value stored as physical", AttrValue::I32Array(vec![1]));
-        ds.set_attr(
-            "Property can be converted to comoving",
-            AttrValue::I32Array(vec![0]),
-        );
-        if field.name == "SmoothingLengths" {
-            ds.set_attr(
-                "Kernel support in units of this quantity",
-                AttrValue::F64Array(vec![kernel_gamma(d)]),
-            );
+        swift_attrs(ds, field, d);
+    }
+    if let Some(g) = &extras.gravity {
+        for field in &GRAVITY_FIELDS {
+            let ds = gas.create_dataset(field.name);
+            if field.name == "Potentials" {
+                ds.with_f64_data(&g.iter().map(|r| r.1).collect::<Vec<_>>());
+            } else {
+                ds.with_f64_data(&vec3(&mut g.iter().map(|r| r.0)))
+                    .with_shape(&[n, 3]);
+            }
+            swift_attrs(ds, field, d);
         }
     }
     file.add_group(gas.finish());
+    if !extras.bodies.is_empty() {
+        let b = &extras.bodies;
+        let nb = b.len() as u64;
+        let mut sinks = file.create_group("PartType3");
+        for (field, name) in FIELDS
+            .iter()
+            .filter(|f| BODY_FIELDS.contains(&f.name))
+            .map(|f| (f, f.name))
+        {
+            let ds = sinks.create_dataset(name);
+            match name {
+                "Coordinates" => ds
+                    .with_f64_data(&vec3(&mut b.iter().map(|r| r.x)))
+                    .with_shape(&[nb, 3]),
+                "Velocities" => ds
+                    .with_f64_data(&vec3(&mut b.iter().map(|r| r.v)))
+                    .with_shape(&[nb, 3]),
+                "Masses" => ds.with_f64_data(&b.iter().map(|r| r.m).collect::<Vec<_>>()),
+                _ => ds.with_u64_data(&b.iter().map(|r| r.id).collect::<Vec<_>>()),
+            };
+            swift_attrs(ds, field, d);
+        }
+        file.add_group(sinks.finish());
+    }
     file.finish().map_err(|e| e.to_string())
+}
+
+/// SWIFT's unit and description attributes of a dataset.
+fn swift_attrs(ds: &mut hdf5_pure::DatasetBuilder, field: &Field, d: usize) {
+    let (um, ul, ut) = field.units;
+    for (key, value) in [
+        ("U_M exponent", um),
+        ("U_L exponent", ul),
+        ("U_t exponent", ut),
+    ] {
+        ds.set_attr(key, AttrValue::F64Array(vec![value]));
+    }
+    for key in [
+        "U_I exponent",
+        "U_T exponent",
+        "a-scale exponent",
+        "h-scale exponent",
+    ] {
+        ds.set_attr(key, AttrValue::F64Array(vec![0.0]));
+    }
+    ds.set_attr(
+        "Conversion factor to CGS (not including cosmological corrections)",
+        AttrValue::F64Array(vec![1.0]),
+    );
+    ds.set_attr(
+        "Conversion factor to physical CGS (including cosmological corrections)",
+        AttrValue::F64Array(vec![1.0]),
+    );
+    ds.set_attr("Description", AttrValue::String(field.description.into()));
+    ds.set_attr(
+        "Expression for physical CGS units",
+        AttrValue::String("[ - ] ".into()),
+    );
+    ds.set_attr("Lossy compression filter", AttrValue::String("None".into()));
+    ds.set_attr("Value stored as physical", AttrValue::I32Array(vec![1]));
+    ds.set_attr(
+        "Property can be converted to comoving",
+        AttrValue::I32Array(vec![0]),
+    );
+    if field.name == "SmoothingLengths" {
+        ds.set_attr(
+            "Kernel support in units of this quantity",
+            AttrValue::F64Array(vec![kernel_gamma(d)]),
+        );
+    }
 }
 
 /// Box size: the periodic extent where an axis is periodic, otherwise the particles' extent

@@ -229,6 +229,8 @@ pub struct Figure<'a> {
     pub cut_x: Option<f64>,
     /// Exact values along the horizontal cut, drawn as a line with it.
     pub exact_y: Option<&'a dyn Fn(f64) -> f64>,
+    /// Fixed top of the scale.
+    pub max: Option<f64>,
 }
 
 fn err(e: impl std::fmt::Display) -> String {
@@ -243,7 +245,10 @@ pub fn draw_map(path: &Path, map: &Map, fig: &Figure) -> Result<(), String> {
         let (top, bottom) = root.split_vertically(panel);
         let (map_area, right) = bottom.split_horizontally(side);
         let (top_left, _) = top.split_horizontally(side);
-        let vmax = map.values.iter().cloned().fold(0.0, f64::max).max(1e-300);
+        let vmax = fig
+            .max
+            .unwrap_or_else(|| map.values.iter().cloned().fold(0.0, f64::max))
+            .max(1e-300);
         let [x0, x1, y0, y1] = map.window;
 
         let mut chart = plane_chart(&map_area, map.window)?;
@@ -274,12 +279,18 @@ pub fn draw_map(path: &Path, map: &Map, fig: &Figure) -> Result<(), String> {
         let label = fig.field.label();
         if let Some(c) = fig.cut_y {
             let cut = map.cut_y(c);
+            // A fixed colour scale may saturate; the cut keeps its own peak.
+            let top_max = if fig.max.is_some() {
+                cut.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-300)
+            } else {
+                vmax
+            };
             let mut top = ChartBuilder::on(&top_left)
                 .margin(8)
                 .x_label_area_size(30)
                 .y_label_area_size(54)
                 .caption(format!("{label}(x, y = {c})"), ("sans-serif", 16))
-                .build_cartesian_2d(x0..x1, 0.0..vmax * 1.1)
+                .build_cartesian_2d(x0..x1, 0.0..top_max * 1.1)
                 .map_err(err)?;
             top.configure_mesh()
                 .label_style(("sans-serif", 13))
@@ -453,6 +464,9 @@ pub struct MapSpec {
     pub window: Option<[f64; 4]>,
     /// Window of the particle plot (default: the map's).
     pub particle_window: Option<[f64; 4]>,
+    /// Top of the colour scale and of the cuts (default: the map's maximum); higher values
+    /// saturate, so every snapshot of a run can share one scale.
+    pub max: Option<f64>,
 }
 
 impl Default for MapSpec {
@@ -466,6 +480,7 @@ impl Default for MapSpec {
             particles: false,
             window: None,
             particle_window: None,
+            max: None,
         }
     }
 }
@@ -532,6 +547,7 @@ pub fn render(
         cut_y: spec.cut_y,
         cut_x: spec.cut_x,
         exact_y,
+        max: spec.max,
     };
     draw_map(map_path, &map, &figure)?;
     let mut written = vec![map_path.to_path_buf()];

@@ -50,9 +50,63 @@ pub fn rows<V: Vector>(world: &mut World) -> Vec<Row<V>> {
     out
 }
 
+/// A point mass as written to a snapshot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyRow<V: Vector> {
+    pub id: u64,
+    pub x: V,
+    pub v: V,
+    pub m: f64,
+}
+
+/// What a snapshot holds besides the gas rows: the gravitational acceleration and potential
+/// of each gas particle (in the rows' order) when gravity is on, and the point masses.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Extras<V: Vector> {
+    pub gravity: Option<Vec<(V, f64)>>,
+    pub bodies: Vec<BodyRow<V>>,
+}
+
+/// The [`Extras`] of a world; `gravity` says whether the run has any.
+pub fn extras<V: Vector>(world: &mut World, gravity: bool) -> Extras<V> {
+    let field = gravity.then(|| {
+        let mut q = world.query::<(&ParticleId, &GravityAcceleration<V>, &Potential)>();
+        let mut g: Vec<(u64, V, f64)> = q.iter(world).map(|(id, a, f)| (id.0, a.0, f.0)).collect();
+        g.sort_by_key(|r| r.0);
+        g.into_iter().map(|(_, a, f)| (a, f)).collect()
+    });
+    let mut q = world.query::<(&PointMass, &Position<V>, &Velocity<V>, &Mass)>();
+    let mut bodies: Vec<BodyRow<V>> = q
+        .iter(world)
+        .map(|(b, x, v, m)| BodyRow {
+            id: b.id,
+            x: x.0,
+            v: v.0,
+            m: m.0,
+        })
+        .collect();
+    bodies.sort_by_key(|b| b.id);
+    Extras {
+        gravity: field,
+        bodies,
+    }
+}
+
+/// The point masses as CSV, header `id,x[,y,z],vx[,vy,vz],m`.
+pub fn bodies_csv<V: Vector>(bodies: &[BodyRow<V>]) -> String {
+    let mut s = kinematic_header(V::D);
+    s.push_str(",m\n");
+    for b in bodies {
+        write_kinematics(&mut s, b.id, b.x, b.v);
+        writeln!(s, ",{:?}", b.m).unwrap();
+    }
+    s
+}
+
 const AXES: [&str; 3] = ["x", "y", "z"];
 
-pub fn header(d: usize) -> String {
+/// `id,x[,y,z],vx[,vy,vz]`.
+fn kinematic_header(d: usize) -> String {
     let mut h = String::from("id");
     for a in AXES.iter().take(d) {
         h.push(',');
@@ -62,21 +116,29 @@ pub fn header(d: usize) -> String {
         h.push_str(",v");
         h.push_str(a);
     }
-    h.push_str(",m,h,rho,p,u");
     h
+}
+
+/// `id,x...,v...` of one row, numbers in shortest round-trip form.
+fn write_kinematics<V: Vector>(s: &mut String, id: u64, x: V, v: V) {
+    write!(s, "{id}").unwrap();
+    for a in 0..V::D {
+        write!(s, ",{:?}", x.get(a)).unwrap();
+    }
+    for a in 0..V::D {
+        write!(s, ",{:?}", v.get(a)).unwrap();
+    }
+}
+
+pub fn header(d: usize) -> String {
+    kinematic_header(d) + ",m,h,rho,p,u"
 }
 
 pub fn to_csv<V: Vector>(rows: &[Row<V>]) -> String {
     let mut s = header(V::D);
     s.push('\n');
     for r in rows {
-        write!(s, "{}", r.id).unwrap();
-        for a in 0..V::D {
-            write!(s, ",{:?}", r.x.get(a)).unwrap();
-        }
-        for a in 0..V::D {
-            write!(s, ",{:?}", r.v.get(a)).unwrap();
-        }
+        write_kinematics(&mut s, r.id, r.x, r.v);
         writeln!(s, ",{:?},{:?},{:?},{:?},{:?}", r.m, r.h, r.rho, r.p, r.u).unwrap();
     }
     s

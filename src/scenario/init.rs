@@ -1,6 +1,6 @@
 //! Initial conditions: particles from a scenario's regions.
 
-use super::schema::{Lattice, Region, Scenario, Shape};
+use super::schema::{Lattice, Region, Scenario};
 use crate::components::ParticleInit;
 use crate::dim::Vector;
 use rand::{RngExt, SeedableRng};
@@ -63,9 +63,20 @@ fn staggered_box<V: Vector>(min: &[f64], max: &[f64], spacing: f64) -> Vec<V> {
     }
 }
 
-/// Positions and the particle mass of a region.
+/// Positions and the particle mass of a region: the lattice filling the shape's bounding box,
+/// cut to the shape.
 fn place<V: Vector>(r: &Region) -> (Vec<V>, f64) {
-    let Shape::Box { min, max } = &r.shape;
+    let (min, max) = r.shape.bounds();
+    let (mut x, m) = fill::<V>(r, &min, &max);
+    x.retain(|p| {
+        r.shape
+            .contains(&(0..V::D).map(|a| p.get(a)).collect::<Vec<_>>())
+    });
+    (x, m)
+}
+
+/// Positions filling the box `[min, max)` and the particle mass.
+fn fill<V: Vector>(r: &Region, min: &[f64], max: &[f64]) -> (Vec<V>, f64) {
     let dx = r.spacing;
     let cell_mass = r.state.density * dx.powi(V::D as i32);
     match r.lattice {
@@ -102,14 +113,13 @@ pub fn region_particles<V: Vector>(
 ) -> Vec<ParticleInit<V>> {
     let (positions, m) = place::<V>(r);
     let u = r.state.pressure / ((gamma - 1.0) * r.state.density);
-    let v = V::from_fn(|a| r.state.velocity[a]);
     positions
         .into_iter()
         .enumerate()
         .map(|(k, x)| ParticleInit {
             id: first_id + k as u64,
             x,
-            v,
+            v: r.state.velocity_at(x),
             m,
             u,
             h: eta * r.spacing,
@@ -131,7 +141,7 @@ pub fn particles<V: Vector>(s: &Scenario) -> Vec<ParticleInit<V>> {
 mod tests {
     use super::*;
     use crate::dim::DVec1;
-    use crate::scenario::schema::State;
+    use crate::scenario::schema::{Perturbation, Rotation, Shape, State};
     use glam::DVec2;
 
     fn region(min: Vec<f64>, max: Vec<f64>, spacing: f64) -> Region {
@@ -144,6 +154,7 @@ mod tests {
                 density: 2.0,
                 velocity: vec![0.5; d],
                 pressure: 0.8,
+                rotation: None,
             },
         }
     }
@@ -260,5 +271,48 @@ mod tests {
         let ps = region_particles::<DVec1>(&region(vec![0.5], vec![1.5], 0.0012514), 1.4, 1.2, 0);
         assert_eq!(ps.len(), 799);
         assert!((ps[1].x.0 - ps[0].x.0 - 0.0012514).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_ball_keeps_the_lattice_sites_inside_it_with_the_lattice_mass() {
+        let mut r = region(vec![0.0; 2], vec![0.0; 2], 0.01);
+        r.shape = Shape::Ball {
+            centre: vec![0.5, -0.5],
+            radius: 0.3,
+        };
+        let ps = region_particles::<DVec2>(&r, 1.4, 1.2, 0);
+        let centre = DVec2::new(0.5, -0.5);
+        assert!(ps.iter().all(|p| (p.x - centre).length() < 0.3));
+        // One site per spacing^2 of the disk's area, to the lattice's edge discreteness.
+        let expect = std::f64::consts::PI * 0.09 / 1e-4;
+        assert!(
+            (ps.len() as f64 - expect).abs() < 0.01 * expect,
+            "{}",
+            ps.len()
+        );
+        assert!((ps[0].m - 2.0 * 1e-4).abs() < 1e-16);
+        // The regular lattice is centred on the ball: its centre of mass is the centre.
+        let com = ps.iter().fold(DVec2::ZERO, |a, p| a + p.x) / ps.len() as f64;
+        assert!((com - centre).length() < 1e-12);
+    }
+
+    #[test]
+    fn rotation_adds_the_perturbed_solid_body_velocity() {
+        let mut r = region(vec![-1.0; 2], vec![1.0; 2], 0.1);
+        r.state.velocity = vec![0.0, 0.0];
+        r.state.rotation = Some(Rotation {
+            omega: 2.0,
+            centre: Vec::new(),
+            perturbation: Some(Perturbation {
+                amplitude: 0.1,
+                m: 2,
+            }),
+        });
+        for p in region_particles::<DVec2>(&r, 1.4, 1.2, 0) {
+            let phi = p.x.y.atan2(p.x.x);
+            let omega = 2.0 * (1.0 + 0.1 * (2.0 * phi).sin());
+            let expect = DVec2::new(-p.x.y, p.x.x) * omega;
+            assert!((p.v - expect).length() < 1e-14);
+        }
     }
 }

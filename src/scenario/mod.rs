@@ -144,6 +144,10 @@ pub fn load(file: &FsPath, sets: &[String]) -> Result<Scenario, ScenarioError> {
     parse(file, &source, sets)
 }
 
+fn round12(t: f64) -> f64 {
+    format!("{t:.12e}").parse().unwrap_or(t)
+}
+
 impl Scenario {
     /// The resolved scenario as RON, every default filled in: a run can be repeated from it.
     pub fn to_ron(&self) -> String {
@@ -162,9 +166,10 @@ impl Scenario {
             .collect();
         if let Some(every) = self.outputs.every {
             let n = (self.end_time / every).floor() as u64;
+            // Rounded to 12 digits, so that 3 x 0.1 lands on 0.3.
             times.extend(
                 (1..=n)
-                    .map(|k| k as f64 * every)
+                    .map(|k| round12(k as f64 * every))
                     .filter(|&t| t < self.end_time * (1.0 - 1e-12)),
             );
         }
@@ -204,7 +209,7 @@ mod tests {
         assert_eq!(s.hydro.viscosity.alpha, 1.0);
         let again = parse_str(&s.to_ron(), &[]).unwrap();
         assert_eq!(s, again);
-        assert_eq!(s.output_times(), vec![0.05, 0.1, 0.15000000000000002, 0.2]);
+        assert_eq!(s.output_times(), vec![0.05, 0.1, 0.15, 0.2]);
     }
 
     #[test]

@@ -23,7 +23,82 @@ pub struct Scenario {
     #[serde(default)]
     pub outputs: Outputs,
     #[serde(default)]
+    pub gravity: Option<Gravity>,
+    #[serde(default)]
+    pub collapse: Collapse,
+    #[serde(default)]
     pub verify: Option<Verify>,
+    /// Measurements taken at every snapshot (2D).
+    #[serde(default)]
+    pub measure: Vec<crate::measure::Measure>,
+}
+
+/// Gravity: the tree self-gravity of the gas and/or point masses. Open boundaries only (no
+/// periodic images: there is no Ewald summation); walls' mirror images do not attract.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gravity {
+    /// `G`.
+    pub constant: f64,
+    /// The gas attracts itself (the tree walk); `false` leaves only the point masses.
+    pub self_gravity: bool,
+    pub opening: crate::gravity::Opening,
+    /// Quadrupole moments besides the monopoles.
+    pub quadrupole: bool,
+    pub softening: crate::gravity::Softening,
+    pub point_masses: Vec<PointMassSpec>,
+}
+
+impl Default for Gravity {
+    fn default() -> Self {
+        Gravity {
+            constant: 1.0,
+            self_gravity: true,
+            opening: crate::gravity::Opening::Geometric { theta: 0.5 },
+            quadrupole: true,
+            softening: crate::gravity::Softening::Adaptive,
+            point_masses: Vec::new(),
+        }
+    }
+}
+
+/// A softened point mass.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PointMassSpec {
+    pub mass: f64,
+    /// One entry per dimension.
+    pub position: Vec<f64>,
+    /// One entry per dimension (default at rest); a fixed mass must be at rest.
+    #[serde(default)]
+    pub velocity: Vec<f64>,
+    /// Softening length (the pull is Newtonian beyond twice it).
+    pub softening: f64,
+    /// Moves under the gas's pull; otherwise fixed in place.
+    #[serde(default)]
+    pub live: bool,
+    /// Accrete bound gas closer than this.
+    #[serde(default)]
+    pub accretion_radius: Option<f64>,
+}
+
+/// What to do when a collapse runs away: stop cleanly (final snapshot, exit status 0) when a
+/// bound is crossed, and/or hand the densest gas to a sink.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Collapse {
+    pub max_density: Option<f64>,
+    pub min_dt: Option<f64>,
+    pub sinks: Option<Sinks>,
+}
+
+/// Gas denser than `density` becomes a sink (a live point mass) with the gas within `radius`;
+/// the sink accretes bound gas within `radius` from then on.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Sinks {
+    pub density: f64,
+    pub radius: f64,
 }
 
 fn default_gamma() -> f64 {
@@ -46,6 +121,35 @@ pub struct Region {
 pub enum Shape {
     /// The box `min <= x < max` (one entry per dimension).
     Box { min: Vec<f64>, max: Vec<f64> },
+    /// `|x - centre| < radius`: a disk in 2D, a sphere in 3D. The lattice is laid over the
+    /// bounding box `centre -+ radius` and cut to the ball.
+    Ball { centre: Vec<f64>, radius: f64 },
+}
+
+impl Shape {
+    /// The bounding box `(min, max)`.
+    pub fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        match self {
+            Shape::Box { min, max } => (min.clone(), max.clone()),
+            Shape::Ball { centre, radius } => (
+                centre.iter().map(|c| c - radius).collect(),
+                centre.iter().map(|c| c + radius).collect(),
+            ),
+        }
+    }
+
+    pub fn contains(&self, x: &[f64]) -> bool {
+        match self {
+            Shape::Box { .. } => true,
+            Shape::Ball { centre, radius } => {
+                x.iter()
+                    .zip(centre)
+                    .map(|(a, c)| (a - c) * (a - c))
+                    .sum::<f64>()
+                    < radius * radius
+            }
+        }
+    }
 }
 
 /// How a region's particles are placed. Every lattice has one particle per `spacing^D` of
@@ -79,7 +183,8 @@ fn default_fraction() -> f64 {
     0.25
 }
 
-/// Uniform gas state of a region.
+/// Gas state of a region: uniform density and pressure, a constant velocity plus, if given,
+/// a rotation.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct State {
@@ -87,6 +192,48 @@ pub struct State {
     /// One entry per dimension.
     pub velocity: Vec<f64>,
     pub pressure: f64,
+    #[serde(default)]
+    pub rotation: Option<Rotation>,
+}
+
+/// Rotation about the z axis through `centre`: `v += omega(phi) z x (x - centre)`, with
+/// `omega(phi) = omega (1 + amplitude sin(m phi))`, `phi` the polar angle about `centre`.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Rotation {
+    pub omega: f64,
+    /// Default: the origin.
+    #[serde(default)]
+    pub centre: Vec<f64>,
+    #[serde(default)]
+    pub perturbation: Option<Perturbation>,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Perturbation {
+    pub amplitude: f64,
+    pub m: u32,
+}
+
+impl State {
+    /// The velocity at `x`.
+    pub fn velocity_at<V: crate::dim::Vector>(&self, x: V) -> V {
+        let mut v = V::from_fn(|a| self.velocity[a]);
+        if let Some(rot) = &self.rotation
+            && V::D >= 2
+        {
+            let c = |a: usize| rot.centre.get(a).copied().unwrap_or(0.0);
+            let (dx, dy) = (x.get(0) - c(0), x.get(1) - c(1));
+            let factor = rot.perturbation.map_or(1.0, |p| {
+                1.0 + p.amplitude * (p.m as f64 * dy.atan2(dx)).sin()
+            });
+            let omega = rot.omega * factor;
+            v.set(0, v.get(0) - omega * dy);
+            v.set(1, v.get(1) + omega * dx);
+        }
+        v
+    }
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]

@@ -73,6 +73,15 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         region(&mut out, root.field("regions").index(k), r, dim);
     }
     boundaries(&mut out, root.field("boundaries"), &s.boundaries, dim);
+    if let Some(g) = &s.gravity {
+        gravity(&mut out, root.field("gravity"), g, s);
+    }
+    collapse(
+        &mut out,
+        root.field("collapse"),
+        &s.collapse,
+        s.gravity.is_some(),
+    );
     let h = root.field("hydro");
     positive(&mut out, h.field("eta"), "eta", s.hydro.eta);
     positive(
@@ -202,6 +211,37 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             }
         }
     }
+    for (k, m) in s.measure.iter().enumerate() {
+        let mp = root.field("measure").index(k);
+        if dim != 2 {
+            out.push(Problem {
+                path: mp.clone(),
+                message: "measurements are taken in dimension 2 only".into(),
+            });
+        }
+        match *m {
+            crate::measure::Measure::Isotropy {
+                radius,
+                rings,
+                sectors,
+                ..
+            } => {
+                positive(&mut out, mp.field("radius"), "radius", radius);
+                if rings == 0 || sectors == 0 {
+                    out.push(Problem {
+                        path: mp,
+                        message: "rings and sectors must be at least 1".into(),
+                    });
+                }
+            }
+            crate::measure::Measure::Modes { r_min, r_max, .. } => {
+                ordered(&mut out, mp, "(r_min, r_max)", (r_min, r_max))
+            }
+            crate::measure::Measure::Central { radius, .. } => {
+                positive(&mut out, mp.field("radius"), "radius", radius)
+            }
+        }
+    }
     if s.outputs.profile_plot && dim != 1 {
         out.push(Problem {
             path: root.field("outputs").field("profile_plot"),
@@ -232,23 +272,147 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
         dim,
     );
     positive(out, path.field("spacing"), "spacing", r.spacing);
-    let Shape::Box { min, max } = &r.shape;
     let shape = path.field("shape");
-    let ok = length(out, shape.field("min"), "min", min.len(), dim)
-        & length(out, shape.field("max"), "max", max.len(), dim);
-    if ok && r.spacing > 0.0 {
-        for a in 0..dim {
-            // The lattice puts particles at min + (k + 1/2) spacing < max.
-            if !below(0.5 * r.spacing, max[a] - min[a]) {
+    match &r.shape {
+        Shape::Box { min, max } => {
+            let ok = length(out, shape.field("min"), "min", min.len(), dim)
+                & length(out, shape.field("max"), "max", max.len(), dim);
+            if ok && r.spacing > 0.0 {
+                for a in 0..dim {
+                    // The lattice puts particles at min + (k + 1/2) spacing < max.
+                    if !below(0.5 * r.spacing, max[a] - min[a]) {
+                        out.push(Problem {
+                            path: shape.clone(),
+                            message: format!(
+                                "empty region: axis {a} spans [{}, {}], no particle fits at spacing {}",
+                                min[a], max[a], r.spacing
+                            ),
+                        });
+                        break;
+                    }
+                }
+            }
+        }
+        Shape::Ball { centre, radius } => {
+            length(out, shape.field("centre"), "centre", centre.len(), dim);
+            positive(out, shape.field("radius"), "radius", *radius);
+            if *radius > 0.0 && r.spacing > 0.0 && !below(0.5 * r.spacing, *radius) {
                 out.push(Problem {
-                    path: shape.clone(),
+                    path: shape.field("radius"),
                     message: format!(
-                        "empty region: axis {a} spans [{}, {}], no particle fits at spacing {}",
-                        min[a], max[a], r.spacing
+                        "empty region: radius {radius} holds no particle at spacing {}",
+                        r.spacing
                     ),
                 });
-                break;
             }
+        }
+    }
+    if let Some(rot) = &r.state.rotation {
+        let rp = st.field("rotation");
+        if dim < 2 {
+            out.push(Problem {
+                path: rp.clone(),
+                message: "a rotation needs dimension 2 or 3".into(),
+            });
+        }
+        if !rot.omega.is_finite() {
+            out.push(Problem {
+                path: rp.field("omega"),
+                message: format!("omega must be finite, got {}", rot.omega),
+            });
+        }
+        if !rot.centre.is_empty() {
+            length(out, rp.field("centre"), "centre", rot.centre.len(), dim);
+        }
+        if let Some(p) = rot.perturbation {
+            non_negative(
+                out,
+                rp.field("perturbation").field("amplitude"),
+                "amplitude",
+                p.amplitude,
+            );
+        }
+    }
+}
+
+fn gravity(out: &mut Vec<Problem>, path: Path, g: &Gravity, s: &Scenario) {
+    let dim = s.dimension as usize;
+    positive(out, path.field("constant"), "constant", g.constant);
+    match g.opening {
+        crate::gravity::Opening::Geometric { theta } => {
+            if !(theta.is_finite() && (0.0..=1.0).contains(&theta)) {
+                out.push(Problem {
+                    path: path.field("opening"),
+                    message: format!("theta must be in [0, 1], got {theta}"),
+                });
+            }
+        }
+        crate::gravity::Opening::Relative { alpha } => {
+            positive(out, path.field("opening"), "alpha", alpha)
+        }
+    }
+    if let crate::gravity::Softening::Fixed(e) = g.softening {
+        positive(out, path.field("softening"), "softening length", e);
+    }
+    let b = &s.boundaries;
+    for (name, bc) in [("x", b.x), ("y", b.y), ("z", b.z)] {
+        if matches!(bc, Boundary::Periodic { .. }) {
+            out.push(Problem {
+                path: path.clone(),
+                message: format!(
+                    "gravity needs open or wall boundaries: axis {name} is periodic (no Ewald sums)"
+                ),
+            });
+        }
+    }
+    for (k, pm) in g.point_masses.iter().enumerate() {
+        let pp = path.field("point_masses").index(k);
+        positive(out, pp.field("mass"), "mass", pm.mass);
+        positive(out, pp.field("softening"), "softening", pm.softening);
+        length(
+            out,
+            pp.field("position"),
+            "position",
+            pm.position.len(),
+            dim,
+        );
+        if !pm.velocity.is_empty() {
+            length(
+                out,
+                pp.field("velocity"),
+                "velocity",
+                pm.velocity.len(),
+                dim,
+            );
+            if !pm.live && pm.velocity.iter().any(|&v| v != 0.0) {
+                out.push(Problem {
+                    path: pp.field("velocity"),
+                    message: "a fixed point mass (live: false) must be at rest".into(),
+                });
+            }
+        }
+        if let Some(r) = pm.accretion_radius {
+            positive(out, pp.field("accretion_radius"), "accretion_radius", r);
+        }
+    }
+}
+
+fn collapse(out: &mut Vec<Problem>, path: Path, c: &Collapse, has_gravity: bool) {
+    if let Some(rho) = c.max_density {
+        positive(out, path.field("max_density"), "max_density", rho);
+    }
+    if let Some(dt) = c.min_dt {
+        positive(out, path.field("min_dt"), "min_dt", dt);
+    }
+    if let Some(sinks) = c.sinks {
+        let sp = path.field("sinks");
+        positive(out, sp.field("density"), "density", sinks.density);
+        positive(out, sp.field("radius"), "radius", sinks.radius);
+        if !has_gravity {
+            out.push(Problem {
+                path: sp,
+                message: "sinks need gravity (a `gravity` section)".into(),
+            });
         }
     }
 }

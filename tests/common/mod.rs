@@ -1,8 +1,23 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+use nebula::run::{ProgressMode, RunOptions};
 use nebula::scenario::{self, Scenario};
 use std::path::{Path, PathBuf};
+
+/// Options of a run without progress output, writing into `out` if given.
+pub fn quiet(out: Option<PathBuf>) -> RunOptions {
+    RunOptions {
+        out,
+        progress: ProgressMode::Quiet,
+    }
+}
+
+/// A scenario from inline RON text, with overrides.
+pub fn parse(text: &str, sets: &[&str]) -> Scenario {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    scenario::parse(Path::new("inline.ron"), text, &sets).unwrap_or_else(|e| panic!("{e}"))
+}
 
 /// Load a shipped scenario with overrides.
 pub fn shipped(name: &str, sets: &[&str]) -> Scenario {

@@ -1,4 +1,5 @@
-"""Open a nebula HDF5 snapshot with h5py and swiftsimio and read every field.
+"""Open a nebula HDF5 snapshot with h5py and swiftsimio and read every field (the gravity
+fields and the point masses too, when the snapshot has them).
 
 Usage: python3 tests/python/check_hdf5.py SNAPSHOT.hdf5 [SNAPSHOT.csv]
 
@@ -13,6 +14,8 @@ import numpy as np
 
 FIELDS = ["Coordinates", "Velocities", "Masses", "Densities", "InternalEnergies",
           "SmoothingLengths", "Pressures", "ParticleIDs"]
+GRAVITY_FIELDS = ["Potentials", "GravitationalAccelerations"]
+BODY_FIELDS = ["Coordinates", "Velocities", "Masses", "ParticleIDs"]
 GAMMA_K = {1: 1.732051, 2: 1.778002, 3: 1.825742}
 
 
@@ -24,7 +27,9 @@ def check_h5py(path):
         print(f"h5py: {path}: t = {header['Time'][0]}, D = {dim}, N = {n}, "
               f"BoxSize = {list(header['BoxSize'])}")
         data = {}
-        for name in FIELDS:
+        gravity = [g for g in GRAVITY_FIELDS if g in f["PartType0"]]
+        assert len(gravity) in (0, 2), gravity
+        for name in FIELDS + gravity:
             ds = f["PartType0"][name]
             values = ds[()]
             assert values.shape[0] == n, (name, values.shape)
@@ -33,6 +38,14 @@ def check_h5py(path):
             print(f"  {name}: shape {values.shape}, dtype {values.dtype}, "
                   f"min {values.min():.6g}, max {values.max():.6g}")
         assert data["Coordinates"].shape == (n, 3)
+        if gravity:
+            assert data["GravitationalAccelerations"].shape == (n, 3)
+        bodies = int(header["NumPart_ThisFile"][3])
+        if bodies:
+            for name in BODY_FIELDS:
+                values = f["PartType3"][name][()]
+                assert values.shape[0] == bodies and np.all(np.isfinite(values)), name
+            print(f"  PartType3: {bodies} point masses, masses {f['PartType3']['Masses'][()]}")
         assert len(set(data["ParticleIDs"].tolist())) == n
         for group in ["Units", "Cosmology", "Parameters", "HydroScheme"]:
             assert group in f, group
@@ -65,7 +78,14 @@ def check_swiftsimio(path, n):
                  "smoothing_lengths", "pressures", "particle_ids"]:
         values = getattr(gas, name)
         assert len(values) == n, name
-    print(f"swiftsimio: read {n} gas particles, every field; boxsize {d.metadata.boxsize}")
+    names = ["gas particles"]
+    try:
+        potentials = gas.potentials
+        assert len(potentials) == n
+        names.append("potentials")
+    except AttributeError:
+        pass
+    print(f"swiftsimio: read {n} {', '.join(names)}, every field; boxsize {d.metadata.boxsize}")
 
 
 def main():

@@ -1,0 +1,465 @@
+//! Self-gravity by a Barnes-Hut tree walk on the neighbour-search tree.
+//!
+//! Newtonian `1/r^2` attraction in every dimension: a 2D run is a thin sheet in 3D gravity,
+//! as the paper's problems are. The walk goes once per target group (the largest nodes of at
+//! most [`GROUP_SIZE`] particles): a node is accepted as a multipole ([`multipole`]) when it is
+//! far enough from the whole group, otherwise opened; particles of opened leaves are summed
+//! directly with the softened kernel ([`softening`]). The acceptance tests use the distance
+//! `d` from the node's centre of mass to the nearest point of the group's box:
+//!
+//! * geometric (Barnes & Hut, with Salmon & Warren's `b_max`): `b_max < theta d`, `b_max` the
+//!   distance from the centre of mass to the node's farthest corner;
+//! * relative (Gadget-2): `G M l^2 / d^4 <= alpha |a_old|`, `l` the node's longest side and
+//!   `|a_old|` the smallest previous gravitational acceleration in the group, also requiring
+//!   `b_max < d`; the first evaluation (no `a_old`) uses the geometric test with `theta = 0.5`.
+//!
+//! and, with either, a node is accepted only if no particle of it is within softening reach
+//! of any particle of the group, so multipoles are always exactly Newtonian.
+//! Softening is adaptive by default (`eps = h`, the mean of the two particles' kernels, as
+//! Phantom does; Price & Monaghan 2007, without their energy-conserving correction term) or a
+//! fixed length. Cost: `O(N log N)`; the walk runs in parallel over the groups and each
+//! group's result is independent of the thread count.
+
+pub mod multipole;
+pub mod softening;
+
+use crate::dim::Vector;
+use crate::tree::{Tree, box_dist2};
+use multipole::Moments;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Target groups hold at most this many particles.
+pub const GROUP_SIZE: usize = 32;
+
+/// When a tree node may stand for its particles.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+pub enum Opening {
+    /// Accept when `b_max < theta d`.
+    Geometric { theta: f64 },
+    /// Accept when `G M l^2 / d^4 <= alpha |a_old|` (Gadget-2's relative criterion).
+    Relative { alpha: f64 },
+}
+
+/// The gravitational softening length.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+pub enum Softening {
+    /// `eps = h` of each particle (kernel support `2h`): the pair uses the mean of both kernels.
+    Adaptive,
+    /// One `eps` for all particles (support `2 eps`; Plummer-equivalent `eps / 1.4`).
+    Fixed(f64),
+}
+
+/// Everything the walk needs besides the particles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    pub g: f64,
+    pub opening: Opening,
+    pub quadrupole: bool,
+    pub softening: Softening,
+}
+
+/// How many interactions a walk did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WalkStats {
+    pub nodes: u64,
+    pub pairs: u64,
+}
+
+/// Particles as the gravity walk sees them (tree order).
+#[derive(Clone, Copy)]
+pub struct Sources<'a, V: Vector> {
+    pub x: &'a [V],
+    pub m: &'a [f64],
+    pub h: &'a [f64],
+}
+
+impl<V: Vector> Sources<'_, V> {
+    /// `(K, phi / (G m_j))` of the pair `i, j` at distance `r` (squared `r2`).
+    #[inline(always)]
+    fn pair(&self, soft: Softening, r2: f64, i: usize, j: usize) -> (f64, f64) {
+        let (reach, hi, hj) = match soft {
+            Softening::Adaptive => {
+                let (hi, hj) = (self.h[i], self.h[j]);
+                (2.0 * hi.max(hj), hi, hj)
+            }
+            Softening::Fixed(e) => (2.0 * e, e, e),
+        };
+        if r2 >= reach * reach {
+            let inv_r = 1.0 / r2.sqrt();
+            return (inv_r * inv_r * inv_r, -inv_r);
+        }
+        softening::softened_pair(r2.sqrt(), hi, hj)
+    }
+}
+
+/// The target groups: the highest nodes with at most `GROUP_SIZE` particles, in slot order.
+pub fn groups<V: Vector>(tree: &Tree<V>) -> Vec<usize> {
+    let mut out = Vec::new();
+    if tree.nodes.is_empty() {
+        return out;
+    }
+    let mut stack = vec![0usize];
+    while let Some(k) = stack.pop() {
+        let n = &tree.nodes[k];
+        if n.is_leaf() || (n.end - n.start) as usize <= GROUP_SIZE {
+            out.push(k);
+        } else {
+            stack.push(n.right as usize);
+            stack.push(n.left as usize);
+        }
+    }
+    out
+}
+
+/// Interaction lists of one group, reused between groups.
+#[derive(Default)]
+struct Lists {
+    nodes: Vec<u32>,
+    ranges: Vec<(u32, u32)>,
+    stack: Vec<u32>,
+}
+
+/// Self-gravity `(a_i, phi_i)` of every particle (in tree order), with `a_old` the previous
+/// gravitational accelerations (for the relative criterion; empty on a first evaluation).
+pub fn accelerations<V: Vector>(
+    tree: &Tree<V>,
+    moments: &[Moments<V>],
+    src: Sources<V>,
+    params: &Params,
+    a_old: &[f64],
+) -> (Vec<V>, Vec<f64>, WalkStats) {
+    let groups = groups(tree);
+    let per_group: Vec<(Vec<(V, f64)>, WalkStats)> = groups
+        .par_iter()
+        .with_max_len(4)
+        .map_init(Lists::default, |lists, &g| {
+            group_field(tree, moments, src, params, a_old, g, lists)
+        })
+        .collect();
+    let n = src.x.len();
+    let (mut acc, mut phi) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let mut stats = WalkStats::default();
+    for (field, s) in per_group {
+        for (a, p) in field {
+            acc.push(a);
+            phi.push(p);
+        }
+        stats.nodes += s.nodes;
+        stats.pairs += s.pairs;
+    }
+    (acc, phi, stats)
+}
+
+fn accept<V: Vector>(
+    params: &Params,
+    node: &crate::tree::Node<V>,
+    mom: &Moments<V>,
+    group: &crate::tree::Node<V>,
+    a_min: f64,
+) -> bool {
+    let reach = match params.softening {
+        Softening::Adaptive => 2.0 * node.hmax.max(group.hmax),
+        Softening::Fixed(e) => 2.0 * e,
+    };
+    if box_dist2(group.lo, group.hi, node.lo, node.hi) <= reach * reach {
+        return false;
+    }
+    let d2 = box_dist2(group.lo, group.hi, mom.com, mom.com);
+    let geometric = |theta: f64| mom.bmax * mom.bmax < theta * theta * d2;
+    match params.opening {
+        Opening::Geometric { theta } => geometric(theta),
+        Opening::Relative { alpha } if a_min > 0.0 => {
+            mom.bmax * mom.bmax < d2
+                && params.g * mom.mass * mom.size * mom.size <= alpha * a_min * d2 * d2
+        }
+        Opening::Relative { .. } => geometric(0.5),
+    }
+}
+
+fn group_field<V: Vector>(
+    tree: &Tree<V>,
+    moments: &[Moments<V>],
+    src: Sources<V>,
+    params: &Params,
+    a_old: &[f64],
+    g: usize,
+    lists: &mut Lists,
+) -> (Vec<(V, f64)>, WalkStats) {
+    let group = &tree.nodes[g];
+    let targets = group.start as usize..group.end as usize;
+    let a_min = if a_old.is_empty() {
+        0.0
+    } else {
+        a_old[targets.clone()]
+            .iter()
+            .fold(f64::INFINITY, |a, &b| a.min(b))
+    };
+    lists.nodes.clear();
+    lists.ranges.clear();
+    lists.stack.clear();
+    lists.stack.push(0);
+    while let Some(k) = lists.stack.pop() {
+        let node = &tree.nodes[k as usize];
+        if moments[k as usize].mass == 0.0 {
+            continue;
+        }
+        if accept(params, node, &moments[k as usize], group, a_min) {
+            lists.nodes.push(k);
+        } else if node.is_leaf() {
+            lists.ranges.push((node.start, node.end));
+        } else {
+            lists.stack.push(node.right);
+            lists.stack.push(node.left);
+        }
+    }
+    let pairs: u64 = lists.ranges.iter().map(|(s, e)| (e - s) as u64).sum();
+    let stats = WalkStats {
+        nodes: lists.nodes.len() as u64 * targets.len() as u64,
+        pairs: pairs * targets.len() as u64,
+    };
+    let field = targets
+        .map(|i| {
+            let xi = src.x[i];
+            let mut acc = V::ZERO;
+            let mut phi = 0.0;
+            for &k in &lists.nodes {
+                let mom = &moments[k as usize];
+                let (a, p) = mom.field(xi - mom.com, params.quadrupole);
+                acc += a;
+                phi += p;
+            }
+            for &(s, e) in &lists.ranges {
+                for j in s as usize..e as usize {
+                    if j == i {
+                        continue;
+                    }
+                    let dx = xi - src.x[j];
+                    let (k, p) = src.pair(params.softening, dx.norm2(), i, j);
+                    acc -= dx * (src.m[j] * k);
+                    phi += src.m[j] * p;
+                }
+            }
+            (acc * params.g, phi * params.g)
+        })
+        .collect();
+    (field, stats)
+}
+
+/// Direct summation of the same softened field, `O(N^2)`: the reference for the tree.
+pub fn direct<V: Vector>(src: Sources<V>, params: &Params) -> (Vec<V>, Vec<f64>) {
+    (0..src.x.len())
+        .into_par_iter()
+        .map(|i| {
+            let mut acc = V::ZERO;
+            let mut phi = 0.0;
+            for j in 0..src.x.len() {
+                if j == i {
+                    continue;
+                }
+                let dx = src.x[i] - src.x[j];
+                let (k, p) = src.pair(params.softening, dx.norm2(), i, j);
+                acc -= dx * (src.m[j] * k);
+                phi += src.m[j] * p;
+            }
+            (acc * params.g, phi * params.g)
+        })
+        .unzip()
+}
+
+/// Relative error `|a - a_ref| / |a_ref|` of each particle.
+pub fn relative_errors<V: Vector>(a: &[V], reference: &[V]) -> Vec<f64> {
+    a.iter()
+        .zip(reference)
+        .map(|(a, r)| (*a - *r).norm2().sqrt() / r.norm2().sqrt())
+        .collect()
+}
+
+/// The `q`-quantile (`0..=1`) of `values`, by sorting a copy.
+pub fn quantile(values: &[f64], q: f64) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use glam::{DVec2, DVec3};
+
+    fn lcg(s: &mut u64) -> f64 {
+        *s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*s >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Particles in tree order with their tree and moments.
+    struct Setup<V: Vector> {
+        x: Vec<V>,
+        m: Vec<f64>,
+        h: Vec<f64>,
+        tree: Tree<V>,
+        moments: Vec<Moments<V>>,
+    }
+
+    fn setup<V: Vector>(raw: &[V], m: f64, h: f64) -> Setup<V> {
+        let (order, keys) = Tree::sort_order(raw, None);
+        let x: Vec<V> = order.iter().map(|&i| raw[i as usize]).collect();
+        let mut tree = Tree::default();
+        tree.build(&x, &keys);
+        let h = vec![h; x.len()];
+        tree.update_hmax(&h);
+        let m = vec![m; x.len()];
+        let moments = multipole::moments(&tree, &x, &m);
+        Setup {
+            x,
+            m,
+            h,
+            tree,
+            moments,
+        }
+    }
+
+    impl<V: Vector> Setup<V> {
+        fn src(&self) -> Sources<'_, V> {
+            Sources {
+                x: &self.x,
+                m: &self.m,
+                h: &self.h,
+            }
+        }
+    }
+
+    fn params(theta: f64, quadrupole: bool) -> Params {
+        Params {
+            g: 1.0,
+            opening: Opening::Geometric { theta },
+            quadrupole,
+            softening: Softening::Adaptive,
+        }
+    }
+
+    #[test]
+    fn a_far_node_acts_as_its_multipole_expansion() {
+        let mut s = 3;
+        let mut raw: Vec<DVec3> = (0..200)
+            .map(|_| DVec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 0.1)
+            .collect();
+        raw.push(DVec3::new(1.0, 0.9, 0.8));
+        let set = setup(&raw, 0.01, 0.001);
+        let target = set.x.iter().position(|p| p.x == 1.0).unwrap();
+        let (acc, phi, stats) =
+            accelerations(&set.tree, &set.moments, set.src(), &params(0.5, true), &[]);
+        // The expansion about the cluster's centre of mass, from brute-force moments.
+        let cluster: Vec<DVec3> = raw[..200].to_vec();
+        let mass = 0.01 * 200.0;
+        let com = cluster.iter().fold(DVec3::ZERO, |a, p| a + *p) / 200.0;
+        let mut q = [[0.0; 3]; 3];
+        for p in &cluster {
+            let d = *p - com;
+            for a in 0..3 {
+                for b in 0..3 {
+                    q[a][b] +=
+                        0.01 * (3.0 * d[a] * d[b] - if a == b { d.length_squared() } else { 0.0 });
+                }
+            }
+        }
+        let r = raw[200] - com;
+        let qr = DVec3::from_array([0, 1, 2].map(|a| (0..3).map(|b| q[a][b] * r[b]).sum()));
+        let rqr = r.dot(qr);
+        let rn = r.length();
+        let expect = -r * (mass / rn.powi(3)) + qr / rn.powi(5) - r * (2.5 * rqr / rn.powi(7));
+        let expect_phi = -mass / rn - 0.5 * rqr / rn.powi(5);
+        assert!((acc[target] - expect).length() < 1e-13 * expect.length());
+        assert_relative_eq!(phi[target], expect_phi, max_relative = 1e-13);
+        // The lone target saw one node and nothing else; the cluster's groups saw the target
+        // as a particle.
+        assert!(stats.nodes >= 1);
+    }
+
+    #[test]
+    fn tree_agrees_with_direct_summation_in_a_uniform_sphere() {
+        let mut s = 9;
+        let mut raw = Vec::new();
+        while raw.len() < 3000 {
+            let p = DVec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 2.0 - DVec3::ONE;
+            if p.length() < 1.0 {
+                raw.push(p);
+            }
+        }
+        let set = setup(&raw, 1.0 / 3000.0, 0.05);
+        let (exact, exact_phi) = direct(set.src(), &params(0.5, true));
+        let mut previous = f64::INFINITY;
+        for (theta, quad) in [(0.7, false), (0.5, false), (0.5, true), (0.3, true)] {
+            let (acc, phi, _) = accelerations(
+                &set.tree,
+                &set.moments,
+                set.src(),
+                &params(theta, quad),
+                &[],
+            );
+            let e = relative_errors(&acc, &exact);
+            let p99 = quantile(&e, 0.99);
+            assert!(p99 < previous, "theta {theta} quad {quad}: {p99}");
+            previous = p99;
+            // The geometric test reaches 1e-3 at theta = 0.3 (see BENCHMARKS.md).
+            let bound = match (theta, quad) {
+                (0.5, true) => 1e-2,
+                (0.3, true) => 1e-3,
+                _ => 1.0,
+            };
+            assert!(p99 < bound, "theta {theta}: 99th percentile {p99}");
+            let pe: f64 = phi
+                .iter()
+                .zip(&exact_phi)
+                .map(|(a, b)| ((a - b) / b).abs())
+                .fold(0.0, f64::max);
+            assert!(pe < 1e-2, "potential error {pe}");
+        }
+        // theta = 0 opens everything: the walk is the direct sum.
+        let (acc, phi, stats) =
+            accelerations(&set.tree, &set.moments, set.src(), &params(0.0, true), &[]);
+        assert_eq!(stats.nodes, 0);
+        for i in 0..acc.len() {
+            assert!((acc[i] - exact[i]).length() < 1e-12 * exact[i].length().max(1e-3));
+            assert_relative_eq!(phi[i], exact_phi[i], max_relative = 1e-12);
+        }
+    }
+
+    #[test]
+    fn relative_criterion_meets_its_tolerance_in_a_plane() {
+        let mut s = 21;
+        let raw: Vec<DVec2> = (0..4000)
+            .map(|_| DVec2::new(lcg(&mut s), lcg(&mut s)))
+            .collect();
+        let set = setup(&raw, 1.0 / 4000.0, 0.02);
+        let geo = params(0.5, true);
+        let (exact, _) = direct(set.src(), &geo);
+        let a_old: Vec<f64> = exact.iter().map(|a| a.length()).collect();
+        let rel = Params {
+            opening: Opening::Relative { alpha: 0.001 },
+            ..geo
+        };
+        let (acc, _, _) = accelerations(&set.tree, &set.moments, set.src(), &rel, &a_old);
+        let p99 = quantile(&relative_errors(&acc, &exact), 0.99);
+        assert!(p99 < 2e-3, "99th percentile {p99}");
+    }
+
+    #[test]
+    fn direct_pairs_conserve_momentum_to_round_off() {
+        let mut s = 4;
+        let raw: Vec<DVec3> = (0..500)
+            .map(|_| DVec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)))
+            .collect();
+        let mut set = setup(&raw, 1.0, 0.1);
+        for (k, h) in set.h.iter_mut().enumerate() {
+            *h = 0.05 + 0.001 * k as f64;
+        }
+        let (acc, _) = direct(set.src(), &params(0.5, true));
+        let total = acc.iter().fold(DVec3::ZERO, |a, b| a + *b);
+        let scale: f64 = acc.iter().map(|a| a.length()).sum();
+        assert!(total.length() < 1e-14 * scale, "{}", total.length() / scale);
+    }
+}

@@ -1,0 +1,180 @@
+//! Point masses: the softened pull of each body `b` on the gas and, for live bodies, the
+//! gas's pull back on it and the bodies' pulls on each other:
+//!
+//! `a_i += -G sum_b m_b (x_i - x_b) K(|x_i - x_b|, eps_b)`, `phi_i += G sum_b m_b phi(...)`,
+//! `a_b  = -G sum_i m_i (x_b - x_i) K(|x_b - x_i|, eps_b) - G sum_c m_c (x_b - x_c) K(.., max eps)`,
+//!
+//! with `K, phi` the cubic-spline softening of [`crate::gravity::softening`] (Newtonian beyond
+//! `2 eps`). Every gas-body pair enters both sums with the same factor, so a live body and the
+//! gas exchange momentum exactly; a fixed body (`live: false`) stays where it is.
+//!
+//! Reads: `Particles` (`x, m, grav, phi`), `PointMass, Position, Mass` of the bodies,
+//! `Settings` (`g`). Writes: `Acceleration` (adds, gas; sets, bodies), `GravityAcceleration`,
+//! `Potential` (self-gravity plus the bodies'), `PotentialEnergy` (`external`).
+
+use crate::components::{Acceleration, GravityAcceleration, Mass, PointMass, Position, Potential};
+use crate::dim::Vector;
+use crate::gravity::softening::softened;
+use crate::pairs::par_map;
+use crate::particles::Particles;
+use crate::resources::{PotentialEnergy, Settings, Timings};
+use bevy_ecs::prelude::*;
+use std::time::Instant;
+
+pub const NAME: &str = "point_masses";
+
+/// Run condition: the world holds a point mass.
+pub fn present(bodies: Query<(), With<PointMass>>) -> bool {
+    !bodies.is_empty()
+}
+
+type Gas<'a, V> = (
+    Entity,
+    &'a mut Acceleration<V>,
+    &'a mut GravityAcceleration<V>,
+    &'a mut Potential,
+);
+
+type Body<'a, V> = (
+    &'a PointMass,
+    &'a Position<V>,
+    &'a Mass,
+    &'a mut Acceleration<V>,
+);
+
+#[allow(clippy::type_complexity)]
+pub fn point_masses<V: Vector>(
+    mut gas: Query<Gas<V>, Without<PointMass>>,
+    mut bodies: Query<Body<V>>,
+    particles: Res<Particles<V>>,
+    settings: Res<Settings>,
+    mut energy: ResMut<PotentialEnergy>,
+    mut timings: ResMut<Timings>,
+) {
+    let start = Instant::now();
+    let g = settings.g;
+    let list: Vec<(V, f64, f64, bool)> = bodies
+        .iter()
+        .map(|(b, x, m, _)| (x.0, m.0, b.softening, b.live))
+        .collect();
+    let p = &*particles;
+    // Per gas slot: its acceleration and potential from the bodies, and each live body's
+    // pull from it.
+    let field: Vec<(V, f64)> = par_map(p.len(), |i| {
+        let mut a = V::ZERO;
+        let mut phi = 0.0;
+        for &(xb, mb, eps, _) in &list {
+            let dx = p.x[i] - xb;
+            let (k, f) = softened(dx.norm2().sqrt(), eps);
+            a -= dx * (g * mb * k);
+            phi += g * mb * f;
+        }
+        (a, phi)
+    });
+    let mut external = 0.0;
+    for (i, (_, phi)) in field.iter().enumerate() {
+        external += p.m[i] * phi;
+    }
+    let mut pulls = vec![V::ZERO; list.len()];
+    for (b, &(xb, _, eps, live)) in list.iter().enumerate() {
+        if !live {
+            continue;
+        }
+        let from_gas = par_map(p.len(), |i| {
+            let dx = xb - p.x[i];
+            let (k, _) = softened(dx.norm2().sqrt(), eps);
+            dx * (-g * p.m[i] * k)
+        });
+        pulls[b] = from_gas.into_iter().fold(V::ZERO, |s, a| s + a);
+        for (c, &(xc, mc, eps_c, _)) in list.iter().enumerate() {
+            if c == b {
+                continue;
+            }
+            let dx = xb - xc;
+            let (k, _) = softened(dx.norm2().sqrt(), eps.max(eps_c));
+            pulls[b] -= dx * (g * mc * k);
+        }
+    }
+    for (b, &(xb, mb, eps, _)) in list.iter().enumerate() {
+        for &(xc, mc, eps_c, _) in &list[b + 1..] {
+            let (_, f) = softened((xb - xc).norm2().sqrt(), eps.max(eps_c));
+            external += g * mb * mc * f;
+        }
+    }
+    energy.external = external;
+    for ((_, _, _, mut a), pull) in bodies.iter_mut().zip(pulls) {
+        a.0 = pull;
+    }
+    p.for_each_row(
+        gas.iter_mut().map(|(e, a, gr, f)| (e, (a, gr, f))),
+        |slot, (mut a, mut gr, mut f)| {
+            let (ga, phi) = field[slot];
+            a.0 += ga;
+            gr.0 = p.grav[slot] + ga;
+            f.0 = p.phi[slot] + phi;
+        },
+    );
+    timings.record(NAME, start);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::components::{ParticleInit, spawn_point_mass};
+    use crate::domain::Domain;
+    use crate::systems::testing::world_with;
+    use crate::systems::tree_rebuild::tree_rebuild;
+    use glam::{DVec2, DVec3};
+
+    #[test]
+    fn pulls_are_newtonian_beyond_the_softening_and_exchange_momentum() {
+        let init: Vec<ParticleInit<DVec2>> = [DVec2::new(1.0, 0.0), DVec2::new(0.0, -2.0)]
+            .iter()
+            .enumerate()
+            .map(|(k, &x)| ParticleInit {
+                id: k as u64,
+                x,
+                v: DVec2::ZERO,
+                m: 0.5 + k as f64,
+                u: 1.0,
+                h: 0.1,
+            })
+            .collect();
+        let mut world = world_with(&init, Domain::open());
+        world.resource_mut::<Settings>().g = 2.0;
+        world.insert_resource(PotentialEnergy::default());
+        let body = PointMass {
+            id: 0,
+            softening: 0.1,
+            live: true,
+            accretion_radius: None,
+            spin: DVec3::ZERO,
+        };
+        spawn_point_mass(&mut world, body, DVec2::ZERO, DVec2::ZERO, 3.0);
+        let mut schedule = Schedule::default();
+        schedule.add_systems((tree_rebuild::<DVec2>, point_masses::<DVec2>).chain());
+        schedule.run(&mut world);
+
+        let mut momentum = DVec2::ZERO;
+        let mut e_pot = 0.0;
+        let mut q = world.query::<(
+            &Position<DVec2>,
+            &Mass,
+            &GravityAcceleration<DVec2>,
+            &Potential,
+        )>();
+        for (x, m, g, phi) in q.iter(&world) {
+            let r = x.0.length();
+            let expect = -x.0 * (2.0 * 3.0 / (r * r * r));
+            assert!((g.0 - expect).length() < 1e-14 * expect.length());
+            assert!((phi.0 + 2.0 * 3.0 / r).abs() < 1e-14);
+            momentum += g.0 * m.0;
+            e_pot += m.0 * phi.0;
+        }
+        let mut b = world.query::<(&PointMass, &Acceleration<DVec2>)>();
+        let (_, a) = b.single(&world).unwrap();
+        momentum += a.0 * 3.0;
+        assert!(momentum.length() < 1e-14, "{momentum:?}");
+        assert!((world.resource::<PotentialEnergy>().external - e_pot).abs() < 1e-14);
+    }
+}

@@ -1,0 +1,298 @@
+//! Sinks: accretion onto point masses, and new sinks where the gas collapses.
+//!
+//! Accretion (every body with an accretion radius `r_acc`): a gas particle `i` closer than
+//! `r_acc` to body `b` and bound to it, `|v_i - v_b|^2 / 2 + G m_b phi_s(r / eps_b) / eps_b < 0`,
+//! is removed and its mass and momentum join the body, which moves to the pair's centre of
+//! mass; their angular momentum about it joins the body's spin: mass, momentum, angular
+//! momentum and the centre of mass are conserved.
+//!
+//! Formation (with a sink rule): when the densest gas particle is denser than `density` and
+//! outside every existing body's accretion radius, it and all gas within `radius` become one
+//! live sink (softening and accretion radius `radius`) at their centre of mass, with their
+//! momentum.
+//!
+//! Runs once per step, after the corrector. Reads: `ParticleId, Position, Velocity, Mass,
+//! Density` of the gas, `Settings` (`g`, `collapse.sinks`). Writes: the bodies' `PointMass,
+//! Position, Velocity, Mass`, `SinkLog`; despawns accreted gas and spawns sinks (commands).
+
+use crate::components::{
+    Density, InternalEnergy, Mass, ParticleId, PointMass, Position, Velocity, point_mass_bundle,
+};
+use crate::dim::Vector;
+use crate::gravity::softening::potential_factor;
+use crate::resources::{Settings, SimTime, Timings};
+use bevy_ecs::prelude::*;
+use std::time::Instant;
+
+pub const NAME: &str = "sinks";
+
+/// What the sinks did so far.
+#[derive(Resource, Clone, Debug, Default, PartialEq)]
+pub struct SinkLog {
+    pub formed: Vec<(f64, u64)>,
+    pub accreted_particles: u64,
+    pub accreted_mass: f64,
+    /// Energy the accreted gas took along: `m u + mu |v - v_b|^2 / 2 + m phi_b`, `mu` the
+    /// reduced mass (a new sink's gas counts with its internal and kinetic energy about the
+    /// sink's centre of mass).
+    pub accreted_energy: f64,
+}
+
+/// Run condition: a body accretes or sinks may form.
+pub fn active(settings: Res<Settings>, bodies: Query<&PointMass>) -> bool {
+    settings.collapse.sinks.is_some() || bodies.iter().any(|b| b.accretion_radius.is_some())
+}
+
+type GasRow<'a, V> = (
+    Entity,
+    &'a ParticleId,
+    &'a Position<V>,
+    &'a Velocity<V>,
+    &'a Mass,
+    &'a Density,
+    &'a InternalEnergy,
+);
+
+type BodyRow<'a, V> = (
+    &'a mut PointMass,
+    &'a mut Position<V>,
+    &'a mut Velocity<V>,
+    &'a mut Mass,
+);
+
+/// `sum m (x - centre) x (v - velocity)` of the bodies `(m, x, v)`.
+fn spin_about<V: Vector>(joined: &[(f64, V, V)], centre: V, velocity: V) -> glam::DVec3 {
+    joined.iter().fold(glam::DVec3::ZERO, |s, &(m, x, v)| {
+        s + V::cross3(x - centre, v - velocity) * m
+    })
+}
+
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+pub fn sinks<V: Vector>(
+    mut commands: Commands,
+    gas: Query<GasRow<V>, Without<PointMass>>,
+    mut bodies: Query<BodyRow<V>>,
+    settings: Res<Settings>,
+    time: Res<SimTime>,
+    mut log: ResMut<SinkLog>,
+    mut timings: ResMut<Timings>,
+) {
+    let start = Instant::now();
+    let g = settings.g;
+    let mut taken = std::collections::HashSet::new();
+    for (mut body, mut x, mut v, mut m) in bodies.iter_mut() {
+        let Some(r_acc) = body.accretion_radius else {
+            continue;
+        };
+        let mut joined = vec![(m.0, x.0, v.0)];
+        let (mut mass, mut mx, mut mv) = (m.0, x.0 * m.0, v.0 * m.0);
+        for (e, _, xi, vi, mi, _, ui) in gas.iter() {
+            let r = (xi.0 - x.0).norm2().sqrt();
+            if r >= r_acc || taken.contains(&e) {
+                continue;
+            }
+            let phi = g * m.0 * potential_factor(r / body.softening) / body.softening;
+            if 0.5 * (vi.0 - v.0).norm2() + phi < 0.0 {
+                taken.insert(e);
+                joined.push((mi.0, xi.0, vi.0));
+                let reduced = mi.0 * m.0 / (mi.0 + m.0);
+                log.accreted_energy +=
+                    mi.0 * ui.0 + 0.5 * reduced * (vi.0 - v.0).norm2() + mi.0 * phi;
+                mass += mi.0;
+                mx += xi.0 * mi.0;
+                mv += vi.0 * mi.0;
+                log.accreted_mass += mi.0;
+                log.accreted_particles += 1;
+            }
+        }
+        (m.0, x.0, v.0) = (mass, mx * (1.0 / mass), mv * (1.0 / mass));
+        body.spin += spin_about(&joined, x.0, v.0);
+    }
+    if let Some(rule) = settings.collapse.sinks {
+        let densest = gas
+            .iter()
+            .filter(|row| !taken.contains(&row.0))
+            .max_by(|a, b| a.5.0.total_cmp(&b.5.0));
+        if let Some((_, _, xc, _, _, rho, _)) = densest
+            && rho.0 > rule.density
+            && !bodies.iter().any(|(b, xb, _, _)| {
+                b.accretion_radius
+                    .is_some_and(|r| (xb.0 - xc.0).norm2() < r * r)
+            })
+        {
+            let centre = xc.0;
+            let (mut mass, mut mx, mut mv) = (0.0, V::ZERO, V::ZERO);
+            let mut joined = Vec::new();
+            for (e, _, xi, vi, mi, _, ui) in gas.iter() {
+                if (xi.0 - centre).norm2() < rule.radius * rule.radius && taken.insert(e) {
+                    joined.push((mi.0, xi.0, vi.0));
+                    log.accreted_energy += mi.0 * ui.0;
+                    mass += mi.0;
+                    mx += xi.0 * mi.0;
+                    mv += vi.0 * mi.0;
+                    log.accreted_mass += mi.0;
+                    log.accreted_particles += 1;
+                }
+            }
+            let id = bodies.iter().map(|b| b.0.id + 1).max().unwrap_or(0);
+            let (x, v) = (mx * (1.0 / mass), mv * (1.0 / mass));
+            log.accreted_energy += joined
+                .iter()
+                .map(|&(m, _, vi)| 0.5 * m * (vi - v).norm2())
+                .sum::<f64>();
+            commands.spawn(point_mass_bundle(
+                PointMass {
+                    id,
+                    softening: rule.radius,
+                    live: true,
+                    accretion_radius: Some(rule.radius),
+                    spin: spin_about(&joined, x, v),
+                },
+                x,
+                v,
+                mass,
+            ));
+            log.formed.push((time.t, id));
+        }
+    }
+    for e in taken {
+        commands.entity(e).despawn();
+    }
+    timings.record(NAME, start);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::components::{ParticleInit, spawn_particles, spawn_point_mass};
+    use crate::resources::SinkRule;
+    use glam::{DVec2, DVec3};
+
+    fn world(gas: &[(DVec2, DVec2, f64)], rule: Option<SinkRule>) -> World {
+        let mut world = World::new();
+        let init: Vec<ParticleInit<DVec2>> = gas
+            .iter()
+            .enumerate()
+            .map(|(k, &(x, v, _))| ParticleInit {
+                id: k as u64,
+                x,
+                v,
+                m: 0.1,
+                u: 2.0,
+                h: 0.05,
+            })
+            .collect();
+        spawn_particles(&mut world, &init);
+        let mut q = world.query::<(&ParticleId, &mut Density)>();
+        for (id, mut rho) in q.iter_mut(&mut world) {
+            rho.0 = gas[id.0 as usize].2;
+        }
+        let mut settings = Settings::default();
+        settings.collapse.sinks = rule;
+        world.insert_resource(settings);
+        world.insert_resource(SimTime::default());
+        world.insert_resource(SinkLog::default());
+        world.insert_resource(Timings::default());
+        world
+    }
+
+    fn run(world: &mut World) {
+        let mut schedule = Schedule::default();
+        schedule.add_systems(sinks::<DVec2>);
+        schedule.run(world);
+    }
+
+    fn totals(world: &mut World) -> (f64, DVec2, f64) {
+        let mut q = world.query::<(
+            &Mass,
+            &Position<DVec2>,
+            &Velocity<DVec2>,
+            Option<&PointMass>,
+        )>();
+        q.iter(world)
+            .fold((0.0, DVec2::ZERO, 0.0), |(m, p, l), (mi, x, v, b)| {
+                let spin = b.map_or(0.0, |b| b.spin.z);
+                (
+                    m + mi.0,
+                    p + v.0 * mi.0,
+                    l + mi.0 * x.0.perp_dot(v.0) + spin,
+                )
+            })
+    }
+
+    #[test]
+    fn bound_gas_inside_the_radius_is_accreted_conserving_mass_momentum_and_spin() {
+        let gas = [
+            (DVec2::new(0.05, 0.0), DVec2::new(0.0, 0.5), 1.0),
+            (DVec2::new(0.0, -0.08), DVec2::new(0.3, 0.0), 1.0),
+            // Inside, but fast enough to escape.
+            (DVec2::new(-0.05, 0.0), DVec2::new(0.0, 30.0), 1.0),
+            (DVec2::new(0.5, 0.0), DVec2::ZERO, 1.0),
+        ];
+        let mut w = world(&gas, None);
+        let body = PointMass {
+            id: 0,
+            softening: 0.02,
+            live: true,
+            accretion_radius: Some(0.1),
+            spin: DVec3::ZERO,
+        };
+        spawn_point_mass(&mut w, body, DVec2::ZERO, DVec2::new(0.1, 0.0), 1.0);
+        let before = totals(&mut w);
+        run(&mut w);
+        let after = totals(&mut w);
+        let log = w.resource::<SinkLog>().clone();
+        assert_eq!(log.accreted_particles, 2);
+        assert!((log.accreted_mass - 0.2).abs() < 1e-15);
+        assert!((before.0 - after.0).abs() < 1e-14);
+        assert!((before.1 - after.1).length() < 1e-14);
+        assert!((before.2 - after.2).abs() < 1e-14);
+        // m u + mu |v - v_b|^2 / 2 + m phi_b of the two, about the body before accretion.
+        let expect: f64 = gas[..2]
+            .iter()
+            .map(|&(x, v, _)| {
+                let reduced = 0.1 * 1.0 / 1.1;
+                0.1 * 2.0 + 0.5 * reduced * (v - DVec2::new(0.1, 0.0)).length_squared()
+                    - 0.1 / x.length()
+            })
+            .sum();
+        assert!(
+            (log.accreted_energy - expect).abs() < 1e-14,
+            "{}",
+            log.accreted_energy
+        );
+        let mut q = w.query::<&ParticleId>();
+        let mut left: Vec<u64> = q.iter(&w).map(|id| id.0).collect();
+        left.sort();
+        assert_eq!(left, vec![2, 3]);
+    }
+
+    #[test]
+    fn the_densest_gas_above_the_threshold_becomes_a_sink() {
+        let gas = [
+            (DVec2::new(0.0, 0.0), DVec2::new(1.0, 0.0), 50.0),
+            (DVec2::new(0.03, 0.0), DVec2::new(0.0, 1.0), 40.0),
+            (DVec2::new(0.3, 0.0), DVec2::ZERO, 45.0),
+        ];
+        let rule = SinkRule {
+            density: 30.0,
+            radius: 0.05,
+        };
+        let mut w = world(&gas, Some(rule));
+        let before = totals(&mut w);
+        run(&mut w);
+        let after = totals(&mut w);
+        let mut q = w.query::<(&PointMass, &Mass, &Position<DVec2>)>();
+        let (b, m, x) = q.single(&w).unwrap();
+        assert_eq!(
+            (b.live, b.accretion_radius, b.softening),
+            (true, Some(0.05), 0.05)
+        );
+        assert!((m.0 - 0.2).abs() < 1e-15);
+        assert!((x.0 - DVec2::new(0.015, 0.0)).length() < 1e-15);
+        assert!((before.0 - after.0).abs() < 1e-14 && (before.1 - after.1).length() < 1e-14);
+        assert!((before.2 - after.2).abs() < 1e-14);
+        assert_eq!(w.query::<&ParticleId>().iter(&w).count(), 1);
+        assert_eq!(w.resource::<SinkLog>().formed, vec![(0.0, 0)]);
+    }
+}

@@ -1,0 +1,315 @@
+//! Gravity through the whole engine: conservation, point masses, sinks, clean stops, the
+//! gravity fields in the snapshots, and the paper's Figs. 4 and 5 at small particle counts.
+
+mod common;
+
+use glam::DVec2;
+use nebula::components::{Acceleration, Mass, PointMass, Position, Velocity};
+use nebula::run::{Simulation, run_scenario};
+
+use common::{parse, quiet};
+
+/// A cold, lumpy self-gravitating cloud in vacuum, moving as a whole.
+const CLOUD: &str = r#"Scenario(
+    name: "cloud",
+    dimension: 2,
+    end_time: 0.05,
+    regions: [
+        (shape: Ball(centre: [0.0, 0.0], radius: 0.5), spacing: 0.025,
+         lattice: StaggeredRandom(fraction: 0.25, seed: 2),
+         state: (density: 1.0, velocity: [0.3, -0.1], pressure: 0.05,
+                 rotation: Some((omega: 1.0, perturbation: Some((amplitude: 0.3, m: 3)))))),
+        (shape: Ball(centre: [0.3, 0.2], radius: 0.15), spacing: 0.0125,
+         lattice: StaggeredRandom(fraction: 0.25, seed: 3),
+         state: (density: 4.0, velocity: [0.0, 0.0], pressure: 0.05)),
+    ],
+    gravity: Some(()),
+    outputs: (snapshots: false),
+)"#;
+
+/// Total momentum drift over sum m |v| and angular momentum drift of a run.
+fn drift(sets: &[&str]) -> (f64, f64, f64) {
+    let report = run_scenario(parse(CLOUD, sets), &quiet(None)).unwrap();
+    (
+        report.drift.momentum,
+        report.drift.angular_momentum,
+        report.drift.energy,
+    )
+}
+
+#[test]
+fn an_isolated_cloud_keeps_its_momentum() {
+    // theta = 0 sums every pair directly: the pair forces cancel to round-off.
+    let (p_direct, l_direct, e_direct) = drift(&["gravity.opening.Geometric.theta=0.0"]);
+    assert!(
+        p_direct < 1e-13,
+        "momentum drift {p_direct:e} with direct sums"
+    );
+    assert!(l_direct < 1e-4, "angular momentum drift {l_direct:e}");
+    // The tree's multipoles are not pairwise symmetric: the drift is at the force-error level.
+    let (p_tree, _, e_tree) = drift(&[]);
+    assert!(p_tree < 3e-4, "momentum drift {p_tree:e} with the tree");
+    assert!(p_tree > p_direct);
+    // Measured 5.9e-4 and 6.4e-4 (3.6e-3 without the adaptive-softening term).
+    assert!(
+        e_direct < 2e-3 && e_tree < 2e-3,
+        "energy drift {e_direct:e}, {e_tree:e}"
+    );
+    // Fixed softening: 7e-5.
+    let (_, _, e_fixed) = drift(&["gravity.softening={\"Fixed\": 0.0125}"]);
+    assert!(
+        e_fixed < 3e-4,
+        "energy drift {e_fixed:e} with fixed softening"
+    );
+}
+
+/// One gas particle on a circular orbit around a fixed point mass.
+const ORBIT: &str = r#"Scenario(
+    name: "orbit",
+    dimension: 2,
+    end_time: 1.0,
+    regions: [
+        (shape: Box(min: [0.99, -0.01], max: [1.01, 0.01]), spacing: 0.02,
+         state: (density: 1.0e-6, velocity: [0.0, 1.0], pressure: 0.0)),
+    ],
+    gravity: Some((self_gravity: false,
+                   point_masses: [(mass: 1.0, position: [0.0, 0.0], softening: 0.01)])),
+    integrator: Rk2(acceleration: 0.05),
+    outputs: (snapshots: false),
+)"#;
+
+#[test]
+fn a_test_particle_orbits_a_fixed_point_mass() {
+    let mut sim = Simulation::<DVec2>::new(parse(ORBIT, &[]), &[]).unwrap();
+    let period = 2.0 * std::f64::consts::PI;
+    sim.scenario.end_time = period;
+    let report = sim.run(&quiet(None)).unwrap();
+    let rows = sim.rows();
+    assert_eq!(rows.len(), 1);
+    let r = rows[0].x.length();
+    assert!((r - 1.0).abs() < 2e-3, "radius after one period {r}");
+    assert!(
+        (rows[0].x - DVec2::new(1.0, 0.0)).length() < 2e-2,
+        "{:?}",
+        rows[0].x
+    );
+    assert!(
+        report.drift.energy < 1e-3,
+        "energy drift {}",
+        report.drift.energy
+    );
+    assert!(report.drift.angular_momentum < 1e-3);
+    let mut q = sim.world.query::<(&PointMass, &Position<DVec2>)>();
+    let (_, x) = q.single(&sim.world).unwrap();
+    assert_eq!(x.0, DVec2::ZERO, "a fixed point mass stays put");
+}
+
+#[test]
+fn a_live_point_mass_and_the_gas_exchange_momentum_exactly() {
+    let text = CLOUD.replace(
+        "gravity: Some(()),",
+        "gravity: Some((self_gravity: false, point_masses: [(mass: 3.0, position: [0.1, 0.0],
+            velocity: [0.0, 0.5], softening: 0.05, live: true)])),",
+    );
+    let mut sim = Simulation::<DVec2>::new(parse(&text, &[]), &[]).unwrap();
+    let report = sim.run(&quiet(None)).unwrap();
+    assert!(report.drift.momentum < 1e-13, "{:e}", report.drift.momentum);
+    assert!(report.drift.energy < 1e-3, "{:e}", report.drift.energy);
+    let mut q = sim
+        .world
+        .query::<(&PointMass, &Velocity<DVec2>, &Acceleration<DVec2>)>();
+    let (_, v, a) = q.single(&sim.world).unwrap();
+    assert!(
+        v.0 != DVec2::new(0.0, 0.5) && a.0.length() > 0.0,
+        "the body moved"
+    );
+}
+
+/// A cold uniform disk that collapses fast.
+const COLLAPSE: &str = r#"Scenario(
+    name: "collapse",
+    dimension: 2,
+    end_time: 0.8,
+    regions: [
+        (shape: Ball(centre: [0.0, 0.0], radius: 1.0), spacing: 0.05,
+         lattice: StaggeredRandom(fraction: 0.25, seed: 1),
+         state: (density: 1.0, velocity: [0.0, 0.0], pressure: 0.01)),
+    ],
+    gravity: Some(()),
+    outputs: (every: Some(0.4)),
+)"#;
+
+#[test]
+fn a_density_bound_stops_the_run_cleanly_with_a_final_snapshot() {
+    let out = common::scratch("collapse_stop");
+    let report = run_scenario(
+        parse(COLLAPSE, &["collapse.max_density=20.0"]),
+        &quiet(Some(out.clone())),
+    )
+    .expect("a bound set by the scenario is a clean stop");
+    let stop = report.failure.as_ref().expect("the bound was crossed");
+    assert!(stop.limit && stop.system == "collapse_guard", "{stop}");
+    assert!(stop.what.contains("collapse.max_density"), "{stop}");
+    assert!(report.end_time < 0.8);
+    let last = report.snapshots.last().unwrap();
+    let rows = nebula::io::snapshot::read_csv::<DVec2>(last).unwrap();
+    assert!(rows.iter().any(|r| r.rho > 20.0));
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("stopped: collapse_guard"), "{summary}");
+}
+
+#[test]
+fn a_sink_takes_the_collapsing_peak_and_the_run_goes_on() {
+    let scenario = common::shipped(
+        "disk_collapse.ron",
+        &[
+            "regions.0.spacing=0.05",
+            "end_time=0.6",
+            "collapse.max_density=null",
+            "collapse.sinks={\"density\": 30.0, \"radius\": 0.05}",
+            "outputs.maps=[]",
+            "outputs.snapshots=false",
+        ],
+    );
+    let mut sim = Simulation::<DVec2>::new(scenario, &[]).unwrap();
+    let gas_mass: f64 = sim.rows().iter().map(|r| r.m).sum();
+    let report = sim.run(&quiet(None)).unwrap();
+    assert!(report.failure.is_none());
+    assert_eq!(report.end_time, 0.6);
+    assert_eq!(
+        report.sinks.formed.len(),
+        1,
+        "one central sink: {:?}",
+        report.sinks
+    );
+    assert!(report.sinks.accreted_particles > 0);
+    let mut q = sim.world.query::<(&PointMass, &Mass)>();
+    let sink_mass: f64 = q.iter(&sim.world).map(|(_, m)| m.0).sum();
+    let left: f64 = sim.rows().iter().map(|r| r.m).sum();
+    assert!((left + sink_mass - gas_mass).abs() < 1e-12 * gas_mass);
+    assert!((sink_mass - report.sinks.accreted_mass).abs() < 1e-12 * gas_mass);
+    assert!(report.drift.momentum < 3e-4, "{:e}", report.drift.momentum);
+    assert!(
+        report.drift.angular_momentum < 1e-3,
+        "{:e}",
+        report.drift.angular_momentum
+    );
+}
+
+#[test]
+fn hdf5_snapshots_hold_the_gravity_fields_and_the_point_masses() {
+    let out = common::scratch("gravity_hdf5");
+    let text = CLOUD.replace(
+        "gravity: Some(()),",
+        "gravity: Some((point_masses: [(mass: 1.0, position: [0.0, 0.0], softening: 0.05)])),",
+    );
+    let text = text.replace("outputs: (snapshots: false)", "outputs: (format: Both)");
+    let mut sim = Simulation::<DVec2>::new(parse(&text, &[]), &[]).unwrap();
+    let report = sim.run(&quiet(Some(out.clone()))).unwrap();
+    let extras = sim.extras();
+    let gravity = extras.gravity.expect("gravity is on");
+    let rows = sim.rows();
+    let hdf5 = report.snapshots.last().unwrap().with_extension("hdf5");
+    let file = hdf5_pure::File::open(&hdf5).unwrap();
+    let phi = file
+        .dataset("PartType0/Potentials")
+        .unwrap()
+        .read_f64()
+        .unwrap();
+    let acc = file
+        .dataset("PartType0/GravitationalAccelerations")
+        .unwrap()
+        .read_f64()
+        .unwrap();
+    assert_eq!(phi.len(), rows.len());
+    for (k, (g, f)) in gravity.iter().enumerate() {
+        assert_eq!(phi[k], *f);
+        assert_eq!(
+            (acc[3 * k], acc[3 * k + 1], acc[3 * k + 2]),
+            (g.x, g.y, 0.0)
+        );
+        assert!(*f < 0.0);
+    }
+    let masses = file
+        .dataset("PartType3/Masses")
+        .unwrap()
+        .read_f64()
+        .unwrap();
+    assert_eq!(masses, vec![1.0]);
+    let bodies = std::fs::read_to_string(out.join("snapshots/snap_0001_bodies.csv")).unwrap();
+    assert!(
+        bodies.starts_with("id,x,y,vx,vy,m\n0,0.0,0.0,0.0,0.0,1.0\n"),
+        "{bodies}"
+    );
+}
+
+/// The paper's Fig. 4 at 40 particles across the disk.
+#[test]
+fn disk_collapse_forms_a_ring_and_stays_round() {
+    let scenario = common::shipped(
+        "disk_collapse.ron",
+        &[
+            "regions.0.spacing=0.05",
+            "end_time=0.3",
+            "outputs.maps=[]",
+            "outputs.snapshots=false",
+        ],
+    );
+    let report = run_scenario(scenario, &quiet(None)).unwrap();
+    let at = |t: f64, key: &str| {
+        let rec = report
+            .measurements
+            .iter()
+            .find(|r| (r.t - t).abs() < 1e-9)
+            .unwrap();
+        rec.values.iter().find(|(k, _)| k == key).unwrap().1
+    };
+    // The ring: the peak density rises above the centre's.
+    assert!(at(0.3, "peak_density") > 1.2 * at(0.3, "central_density"));
+    for t in [0.0, 0.1, 0.2, 0.3] {
+        assert!(
+            at(t, "worst_rms") < 0.05,
+            "t = {t}: rms {}",
+            at(t, "worst_rms")
+        );
+    }
+    assert!(report.drift.energy < 5e-3, "{:e}", report.drift.energy);
+}
+
+/// The paper's Fig. 5 at 80 particles across the disk.
+#[test]
+fn spirals_grow_two_arms() {
+    let scenario = common::shipped(
+        "spirals.ron",
+        &[
+            "regions.0.spacing=0.05",
+            "outputs.maps=[]",
+            "outputs.snapshots=false",
+        ],
+    );
+    let report = run_scenario(scenario, &quiet(None)).unwrap();
+    let last = report.measurements.last().unwrap();
+    let a = |m: usize| {
+        last.values
+            .iter()
+            .find(|(k, _)| *k == format!("A{m}"))
+            .unwrap()
+            .1
+    };
+    assert!(
+        a(2) > a(1) && a(2) > a(3) && a(2) > a(4),
+        "{:?}",
+        last.values
+    );
+    let first = &report.measurements[0];
+    assert!(
+        first.values[1].1 < 0.01,
+        "no m = 2 at the start: {:?}",
+        first.values
+    );
+    assert!(
+        report.drift.angular_momentum < 1e-3,
+        "{:e}",
+        report.drift.angular_momentum
+    );
+}
