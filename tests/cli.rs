@@ -107,6 +107,36 @@ fn empty_region() {
 }
 
 #[test]
+fn gravity_settings_are_checked() {
+    let with = |gravity: &str| {
+        GOOD.replace(
+            "    ],\n)",
+            &format!("    ],\n    boundaries: (x: Periodic(min: 0.0, max: 1.0)),\n    gravity: Some({gravity}),\n)"),
+        )
+    };
+    refused(
+        "gravity_periodic",
+        &with("()"),
+        &["gravity", "periodic (no Ewald sums)"],
+    );
+    refused(
+        "gravity_theta",
+        &with("(opening: Geometric(theta: 1.5))"),
+        &["gravity.opening", "theta must be in [0, 1], got 1.5"],
+    );
+    refused(
+        "point_mass",
+        &with("(point_masses: [(mass: -1.0, position: [0.5, 0.5], softening: 0.0)])"),
+        &[
+            "gravity.point_masses[0].mass",
+            "mass must be > 0",
+            "position needs 1 entries",
+            "softening must be > 0",
+        ],
+    );
+}
+
+#[test]
 fn end_time_and_missing_value() {
     refused(
         "end",
