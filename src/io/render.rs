@@ -588,6 +588,9 @@ pub struct Request {
     /// grey (white = dense, black = vacuum) or viridis.
     #[arg(long, default_value = "grey")]
     pub colours: String,
+    /// Top of the colour scale (default: the map's maximum); higher values saturate.
+    #[arg(long)]
+    pub max: Option<f64>,
 }
 
 /// Render a CSV snapshot; the run's `scenario.ron` beside `snapshots/`, when present, gives the
@@ -600,10 +603,16 @@ pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
         "viridis" => Colours::Viridis,
         other => return Err(format!("--colours {other}: expected grey or viridis")),
     };
+    if let Some(max) = req.max
+        && !(max.is_finite() && max > 0.0)
+    {
+        return Err(format!("--max {max}: expected a number > 0"));
+    }
     let mut spec = MapSpec {
         field,
         pixels: req.pixels,
         colours,
+        max: req.max,
         ..MapSpec::default()
     };
     for cut in &req.cuts {
