@@ -266,6 +266,7 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
             "expected rho, p, u, vx or vy",
         ),
         (vec!["--window", "1,0,0,1"], "x0 < x1"),
+        (vec!["--max", "0"], "--max 0: expected a number > 0"),
     ] {
         let mut all = vec!["render", snap.to_str().unwrap()];
         all.extend(args);
