@@ -112,11 +112,12 @@ pub fn groups<V: Vector>(tree: &Tree<V>) -> Vec<usize> {
     out
 }
 
-/// Interaction lists of one group, reused between groups.
+/// Interaction lists of one group, reused between groups: the accepted nodes' moments, and
+/// the opened leaves' particle ranges, flagged when some pair may be within softening reach.
 #[derive(Default)]
-struct Lists {
-    nodes: Vec<u32>,
-    ranges: Vec<(u32, u32)>,
+struct Lists<V: Vector> {
+    nodes: Vec<Moments<V>>,
+    ranges: Vec<(u32, u32, bool)>,
     stack: Vec<u32>,
 }
 
@@ -151,6 +152,19 @@ pub fn accelerations<V: Vector>(
     (acc, phi, stats)
 }
 
+/// Whether some particle of `node` may be within softening reach of one of `group`.
+fn within_softening<V: Vector>(
+    params: &Params,
+    node: &crate::tree::Node<V>,
+    group: &crate::tree::Node<V>,
+) -> bool {
+    let reach = match params.softening {
+        Softening::Adaptive => 2.0 * node.hmax.max(group.hmax),
+        Softening::Fixed(e) => 2.0 * e,
+    };
+    box_dist2(group.lo, group.hi, node.lo, node.hi) <= reach * reach
+}
+
 fn accept<V: Vector>(
     params: &Params,
     node: &crate::tree::Node<V>,
@@ -158,11 +172,7 @@ fn accept<V: Vector>(
     group: &crate::tree::Node<V>,
     a_min: f64,
 ) -> bool {
-    let reach = match params.softening {
-        Softening::Adaptive => 2.0 * node.hmax.max(group.hmax),
-        Softening::Fixed(e) => 2.0 * e,
-    };
-    if box_dist2(group.lo, group.hi, node.lo, node.hi) <= reach * reach {
+    if within_softening(params, node, group) {
         return false;
     }
     let d2 = box_dist2(group.lo, group.hi, mom.com, mom.com);
@@ -184,7 +194,7 @@ fn group_field<V: Vector>(
     params: &Params,
     a_old: &[f64],
     g: usize,
-    lists: &mut Lists,
+    lists: &mut Lists<V>,
 ) -> (Vec<(V, f64)>, WalkStats) {
     let group = &tree.nodes[g];
     let targets = group.start as usize..group.end as usize;
@@ -205,15 +215,16 @@ fn group_field<V: Vector>(
             continue;
         }
         if accept(params, node, &moments[k as usize], group, a_min) {
-            lists.nodes.push(k);
+            lists.nodes.push(moments[k as usize]);
         } else if node.is_leaf() {
-            lists.ranges.push((node.start, node.end));
+            let soft = within_softening(params, node, group);
+            lists.ranges.push((node.start, node.end, soft));
         } else {
             lists.stack.push(node.right);
             lists.stack.push(node.left);
         }
     }
-    let pairs: u64 = lists.ranges.iter().map(|(s, e)| (e - s) as u64).sum();
+    let pairs: u64 = lists.ranges.iter().map(|(s, e, _)| (e - s) as u64).sum();
     let stats = WalkStats {
         nodes: lists.nodes.len() as u64 * targets.len() as u64,
         pairs: pairs * targets.len() as u64,
@@ -223,14 +234,25 @@ fn group_field<V: Vector>(
             let xi = src.x[i];
             let mut acc = V::ZERO;
             let mut phi = 0.0;
-            for &k in &lists.nodes {
-                let mom = &moments[k as usize];
+            for mom in &lists.nodes {
                 let (a, p) = mom.field(xi - mom.com, params.quadrupole);
                 acc += a;
                 phi += p;
             }
-            for &(s, e) in &lists.ranges {
-                for j in s as usize..e as usize {
+            for &(s, e, soft) in &lists.ranges {
+                let (s, e) = (s as usize, e as usize);
+                if !soft {
+                    // Every pair Newtonian, and `i` is not in this leaf.
+                    for (xj, mj) in src.x[s..e].iter().zip(&src.m[s..e]) {
+                        let dx = xi - *xj;
+                        let inv_r = 1.0 / dx.norm2().sqrt();
+                        let m_inv_r = mj * inv_r;
+                        acc -= dx * (m_inv_r * inv_r * inv_r);
+                        phi -= m_inv_r;
+                    }
+                    continue;
+                }
+                for j in s..e {
                     if j == i {
                         continue;
                     }
