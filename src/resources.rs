@@ -52,25 +52,8 @@ pub struct Settings {
     pub g: f64,
     /// Tree self-gravity, when on.
     pub self_gravity: Option<crate::gravity::Params>,
-    /// Clean stops and sinks for a runaway collapse.
-    pub collapse: Collapse,
-}
-
-/// What to do when a collapse runs away.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Collapse {
-    /// Stop (cleanly, with a final snapshot) once the peak density exceeds this.
-    pub max_density: Option<f64>,
-    /// Stop (cleanly) once the time step falls below this.
-    pub min_dt: Option<f64>,
-    /// Turn gas denser than `density` into a sink of accretion radius `radius`.
-    pub sinks: Option<SinkRule>,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SinkRule {
-    pub density: f64,
-    pub radius: f64,
+    /// Clean stops and sinks for a runaway collapse (the scenario's section as it stands).
+    pub collapse: crate::scenario::Collapse,
 }
 
 /// Gravitational potential energy of the last evaluation: `self_gravity = 1/2 sum m phi_self`,
@@ -105,7 +88,7 @@ impl Default for Settings {
             leaf_size: 8,
             g: 1.0,
             self_gravity: None,
-            collapse: Collapse::default(),
+            collapse: crate::scenario::Collapse::default(),
         }
     }
 }

@@ -15,8 +15,7 @@ use crate::measure::Record;
 use crate::particles::Particles;
 use crate::plugin::Plugin;
 use crate::resources::{
-    Collapse, Health, NeighbourList, PotentialEnergy, Settings, SimTime, SinkRule, SystemStat,
-    Timings, Unphysical,
+    Health, NeighbourList, PotentialEnergy, Settings, SimTime, SystemStat, Timings, Unphysical,
 };
 use crate::scenario::{Boundary, Integrator, Scenario, SnapshotFormat, SwitchKind, init};
 use crate::schedule::{self, Derivatives, Step};
@@ -279,14 +278,7 @@ pub fn settings(s: &Scenario) -> Settings {
                 quadrupole: g.quadrupole,
                 softening: g.softening,
             }),
-        collapse: Collapse {
-            max_density: s.collapse.max_density,
-            min_dt: s.collapse.min_dt,
-            sinks: s.collapse.sinks.map(|k| SinkRule {
-                density: k.density,
-                radius: k.radius,
-            }),
-        },
+        collapse: s.collapse,
         ..Settings::default()
     }
 }
@@ -473,7 +465,7 @@ impl<V: Vector> Simulation<V> {
             verify,
             failure: self.failure(),
             snapshots,
-            bodies: self.extras().bodies.len(),
+            bodies: self.world.query::<&PointMass>().iter(&self.world).count(),
             sinks: self.world.resource::<SinkLog>().clone(),
             gravity_interactions: self
                 .scenario

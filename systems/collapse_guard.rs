@@ -61,7 +61,7 @@ pub fn collapse_guard(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::resources::Collapse;
+    use crate::scenario::Collapse;
 
     fn guard(rho: f64, stable_dt: f64) -> Health {
         let mut world = World::new();

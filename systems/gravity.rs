@@ -88,11 +88,7 @@ pub fn gravity<V: Vector>(
     };
     let (mut acc, mut phi, walk) = gravity::accelerations(&tree, &moments, src, &params, &a_old);
     for ((f, m), h) in phi.iter_mut().zip(&p.m).zip(&p.h) {
-        let eps = match params.softening {
-            Softening::Adaptive => *h,
-            Softening::Fixed(e) => e,
-        };
-        *f += params.g * m * softening::potential_factor(0.0) / eps;
+        *f += params.g * m * softening::potential_factor(0.0) / params.softening.length(*h);
     }
     if params.softening == Softening::Adaptive {
         for (a, c) in acc.iter_mut().zip(softening_correction(p, &list, params.g)) {

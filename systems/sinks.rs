@@ -60,11 +60,36 @@ type BodyRow<'a, V> = (
     &'a mut Mass,
 );
 
-/// `sum m (x - centre) x (v - velocity)` of the bodies `(m, x, v)`.
-fn spin_about<V: Vector>(joined: &[(f64, V, V)], centre: V, velocity: V) -> glam::DVec3 {
-    joined.iter().fold(glam::DVec3::ZERO, |s, &(m, x, v)| {
-        s + V::cross3(x - centre, v - velocity) * m
-    })
+/// Bodies `(m, x, v)` merging into one: their total mass and momentum, and the angular
+/// momentum about their centre of mass.
+#[derive(Default)]
+struct Merge<V: Vector> {
+    joined: Vec<(f64, V, V)>,
+}
+
+impl<V: Vector> Merge<V> {
+    fn add(&mut self, m: f64, x: V, v: V) {
+        self.joined.push((m, x, v));
+    }
+
+    /// `(mass, centre of mass, velocity, spin)`.
+    fn finish(&self) -> (f64, V, V, glam::DVec3) {
+        let mass: f64 = self.joined.iter().map(|j| j.0).sum();
+        let (mx, mv) = self
+            .joined
+            .iter()
+            .fold((V::ZERO, V::ZERO), |(a, b), &(m, x, v)| {
+                (a + x * m, b + v * m)
+            });
+        let (x, v) = (mx * (1.0 / mass), mv * (1.0 / mass));
+        let spin = self
+            .joined
+            .iter()
+            .fold(glam::DVec3::ZERO, |s, &(m, xj, vj)| {
+                s + V::cross3(xj - x, vj - v) * m
+            });
+        (mass, x, v, spin)
+    }
 }
 
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
@@ -84,8 +109,8 @@ pub fn sinks<V: Vector>(
         let Some(r_acc) = body.accretion_radius else {
             continue;
         };
-        let mut joined = vec![(m.0, x.0, v.0)];
-        let (mut mass, mut mx, mut mv) = (m.0, x.0 * m.0, v.0 * m.0);
+        let mut merge = Merge::default();
+        merge.add(m.0, x.0, v.0);
         for (e, _, xi, vi, mi, _, ui) in gas.iter() {
             let r = (xi.0 - x.0).norm2().sqrt();
             if r >= r_acc || taken.contains(&e) {
@@ -94,19 +119,17 @@ pub fn sinks<V: Vector>(
             let phi = g * m.0 * potential_factor(r / body.softening) / body.softening;
             if 0.5 * (vi.0 - v.0).norm2() + phi < 0.0 {
                 taken.insert(e);
-                joined.push((mi.0, xi.0, vi.0));
+                merge.add(mi.0, xi.0, vi.0);
                 let reduced = mi.0 * m.0 / (mi.0 + m.0);
                 log.accreted_energy +=
                     mi.0 * ui.0 + 0.5 * reduced * (vi.0 - v.0).norm2() + mi.0 * phi;
-                mass += mi.0;
-                mx += xi.0 * mi.0;
-                mv += vi.0 * mi.0;
                 log.accreted_mass += mi.0;
                 log.accreted_particles += 1;
             }
         }
-        (m.0, x.0, v.0) = (mass, mx * (1.0 / mass), mv * (1.0 / mass));
-        body.spin += spin_about(&joined, x.0, v.0);
+        let spin;
+        (m.0, x.0, v.0, spin) = merge.finish();
+        body.spin += spin;
     }
     if let Some(rule) = settings.collapse.sinks {
         let densest = gas
@@ -121,22 +144,19 @@ pub fn sinks<V: Vector>(
             })
         {
             let centre = xc.0;
-            let (mut mass, mut mx, mut mv) = (0.0, V::ZERO, V::ZERO);
-            let mut joined = Vec::new();
+            let mut merge = Merge::default();
             for (e, _, xi, vi, mi, _, ui) in gas.iter() {
                 if (xi.0 - centre).norm2() < rule.radius * rule.radius && taken.insert(e) {
-                    joined.push((mi.0, xi.0, vi.0));
+                    merge.add(mi.0, xi.0, vi.0);
                     log.accreted_energy += mi.0 * ui.0;
-                    mass += mi.0;
-                    mx += xi.0 * mi.0;
-                    mv += vi.0 * mi.0;
                     log.accreted_mass += mi.0;
                     log.accreted_particles += 1;
                 }
             }
             let id = bodies.iter().map(|b| b.0.id + 1).max().unwrap_or(0);
-            let (x, v) = (mx * (1.0 / mass), mv * (1.0 / mass));
-            log.accreted_energy += joined
+            let (mass, x, v, spin) = merge.finish();
+            log.accreted_energy += merge
+                .joined
                 .iter()
                 .map(|&(m, _, vi)| 0.5 * m * (vi - v).norm2())
                 .sum::<f64>();
@@ -146,7 +166,7 @@ pub fn sinks<V: Vector>(
                     softening: rule.radius,
                     live: true,
                     accretion_radius: Some(rule.radius),
-                    spin: spin_about(&joined, x, v),
+                    spin,
                 },
                 x,
                 v,
@@ -165,10 +185,10 @@ pub fn sinks<V: Vector>(
 mod tests {
     use super::*;
     use crate::components::{ParticleInit, spawn_particles, spawn_point_mass};
-    use crate::resources::SinkRule;
+    use crate::scenario::Sinks;
     use glam::{DVec2, DVec3};
 
-    fn world(gas: &[(DVec2, DVec2, f64)], rule: Option<SinkRule>) -> World {
+    fn world(gas: &[(DVec2, DVec2, f64)], rule: Option<Sinks>) -> World {
         let mut world = World::new();
         let init: Vec<ParticleInit<DVec2>> = gas
             .iter()
@@ -274,7 +294,7 @@ mod tests {
             (DVec2::new(0.03, 0.0), DVec2::new(0.0, 1.0), 40.0),
             (DVec2::new(0.3, 0.0), DVec2::ZERO, 45.0),
         ];
-        let rule = SinkRule {
+        let rule = Sinks {
             density: 30.0,
             radius: 0.05,
         };

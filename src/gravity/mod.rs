@@ -16,8 +16,8 @@
 //! and, with either, a node is accepted only if no particle of it is within softening reach
 //! of any particle of the group, so multipoles are always exactly Newtonian.
 //! Softening is adaptive by default (`eps = h`, the mean of the two particles' kernels, as
-//! Phantom does; Price & Monaghan 2007, without their energy-conserving correction term) or a
-//! fixed length. Cost: `O(N log N)`; the walk runs in parallel over the groups and each
+//! Phantom does; Price & Monaghan 2007, whose energy-conserving correction term the gravity
+//! system adds over the neighbour lists) or a fixed length. Cost: `O(N log N)`; the walk runs in parallel over the groups and each
 //! group's result is independent of the thread count.
 
 pub mod multipole;
@@ -50,6 +50,17 @@ pub enum Softening {
     Fixed(f64),
 }
 
+impl Softening {
+    /// The softening length of a particle (or node) whose smoothing length is `h`.
+    #[inline(always)]
+    pub fn length(self, h: f64) -> f64 {
+        match self {
+            Softening::Adaptive => h,
+            Softening::Fixed(e) => e,
+        }
+    }
+}
+
 /// Everything the walk needs besides the particles.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
@@ -78,18 +89,36 @@ impl<V: Vector> Sources<'_, V> {
     /// `(K, phi / (G m_j))` of the pair `i, j` at distance `r` (squared `r2`).
     #[inline(always)]
     fn pair(&self, soft: Softening, r2: f64, i: usize, j: usize) -> (f64, f64) {
-        let (reach, hi, hj) = match soft {
-            Softening::Adaptive => {
-                let (hi, hj) = (self.h[i], self.h[j]);
-                (2.0 * hi.max(hj), hi, hj)
-            }
-            Softening::Fixed(e) => (2.0 * e, e, e),
-        };
+        let (ei, ej) = (soft.length(self.h[i]), soft.length(self.h[j]));
+        let reach = 2.0 * ei.max(ej);
         if r2 >= reach * reach {
             let inv_r = 1.0 / r2.sqrt();
             return (inv_r * inv_r * inv_r, -inv_r);
         }
-        softening::softened_pair(r2.sqrt(), hi, hj)
+        softening::softened_pair(r2.sqrt(), ei, ej)
+    }
+
+    /// Add the softened pull and potential of the particles `js` on particle `i` (itself
+    /// skipped) to `acc` and `phi`, per unit `G`.
+    #[inline(always)]
+    fn add_pairs(
+        &self,
+        soft: Softening,
+        i: usize,
+        js: std::ops::Range<usize>,
+        acc: &mut V,
+        phi: &mut f64,
+    ) {
+        let xi = self.x[i];
+        for j in js {
+            if j == i {
+                continue;
+            }
+            let dx = xi - self.x[j];
+            let (k, p) = self.pair(soft, dx.norm2(), i, j);
+            *acc -= dx * (self.m[j] * k);
+            *phi += self.m[j] * p;
+        }
     }
 }
 
@@ -158,23 +187,17 @@ fn within_softening<V: Vector>(
     node: &crate::tree::Node<V>,
     group: &crate::tree::Node<V>,
 ) -> bool {
-    let reach = match params.softening {
-        Softening::Adaptive => 2.0 * node.hmax.max(group.hmax),
-        Softening::Fixed(e) => 2.0 * e,
-    };
+    let reach = 2.0 * params.softening.length(node.hmax.max(group.hmax));
     box_dist2(group.lo, group.hi, node.lo, node.hi) <= reach * reach
 }
 
+/// Whether a node beyond softening reach of `group` may stand for its particles.
 fn accept<V: Vector>(
     params: &Params,
-    node: &crate::tree::Node<V>,
     mom: &Moments<V>,
     group: &crate::tree::Node<V>,
     a_min: f64,
 ) -> bool {
-    if within_softening(params, node, group) {
-        return false;
-    }
     let d2 = box_dist2(group.lo, group.hi, mom.com, mom.com);
     let geometric = |theta: f64| mom.bmax * mom.bmax < theta * theta * d2;
     match params.opening {
@@ -214,10 +237,10 @@ fn group_field<V: Vector>(
         if moments[k as usize].mass == 0.0 {
             continue;
         }
-        if accept(params, node, &moments[k as usize], group, a_min) {
+        let soft = within_softening(params, node, group);
+        if !soft && accept(params, &moments[k as usize], group, a_min) {
             lists.nodes.push(moments[k as usize]);
         } else if node.is_leaf() {
-            let soft = within_softening(params, node, group);
             lists.ranges.push((node.start, node.end, soft));
         } else {
             lists.stack.push(node.right);
@@ -252,15 +275,7 @@ fn group_field<V: Vector>(
                     }
                     continue;
                 }
-                for j in s..e {
-                    if j == i {
-                        continue;
-                    }
-                    let dx = xi - src.x[j];
-                    let (k, p) = src.pair(params.softening, dx.norm2(), i, j);
-                    acc -= dx * (src.m[j] * k);
-                    phi += src.m[j] * p;
-                }
+                src.add_pairs(params.softening, i, s..e, &mut acc, &mut phi);
             }
             (acc * params.g, phi * params.g)
         })
@@ -275,15 +290,7 @@ pub fn direct<V: Vector>(src: Sources<V>, params: &Params) -> (Vec<V>, Vec<f64>)
         .map(|i| {
             let mut acc = V::ZERO;
             let mut phi = 0.0;
-            for j in 0..src.x.len() {
-                if j == i {
-                    continue;
-                }
-                let dx = src.x[i] - src.x[j];
-                let (k, p) = src.pair(params.softening, dx.norm2(), i, j);
-                acc -= dx * (src.m[j] * k);
-                phi += src.m[j] * p;
-            }
+            src.add_pairs(params.softening, i, 0..src.x.len(), &mut acc, &mut phi);
             (acc * params.g, phi * params.g)
         })
         .unzip()

@@ -212,70 +212,72 @@ pub fn to_hdf5<V: Vector>(
     }
     file.add_group(params.finish());
 
-    let mut gas = file.create_group("PartType0");
-    let vec3 = |v: &mut dyn Iterator<Item = V>| -> Vec<f64> {
-        v.flat_map(|v| [0, 1, 2].map(|a| if a < d { v.get(a) } else { 0.0 }))
-            .collect()
+    let vec3 = |v: &mut dyn Iterator<Item = V>| -> Column {
+        Column::Vectors(
+            v.flat_map(|v| [0, 1, 2].map(|a| if a < d { v.get(a) } else { 0.0 }))
+                .collect(),
+        )
     };
+    let mut gas = file.create_group("PartType0");
     let h_scale = 2.0 / kernel_gamma(d);
     for field in &FIELDS {
-        let ds = gas.create_dataset(field.name);
-        match field.name {
-            "Coordinates" => ds
-                .with_f64_data(&vec3(&mut rows.iter().map(|r| r.x)))
-                .with_shape(&[n, 3]),
-            "Velocities" => ds
-                .with_f64_data(&vec3(&mut rows.iter().map(|r| r.v)))
-                .with_shape(&[n, 3]),
-            "Masses" => ds.with_f64_data(&rows.iter().map(|r| r.m).collect::<Vec<_>>()),
-            "Densities" => ds.with_f64_data(&rows.iter().map(|r| r.rho).collect::<Vec<_>>()),
-            "InternalEnergies" => ds.with_f64_data(&rows.iter().map(|r| r.u).collect::<Vec<_>>()),
-            "SmoothingLengths" => {
-                ds.with_f64_data(&rows.iter().map(|r| r.h * h_scale).collect::<Vec<_>>())
-            }
-            "Pressures" => ds.with_f64_data(&rows.iter().map(|r| r.p).collect::<Vec<_>>()),
-            _ => ds.with_u64_data(&rows.iter().map(|r| r.id).collect::<Vec<_>>()),
+        let column = match field.name {
+            "Coordinates" => vec3(&mut rows.iter().map(|r| r.x)),
+            "Velocities" => vec3(&mut rows.iter().map(|r| r.v)),
+            "Masses" => Column::Scalars(rows.iter().map(|r| r.m).collect()),
+            "Densities" => Column::Scalars(rows.iter().map(|r| r.rho).collect()),
+            "InternalEnergies" => Column::Scalars(rows.iter().map(|r| r.u).collect()),
+            "SmoothingLengths" => Column::Scalars(rows.iter().map(|r| r.h * h_scale).collect()),
+            "Pressures" => Column::Scalars(rows.iter().map(|r| r.p).collect()),
+            _ => Column::Ids(rows.iter().map(|r| r.id).collect()),
         };
-        swift_attrs(ds, field, d);
+        add_dataset(&mut gas, field, column, d);
     }
     if let Some(g) = &extras.gravity {
         for field in &GRAVITY_FIELDS {
-            let ds = gas.create_dataset(field.name);
-            if field.name == "Potentials" {
-                ds.with_f64_data(&g.iter().map(|r| r.1).collect::<Vec<_>>());
+            let column = if field.name == "Potentials" {
+                Column::Scalars(g.iter().map(|r| r.1).collect())
             } else {
-                ds.with_f64_data(&vec3(&mut g.iter().map(|r| r.0)))
-                    .with_shape(&[n, 3]);
-            }
-            swift_attrs(ds, field, d);
+                vec3(&mut g.iter().map(|r| r.0))
+            };
+            add_dataset(&mut gas, field, column, d);
         }
     }
     file.add_group(gas.finish());
     if !extras.bodies.is_empty() {
         let b = &extras.bodies;
-        let nb = b.len() as u64;
         let mut sinks = file.create_group("PartType3");
-        for (field, name) in FIELDS
-            .iter()
-            .filter(|f| BODY_FIELDS.contains(&f.name))
-            .map(|f| (f, f.name))
-        {
-            let ds = sinks.create_dataset(name);
-            match name {
-                "Coordinates" => ds
-                    .with_f64_data(&vec3(&mut b.iter().map(|r| r.x)))
-                    .with_shape(&[nb, 3]),
-                "Velocities" => ds
-                    .with_f64_data(&vec3(&mut b.iter().map(|r| r.v)))
-                    .with_shape(&[nb, 3]),
-                "Masses" => ds.with_f64_data(&b.iter().map(|r| r.m).collect::<Vec<_>>()),
-                _ => ds.with_u64_data(&b.iter().map(|r| r.id).collect::<Vec<_>>()),
+        for field in FIELDS.iter().filter(|f| BODY_FIELDS.contains(&f.name)) {
+            let column = match field.name {
+                "Coordinates" => vec3(&mut b.iter().map(|r| r.x)),
+                "Velocities" => vec3(&mut b.iter().map(|r| r.v)),
+                "Masses" => Column::Scalars(b.iter().map(|r| r.m).collect()),
+                _ => Column::Ids(b.iter().map(|r| r.id).collect()),
             };
-            swift_attrs(ds, field, d);
+            add_dataset(&mut sinks, field, column, d);
         }
         file.add_group(sinks.finish());
     }
     file.finish().map_err(|e| e.to_string())
+}
+
+/// The values of one dataset.
+enum Column {
+    Scalars(Vec<f64>),
+    /// `N x 3`, flattened.
+    Vectors(Vec<f64>),
+    Ids(Vec<u64>),
+}
+
+/// Write `column` as the dataset `field` of `group`, with SWIFT's attributes.
+fn add_dataset(group: &mut hdf5_pure::GroupBuilder, field: &Field, column: Column, d: usize) {
+    let ds = group.create_dataset(field.name);
+    match column {
+        Column::Scalars(v) => ds.with_f64_data(&v),
+        Column::Vectors(v) => ds.with_f64_data(&v).with_shape(&[v.len() as u64 / 3, 3]),
+        Column::Ids(v) => ds.with_u64_data(&v),
+    };
+    swift_attrs(ds, field, d);
 }
 
 /// SWIFT's unit and description attributes of a dataset.
