@@ -22,7 +22,7 @@ fn derivatives(c: &mut Criterion) {
     let mut group = c.benchmark_group("derivatives");
     group.sample_size(20);
 
-    let mut toro = Simulation::<DVec1>::new(load("toro5_3200.ron", &[]), &[]).unwrap();
+    let mut toro = Simulation::<DVec1>::new(load("toro5_3200.ron", &[]), Vec::new()).unwrap();
     toro.evaluate();
     group.bench_function("toro5_3200_1d_9276", |b| b.iter(|| toro.evaluate()));
 
@@ -33,12 +33,12 @@ fn derivatives(c: &mut Criterion) {
         boundaries: (x: Periodic(min: 0.0, max: 1.0), y: Periodic(min: 0.0, max: 1.0)),
     )"#;
     let s = scenario::parse(Path::new("box.ron"), box_2d, &[]).unwrap();
-    let mut plane = Simulation::<DVec2>::new(s, &[]).unwrap();
+    let mut plane = Simulation::<DVec2>::new(s, Vec::new()).unwrap();
     plane.evaluate();
     group.bench_function("periodic_box_2d_40000", |b| b.iter(|| plane.evaluate()));
 
     let disk = load("disk_collapse.ron", &["regions.0.spacing=0.02".to_string()]);
-    let mut disk = Simulation::<DVec2>::new(disk, &[]).unwrap();
+    let mut disk = Simulation::<DVec2>::new(disk, Vec::new()).unwrap();
     disk.evaluate();
     group.bench_function("disk_collapse_gravity_2d_7855", |b| {
         b.iter(|| disk.evaluate())

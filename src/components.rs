@@ -1,65 +1,100 @@
-//! Per-particle state. Every particle is one entity holding all of these, so that all
-//! particles share one archetype (one table) and iterate in a stable order.
+//! Per-particle state: the one state of record. Every gas particle is one entity holding all
+//! of these, so that all gas particles share one archetype and one table, whose rows the tree
+//! rebuild keeps in tree order ([`crate::table`]); the pair loops read and write these columns
+//! as slices.
 //!
 //! Units are whatever the scenario's are (the paper's problems are dimensionless); `u` is the
-//! specific internal energy (the paper's `e`), `h` the smoothing length with kernel support `2h`.
+//! specific internal energy (the paper's `e`), `h` the smoothing length ([`crate::kernel`]).
+//!
+//! Each one-value component is `#[repr(transparent)]` and a [`Column`], so a column of them is
+//! also a slice of plain values ([`values`], [`values_mut`]) for the tree and gravity code.
 
 use crate::dim::Vector;
 use bevy_ecs::prelude::Component;
 
 /// Stable identifier written to every output (entities are not stable across runs).
 #[derive(Component, Copy, Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[repr(transparent)]
 pub struct ParticleId(pub u64);
 
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct Position<V: Vector>(pub V);
 
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct Velocity<V: Vector>(pub V);
 
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct Mass(pub f64);
 
 /// Specific internal energy `u` (the paper's `e`).
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct InternalEnergy(pub f64);
 
 /// Smoothing length `h`; the kernel reaches `2h`.
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct SmoothingLength(pub f64);
 
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct Density(pub f64);
 
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct Pressure(pub f64);
 
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct SoundSpeed(pub f64);
 
 /// `dv/dt` from every force.
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct Acceleration<V: Vector>(pub V);
 
 /// `du/dt` from every source.
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct EnergyRate(pub f64);
+
+/// Grad-h factor `Omega_i = 1 + h_i/(D rho_i) sum_j m_j dW_ij/dh_i` (Springel & Hernquist 2002).
+#[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
+pub struct GradH(pub f64);
+
+/// `div v` at the particle, from the density pass.
+#[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
+pub struct VelocityDivergence(pub f64);
+
+/// `|curl v|` at the particle, from the density pass (zero in 1D).
+#[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
+pub struct VelocityCurl(pub f64);
 
 /// Balsara factor `f_i` multiplying the artificial viscosity (1 when the switch is off).
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct SwitchFactor(pub f64);
 
 /// Fastest signal speed seen by the particle, for the Courant condition.
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct SignalSpeed(pub f64);
 
 /// Gravitational acceleration (self-gravity and point masses): the part of `Acceleration`
 /// that gravity contributes, written to snapshots.
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct GravityAcceleration<V: Vector>(pub V);
 
 /// Specific gravitational potential `phi` (self-gravity and point masses).
 #[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
 pub struct Potential(pub f64);
 
 /// A point mass (an external body or a sink): an entity with `PointMass, Position, Velocity,
@@ -98,6 +133,67 @@ pub struct ParticleInit<V: Vector> {
     pub h: f64,
 }
 
+/// A component holding one plain value per particle.
+///
+/// # Safety
+/// The component must be `#[repr(transparent)]` over `Value`.
+pub unsafe trait Column: bevy_ecs::component::Component + Copy {
+    type Value: Copy;
+}
+
+/// A column of components as the slice of their values.
+pub fn values<C: Column>(column: &[C]) -> &[C::Value] {
+    // SAFETY: `C` is `repr(transparent)` over `C::Value` (the trait's contract).
+    unsafe { std::slice::from_raw_parts(column.as_ptr().cast(), column.len()) }
+}
+
+/// A mutable column of components as the slice of their values.
+pub fn values_mut<C: Column>(column: &mut [C]) -> &mut [C::Value] {
+    // SAFETY: as in `values`.
+    unsafe { std::slice::from_raw_parts_mut(column.as_mut_ptr().cast(), column.len()) }
+}
+
+macro_rules! columns {
+    ($($name:ident => $value:ty),* $(,)?) => {
+        // SAFETY: each is declared `#[repr(transparent)]` over its value above.
+        $(unsafe impl Column for $name { type Value = $value; })*
+    };
+}
+
+columns! {
+    ParticleId => u64,
+    Mass => f64,
+    InternalEnergy => f64,
+    SmoothingLength => f64,
+    Density => f64,
+    Pressure => f64,
+    SoundSpeed => f64,
+    EnergyRate => f64,
+    GradH => f64,
+    VelocityDivergence => f64,
+    VelocityCurl => f64,
+    SwitchFactor => f64,
+    SignalSpeed => f64,
+    Potential => f64,
+}
+
+// SAFETY: `repr(transparent)` over `V`.
+unsafe impl<V: Vector> Column for Position<V> {
+    type Value = V;
+}
+// SAFETY: `repr(transparent)` over `V`.
+unsafe impl<V: Vector> Column for Velocity<V> {
+    type Value = V;
+}
+// SAFETY: `repr(transparent)` over `V`.
+unsafe impl<V: Vector> Column for Acceleration<V> {
+    type Value = V;
+}
+// SAFETY: `repr(transparent)` over `V`.
+unsafe impl<V: Vector> Column for GravityAcceleration<V> {
+    type Value = V;
+}
+
 /// Spawn one particle with every component (one archetype for all).
 pub fn spawn_particles<V: Vector>(world: &mut bevy_ecs::world::World, init: &[ParticleInit<V>]) {
     world.spawn_batch(init.iter().map(|p| {
@@ -111,6 +207,9 @@ pub fn spawn_particles<V: Vector>(world: &mut bevy_ecs::world::World, init: &[Pa
                 SmoothingLength(p.h),
                 Density(0.0),
                 Pressure(0.0),
+                GradH(1.0),
+                VelocityDivergence(0.0),
+                VelocityCurl(0.0),
             ),
             (
                 SoundSpeed(0.0),

@@ -1,138 +1,349 @@
-//! The M4 cubic spline kernel.
+//! SPH kernels as types.
 //!
-//! Convention used everywhere in nebula: `h` is the smoothing length of the paper, the
-//! kernel has compact support `2h` (`q = r/h < 2`), and
-//! `W(r, h) = C_D / h^D * w(q)` with
-//! `w(q) = 1/4 (2 - q)_+^3 - (1 - q)_+^3`, i.e. `1 - 3/2 q^2 + 3/4 q^3` for `q < 1` and
-//! `1/4 (2 - q)^3` for `1 <= q < 2`; `C_1 = 2/3`, `C_2 = 10/(7 pi)`, `C_3 = 1/pi`.
-//! The truncated-power form is branch-free, which keeps the pair loops vectorisable.
+//! Convention used everywhere in nebula: `h` is the smoothing length of the paper, defined so
+//! that every kernel resolves the same scale at the same `h`. For the paper's M4 cubic spline
+//! the support is `2h`; any other kernel `K` is stretched so that its standard deviation
+//! `sigma_K` (with `sigma^2 = <r^2>/D` over the kernel) equals the cubic spline's at the same `h`.
+//! Its support is then `H = s_K h` with `s_K = 2 gamma_K / gamma_M4`, where `gamma_K = H /
+//! (2 sigma_K)` is SWIFT's `kernel_gamma` (Dehnen & Aly 2012). So `h = eta (m/rho)^(1/D)`
+//! means the same resolution for every kernel, and the neighbour number follows the kernel:
+//! `N_K = N_M4 (gamma_K / gamma_M4)^D`.
+//!
+//! `W(r, h) = C_D / h^D w(r/h)` with the kernel's shape `w` and normalisation `C_D` in `D`
+//! dimensions. A system is generic over its kernel type, so the kernel costs no dispatch in a
+//! pair loop; the scenario's `hydro.kernel` picks the instantiation once ([`with_kernel`]).
+//!
+//! | kernel | shape in `q = r/H` | `gamma` 1D / 2D / 3D |
+//! |---|---|---|
+//! | `CubicSpline` (M4) | `(1 - q)^3_+ /4 ... ` with `s = 2q`: `1/4 (2 - s)^3_+ - (1 - s)^3_+` | 1.732051 / 1.778002 / 1.825742 |
+//! | `QuinticSpline` (M6) | with `s = 3q`: `(3 - s)^5_+ - 6 (2 - s)^5_+ + 15 (1 - s)^5_+` | 2.121320 / 2.158131 / 2.195775 |
+//! | `WendlandC2` | 1D `(1-q)^3 (1+3q)`, 2D/3D `(1-q)^4 (1+4q)` | 1.620185 / 1.897367 / 1.936492 |
+//! | `WendlandC4` | 1D `(1-q)^5 (1+5q+8q^2)`, 2D/3D `(1-q)^6 (1+6q+35/3 q^2)` | 1.936492 / 2.171239 / 2.207940 |
+//! | `WendlandC6` | 1D `(1-q)^7 (1+7q+19q^2+21q^3)`, 2D/3D `(1-q)^8 (1+8q+25q^2+32q^3)` | 2.207940 / 2.415230 / 2.449490 |
 
 use crate::dim::Vector;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// Normalisation `C_D` of the cubic spline in `d` dimensions.
-pub const fn norm(d: usize) -> f64 {
-    match d {
-        1 => 2.0 / 3.0,
-        2 => 10.0 / (7.0 * PI),
-        _ => 1.0 / PI,
+/// Run `$body` with `$k` bound to the kernel type of the [`KernelKind`] `$kind`.
+#[macro_export]
+macro_rules! with_kernel {
+    ($kind:expr, $k:ident => $body:expr) => {
+        match $kind {
+            $crate::kernel::KernelKind::CubicSpline => {
+                type $k = $crate::kernel::CubicSpline;
+                $body
+            }
+            $crate::kernel::KernelKind::QuinticSpline => {
+                type $k = $crate::kernel::QuinticSpline;
+                $body
+            }
+            $crate::kernel::KernelKind::WendlandC2 => {
+                type $k = $crate::kernel::WendlandC2;
+                $body
+            }
+            $crate::kernel::KernelKind::WendlandC4 => {
+                type $k = $crate::kernel::WendlandC4;
+                $body
+            }
+            $crate::kernel::KernelKind::WendlandC6 => {
+                type $k = $crate::kernel::WendlandC6;
+                $body
+            }
+        }
+    };
+}
+pub use with_kernel;
+
+/// Which kernel a scenario asks for (`hydro.kernel`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum KernelKind {
+    /// The M4 cubic spline (the paper's).
+    #[default]
+    CubicSpline,
+    /// The M6 quintic spline.
+    QuinticSpline,
+    WendlandC2,
+    WendlandC4,
+    WendlandC6,
+}
+
+impl KernelKind {
+    pub const ALL: [KernelKind; 5] = [
+        KernelKind::CubicSpline,
+        KernelKind::QuinticSpline,
+        KernelKind::WendlandC2,
+        KernelKind::WendlandC4,
+        KernelKind::WendlandC6,
+    ];
+
+    /// The kernel's name, as SWIFT writes it into its snapshots.
+    pub fn name(self) -> &'static str {
+        with_kernel!(self, K => K::NAME)
+    }
+
+    /// Support radius in units of `h` in `d` dimensions.
+    pub fn support(self, d: usize) -> f64 {
+        with_kernel!(self, K => K::support(d))
+    }
+
+    /// SWIFT's `kernel_gamma`: the support over twice the standard deviation.
+    pub fn gamma(self, d: usize) -> f64 {
+        with_kernel!(self, K => K::GAMMA[d - 1])
     }
 }
 
-/// Radius of the kernel support in units of `h`.
-pub const SUPPORT: f64 = 2.0;
+/// `gamma` of the cubic spline, which fixes the common scale of all kernels.
+const M4_GAMMA: [f64; 3] = [1.732_050_807_568_877, 1.778_002, 1.825_741_858_350_553_7];
 
-/// Dimensionless shape `w(q)`.
-#[inline(always)]
-pub fn w(q: f64) -> f64 {
-    let a = (2.0 - q).max(0.0);
-    let b = (1.0 - q).max(0.0);
-    0.25 * a * a * a - b * b * b
-}
+/// An SPH kernel: a shape of compact support with its normalisation per dimension.
+///
+/// Implementors give the shape `f(q)` on `q = r/H` in `[0, 1]` and its derivative, the
+/// normalisation `A_D` of `A_D / H^D f(r/H)`, and `gamma`; the provided methods turn these
+/// into nebula's `W(r, h)` and its derivatives.
+pub trait Kernel: Copy + Clone + Send + Sync + std::fmt::Debug + 'static {
+    /// The name SWIFT uses for it.
+    const NAME: &'static str;
+    /// `gamma_K = H / (2 sigma_K)` in 1, 2, 3 dimensions.
+    const GAMMA: [f64; 3];
 
-/// Derivative `dw/dq`.
-#[inline(always)]
-pub fn dw(q: f64) -> f64 {
-    let a = (2.0 - q).max(0.0);
-    let b = (1.0 - q).max(0.0);
-    -0.75 * a * a + 3.0 * b * b
-}
+    /// `(f(q), f'(q))` for `0 <= q`, zero from `q = 1` on.
+    fn shape(d: usize, q: f64) -> (f64, f64);
 
-/// The kernel of one dimension, with `1/h` and `C_D` applied.
-#[derive(Copy, Clone, Debug)]
-pub struct CubicSpline<const D: usize>;
+    /// `A_D`: `A_D / H^D f(r/H)` integrates to one.
+    fn norm_support(d: usize) -> f64;
 
-impl<const D: usize> CubicSpline<D> {
-    const C: f64 = norm(D);
-
+    /// Support `H / h` in `d` dimensions.
     #[inline(always)]
-    fn inv_h_pow(inv_h: f64) -> f64 {
-        match D {
-            1 => inv_h,
-            2 => inv_h * inv_h,
-            _ => inv_h * inv_h * inv_h,
-        }
+    fn support(d: usize) -> f64 {
+        2.0 * Self::GAMMA[d - 1] / M4_GAMMA[d - 1]
+    }
+
+    /// `(w(s), dw/ds)` of nebula's `W = C_D / h^D w(r/h)`, `C_D = A_D / s_K^D`.
+    #[inline(always)]
+    fn shape_h(d: usize, s: f64) -> (f64, f64) {
+        let inv = 1.0 / Self::support(d);
+        let (f, df) = Self::shape(d, s * inv);
+        (f, df * inv)
+    }
+
+    /// `C_D` of `W = C_D / h^D w(r/h)`.
+    #[inline(always)]
+    fn norm(d: usize) -> f64 {
+        Self::norm_support(d) / Self::support(d).powi(d as i32)
     }
 
     /// `W(r, h)` given `r` and `1/h`.
     #[inline(always)]
-    pub fn value(r: f64, inv_h: f64) -> f64 {
-        Self::C * Self::inv_h_pow(inv_h) * w(r * inv_h)
+    fn value<V: Vector>(r: f64, inv_h: f64) -> f64 {
+        Self::norm(V::D) * inv_h_pow::<V>(inv_h) * Self::shape_h(V::D, r * inv_h).0
     }
 
     /// `dW/dr` given `r` and `1/h`.
     #[inline(always)]
-    pub fn dr(r: f64, inv_h: f64) -> f64 {
-        Self::C * Self::inv_h_pow(inv_h) * inv_h * dw(r * inv_h)
+    fn dr<V: Vector>(r: f64, inv_h: f64) -> f64 {
+        Self::norm(V::D) * inv_h_pow::<V>(inv_h) * inv_h * Self::shape_h(V::D, r * inv_h).1
     }
 
-    /// `(W, dW/dh)` together, sharing the work.
+    /// `(W, dW/dh)` together: `dW/dh = -(D w(s) + s w'(s)) C_D / h^(D+1)`.
     #[inline(always)]
-    pub fn value_dh(r: f64, inv_h: f64) -> (f64, f64) {
-        let q = r * inv_h;
-        let a = (2.0 - q).max(0.0);
-        let b = (1.0 - q).max(0.0);
-        let w = 0.25 * a * a * a - b * b * b;
-        let dw = -0.75 * a * a + 3.0 * b * b;
-        let norm = Self::C * Self::inv_h_pow(inv_h);
-        (norm * w, -norm * inv_h * (D as f64 * w + q * dw))
+    fn value_dh<V: Vector>(r: f64, inv_h: f64) -> (f64, f64) {
+        let s = r * inv_h;
+        let (w, dw) = Self::shape_h(V::D, s);
+        let norm = Self::norm(V::D) * inv_h_pow::<V>(inv_h);
+        (norm * w, -norm * inv_h * (V::D as f64 * w + s * dw))
     }
 
-    /// `dW/dh = -(D w(q) + q w'(q)) C_D / h^(D+1)`.
+    /// `grad_i W(x_i - x_j, h)` for the separation `dx = x_i - x_j` of length `r`.
     #[inline(always)]
-    pub fn dh(r: f64, inv_h: f64) -> f64 {
-        let q = r * inv_h;
-        -Self::C * Self::inv_h_pow(inv_h) * inv_h * (D as f64 * w(q) + q * dw(q))
+    fn grad<V: Vector>(dx: V, r: f64, inv_h: f64) -> V {
+        if r > 0.0 {
+            dx * (Self::dr::<V>(r, inv_h) / r)
+        } else {
+            V::ZERO
+        }
     }
 }
 
-/// `grad_i W(r_i - r_j, h)` for the separation `dx = r_i - r_j` of length `r`.
 #[inline(always)]
-pub fn grad<V: Vector>(dx: V, r: f64, inv_h: f64) -> V {
-    if r > 0.0 {
-        dx * (kernel_dr::<V>(r, inv_h) / r)
-    } else {
-        V::ZERO
-    }
-}
-
-/// `W(r, h)` for the dimension of `V`.
-#[inline(always)]
-pub fn kernel_value<V: Vector>(r: f64, inv_h: f64) -> f64 {
+fn inv_h_pow<V: Vector>(inv_h: f64) -> f64 {
     match V::D {
-        1 => CubicSpline::<1>::value(r, inv_h),
-        2 => CubicSpline::<2>::value(r, inv_h),
-        _ => CubicSpline::<3>::value(r, inv_h),
+        1 => inv_h,
+        2 => inv_h * inv_h,
+        _ => inv_h * inv_h * inv_h,
     }
 }
 
-/// `dW/dr` for the dimension of `V`.
-#[inline(always)]
-pub fn kernel_dr<V: Vector>(r: f64, inv_h: f64) -> f64 {
-    match V::D {
-        1 => CubicSpline::<1>::dr(r, inv_h),
-        2 => CubicSpline::<2>::dr(r, inv_h),
-        _ => CubicSpline::<3>::dr(r, inv_h),
+/// The M4 cubic spline, support `2h`: `w(s) = 1/4 (2 - s)_+^3 - (1 - s)_+^3`, i.e.
+/// `1 - 3/2 s^2 + 3/4 s^3` for `s < 1` and `1/4 (2 - s)^3` for `1 <= s < 2`;
+/// `C_1 = 2/3`, `C_2 = 10/(7 pi)`, `C_3 = 1/pi`. Written directly in `s = r/h` (the truncated
+/// powers are branch-free, which keeps the pair loops vectorisable).
+#[derive(Copy, Clone, Debug)]
+pub struct CubicSpline;
+
+impl CubicSpline {
+    /// Dimensionless shape `w(s)`, `s = r/h`.
+    #[inline(always)]
+    pub fn w(s: f64) -> f64 {
+        let a = (2.0 - s).max(0.0);
+        let b = (1.0 - s).max(0.0);
+        0.25 * a * a * a - b * b * b
     }
 }
 
-/// `(W, dW/dh)` for the dimension of `V`.
-#[inline(always)]
-pub fn kernel_value_dh<V: Vector>(r: f64, inv_h: f64) -> (f64, f64) {
-    match V::D {
-        1 => CubicSpline::<1>::value_dh(r, inv_h),
-        2 => CubicSpline::<2>::value_dh(r, inv_h),
-        _ => CubicSpline::<3>::value_dh(r, inv_h),
+impl Kernel for CubicSpline {
+    const NAME: &'static str = "Cubic spline (M4)";
+    const GAMMA: [f64; 3] = M4_GAMMA;
+
+    fn shape(d: usize, q: f64) -> (f64, f64) {
+        let (w, dw) = Self::shape_h(d, 2.0 * q);
+        (w, 2.0 * dw)
+    }
+
+    fn norm_support(d: usize) -> f64 {
+        Self::norm(d) * 2f64.powi(d as i32)
+    }
+
+    #[inline(always)]
+    fn support(_d: usize) -> f64 {
+        2.0
+    }
+
+    #[inline(always)]
+    fn shape_h(_d: usize, s: f64) -> (f64, f64) {
+        let a = (2.0 - s).max(0.0);
+        let b = (1.0 - s).max(0.0);
+        (0.25 * a * a * a - b * b * b, -0.75 * a * a + 3.0 * b * b)
+    }
+
+    #[inline(always)]
+    fn norm(d: usize) -> f64 {
+        match d {
+            1 => 2.0 / 3.0,
+            2 => 10.0 / (7.0 * PI),
+            _ => 1.0 / PI,
+        }
     }
 }
 
-/// `dW/dh` for the dimension of `V`.
-#[inline(always)]
-pub fn kernel_dh<V: Vector>(r: f64, inv_h: f64) -> f64 {
-    match V::D {
-        1 => CubicSpline::<1>::dh(r, inv_h),
-        2 => CubicSpline::<2>::dh(r, inv_h),
-        _ => CubicSpline::<3>::dh(r, inv_h),
+/// The M6 quintic spline: with `t = 3q`, `f = (3 - t)_+^5 - 6 (2 - t)_+^5 + 15 (1 - t)_+^5`;
+/// `A_D = 3/120, 63/(478 pi), 27/(120 pi)`.
+#[derive(Copy, Clone, Debug)]
+pub struct QuinticSpline;
+
+impl Kernel for QuinticSpline {
+    const NAME: &'static str = "Quintic spline (M6)";
+    const GAMMA: [f64; 3] = [2.121_320, 2.158_131, 2.195_775];
+
+    #[inline(always)]
+    fn shape(_d: usize, q: f64) -> (f64, f64) {
+        let t = 3.0 * q;
+        let a = (3.0 - t).max(0.0);
+        let b = (2.0 - t).max(0.0);
+        let c = (1.0 - t).max(0.0);
+        let (a2, b2, c2) = (a * a, b * b, c * c);
+        let f = a2 * a2 * a - 6.0 * b2 * b2 * b + 15.0 * c2 * c2 * c;
+        let df = -15.0 * (a2 * a2 - 6.0 * b2 * b2 + 15.0 * c2 * c2);
+        (f, df)
+    }
+
+    fn norm_support(d: usize) -> f64 {
+        match d {
+            1 => 3.0 / 120.0,
+            2 => 63.0 / (478.0 * PI),
+            _ => 27.0 / (120.0 * PI),
+        }
+    }
+}
+
+/// Wendland C2 (Wendland 1995, Dehnen & Aly 2012).
+#[derive(Copy, Clone, Debug)]
+pub struct WendlandC2;
+
+impl Kernel for WendlandC2 {
+    const NAME: &'static str = "Wendland C2";
+    const GAMMA: [f64; 3] = [1.620_185, 1.897_367, 1.936_492];
+
+    #[inline(always)]
+    fn shape(d: usize, q: f64) -> (f64, f64) {
+        let a = (1.0 - q).max(0.0);
+        if d == 1 {
+            let a2 = a * a;
+            (a2 * a * (1.0 + 3.0 * q), -12.0 * q * a2)
+        } else {
+            let a3 = a * a * a;
+            (a3 * a * (1.0 + 4.0 * q), -20.0 * q * a3)
+        }
+    }
+
+    fn norm_support(d: usize) -> f64 {
+        match d {
+            1 => 5.0 / 4.0,
+            2 => 7.0 / PI,
+            _ => 21.0 / (2.0 * PI),
+        }
+    }
+}
+
+/// Wendland C4.
+#[derive(Copy, Clone, Debug)]
+pub struct WendlandC4;
+
+impl Kernel for WendlandC4 {
+    const NAME: &'static str = "Wendland C4";
+    const GAMMA: [f64; 3] = [1.936_492, 2.171_239, 2.207_940];
+
+    #[inline(always)]
+    fn shape(d: usize, q: f64) -> (f64, f64) {
+        let a = (1.0 - q).max(0.0);
+        if d == 1 {
+            let a4 = a * a * a * a;
+            let f = a4 * a * (1.0 + 5.0 * q + 8.0 * q * q);
+            (f, -14.0 * q * (1.0 + 4.0 * q) * a4)
+        } else {
+            let a5 = a * a * a * a * a;
+            let f = a5 * a * (1.0 + 6.0 * q + 35.0 / 3.0 * q * q);
+            (f, -56.0 / 3.0 * q * (1.0 + 5.0 * q) * a5)
+        }
+    }
+
+    fn norm_support(d: usize) -> f64 {
+        match d {
+            1 => 3.0 / 2.0,
+            2 => 9.0 / PI,
+            _ => 495.0 / (32.0 * PI),
+        }
+    }
+}
+
+/// Wendland C6.
+#[derive(Copy, Clone, Debug)]
+pub struct WendlandC6;
+
+impl Kernel for WendlandC6 {
+    const NAME: &'static str = "Wendland C6";
+    const GAMMA: [f64; 3] = [2.207_940, 2.415_230, 2.449_490];
+
+    #[inline(always)]
+    fn shape(d: usize, q: f64) -> (f64, f64) {
+        let a = (1.0 - q).max(0.0);
+        if d == 1 {
+            let a6 = a * a * a * a * a * a;
+            let f = a6 * a * (1.0 + 7.0 * q + 19.0 * q * q + 21.0 * q * q * q);
+            (f, -6.0 * q * (3.0 + 18.0 * q + 35.0 * q * q) * a6)
+        } else {
+            let a7 = a * a * a * a * a * a * a;
+            let f = a7 * a * (1.0 + 8.0 * q + 25.0 * q * q + 32.0 * q * q * q);
+            (f, -22.0 * q * (1.0 + 7.0 * q + 16.0 * q * q) * a7)
+        }
+    }
+
+    fn norm_support(d: usize) -> f64 {
+        match d {
+            1 => 55.0 / 32.0,
+            2 => 78.0 / (7.0 * PI),
+            _ => 1365.0 / (64.0 * PI),
+        }
     }
 }
 
@@ -143,98 +354,155 @@ mod tests {
     use approx::assert_relative_eq;
     use glam::{DVec2, DVec3};
 
-    /// Integral of `W` over its support by the midpoint rule in spherical shells.
-    fn radial_integral(d: usize, h: f64) -> f64 {
+    /// `(integral of W, <r^2>)` over the support by the midpoint rule in spherical shells.
+    fn moments<K: Kernel, V: Vector>(h: f64) -> (f64, f64) {
+        let d = V::D;
         let n = 200_000;
-        let dr = 2.0 * h / n as f64;
-        let surface = match d {
-            1 => 2.0,
-            2 => 2.0 * PI,
-            _ => 4.0 * PI,
-        };
-        (0..n)
-            .map(|k| {
-                let r = (k as f64 + 0.5) * dr;
-                let value = match d {
-                    1 => CubicSpline::<1>::value(r, 1.0 / h),
-                    2 => CubicSpline::<2>::value(r, 1.0 / h),
-                    _ => CubicSpline::<3>::value(r, 1.0 / h),
-                };
-                surface * r.powi(d as i32 - 1) * value * dr
-            })
-            .sum()
+        let reach = K::support(d) * h;
+        let dr = reach / n as f64;
+        let surface = [2.0, 2.0 * PI, 4.0 * PI][d - 1];
+        let (mut total, mut second) = (0.0, 0.0);
+        for k in 0..n {
+            let r = (k as f64 + 0.5) * dr;
+            let shell = surface * r.powi(d as i32 - 1) * K::value::<V>(r, 1.0 / h) * dr;
+            total += shell;
+            second += shell * r * r;
+        }
+        (total, second)
     }
 
-    #[test]
-    fn normalised_to_one_in_every_dimension() {
-        for d in 1..=3 {
+    fn check_normalisation<K: Kernel>() {
+        fn one<K: Kernel, V: Vector>() {
             for h in [0.3, 1.0, 2.7] {
-                let total = radial_integral(d, h);
-                assert!((total - 1.0).abs() < 1e-6, "D = {d}, h = {h}: {total}");
+                let (total, second) = moments::<K, V>(h);
+                assert!(
+                    (total - 1.0).abs() < 1e-6,
+                    "{} D = {}: {total}",
+                    K::NAME,
+                    V::D
+                );
+                // The common scale: sigma^2 = <r^2>/D is the cubic spline's at every h.
+                let (_, m4) = moments::<CubicSpline, V>(h);
+                assert_relative_eq!(second, m4, max_relative = 1e-5);
+            }
+            // gamma as SWIFT tabulates it.
+            let sigma = (moments::<K, V>(1.0).1 / V::D as f64).sqrt();
+            assert_relative_eq!(
+                K::support(V::D) / (2.0 * sigma),
+                K::GAMMA[V::D - 1],
+                max_relative = 2e-6
+            );
+        }
+        one::<K, DVec1>();
+        one::<K, DVec2>();
+        one::<K, DVec3>();
+    }
+
+    fn check_derivatives<K: Kernel>() {
+        fn gradient<K: Kernel, V: Vector>(x: V, h: f64) {
+            let g = K::grad(x, x.norm2().sqrt(), 1.0 / h);
+            let eps = 1e-6;
+            for axis in 0..V::D {
+                let (mut xp, mut xm) = (x, x);
+                xp.set(axis, x.get(axis) + eps);
+                xm.set(axis, x.get(axis) - eps);
+                let fd = (K::value::<V>(xp.norm2().sqrt(), 1.0 / h)
+                    - K::value::<V>(xm.norm2().sqrt(), 1.0 / h))
+                    / (2.0 * eps);
+                assert!(
+                    (g.get(axis) - fd).abs() < 1e-7 * (1.0 + fd.abs()),
+                    "{} D = {}, axis {axis}: {} vs finite difference {fd}",
+                    K::NAME,
+                    V::D,
+                    g.get(axis)
+                );
+            }
+        }
+        fn h_derivative<K: Kernel, V: Vector>() {
+            let h: f64 = 0.7;
+            for k in 1..24 {
+                let r = k as f64 * 0.1 * h;
+                let eps = 1e-7;
+                let fd = (K::value::<V>(r, 1.0 / (h + eps)) - K::value::<V>(r, 1.0 / (h - eps)))
+                    / (2.0 * eps);
+                let (w, dh) = K::value_dh::<V>(r, 1.0 / h);
+                assert_eq!(w, K::value::<V>(r, 1.0 / h));
+                assert!(
+                    (dh - fd).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "{} D = {}: r {r}: {dh} vs {fd}",
+                    K::NAME,
+                    V::D
+                );
+            }
+        }
+        for &s in &[0.1, 0.45, 0.9, 1.3, 1.77, 2.2] {
+            gradient::<K, DVec1>(DVec1(s), 1.0);
+            gradient::<K, DVec1>(DVec1(-s * 0.7), 0.6);
+            gradient::<K, DVec2>(DVec2::new(0.6 * s, -0.5 * s), 0.8);
+            gradient::<K, DVec3>(DVec3::new(0.3 * s, 0.5 * s, -0.6 * s), 1.1);
+        }
+        h_derivative::<K, DVec1>();
+        h_derivative::<K, DVec2>();
+        h_derivative::<K, DVec3>();
+    }
+
+    fn check_support<K: Kernel>() {
+        for d in 1..=3 {
+            let s = K::support(d);
+            let (inside, _) = K::shape_h(d, 0.999 * s);
+            assert!(inside > 0.0, "{} D = {d}", K::NAME);
+            assert_eq!(K::shape_h(d, s), (0.0, 0.0));
+            assert_eq!(K::shape_h(d, 1.5 * s), (0.0, 0.0));
+            // Monotonically falling from the centre.
+            let mut last = f64::INFINITY;
+            for k in 0..100 {
+                let (w, dw) = K::shape_h(d, k as f64 * 0.01 * s);
+                assert!(w <= last && dw <= 0.0);
+                last = w;
             }
         }
     }
 
     #[test]
-    fn shape_matches_the_piecewise_form() {
+    fn every_kernel_is_normalised_with_the_common_scale() {
+        for kind in KernelKind::ALL {
+            with_kernel!(kind, K => check_normalisation::<K>());
+        }
+    }
+
+    #[test]
+    fn every_kernel_derivative_matches_finite_differences() {
+        for kind in KernelKind::ALL {
+            with_kernel!(kind, K => check_derivatives::<K>());
+        }
+    }
+
+    #[test]
+    fn every_kernel_vanishes_at_its_support() {
+        for kind in KernelKind::ALL {
+            with_kernel!(kind, K => check_support::<K>());
+        }
+    }
+
+    #[test]
+    fn cubic_spline_shape_matches_the_piecewise_form() {
         for k in 0..=40 {
-            let q = k as f64 * 0.05;
-            let expect = if q < 1.0 {
-                1.0 - 1.5 * q * q + 0.75 * q * q * q
-            } else if q < 2.0 {
-                0.25 * (2.0 - q).powi(3)
+            let s = k as f64 * 0.05;
+            let expect = if s < 1.0 {
+                1.0 - 1.5 * s * s + 0.75 * s * s * s
+            } else if s < 2.0 {
+                0.25 * (2.0 - s).powi(3)
             } else {
                 0.0
             };
-            assert_relative_eq!(w(q), expect, epsilon = 1e-14);
+            assert_relative_eq!(CubicSpline::w(s), expect, epsilon = 1e-14);
         }
-        assert_eq!(w(2.5), 0.0);
-        assert_eq!(dw(2.5), 0.0);
-    }
-
-    fn check_gradient<V: Vector>(x: V, h: f64) {
-        let g = grad(x, x.norm2().sqrt(), 1.0 / h);
-        let eps = 1e-6;
-        for axis in 0..V::D {
-            let mut xp = x;
-            xp.set(axis, x.get(axis) + eps);
-            let mut xm = x;
-            xm.set(axis, x.get(axis) - eps);
-            let fd = (kernel_value::<V>(xp.norm2().sqrt(), 1.0 / h)
-                - kernel_value::<V>(xm.norm2().sqrt(), 1.0 / h))
-                / (2.0 * eps);
-            assert!(
-                (g.get(axis) - fd).abs() < 1e-7 * (1.0 + fd.abs()),
-                "D = {}, axis {axis}: analytic {} vs finite difference {fd}",
-                V::D,
-                g.get(axis)
-            );
-        }
-    }
-
-    #[test]
-    fn gradient_matches_finite_differences() {
-        for &s in &[0.1, 0.45, 0.9, 1.3, 1.77] {
-            check_gradient(DVec1(s), 1.0);
-            check_gradient(DVec1(-s * 0.7), 0.6);
-            check_gradient(DVec2::new(0.6 * s, -0.5 * s), 0.8);
-            check_gradient(DVec3::new(0.3 * s, 0.5 * s, -0.6 * s), 1.1);
-        }
-    }
-
-    #[test]
-    fn h_derivative_matches_finite_differences() {
-        for &q in &[0.2, 0.8, 1.2, 1.9] {
-            let h: f64 = 0.7;
-            let r = q * h;
-            let eps = 1e-7;
-            let fd = (CubicSpline::<2>::value(r, 1.0 / (h + eps))
-                - CubicSpline::<2>::value(r, 1.0 / (h - eps)))
-                / (2.0 * eps);
-            assert_relative_eq!(CubicSpline::<2>::dh(r, 1.0 / h), fd, max_relative = 1e-6);
-            let (w, dh) = CubicSpline::<2>::value_dh(r, 1.0 / h);
-            assert_eq!(w, CubicSpline::<2>::value(r, 1.0 / h));
-            assert_relative_eq!(dh, fd, max_relative = 1e-6);
-        }
+        assert_eq!(KernelKind::CubicSpline.support(3), 2.0);
+        // Wendland C4 in 3D: s_K = 2 * 2.207940 / 1.825742.
+        assert_relative_eq!(
+            KernelKind::WendlandC4.support(3),
+            2.418_66,
+            max_relative = 1e-5
+        );
     }
 }

@@ -2,27 +2,34 @@
 //!
 //! Conventions, fixed once for the whole code:
 //! * units are the scenario's own (the paper's problems are dimensionless); `G` is a setting;
-//! * `h` is the smoothing length and the cubic-spline kernel reaches `2h` ([`kernel`]);
+//! * `h` is the smoothing length: the cubic spline reaches `2h`, every other kernel the support
+//!   that gives it the cubic spline's width at the same `h` ([`kernel`]);
 //! * `u` is the specific internal energy (the paper's `e`), `p = (gamma - 1) rho u`;
-//! * pair terms use the kernel average `(W(r, h_i) + W(r, h_j))/2` and `h_ij = (h_i + h_j)/2`
-//!   in the viscosity, so every pair force is exactly antisymmetric ([`systems::hydro_forces`]);
-//! * the density is a gather sum over `W(r, h_i)` ([`systems::density`]).
+//! * the density is a gather sum over `W(r, h_i)` ([`hydro::density`]);
+//! * the pressure force uses each particle's own kernel with the grad-h terms, or (the paper's
+//!   form) both on the kernel average `(grad W(r, h_i) + grad W(r, h_j))/2`; the viscosity uses
+//!   `h_ij = (h_i + h_j)/2` and the averaged gradient, so every pair force is exactly
+//!   antisymmetric ([`hydro::force`]);
+//! * the particles' components are their only state, in one table kept in tree order
+//!   ([`table`]).
 
 pub mod components;
 pub mod dim;
 pub mod domain;
 pub mod exact;
 pub mod gravity;
+pub mod hydro;
 pub mod io;
 pub mod kernel;
 pub mod measure;
 pub mod pairs;
-pub mod particles;
-pub mod plugin;
+pub mod plugins;
 pub mod resources;
 pub mod run;
 pub mod scenario;
 pub mod schedule;
+pub mod sets;
+pub mod table;
 pub mod tree;
 pub mod verify;
 

@@ -1,7 +1,8 @@
-//! The `nebula` command: run or check a scenario.
+//! The `nebula` command: run or check a scenario, or draw a snapshot.
+
+mod render_command;
 
 use clap::{Parser, Subcommand};
-use nebula::io::render;
 use nebula::run::{ProgressMode, RunError, RunOptions, run_scenario};
 use nebula::scenario::{self, init};
 use std::io::IsTerminal;
@@ -44,7 +45,7 @@ enum Command {
         sets: Vec<String>,
     },
     /// Draw a 2D CSV snapshot as a map by SPH interpolation, with cuts.
-    Render(render::Request),
+    Render(render_command::Request),
 }
 
 /// Exit code for a scenario that cannot be run as written.
@@ -53,7 +54,7 @@ const BAD_INPUT: u8 = 2;
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Render(request) => match render::command(&request) {
+        Command::Render(request) => match render_command::command(&request) {
             Ok(path) => {
                 println!("{}", path.display());
                 ExitCode::SUCCESS

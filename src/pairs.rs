@@ -1,13 +1,12 @@
-//! The one neighbour-loop driver every pair-loop system calls.
+//! The one neighbour loop every pair-loop system runs.
 //!
-//! A system supplies a small function of one pair; the driver resolves the neighbour's image
-//! (periodic or mirrored), computes the separation and relative velocity, and runs the slots
-//! in parallel. Each slot sums its own pairs in list order, so results do not depend on the
-//! number of threads.
+//! A system supplies a pure function of one pair (the pair terms of [`crate::hydro`]); the
+//! loop resolves the neighbour's image (periodic or mirrored), computes the separation and
+//! relative velocity, and the slots run in parallel. Each slot sums its own pairs in list
+//! order, so results do not depend on the number of threads.
 
 use crate::dim::Vector;
 use crate::domain::{Domain, decode};
-use crate::particles::Particles;
 use crate::resources::NeighbourList;
 use rayon::prelude::*;
 
@@ -26,7 +25,9 @@ pub struct Pair<V: Vector> {
 /// Everything a pair loop needs to find and resolve the neighbours of a slot.
 #[derive(Copy, Clone)]
 pub struct PairContext<'a, V: Vector> {
-    pub particles: &'a Particles<V>,
+    /// Positions and velocities in tree order (the table's columns).
+    pub x: &'a [V],
+    pub v: &'a [V],
     pub neighbours: &'a NeighbourList,
     pub domain: &'a Domain<V>,
 }
@@ -35,12 +36,12 @@ impl<V: Vector> PairContext<'_, V> {
     /// Call `f` for every neighbour of slot `i` (itself excluded).
     #[inline(always)]
     pub fn for_each_pair(&self, i: usize, mut f: impl FnMut(Pair<V>)) {
-        let xi = self.particles.x[i];
-        let vi = self.particles.v[i];
+        let xi = self.x[i];
+        let vi = self.v[i];
         for &entry in self.neighbours.of(i) {
             let (j, image) = decode(entry);
-            let dx = self.domain.separation(xi, self.particles.x[j], image);
-            let dv = vi - self.domain.image_velocity(self.particles.v[j], image);
+            let dx = self.domain.separation(xi, self.x[j], image);
+            let dv = vi - self.domain.image_velocity(self.v[j], image);
             f(Pair {
                 j,
                 dx,
@@ -79,4 +80,58 @@ pub fn par_map_with<S, T: Send>(
 /// `f(i)` for every slot, in parallel, collected in slot order.
 pub fn par_map<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
     par_map_with(n, || (), |_, i| f(i))
+}
+
+/// `f(i, &mut out[i])` for every slot, in parallel: a system writes its result straight into
+/// its column.
+pub fn par_fill<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send) {
+    if out.len() < PARALLEL_MIN {
+        for (i, o) in out.iter_mut().enumerate() {
+            f(i, o);
+        }
+        return;
+    }
+    out.par_iter_mut()
+        .with_min_len(MIN_TASK)
+        .enumerate()
+        .for_each(|(i, o)| f(i, o));
+}
+
+/// `f(i, &mut a[i], &mut b[i])` for every slot, in parallel: two columns written together.
+pub fn par_fill2<A: Send, B: Send>(
+    a: &mut [A],
+    b: &mut [B],
+    f: impl Fn(usize, &mut A, &mut B) + Sync + Send,
+) {
+    if a.len() < PARALLEL_MIN {
+        for (i, (x, y)) in a.iter_mut().zip(b.iter_mut()).enumerate() {
+            f(i, x, y);
+        }
+        return;
+    }
+    a.par_iter_mut()
+        .zip(b.par_iter_mut())
+        .with_min_len(MIN_TASK)
+        .enumerate()
+        .for_each(|(i, (x, y))| f(i, x, y));
+}
+
+/// `f(i, &mut a[i], &mut b[i], &mut c[i])` for every slot, in parallel.
+pub fn par_fill3<A: Send, B: Send, C: Send>(
+    a: &mut [A],
+    b: &mut [B],
+    c: &mut [C],
+    f: impl Fn(usize, &mut A, &mut B, &mut C) + Sync + Send,
+) {
+    if a.len() < PARALLEL_MIN {
+        for (i, ((x, y), z)) in a.iter_mut().zip(b.iter_mut()).zip(c.iter_mut()).enumerate() {
+            f(i, x, y, z);
+        }
+        return;
+    }
+    (a.par_iter_mut(), b.par_iter_mut(), c.par_iter_mut())
+        .into_par_iter()
+        .with_min_len(MIN_TASK)
+        .enumerate()
+        .for_each(|(i, (x, y, z))| f(i, x, y, z));
 }

@@ -1,4 +1,5 @@
-//! Global state of a run: time, settings, neighbour lists, timings and health.
+//! Global state of a run: time, neighbour lists, step limits, timings and health. The
+//! physics settings are the scenario's sections, each its own resource ([`crate::scenario`]).
 
 use bevy_ecs::prelude::Resource;
 use std::time::{Duration, Instant};
@@ -24,36 +25,31 @@ pub struct SimTime {
     pub limiting: u64,
 }
 
-/// Physics and numerics of a run, resolved from the scenario (every default filled in).
-#[derive(Resource, Clone, Debug)]
-pub struct Settings {
-    pub gamma: f64,
-    /// `h = eta (m / rho)^(1/D)`.
-    pub eta: f64,
-    /// Relative tolerance of the `h`-`rho` iteration.
-    pub h_tolerance: f64,
-    /// Neighbour lists are built for `h (1 + margin)`, so `h` may grow that much before
-    /// a new search is needed.
-    pub neighbour_margin: f64,
-    pub alpha: f64,
-    pub beta: f64,
-    pub epsilon: f64,
-    /// Pressure forces with the grad-h terms of Springel & Hernquist (2002); without them,
-    /// the paper's equations with the kernel-averaged gradient.
-    pub grad_h: bool,
-    /// Balsara switch on (`f_i` computed) or off (`f_i = 1`).
-    pub balsara: bool,
-    pub courant: f64,
-    pub acceleration_factor: f64,
-    /// A time step below this stops the run as collapsed.
-    pub min_dt: f64,
-    pub leaf_size: usize,
-    /// The gravitational constant (self-gravity and point masses).
-    pub g: f64,
-    /// Tree self-gravity, when on.
-    pub self_gravity: Option<crate::gravity::Params>,
-    /// Clean stops and sinks for a runaway collapse (the scenario's section as it stands).
-    pub collapse: crate::scenario::Collapse,
+/// The smallest step the plug-ins allow this step, and the particle that sets it: their
+/// limit systems lower it before the time-step system runs, which then resets it.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct StepLimit {
+    pub dt: f64,
+    pub particle: u64,
+}
+
+impl Default for StepLimit {
+    fn default() -> Self {
+        StepLimit {
+            dt: f64::INFINITY,
+            particle: 0,
+        }
+    }
+}
+
+impl StepLimit {
+    /// Lower the limit to `dt` (set by `particle`) if that is smaller.
+    pub fn lower(&mut self, dt: f64, particle: u64) {
+        if dt < self.dt {
+            self.dt = dt;
+            self.particle = particle;
+        }
+    }
 }
 
 /// Gravitational potential energy of the last evaluation: `self_gravity = 1/2 sum m phi_self`,
@@ -67,29 +63,6 @@ pub struct PotentialEnergy {
 impl PotentialEnergy {
     pub fn total(&self) -> f64 {
         self.self_gravity + self.external
-    }
-}
-
-impl Default for Settings {
-    fn default() -> Self {
-        Settings {
-            gamma: 1.4,
-            eta: 1.2,
-            h_tolerance: 1e-4,
-            neighbour_margin: 0.1,
-            alpha: 1.0,
-            beta: 0.5,
-            epsilon: 0.01,
-            grad_h: true,
-            balsara: true,
-            courant: 0.3,
-            acceleration_factor: 0.25,
-            min_dt: 1e-12,
-            leaf_size: 8,
-            g: 1.0,
-            self_gravity: None,
-            collapse: crate::scenario::Collapse::default(),
-        }
     }
 }
 
@@ -214,4 +187,11 @@ impl Health {
 /// Run condition: nothing has gone unphysical yet.
 pub fn healthy(health: bevy_ecs::prelude::Res<Health>) -> bool {
     health.is_ok()
+}
+
+/// Energy that left the gas through source terms (cooling), so the energy budget of the
+/// diagnostics still closes.
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
+pub struct EnergyLedger {
+    pub radiated: f64,
 }

@@ -3,29 +3,25 @@
 //! The driver then writes the final snapshot and the report, and the run ends with status 0.
 //!
 //! Runs once per step, after the corrector and the sinks. Reads: `ParticleId, Density`,
-//! `SimTime` (`t, stable_dt`), `Settings` (`collapse`). Writes: `Health` (a `limit` stop).
+//! `SimTime` (`t, stable_dt`), `Collapse`. Writes: `Health` (a `limit` stop).
 
 use crate::components::{Density, ParticleId};
-use crate::resources::{Health, Settings, SimTime, Timings, Unphysical};
+use crate::resources::{Health, SimTime, Timings, Unphysical};
+use crate::scenario::Collapse;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
 pub const NAME: &str = "collapse_guard";
 
-/// Run condition: the scenario set a bound.
-pub fn bounded(settings: Res<Settings>) -> bool {
-    settings.collapse.max_density.is_some() || settings.collapse.min_dt.is_some()
-}
-
 pub fn collapse_guard(
     gas: Query<(&ParticleId, &Density)>,
-    settings: Res<Settings>,
+    collapse: Res<Collapse>,
     time: Res<SimTime>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let c = settings.collapse;
+    let c = *collapse;
     if let Some(max) = c.max_density
         && let Some((id, rho)) = gas.iter().max_by(|a, b| a.1.0.total_cmp(&b.1.0))
         && rho.0 > max
@@ -61,19 +57,15 @@ pub fn collapse_guard(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::Collapse;
 
     fn guard(rho: f64, stable_dt: f64) -> Health {
         let mut world = World::new();
         world.spawn((ParticleId(7), Density(rho)));
         world.spawn((ParticleId(8), Density(1.0)));
-        world.insert_resource(Settings {
-            collapse: Collapse {
-                max_density: Some(100.0),
-                min_dt: Some(1e-6),
-                sinks: None,
-            },
-            ..Default::default()
+        world.insert_resource(Collapse {
+            max_density: Some(100.0),
+            min_dt: Some(1e-6),
+            sinks: None,
         });
         world.insert_resource(SimTime {
             t: 0.25,

@@ -4,27 +4,34 @@
 //! `h_i = eta (m_i / rho_i)^(1/D)`,
 //!
 //! solved per particle by Newton-Raphson on `F(h) = rho(h) - m_i (eta / h)^D` to the relative
-//! tolerance `h_tolerance`, starting from the previous `h`. The density is the sum at the
-//! returned `h`, and with it the grad-h factor `Omega_i = 1 + h_i / (D rho_i) sum_j m_j dW_ij/dh_i`
-//! (Springel & Hernquist 2002) that the force loop needs. With the Balsara switch on, the same
-//! neighbour pass also gives the velocity derivatives at the returned `h` (as SWIFT's density
-//! loop does), `div v_i = -1/rho_i sum_j m_j v_ij . grad_i W(r_ij, h_i)` and
-//! `curl v_i = -1/rho_i sum_j m_j v_ij x grad_i W(r_ij, h_i)` (zero in 1D). `h` may change by at most a factor 2 per evaluation. A particle whose `h`
-//! outgrows its neighbour list gathers afresh from the tree, and the lists are then rebuilt for
-//! everyone so that the force loop sees every pair.
+//! tolerance `h_tolerance`, starting from the previous `h`, with the pair terms of
+//! [`crate::hydro::density`]. The density is the sum at the returned `h`, and with it the
+//! grad-h factor `Omega_i = 1 + h_i / (D rho_i) sum_j m_j dW_ij/dh_i` (Springel & Hernquist 2002)
+//! that the force loop needs. With the Balsara switch on, the same neighbour pass also gives
+//! the velocity derivatives at the returned `h` (as SWIFT's density loop does),
+//! `div v_i = -1/rho_i sum_j m_j v_ij . grad_i W(r_ij, h_i)` and
+//! `curl v_i = -1/rho_i sum_j m_j v_ij x grad_i W(r_ij, h_i)` (zero in 1D). `h` may change by at
+//! most a factor 2 per evaluation. A particle whose `h` outgrows its neighbour list gathers
+//! afresh from the tree, and the lists are then rebuilt for everyone so that the force loop
+//! sees every pair.
 //!
-//! Reads: `Particles` (`x, m, h`), `NeighbourList`, `Tree`, `Domain`, `Settings`, `SimTime`.
-//! Writes: `Particles` (`h, rho, omega, div_v, curl_v`), `Density`, `SmoothingLength`, `NeighbourList` and `Tree`
-//! (`hmax`) when a list was outgrown, `Health` on a non-finite or non-positive density.
+//! Reads: `ParticleId, Position, Velocity, Mass`, `SmoothingLength` and `VelocityDivergence`
+//! (the last evaluation's, the starting guess), `NeighbourList`, `Tree`, `Domain`, `Hydro`,
+//! `Viscosity` (`switch`), `SimTime`, `DensityClock`.
+//! Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl`, `DensityClock`,
+//! `NeighbourList` and `Tree` (`hmax`) when a list was outgrown, `Health` on a non-finite or
+//! non-positive density.
 
-use crate::components::{Density, SmoothingLength};
+use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
-use crate::kernel::{SUPPORT, grad, kernel_value_dh};
+use crate::hydro::density::{density_pair, grad_h_factor, velocity_gradient_pair};
+use crate::kernel::Kernel;
 use crate::pairs::{PairContext, par_map_with};
-use crate::particles::Particles;
-use crate::resources::{Health, NeighbourList, Settings, SimTime, Timings, Unphysical};
+use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
+use crate::scenario::{Hydro, SwitchKind, Viscosity};
 use crate::systems::neighbours;
+use crate::table::{Gas, one_table, raw};
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -33,6 +40,12 @@ use std::time::Instant;
 pub const NAME: &str = "density";
 
 const MAX_ITERATIONS: usize = 50;
+
+/// Time of the last density evaluation, from which the `h` guess is advanced.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct DensityClock {
+    pub evaluated_at: f64,
+}
 
 /// The outcome of the `h`-`rho` iteration of one particle.
 #[derive(Copy, Clone, Debug)]
@@ -45,43 +58,86 @@ struct Solved {
     outgrew_list: bool,
 }
 
+type Row<'a, V> = (
+    &'a ParticleId,
+    &'a Position<V>,
+    &'a Velocity<V>,
+    &'a Mass,
+    &'a mut SmoothingLength,
+    &'a mut Density,
+    &'a mut GradH,
+    &'a mut VelocityDivergence,
+    &'a mut VelocityCurl,
+);
+
+/// What the iteration of one particle reads.
+struct Inputs<'a, V: Vector> {
+    ctx: PairContext<'a, V>,
+    m: &'a [f64],
+    h: &'a [f64],
+    div_v: &'a [f64],
+    tree: &'a Tree<V>,
+    hydro: &'a Hydro,
+    velocity_derivatives: bool,
+    since: f64,
+}
+
 #[allow(clippy::too_many_arguments)]
-pub fn density<V: Vector>(
-    mut query: Query<(Entity, &mut Density, &mut SmoothingLength)>,
-    mut particles: ResMut<Particles<V>>,
+pub fn density<V: Vector, K: Kernel>(
+    mut gas: Query<Row<V>, Gas>,
     mut list: ResMut<NeighbourList>,
     mut tree: ResMut<Tree<V>>,
     domain: Res<Domain<V>>,
-    settings: Res<Settings>,
+    hydro: Res<Hydro>,
+    viscosity: Res<Viscosity>,
     time: Res<SimTime>,
+    mut clock: ResMut<DensityClock>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
+    let Some((id, x, v, m, h, rho, omega, div_v, curl_v)) = one_table(gas.contiguous_iter_mut())
+    else {
+        return;
+    };
+    let (x, v, m) = (values(x), values(v), values(m));
+    let (h, rho, omega) = (
+        values_mut(raw(h)),
+        values_mut(raw(rho)),
+        values_mut(raw(omega)),
+    );
+    let (div_v, curl_v) = (values_mut(raw(div_v)), values_mut(raw(curl_v)));
     let solved: Vec<Solved> = {
-        let ctx = PairContext {
-            particles: &particles,
-            neighbours: &list,
-            domain: &domain,
+        let inputs = Inputs {
+            ctx: PairContext {
+                x,
+                v,
+                neighbours: &list,
+                domain: &domain,
+            },
+            m,
+            h,
+            div_v,
+            tree: &tree,
+            hydro: &hydro,
+            velocity_derivatives: viscosity.switch == SwitchKind::Balsara,
+            since: time.t - clock.evaluated_at,
         };
-        let since = time.t - particles.evaluated_at;
-        par_map_with(particles.len(), Vec::new, |pairs, i| {
-            solve(i, &ctx, &tree, &settings, since, pairs)
+        par_map_with(x.len(), Vec::new, |pairs, i| {
+            solve::<V, K>(i, &inputs, pairs)
         })
     };
-
-    let p = &mut *particles;
-    p.evaluated_at = time.t;
+    clock.evaluated_at = time.t;
     for (i, s) in solved.iter().enumerate() {
-        p.h[i] = s.h;
-        p.rho[i] = s.rho;
-        p.omega[i] = s.omega;
-        p.div_v[i] = s.div_v;
-        p.curl_v[i] = s.curl_v;
+        h[i] = s.h;
+        rho[i] = s.rho;
+        omega[i] = s.omega;
+        div_v[i] = s.div_v;
+        curl_v[i] = s.curl_v;
         if !(s.rho.is_finite() && s.rho > 0.0 && s.h.is_finite()) {
             health.fail(Unphysical {
                 system: NAME,
-                particle: p.id[i],
+                particle: id[i].0,
                 time: time.t,
                 what: format!("density {} with h = {}", s.rho, s.h),
                 limit: false,
@@ -89,41 +145,33 @@ pub fn density<V: Vector>(
         }
     }
     if solved.iter().any(|s| s.outgrew_list) {
-        tree.update_hmax(&p.h);
-        neighbours::build(p, &tree, &domain, settings.neighbour_margin, &mut list);
+        tree.update_hmax(h);
+        neighbours::build::<V, K>(x, h, &tree, &domain, hydro.neighbour_margin, &mut list);
     }
-    p.for_each_row(
-        query.iter_mut().map(|(e, d, h)| (e, (d, h))),
-        |slot, (mut d, mut h)| {
-            d.0 = p.rho[slot];
-            h.0 = p.h[slot];
-        },
-    );
     timings.record(NAME, start);
 }
 
 /// `(r, m_j)` of every neighbour within the kernel support of `h`.
-fn gather<V: Vector>(
+fn gather<V: Vector, K: Kernel>(
     i: usize,
-    ctx: &PairContext<V>,
-    tree: &Tree<V>,
+    inp: &Inputs<V>,
     h: f64,
     margin: f64,
     out: &mut Vec<Near<V>>,
 ) {
     out.clear();
-    let p = ctx.particles;
-    let radius = SUPPORT * h * (1.0 + margin);
+    let ctx = &inp.ctx;
+    let radius = K::support(V::D) * h * (1.0 + margin);
     let mut points = Vec::new();
-    ctx.domain.query_points(p.x[i], radius, &mut points);
+    ctx.domain.query_points(ctx.x[i], radius, &mut points);
     for &(q, image) in &points {
-        tree.walk_box(&p.x, &p.h, q, q, radius, 0.0, |j| {
+        inp.tree.walk_box(ctx.x, inp.h, q, q, radius, 0.0, |j| {
             if j != i || image != 0 {
-                let dx = ctx.domain.separation(p.x[i], p.x[j], image);
-                let dv = p.v[i] - ctx.domain.image_velocity(p.v[j], image);
+                let dx = ctx.domain.separation(ctx.x[i], ctx.x[j], image);
+                let dv = ctx.v[i] - ctx.domain.image_velocity(ctx.v[j], image);
                 out.push(Near {
                     r: dx.norm2().sqrt(),
-                    m: p.m[j],
+                    m: inp.m[j],
                     dx,
                     dv,
                 });
@@ -141,89 +189,81 @@ pub struct Near<V: Vector> {
     dv: V,
 }
 
-fn sums<V: Vector>(m_i: f64, pairs: &[Near<V>], h: f64) -> (f64, f64) {
+/// `(rho, d rho / d h)` at `h`.
+fn sums<V: Vector, K: Kernel>(m_i: f64, pairs: &[Near<V>], h: f64) -> (f64, f64) {
     let inv_h = 1.0 / h;
-    let (w0, dh0) = kernel_value_dh::<V>(0.0, inv_h);
-    let (mut rho, mut drho) = (m_i * w0, m_i * dh0);
+    let (mut rho, mut drho) = density_pair::<K, V>(0.0, m_i, inv_h);
     for n in pairs {
-        let (w, dh) = kernel_value_dh::<V>(n.r, inv_h);
-        rho += n.m * w;
-        drho += n.m * dh;
+        let (w, dh) = density_pair::<K, V>(n.r, n.m, inv_h);
+        rho += w;
+        drho += dh;
     }
     (rho, drho)
 }
 
-/// `(div v, |curl v|)` at `h`: `-1/rho sum_j m_j v_ij . grad W(r_ij, h)` and the same with `x`.
-fn velocity_derivatives<V: Vector>(pairs: &[Near<V>], h: f64, rho: f64) -> (f64, f64) {
+/// `(div v, |curl v|)` at `h`.
+fn velocity_derivatives<V: Vector, K: Kernel>(pairs: &[Near<V>], h: f64, rho: f64) -> (f64, f64) {
     let inv_h = 1.0 / h;
     let mut div = 0.0;
     let mut curl = DVec3::ZERO;
     for n in pairs {
-        let g = grad(n.dx, n.r, inv_h);
-        div -= n.m * n.dv.dot(g);
-        curl -= V::cross3(n.dv, g) * n.m;
+        let (d, c) = velocity_gradient_pair::<K, V>(n.dx, n.r, n.dv, n.m, inv_h);
+        div += d;
+        curl += c;
     }
     (div / rho, curl.length() / rho)
 }
 
-fn solve<V: Vector>(
-    i: usize,
-    ctx: &PairContext<V>,
-    tree: &Tree<V>,
-    settings: &Settings,
-    since: f64,
-    pairs: &mut Vec<Near<V>>,
-) -> Solved {
-    let p = ctx.particles;
+fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V>>) -> Solved {
     let d = V::D as i32;
-    let m = p.m[i];
-    let eta_d = settings.eta.powi(d);
-    let h0 = p.h[i];
-    let margin = settings.neighbour_margin;
+    let m = inp.m[i];
+    let hydro = inp.hydro;
+    let eta_d = hydro.eta.powi(d);
+    let h0 = inp.h[i];
+    let margin = hydro.neighbour_margin;
     // Start from h advanced by the continuity equation, dh/dt = h div v / D, with the
     // divergence of the last evaluation: most particles then converge in one pass.
-    let guess = h0 * (1.0 + since * p.div_v[i] / d as f64).clamp(0.8, 1.25);
+    let guess = h0 * (1.0 + inp.since * inp.div_v[i] / d as f64).clamp(0.8, 1.25);
 
     pairs.clear();
-    ctx.for_each_pair(i, |pair| {
+    inp.ctx.for_each_pair(i, |pair| {
         pairs.push(Near {
             r: pair.r,
-            m: p.m[pair.j],
+            m: inp.m[pair.j],
             dx: pair.dx,
             dv: pair.dv,
         })
     });
-    let mut reach = ctx.neighbours.reach_h[i];
+    let mut reach = inp.ctx.neighbours.reach_h[i];
     let mut outgrew_list = false;
 
     let mut h = guess;
     for iteration in 1.. {
         if h > reach {
-            gather(i, ctx, tree, h, margin, pairs);
+            gather::<V, K>(i, inp, h, margin, pairs);
             reach = h * (1.0 + margin);
             outgrew_list = true;
         }
-        let (rho, drho) = sums::<V>(m, pairs, h);
+        let (rho, drho) = sums::<V, K>(m, pairs, h);
         let f = rho - m * eta_d / h.powi(d);
         let fp = drho + d as f64 * m * eta_d / h.powi(d + 1);
         let mut next = h - f / fp;
         if !(fp > 0.0 && next.is_finite()) {
-            next = settings.eta * (m / rho).powf(1.0 / d as f64);
+            next = hydro.eta * (m / rho).powf(1.0 / d as f64);
         }
         let next = next.clamp(0.7 * h, 1.3 * h).clamp(0.5 * h0, 2.0 * h0);
         // Converged: keep this h, at which rho is the exact sum, rather than the next
         // (closer by less than the tolerance) at the price of another pass.
-        if (next - h).abs() <= settings.h_tolerance * h || next == h || iteration == MAX_ITERATIONS
-        {
-            let (div_v, curl_v) = if settings.balsara {
-                velocity_derivatives(pairs, h, rho)
+        if (next - h).abs() <= hydro.h_tolerance * h || next == h || iteration == MAX_ITERATIONS {
+            let (div_v, curl_v) = if inp.velocity_derivatives {
+                velocity_derivatives::<V, K>(pairs, h, rho)
             } else {
                 (0.0, 0.0)
             };
             return Solved {
                 h,
                 rho,
-                omega: 1.0 + h / (d as f64 * rho) * drho,
+                omega: grad_h_factor(V::D, h, rho, drho),
                 div_v,
                 curl_v,
                 outgrew_list,
@@ -239,15 +279,21 @@ mod tests {
     use super::*;
     use crate::dim::DVec1;
     use crate::domain::AxisBoundary;
-    use crate::kernel::kernel_value;
-    use crate::systems::testing::{lattice_1d, lattice_2d, world_with};
+    use crate::kernel::CubicSpline;
+    use crate::systems::testing::{Table, lattice_1d, lattice_2d, world_with};
     use crate::systems::tree_rebuild::tree_rebuild;
     use glam::DVec2;
 
     fn run<V: Vector>(world: &mut World) {
         let mut schedule = Schedule::default();
-        schedule
-            .add_systems((tree_rebuild::<V>, neighbours::neighbours::<V>, density::<V>).chain());
+        schedule.add_systems(
+            (
+                tree_rebuild::<V>,
+                neighbours::neighbours::<V, CubicSpline>,
+                density::<V, CubicSpline>,
+            )
+                .chain(),
+        );
         schedule.run(world);
     }
 
@@ -259,15 +305,15 @@ mod tests {
         let periodic = AxisBoundary::Periodic { min: 0.0, max: 1.0 };
         let mut world = world_with(&init, Domain::new([periodic, periodic, AxisBoundary::Open]));
         run::<DVec2>(&mut world);
-        let p = world.resource::<Particles<DVec2>>();
-        let eta = world.resource::<Settings>().eta;
+        let p = Table::<DVec2>::of(&mut world);
+        let eta = world.resource::<Hydro>().eta;
         for i in 0..p.len() {
             assert!((p.rho[i] / 2.5 - 1.0).abs() < 1e-3, "rho = {}", p.rho[i]);
             let h_expect = eta * (p.m[i] / p.rho[i]).sqrt();
             // The iteration stops on a Newton step below the tolerance: h is within about that
             // step of eta (m/rho)^(1/D).
             assert!(
-                (p.h[i] / h_expect - 1.0).abs() < 2.0 * Settings::default().h_tolerance,
+                (p.h[i] / h_expect - 1.0).abs() < 2.0 * Hydro::default().h_tolerance,
                 "{i}: {} vs {h_expect}",
                 p.h[i]
             );
@@ -283,18 +329,18 @@ mod tests {
         }
         let mut world = world_with(&init, Domain::<DVec1>::open());
         run::<DVec1>(&mut world);
-        let p = world.resource::<Particles<DVec1>>();
+        let p = Table::<DVec1>::of(&mut world);
         for i in 0..p.len() {
             let inv_h = 1.0 / p.h[i];
             let brute: f64 = (0..p.len())
-                .map(|j| p.m[j] * kernel_value::<DVec1>((p.x[i].0 - p.x[j].0).abs(), inv_h))
+                .map(|j| p.m[j] * CubicSpline::value::<DVec1>((p.x[i].0 - p.x[j].0).abs(), inv_h))
                 .sum();
             assert!((p.rho[i] - brute).abs() < 1e-12 * brute);
             let h_expect = 1.2 * p.m[i] / p.rho[i];
             // The iteration stops on a Newton step below the tolerance: h is within about that
             // step of eta (m/rho)^(1/D).
             assert!(
-                (p.h[i] / h_expect - 1.0).abs() < 2.0 * Settings::default().h_tolerance,
+                (p.h[i] / h_expect - 1.0).abs() < 2.0 * Hydro::default().h_tolerance,
                 "{i}: {} vs {h_expect}",
                 p.h[i]
             );
@@ -306,9 +352,9 @@ mod tests {
         // The end particles of a free line need twice the lattice h.
         let init = lattice_1d(50, 0.02, 1.0, 1.0);
         let mut world = world_with(&init, Domain::<DVec1>::open());
-        world.resource_mut::<Settings>().neighbour_margin = 0.0;
+        world.resource_mut::<Hydro>().neighbour_margin = 0.0;
         run::<DVec1>(&mut world);
-        let p = world.resource::<Particles<DVec1>>();
+        let p = Table::<DVec1>::of(&mut world);
         let list = world.resource::<NeighbourList>();
         for i in 0..p.len() {
             let expect = (0..p.len())

@@ -1,55 +1,57 @@
 //! Ideal-gas equation of state: `p = (gamma - 1) rho u`, `c = sqrt(gamma p / rho)`.
 //!
-//! Reads: `Particles` (`rho, u`), `Settings` (`gamma`), `SimTime`.
-//! Writes: `Particles` (`p, c`), `Pressure`, `SoundSpeed`, `Health` on a negative or
-//! non-finite internal energy.
+//! Reads: `Density, InternalEnergy, ParticleId`, `EquationOfState` (`gamma`), `SimTime`.
+//! Writes: `Pressure`, `SoundSpeed`, `Health` on a negative or non-finite internal energy.
 
-use crate::components::{Pressure, SoundSpeed};
-use crate::dim::Vector;
-use crate::pairs::par_map;
-use crate::particles::Particles;
-use crate::resources::{Health, Settings, SimTime, Timings, Unphysical};
+use crate::components::*;
+use crate::pairs::par_fill2;
+use crate::resources::{Health, SimTime, Timings, Unphysical};
+use crate::scenario::EquationOfState;
+use crate::table::{Gas, one_table, raw};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
 pub const NAME: &str = "eos";
 
-pub fn eos<V: Vector>(
-    mut query: Query<(Entity, &mut Pressure, &mut SoundSpeed)>,
-    mut particles: ResMut<Particles<V>>,
-    settings: Res<Settings>,
+type Row<'a> = (
+    &'a ParticleId,
+    &'a Density,
+    &'a InternalEnergy,
+    &'a mut Pressure,
+    &'a mut SoundSpeed,
+);
+
+/// `(p, c)` of an ideal gas.
+#[inline(always)]
+pub fn ideal_gas(gamma: f64, rho: f64, u: f64) -> (f64, f64) {
+    let p = (gamma - 1.0) * rho * u;
+    (p, (gamma * p / rho).sqrt())
+}
+
+pub fn eos(
+    mut gas: Query<Row, Gas>,
+    eos: Res<EquationOfState>,
     time: Res<SimTime>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let gamma = settings.gamma;
-    let p = &mut *particles;
-    let (rho, u) = (&p.rho, &p.u);
-    let state = par_map(p.len(), |i| {
-        let pressure = (gamma - 1.0) * rho[i] * u[i];
-        (pressure, (gamma * pressure / rho[i]).sqrt())
-    });
-    for (i, (pressure, c)) in state.into_iter().enumerate() {
-        p.p[i] = pressure;
-        p.c[i] = c;
-    }
-    if let Some(i) = p.u.iter().position(|u| !(u.is_finite() && *u >= 0.0)) {
+    let Some((id, rho, u, p, c)) = one_table(gas.contiguous_iter_mut()) else {
+        return;
+    };
+    let (rho, u) = (values(rho), values(u));
+    let (p, c) = (values_mut(raw(p)), values_mut(raw(c)));
+    let gamma = eos.gamma;
+    par_fill2(p, c, |i, p, c| (*p, *c) = ideal_gas(gamma, rho[i], u[i]));
+    if let Some(i) = u.iter().position(|u| !(u.is_finite() && *u >= 0.0)) {
         health.fail(Unphysical {
             system: NAME,
-            particle: p.id[i],
+            particle: id[i].0,
             time: time.t,
-            what: format!("specific internal energy {}", p.u[i]),
+            what: format!("specific internal energy {}", u[i]),
             limit: false,
         });
     }
-    p.for_each_row(
-        query.iter_mut().map(|(e, pr, c)| (e, (pr, c))),
-        |slot, (mut pr, mut c)| {
-            pr.0 = p.p[slot];
-            c.0 = p.c[slot];
-        },
-    );
     timings.record(NAME, start);
 }
 
@@ -58,6 +60,7 @@ mod tests {
     use super::*;
     use crate::dim::DVec1;
     use crate::domain::Domain;
+    use crate::kernel::CubicSpline;
     use crate::systems::testing::{lattice_1d, world_with};
     use crate::systems::{density::density, neighbours::neighbours, tree_rebuild::tree_rebuild};
 
@@ -68,9 +71,9 @@ mod tests {
         schedule.add_systems(
             (
                 tree_rebuild::<DVec1>,
-                neighbours::<DVec1>,
-                density::<DVec1>,
-                eos::<DVec1>,
+                neighbours::<DVec1, CubicSpline>,
+                density::<DVec1, CubicSpline>,
+                eos,
             )
                 .chain(),
         );
@@ -101,6 +104,8 @@ mod tests {
             assert!((c[k] - (1.4f64 * 0.4 * 3.0).sqrt()).abs() < 1e-13);
         }
         assert!(world.resource::<Health>().is_ok());
+        let (p, c) = ideal_gas(5.0 / 3.0, 2.0, 0.9);
+        assert!((p - 1.2).abs() < 1e-15 && (c - 1.0).abs() < 1e-15);
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //!
 //! With adaptive softening (`eps = h`) the force also carries the term that makes it the
 //! gradient of the softened potential energy at the `h` the density fixes (Price & Monaghan
-//! 2007), summed over the neighbour lists:
+//! 2007), summed over the neighbour lists with the hydro kernel `W`:
 //!
 //! `a_i -= G/2 sum_j m_j [zeta_i/Omega_i grad_i W(r_ij, h_i) + zeta_j/Omega_j grad_i W(r_ij, h_j)]`,
 //! `zeta_i = dh_i/drho_i sum_j m_j dphi(r_ij, h_i)/dh_i`, `dh/drho = -h/(D rho)`,
@@ -13,23 +13,20 @@
 //! pairwise. The potential includes the softened self term `G m_i phi_s(0) / eps_i`, which
 //! varies with `h`: `1/2 sum m phi` is then the energy the force conserves.
 //!
-//! Reads: `Particles` (`x, m, h, rho, omega`), `Tree` (with the `hmax` of the solved `h`),
-//! `NeighbourList`,
-//! `Settings` (`self_gravity`), `GravityAcceleration` (the last one, for the relative opening
-//! criterion). Writes: `Particles` (`grav, phi`), `Acceleration` (adds), `GravityAcceleration`,
-//! `Potential` (sets), `PotentialEnergy` (`self_gravity = 1/2 sum m phi`), `GravityStats`,
-//! `Health` on a non-finite result.
+//! Reads: `ParticleId, Position, Mass, SmoothingLength, Density, GradH`, `GravityAcceleration`
+//! (the last one, for the relative opening criterion), `Tree` (with the `hmax` of the solved
+//! `h`), `NeighbourList`, `gravity::Params`, `SimTime`.
+//! Writes: `Acceleration` (adds), `GravityAcceleration`, `Potential` (sets), `PotentialEnergy`
+//! (`self_gravity = 1/2 sum m phi`), `GravityStats`, `Health` on a non-finite result.
 
-use crate::components::{Acceleration, GravityAcceleration, Potential};
+use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::decode;
-use crate::gravity::{self, Opening, Softening, Sources, WalkStats, multipole, softening};
-use crate::kernel::kernel_dr;
+use crate::gravity::{self, Opening, Params, Softening, Sources, WalkStats, multipole, softening};
+use crate::kernel::Kernel;
 use crate::pairs::par_map;
-use crate::particles::Particles;
-use crate::resources::{
-    Health, NeighbourList, PotentialEnergy, Settings, SimTime, Timings, Unphysical,
-};
+use crate::resources::{Health, NeighbourList, PotentialEnergy, SimTime, Timings, Unphysical};
+use crate::table::{Gas, one_table, raw};
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -43,23 +40,38 @@ pub struct GravityStats {
     pub particles: usize,
 }
 
-/// Run condition: self-gravity is on.
-pub fn enabled(settings: Res<Settings>) -> bool {
-    settings.self_gravity.is_some()
+type Row<'a, V> = (
+    (
+        &'a ParticleId,
+        &'a Position<V>,
+        &'a Mass,
+        &'a SmoothingLength,
+        &'a Density,
+        &'a GradH,
+    ),
+    (
+        &'a mut Acceleration<V>,
+        &'a mut GravityAcceleration<V>,
+        &'a mut Potential,
+    ),
+);
+
+/// What the softening correction reads.
+struct Near<'a, V: Vector> {
+    x: &'a [V],
+    m: &'a [f64],
+    h: &'a [f64],
+    rho: &'a [f64],
+    omega: &'a [f64],
+    list: &'a NeighbourList,
 }
 
 #[allow(clippy::too_many_arguments)]
-pub fn gravity<V: Vector>(
-    mut query: Query<(
-        Entity,
-        &mut Acceleration<V>,
-        &mut GravityAcceleration<V>,
-        &mut Potential,
-    )>,
-    mut particles: ResMut<Particles<V>>,
+pub fn gravity<V: Vector, K: Kernel>(
+    mut gas: Query<Row<V>, Gas>,
     tree: Res<Tree<V>>,
     list: Res<NeighbourList>,
-    settings: Res<Settings>,
+    params: Res<Params>,
     time: Res<SimTime>,
     mut energy: ResMut<PotentialEnergy>,
     mut stats: ResMut<GravityStats>,
@@ -67,100 +79,104 @@ pub fn gravity<V: Vector>(
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let params = settings
-        .self_gravity
-        .expect("run only with self-gravity on");
-    let p = &mut *particles;
+    let params = *params;
+    let Some(((id, x, m, h, rho, omega), (acc, grav, pot))) = one_table(gas.contiguous_iter_mut())
+    else {
+        return;
+    };
+    let (x, m, h) = (values(x), values(m), values(h));
+    let (acc, grav, pot) = (
+        values_mut(raw(acc)),
+        values_mut(raw(grav)),
+        values_mut(raw(pot)),
+    );
     let a_old: Vec<f64> = if matches!(params.opening, Opening::Relative { .. }) {
-        let mut a = vec![0.0; p.len()];
-        p.for_each_row(query.iter().map(|q| (q.0, q.2.0)), |slot, g| {
-            a[slot] = g.norm2().sqrt()
-        });
-        a
+        grav.iter().map(|g| g.norm2().sqrt()).collect()
     } else {
         Vec::new()
     };
-    let moments = multipole::moments(&tree, &p.x, &p.m);
-    let src = Sources {
-        x: &p.x,
-        m: &p.m,
-        h: &p.h,
-    };
-    let (mut acc, mut phi, walk) = gravity::accelerations(&tree, &moments, src, &params, &a_old);
-    for ((f, m), h) in phi.iter_mut().zip(&p.m).zip(&p.h) {
+    let moments = multipole::moments(&tree, x, m);
+    let src = Sources { x, m, h };
+    let (mut a, mut phi, walk) = gravity::accelerations(&tree, &moments, src, &params, &a_old);
+    for ((f, m), h) in phi.iter_mut().zip(m).zip(h) {
         *f += params.g * m * softening::potential_factor(0.0) / params.softening.length(*h);
     }
     if params.softening == Softening::Adaptive {
-        for (a, c) in acc.iter_mut().zip(softening_correction(p, &list, params.g)) {
+        let near = Near {
+            x,
+            m,
+            h,
+            rho: values(rho),
+            omega: values(omega),
+            list: &list,
+        };
+        for (a, c) in a
+            .iter_mut()
+            .zip(softening_correction::<V, K>(&near, params.g))
+        {
             *a += c;
         }
     }
-    energy.self_gravity = 0.5 * phi.iter().zip(&p.m).map(|(f, m)| f * m).sum::<f64>();
+    energy.self_gravity = 0.5 * phi.iter().zip(m).map(|(f, m)| f * m).sum::<f64>();
     *stats = GravityStats {
         last: walk,
-        particles: p.len(),
+        particles: x.len(),
     };
-    if let Some(i) = (0..acc.len()).find(|&i| !(acc[i].norm2().is_finite() && phi[i].is_finite())) {
+    if let Some(i) = (0..a.len()).find(|&i| !(a[i].norm2().is_finite() && phi[i].is_finite())) {
         health.fail(Unphysical {
             system: NAME,
-            particle: p.id[i],
+            particle: id[i].0,
             time: time.t,
             what: format!(
                 "gravitational acceleration {:?}, potential {}",
-                acc[i], phi[i]
+                a[i], phi[i]
             ),
             limit: false,
         });
     }
-    p.grav = acc;
-    p.phi = phi;
-    let p = &*p;
-    p.for_each_row(
-        query.iter_mut().map(|(e, a, g, f)| (e, (a, g, f))),
-        |slot, (mut a, mut g, mut f)| {
-            a.0 += p.grav[slot];
-            g.0 = p.grav[slot];
-            f.0 = p.phi[slot];
-        },
-    );
+    for i in 0..a.len() {
+        acc[i] += a[i];
+    }
+    grav.copy_from_slice(&a);
+    pot.copy_from_slice(&phi);
     timings.record(NAME, start);
 }
 
 /// The real (not mirrored) neighbours of slot `i` with their separations `x_i - x_j`.
 fn real_neighbours<'a, V: Vector>(
-    p: &'a Particles<V>,
+    x: &'a [V],
     list: &'a NeighbourList,
     i: usize,
 ) -> impl Iterator<Item = (usize, V, f64)> + 'a {
     list.of(i).iter().filter_map(move |&e| {
         let (j, image) = decode(e);
         (image == 0).then(|| {
-            let dx = p.x[i] - p.x[j];
+            let dx = x[i] - x[j];
             (j, dx, dx.norm2().sqrt())
         })
     })
 }
 
 /// The adaptive-softening term of the acceleration of every slot.
-fn softening_correction<V: Vector>(p: &Particles<V>, list: &NeighbourList, g: f64) -> Vec<V> {
+fn softening_correction<V: Vector, K: Kernel>(p: &Near<V>, g: f64) -> Vec<V> {
     let d = V::D as f64;
-    let zeta_over_omega = par_map(p.len(), |i| {
+    let zeta_over_omega = par_map(p.x.len(), |i| {
         let h = p.h[i];
         let mut sum = p.m[i] * softening::potential_deps(0.0, h);
-        for (j, _, r) in real_neighbours(p, list, i) {
+        for (j, _, r) in real_neighbours(p.x, p.list, i) {
             sum += p.m[j] * softening::potential_deps(r, h);
         }
         -h / (d * p.rho[i]) * sum / p.omega[i]
     });
-    par_map(p.len(), |i| {
+    par_map(p.x.len(), |i| {
         let inv_hi = 1.0 / p.h[i];
         let mut a = V::ZERO;
-        for (j, dx, r) in real_neighbours(p, list, i) {
+        for (j, dx, r) in real_neighbours(p.x, p.list, i) {
             if r == 0.0 {
                 continue;
             }
-            let w = zeta_over_omega[i] * kernel_dr::<V>(r, inv_hi)
-                + zeta_over_omega[j] * kernel_dr::<V>(r, 1.0 / p.h[j]);
+            let w = zeta_over_omega[i] * K::dr::<V>(r, inv_hi)
+                + zeta_over_omega[j] * K::dr::<V>(r, 1.0 / p.h[j]);
             a -= dx * (0.5 * g * p.m[j] * w / r);
         }
         a
@@ -201,11 +217,17 @@ mod tests {
             quadrupole: true,
             softening: Softening::Fixed(0.04),
         };
-        world.resource_mut::<Settings>().self_gravity = Some(params);
+        world.insert_resource(params);
         world.insert_resource(PotentialEnergy::default());
         world.insert_resource(GravityStats::default());
         let mut schedule = Schedule::default();
-        schedule.add_systems((tree_rebuild::<DVec3>, gravity::<DVec3>).chain());
+        schedule.add_systems(
+            (
+                tree_rebuild::<DVec3>,
+                gravity::<DVec3, crate::kernel::CubicSpline>,
+            )
+                .chain(),
+        );
         schedule.run(&mut world);
 
         let x: Vec<DVec3> = init.iter().map(|p| p.x).collect();

@@ -1,175 +1,177 @@
-//! SPH momentum and energy equations with the Monaghan viscosity.
-//!
-//! With `grad_h` (the default, as in Gadget-2, Phantom and SWIFT; Springel & Hernquist 2002):
-//!
-//! `dv_i/dt = - sum_j m_j [ p_i/(Omega_i rho_i^2) grad_i W(r_ij, h_i)
-//!                        + p_j/(Omega_j rho_j^2) grad_i W(r_ij, h_j) + Pi_ij gradbar_ij ]`
-//! `du_i/dt =   sum_j m_j [ p_i/(Omega_i rho_i^2) grad_i W(r_ij, h_i) + Pi_ij/2 gradbar_ij ] . v_ij`
-//!
-//! and without it the paper's equations, `Omega = 1` and both pressure terms on the kernel
-//! average `gradbar_ij = (grad_i W(r_ij, h_i) + grad_i W(r_ij, h_j))/2`:
-//!
-//! `dv_i/dt = - sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) gradbar_ij`
-//! `du_i/dt =   sum_j m_j (p_i/rho_i^2 + Pi_ij/2) v_ij . gradbar_ij`.
-//!
-//! The grad-h form is the one derived from the SPH Lagrangian with `h = eta (m/rho)^(1/D)`: its
-//! pressure force is consistent with the summed density, so shock jumps come out right (the
-//! paper's form over-estimates the momentum flux by the kernel's gradient error, about 2% in 1D
-//! at `eta = 1.2`, and plateaus behind shocks settle that much off).
-//!
-//! Viscosity: `Pi_ij = (f_i + f_j)/2 (-alpha cbar mu + beta mu^2) / rhobar` for approaching
-//! pairs, `mu = h_ij (v_ij . r_ij) / (r_ij^2 + eps h_ij^2)`, `h_ij = (h_i + h_j)/2`.
-//! In both forms every pair force is antisymmetric, so the pair forces cancel exactly and
-//! total momentum is conserved to round-off; each pair's work on `u` matches its work on the
-//! kinetic energy, so total energy is conserved to the time-integration error.
+//! SPH momentum and energy equations with the Monaghan viscosity: the pair terms of
+//! [`crate::hydro::force`] (grad-h or the paper's kernel-averaged form, chosen once per
+//! evaluation) and [`crate::hydro::viscosity`], summed over each particle's neighbours.
 //!
 //! The signal speed for the Courant condition is
 //! `v_sig,i = c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)` (Monaghan 1992).
 //!
-//! Reads: `Particles` (`x, v, m, h, rho, omega, p, c, f`), `NeighbourList`, `Domain`, `Settings`.
-//! Writes: `Particles` (`acc, du, vsig`), `Acceleration`, `EnergyRate`, `SignalSpeed` (the first
-//! force system: later ones add to these), `Health` on a non-finite result.
+//! Reads: `ParticleId, Position, Velocity, Mass, SmoothingLength, Density, GradH, Pressure,
+//! SoundSpeed, SwitchFactor`, `NeighbourList`, `Domain`, `Hydro` (`grad_h`), `Viscosity`,
+//! `SimTime`. Writes: `Acceleration`, `EnergyRate`, `SignalSpeed` (the first force system:
+//! later ones add to the first two), `Health` on a non-finite result.
 
-use crate::components::{Acceleration, EnergyRate, SignalSpeed};
+use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
-use crate::kernel::kernel_dr;
-use crate::pairs::{PairContext, par_map};
-use crate::particles::Particles;
-use crate::resources::{Health, NeighbourList, Settings, SimTime, Timings, Unphysical};
+use crate::hydro::force::{
+    ForceTerms, GradH as GradHForm, KernelAverage, PressureForm, force_pair,
+};
+use crate::hydro::viscosity::Monaghan;
+use crate::kernel::Kernel;
+use crate::pairs::{PairContext, par_fill3};
+use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
+use crate::scenario::{Hydro, Viscosity};
+use crate::table::{Gas, one_table, raw};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
 pub const NAME: &str = "hydro_forces";
 
-/// Per-particle factors of the pair terms, computed once per evaluation rather than per pair.
-/// Packed in one record per particle, so a pair reads its neighbour's factors from one place.
-#[derive(Copy, Clone, Debug)]
-pub struct Terms {
-    pub h: f64,
-    pub inv_h: f64,
-    /// `p / (Omega rho^2)` (`Omega = 1` without grad-h).
-    pub pressure: f64,
-    pub c: f64,
-    pub rho: f64,
-    pub f: f64,
-    pub m: f64,
+type Row<'a, V> = (
+    (
+        &'a ParticleId,
+        &'a Position<V>,
+        &'a Velocity<V>,
+        &'a Mass,
+        &'a SmoothingLength,
+        &'a Density,
+        &'a GradH,
+        &'a Pressure,
+        &'a SoundSpeed,
+        &'a SwitchFactor,
+    ),
+    (
+        &'a mut Acceleration<V>,
+        &'a mut EnergyRate,
+        &'a mut SignalSpeed,
+    ),
+);
+
+/// The columns the per-particle factors come from.
+struct Columns<'a> {
+    m: &'a [f64],
+    h: &'a [f64],
+    rho: &'a [f64],
+    omega: &'a [f64],
+    p: &'a [f64],
+    c: &'a [f64],
+    f: &'a [f64],
 }
 
-impl Terms {
-    pub fn of<V: Vector>(p: &Particles<V>, s: &Settings) -> Vec<Terms> {
-        (0..p.len())
-            .map(|i| {
-                let omega = if s.grad_h { p.omega[i] } else { 1.0 };
-                Terms {
-                    h: p.h[i],
-                    inv_h: 1.0 / p.h[i],
-                    pressure: p.p[i] / (omega * p.rho[i] * p.rho[i]),
-                    c: p.c[i],
-                    rho: p.rho[i],
-                    f: p.f[i],
-                    m: p.m[i],
-                }
-            })
-            .collect()
-    }
+/// The per-particle factors of the pair terms.
+fn terms<P: PressureForm>(cols: &Columns) -> Vec<ForceTerms> {
+    let Columns {
+        m,
+        h,
+        rho,
+        omega,
+        p,
+        c,
+        f,
+    } = cols;
+    (0..m.len())
+        .map(|i| {
+            let omega = if P::GRAD_H { omega[i] } else { 1.0 };
+            ForceTerms {
+                h: h[i],
+                inv_h: 1.0 / h[i],
+                pressure: p[i] / (omega * rho[i] * rho[i]),
+                c: c[i],
+                rho: rho[i],
+                f: f[i],
+                m: m[i],
+            }
+        })
+        .collect()
 }
 
-/// `(dv/dt, du/dt, v_sig)` of slot `i`.
-pub fn pair_forces<V: Vector>(
+/// `(dv/dt, du/dt, v_sig)` of slot `i`: its pair terms summed over its neighbours.
+#[inline(always)]
+pub fn sum_forces<V: Vector, K: Kernel, P: PressureForm>(
     ctx: &PairContext<V>,
-    terms: &[Terms],
-    s: &Settings,
+    terms: &[ForceTerms],
+    visc: &Monaghan,
     i: usize,
 ) -> (V, f64, f64) {
-    let ti = terms[i];
-    let inv_hi = ti.inv_h;
-    let a_i = ti.pressure;
+    let ti = &terms[i];
     let mut acc = V::ZERO;
     let mut du = 0.0;
     let mut mu_max: f64 = 0.0;
     ctx.for_each_pair(i, |pair| {
-        let tj = &terms[pair.j];
-        if pair.r == 0.0 {
-            return;
-        }
-        let e = pair.dx * (1.0 / pair.r);
-        let dw_i = kernel_dr::<V>(pair.r, inv_hi);
-        let dw_j = kernel_dr::<V>(pair.r, tj.inv_h);
-        let dw_bar = 0.5 * (dw_i + dw_j);
-        let vr = pair.dv.dot(pair.dx);
-        let mut visc = 0.0;
-        if vr < 0.0 {
-            let hij = 0.5 * (ti.h + tj.h);
-            let mu = hij * vr / (pair.r * pair.r + s.epsilon * hij * hij);
-            let cbar = 0.5 * (ti.c + tj.c);
-            let rhobar = 0.5 * (ti.rho + tj.rho);
-            visc = 0.5 * (ti.f + tj.f) * (-s.alpha * cbar * mu + s.beta * mu * mu) / rhobar;
-            mu_max = mu_max.max(-mu);
-        }
-        let a_j = tj.pressure;
-        let (w_i, w_j) = if s.grad_h {
-            (dw_i, dw_j)
-        } else {
-            (dw_bar, dw_bar)
-        };
-        let m = tj.m;
-        acc -= e * (m * (a_i * w_i + a_j * w_j + visc * dw_bar));
-        du += m * (a_i * w_i + 0.5 * visc * dw_bar) * pair.dv.dot(e);
+        let f = force_pair::<K, V, P>(ti, &terms[pair.j], &pair, visc);
+        acc += f.acc;
+        du += f.du;
+        mu_max = mu_max.max(-f.mu);
     });
-    let vsig = ti.c + 1.2 * (s.alpha * ti.c + s.beta * mu_max);
-    (acc, du, vsig)
+    (acc, du, visc.signal_speed(ti.c, mu_max))
+}
+
+/// Every slot's forces, written into its columns.
+fn fill<V: Vector, K: Kernel, P: PressureForm>(
+    ctx: &PairContext<V>,
+    cols: &Columns,
+    visc: &Monaghan,
+    (acc, du, vsig): (&mut [V], &mut [f64], &mut [f64]),
+) {
+    let terms = terms::<P>(cols);
+    par_fill3(acc, du, vsig, |i, a, d, s| {
+        (*a, *d, *s) = sum_forces::<V, K, P>(ctx, &terms, visc, i)
+    });
 }
 
 #[allow(clippy::too_many_arguments)]
-pub fn hydro_forces<V: Vector>(
-    mut query: Query<(
-        Entity,
-        &mut Acceleration<V>,
-        &mut EnergyRate,
-        &mut SignalSpeed,
-    )>,
-    mut particles: ResMut<Particles<V>>,
+pub fn hydro_forces<V: Vector, K: Kernel>(
+    mut gas: Query<Row<V>, Gas>,
     list: Res<NeighbourList>,
     domain: Res<Domain<V>>,
-    settings: Res<Settings>,
+    hydro: Res<Hydro>,
+    viscosity: Res<Viscosity>,
     time: Res<SimTime>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let out = {
-        let ctx = PairContext {
-            particles: &particles,
-            neighbours: &list,
-            domain: &domain,
-        };
-        let terms = Terms::of(&particles, &settings);
-        par_map(particles.len(), |i| pair_forces(&ctx, &terms, &settings, i))
+    let Some(((id, x, v, m, h, rho, omega, p, c, f), (acc, du, vsig))) =
+        one_table(gas.contiguous_iter_mut())
+    else {
+        return;
     };
-    let p = &mut *particles;
-    for (i, (a, du, vsig)) in out.into_iter().enumerate() {
-        if !(a.norm2().is_finite() && du.is_finite()) {
-            health.fail(Unphysical {
-                system: NAME,
-                particle: p.id[i],
-                time: time.t,
-                what: format!("acceleration {a:?}, energy rate {du}"),
-                limit: false,
-            });
-        }
-        p.acc[i] = a;
-        p.du[i] = du;
-        p.vsig[i] = vsig;
-    }
-    p.for_each_row(
-        query.iter_mut().map(|(e, a, du, s)| (e, (a, du, s))),
-        |slot, (mut a, mut du, mut s)| {
-            a.0 = p.acc[slot];
-            du.0 = p.du[slot];
-            s.0 = p.vsig[slot];
-        },
+    let ctx = PairContext {
+        x: values(x),
+        v: values(v),
+        neighbours: &list,
+        domain: &domain,
+    };
+    let visc = Monaghan::from(&*viscosity);
+    let (acc, du, vsig) = (
+        values_mut(raw(acc)),
+        values_mut(raw(du)),
+        values_mut(raw(vsig)),
     );
+    let cols = Columns {
+        m: values(m),
+        h: values(h),
+        rho: values(rho),
+        omega: values(omega),
+        p: values(p),
+        c: values(c),
+        f: values(f),
+    };
+    let out = (&mut *acc, &mut *du, &mut *vsig);
+    if hydro.grad_h {
+        fill::<V, K, GradHForm>(&ctx, &cols, &visc, out);
+    } else {
+        fill::<V, K, KernelAverage>(&ctx, &cols, &visc, out);
+    }
+    if let Some(i) = (0..acc.len()).find(|&i| !(acc[i].norm2().is_finite() && du[i].is_finite())) {
+        health.fail(Unphysical {
+            system: NAME,
+            particle: id[i].0,
+            time: time.t,
+            what: format!("acceleration {:?}, energy rate {}", acc[i], du[i]),
+            limit: false,
+        });
+    }
     timings.record(NAME, start);
 }
 
@@ -179,7 +181,8 @@ mod tests {
     use crate::components::{Mass, Velocity};
     use crate::dim::DVec1;
     use crate::domain::AxisBoundary;
-    use crate::systems::testing::{lattice_1d, lattice_2d, world_with};
+    use crate::kernel::CubicSpline;
+    use crate::systems::testing::{Table, lattice_1d, lattice_2d, world_with};
     use crate::systems::{
         density::density, eos::eos, neighbours::neighbours, tree_rebuild::tree_rebuild,
         viscosity_switch::viscosity_switch,
@@ -191,11 +194,11 @@ mod tests {
         schedule.add_systems(
             (
                 tree_rebuild::<V>,
-                neighbours::<V>,
-                density::<V>,
-                eos::<V>,
-                viscosity_switch::<V>,
-                hydro_forces::<V>,
+                neighbours::<V, CubicSpline>,
+                density::<V, CubicSpline>,
+                eos,
+                viscosity_switch,
+                hydro_forces::<V, CubicSpline>,
             )
                 .chain(),
         );
@@ -209,7 +212,7 @@ mod tests {
         let periodic = AxisBoundary::Periodic { min: 0.0, max: 1.0 };
         let mut world = world_with(&init, Domain::new([periodic, periodic, AxisBoundary::Open]));
         derivatives::<DVec2>(&mut world);
-        let p = world.resource::<Particles<DVec2>>();
+        let p = Table::<DVec2>::of(&mut world);
         for i in 0..p.len() {
             assert!(p.acc[i].length() < 1e-10, "a = {:?}", p.acc[i]);
             assert!(p.du[i].abs() < 1e-12);
@@ -253,7 +256,7 @@ mod tests {
         }
         let mut world = world_with(&init, Domain::<DVec1>::open());
         derivatives::<DVec1>(&mut world);
-        let p = world.resource::<Particles<DVec1>>();
+        let p = Table::<DVec1>::of(&mut world);
         let at_interface = (0..p.len())
             .min_by(|&a, &b| (p.x[a].0 - 0.5).abs().total_cmp(&(p.x[b].0 - 0.5).abs()))
             .unwrap();

@@ -8,6 +8,7 @@ pub mod eos;
 pub mod gravity;
 pub mod hydro_forces;
 pub mod neighbours;
+pub mod point_mass_step;
 pub mod point_masses;
 pub mod rk2_correct;
 pub mod rk2_predict;

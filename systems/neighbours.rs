@@ -1,18 +1,21 @@
-//! Neighbour search: the symmetric lists `{ j : |x_i - x_j| < 2 (1 + margin) max(h_i, h_j) }`,
-//! periodic and mirror images included, from one walk of the tree per particle.
+//! Neighbour search: the symmetric lists `{ j : |x_i - x_j| < s_K (1 + margin) max(h_i, h_j) }`
+//! (`s_K h` the kernel's support), periodic and mirror images included, from one walk of the
+//! tree per leaf.
 //!
 //! The lists are symmetric (j lists i when i lists j, with the same image), which is what lets
 //! a gather-only loop conserve momentum. The margin lets `h` grow that much in the density
 //! iteration without a new search.
 //!
-//! Reads: `Particles` (`x, h`), `Tree`, `Domain`, `Settings` (`neighbour_margin`).
+//! Reads: `Position`, `SmoothingLength`, `Tree`, `Domain`, `Hydro` (`neighbour_margin`).
 //! Writes: `NeighbourList`.
 
+use crate::components::{Position, SmoothingLength, values};
 use crate::dim::Vector;
 use crate::domain::{Domain, MAX_PARTICLES, decode, encode};
-use crate::kernel::SUPPORT;
-use crate::particles::Particles;
-use crate::resources::{NeighbourList, Settings, Timings};
+use crate::kernel::Kernel;
+use crate::resources::{NeighbourList, Timings};
+use crate::scenario::Hydro;
+use crate::table::{Gas, one_table};
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
@@ -24,20 +27,22 @@ pub const NAME: &str = "neighbours";
 /// not depend on the thread count.
 const LEAVES_PER_TASK: usize = 32;
 
-pub fn neighbours<V: Vector>(
-    particles: Res<Particles<V>>,
+pub fn neighbours<V: Vector, K: Kernel>(
+    gas: Query<(&Position<V>, &SmoothingLength), Gas>,
     tree: Res<Tree<V>>,
     domain: Res<Domain<V>>,
-    settings: Res<Settings>,
+    hydro: Res<Hydro>,
     mut list: ResMut<NeighbourList>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    build(
-        &particles,
+    let (x, h) = one_table(gas.contiguous_iter()).unwrap_or((&[], &[]));
+    build::<V, K>(
+        values(x),
+        values(h),
         &tree,
         &domain,
-        settings.neighbour_margin,
+        hydro.neighbour_margin,
         &mut list,
     );
     timings.record(NAME, start);
@@ -49,20 +54,20 @@ pub fn neighbours<V: Vector>(
 /// the leaf's half-diagonal plus the reach), each resolved once to the image position nearest
 /// the leaf, and each particle then keeps the candidates within its reach. A pair at the very
 /// edge of the reach may round differently from its two ends; that cannot matter, since the
-/// kernel vanishes there (`2 (1 + margin) h >= 2h`).
-pub fn build<V: Vector>(
-    particles: &Particles<V>,
+/// kernel vanishes there (`s_K (1 + margin) h >= s_K h`).
+pub fn build<V: Vector, K: Kernel>(
+    x: &[V],
+    h: &[f64],
     tree: &Tree<V>,
     domain: &Domain<V>,
     margin: f64,
     list: &mut NeighbourList,
 ) {
-    let n = particles.len();
+    let n = x.len();
     assert!(n <= MAX_PARTICLES, "more than {MAX_PARTICLES} particles");
-    let scale = SUPPORT * (1.0 + margin);
+    let scale = K::support(V::D) * (1.0 + margin);
     let hmax = tree.nodes.first().map_or(0.0, |root| root.hmax);
     let leaves = tree.leaves();
-    let (x, h) = (&particles.x, &particles.h);
     let chunks: Vec<(Vec<u32>, Vec<u32>)> = leaves
         .par_chunks(LEAVES_PER_TASK)
         .map(|chunk| {
@@ -125,15 +130,15 @@ pub fn build<V: Vector>(
         list.entries.extend_from_slice(&entries);
     }
     list.reach_h.clear();
-    list.reach_h
-        .extend(particles.h.iter().map(|h| h * (1.0 + margin)));
+    list.reach_h.extend(h.iter().map(|h| h * (1.0 + margin)));
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::components::ParticleInit;
+    use crate::components::{ParticleId, ParticleInit};
     use crate::domain::AxisBoundary;
+    use crate::kernel::CubicSpline;
     use crate::systems::testing::world_with;
     use crate::systems::tree_rebuild::tree_rebuild;
     use glam::DVec2;
@@ -158,16 +163,34 @@ mod tests {
             .collect()
     }
 
+    /// The table's rows: `(id, x, h)`.
+    struct Rows {
+        id: Vec<u64>,
+        x: Vec<DVec2>,
+        h: Vec<f64>,
+    }
+
+    fn rows(world: &mut World) -> Rows {
+        let mut q = world.query::<(&ParticleId, &Position<DVec2>, &SmoothingLength)>();
+        let (mut id, mut x, mut h) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, xi, hi) in q.iter(world) {
+            id.push(i.0);
+            x.push(xi.0);
+            h.push(hi.0);
+        }
+        Rows { id, x, h }
+    }
+
     /// Brute-force symmetric neighbour sets, with images, as sorted (id, image) pairs.
-    fn brute(p: &Particles<DVec2>, domain: &Domain<DVec2>, margin: f64) -> Vec<Vec<(u64, u32)>> {
+    fn brute(p: &Rows, domain: &Domain<DVec2>, margin: f64) -> Vec<Vec<(u64, u32)>> {
         let images: Vec<u32> = match domain.axis(0) {
             AxisBoundary::Wall { .. } => vec![0, 1, 2],
             _ => vec![0],
         };
-        (0..p.len())
+        (0..p.x.len())
             .map(|i| {
                 let mut out = Vec::new();
-                for j in 0..p.len() {
+                for j in 0..p.x.len() {
                     for &img in &images {
                         if i == j && img == 0 {
                             continue;
@@ -188,12 +211,12 @@ mod tests {
         let init = random_set(1500, seed);
         let mut world = world_with(&init, domain.clone());
         let mut schedule = Schedule::default();
-        schedule.add_systems((tree_rebuild::<DVec2>, neighbours::<DVec2>).chain());
+        schedule.add_systems((tree_rebuild::<DVec2>, neighbours::<DVec2, CubicSpline>).chain());
         schedule.run(&mut world);
-        let p = world.resource::<Particles<DVec2>>();
+        let p = rows(&mut world);
         let list = world.resource::<NeighbourList>();
-        let margin = world.resource::<Settings>().neighbour_margin;
-        let expect = brute(p, &domain, margin);
+        let margin = world.resource::<Hydro>().neighbour_margin;
+        let expect = brute(&p, &domain, margin);
         for (i, expect_i) in expect.iter().enumerate() {
             let mut got: Vec<(u64, u32)> = list
                 .of(i)

@@ -8,16 +8,19 @@
 //! `2 eps`). Every gas-body pair enters both sums with the same factor, so a live body and the
 //! gas exchange momentum exactly; a fixed body (`live: false`) stays where it is.
 //!
-//! Reads: `Particles` (`x, m, grav, phi`), `PointMass, Position, Mass` of the bodies,
-//! `Settings` (`g`). Writes: `Acceleration` (adds, gas; sets, bodies), `GravityAcceleration`,
-//! `Potential` (self-gravity plus the bodies'), `PotentialEnergy` (`external`).
+//! Reads: `Position, Mass` of the gas, `GravityAcceleration, Potential` (self-gravity's, when
+//! it runs), `PointMass, Position, Mass` of the bodies, `Gravity` (`constant`).
+//! Writes: `Acceleration` (adds, gas; sets, bodies), `GravityAcceleration`, `Potential`
+//! (self-gravity plus the bodies'), `PotentialEnergy` (`external`).
 
-use crate::components::{Acceleration, GravityAcceleration, Mass, PointMass, Position, Potential};
+use crate::components::*;
 use crate::dim::Vector;
+use crate::gravity::Params;
 use crate::gravity::softening::softened;
 use crate::pairs::par_map;
-use crate::particles::Particles;
-use crate::resources::{PotentialEnergy, Settings, Timings};
+use crate::resources::{PotentialEnergy, Timings};
+use crate::scenario::Gravity;
+use crate::table::{Gas, one_table, raw};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -28,11 +31,13 @@ pub fn present(bodies: Query<(), With<PointMass>>) -> bool {
     !bodies.is_empty()
 }
 
-type Gas<'a, V> = (
-    Entity,
-    &'a mut Acceleration<V>,
-    &'a mut GravityAcceleration<V>,
-    &'a mut Potential,
+type GasRow<'a, V> = (
+    (&'a Position<V>, &'a Mass),
+    (
+        &'a mut Acceleration<V>,
+        &'a mut GravityAcceleration<V>,
+        &'a mut Potential,
+    ),
 );
 
 type Body<'a, V> = (
@@ -44,27 +49,31 @@ type Body<'a, V> = (
 
 #[allow(clippy::type_complexity)]
 pub fn point_masses<V: Vector>(
-    mut gas: Query<Gas<V>, Without<PointMass>>,
+    mut gas: Query<GasRow<V>, Gas>,
     mut bodies: Query<Body<V>>,
-    particles: Res<Particles<V>>,
-    settings: Res<Settings>,
+    gravity: Res<Gravity>,
+    self_gravity: Option<Res<Params>>,
     mut energy: ResMut<PotentialEnergy>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let g = settings.g;
+    let g = gravity.constant;
     let list: Vec<(V, f64, f64, bool)> = bodies
         .iter()
         .map(|(b, x, m, _)| (x.0, m.0, b.softening, b.live))
         .collect();
-    let p = &*particles;
+    let table = one_table(gas.contiguous_iter_mut());
+    let (x, m): (&[V], &[f64]) = match &table {
+        Some(((x, m), _)) => (values(x), values(m)),
+        None => (&[], &[]),
+    };
     // Per gas slot: its acceleration and potential from the bodies, and each live body's
     // pull from it.
-    let field: Vec<(V, f64)> = par_map(p.len(), |i| {
+    let field: Vec<(V, f64)> = par_map(x.len(), |i| {
         let mut a = V::ZERO;
         let mut phi = 0.0;
         for &(xb, mb, eps, _) in &list {
-            let dx = p.x[i] - xb;
+            let dx = x[i] - xb;
             let (k, f) = softened(dx.norm2().sqrt(), eps);
             a -= dx * (g * mb * k);
             phi += g * mb * f;
@@ -73,17 +82,17 @@ pub fn point_masses<V: Vector>(
     });
     let mut external = 0.0;
     for (i, (_, phi)) in field.iter().enumerate() {
-        external += p.m[i] * phi;
+        external += m[i] * phi;
     }
     let mut pulls = vec![V::ZERO; list.len()];
     for (b, &(xb, _, eps, live)) in list.iter().enumerate() {
         if !live {
             continue;
         }
-        let from_gas = par_map(p.len(), |i| {
-            let dx = xb - p.x[i];
+        let from_gas = par_map(x.len(), |i| {
+            let dx = xb - x[i];
             let (k, _) = softened(dx.norm2().sqrt(), eps);
-            dx * (-g * p.m[i] * k)
+            dx * (-g * m[i] * k)
         });
         pulls[b] = from_gas.into_iter().fold(V::ZERO, |s, a| s + a);
         for (c, &(xc, mc, eps_c, _)) in list.iter().enumerate() {
@@ -105,15 +114,25 @@ pub fn point_masses<V: Vector>(
     for ((_, _, _, mut a), pull) in bodies.iter_mut().zip(pulls) {
         a.0 = pull;
     }
-    p.for_each_row(
-        gas.iter_mut().map(|(e, a, gr, f)| (e, (a, gr, f))),
-        |slot, (mut a, mut gr, mut f)| {
-            let (ga, phi) = field[slot];
-            a.0 += ga;
-            gr.0 = p.grav[slot] + ga;
-            f.0 = p.phi[slot] + phi;
-        },
-    );
+    if let Some((_, (acc, grav, pot))) = table {
+        let (acc, grav, pot) = (
+            values_mut(raw(acc)),
+            values_mut(raw(grav)),
+            values_mut(raw(pot)),
+        );
+        // Self-gravity, when on, has just set its own part of these.
+        let adds = self_gravity.is_some();
+        for (i, &(ga, phi)) in field.iter().enumerate() {
+            acc[i] += ga;
+            if adds {
+                grav[i] += ga;
+                pot[i] += phi;
+            } else {
+                grav[i] = ga;
+                pot[i] = phi;
+            }
+        }
+    }
     timings.record(NAME, start);
 }
 
@@ -141,7 +160,10 @@ mod tests {
             })
             .collect();
         let mut world = world_with(&init, Domain::open());
-        world.resource_mut::<Settings>().g = 2.0;
+        world.insert_resource(Gravity {
+            constant: 2.0,
+            ..Gravity::default()
+        });
         world.insert_resource(PotentialEnergy::default());
         let body = PointMass {
             id: 0,

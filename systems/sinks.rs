@@ -12,7 +12,7 @@
 //! momentum.
 //!
 //! Runs once per step, after the corrector. Reads: `ParticleId, Position, Velocity, Mass,
-//! Density` of the gas, `Settings` (`g`, `collapse.sinks`). Writes: the bodies' `PointMass,
+//! Density` of the gas, `Gravity` (`constant`), `Collapse` (`sinks`). Writes: the bodies' `PointMass,
 //! Position, Velocity, Mass`, `SinkLog`; despawns accreted gas and spawns sinks (commands).
 
 use crate::components::{
@@ -20,7 +20,8 @@ use crate::components::{
 };
 use crate::dim::Vector;
 use crate::gravity::softening::potential_factor;
-use crate::resources::{Settings, SimTime, Timings};
+use crate::resources::{SimTime, Timings};
+use crate::scenario::{Collapse, Gravity};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -36,11 +37,6 @@ pub struct SinkLog {
     /// reduced mass (a new sink's gas counts with its internal and kinetic energy about the
     /// sink's centre of mass).
     pub accreted_energy: f64,
-}
-
-/// Run condition: a body accretes or sinks may form.
-pub fn active(settings: Res<Settings>, bodies: Query<&PointMass>) -> bool {
-    settings.collapse.sinks.is_some() || bodies.iter().any(|b| b.accretion_radius.is_some())
 }
 
 type GasRow<'a, V> = (
@@ -97,13 +93,14 @@ pub fn sinks<V: Vector>(
     mut commands: Commands,
     gas: Query<GasRow<V>, Without<PointMass>>,
     mut bodies: Query<BodyRow<V>>,
-    settings: Res<Settings>,
+    gravity: Res<Gravity>,
+    collapse: Res<Collapse>,
     time: Res<SimTime>,
     mut log: ResMut<SinkLog>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let g = settings.g;
+    let g = gravity.constant;
     let mut taken = std::collections::HashSet::new();
     for (mut body, mut x, mut v, mut m) in bodies.iter_mut() {
         let Some(r_acc) = body.accretion_radius else {
@@ -131,7 +128,7 @@ pub fn sinks<V: Vector>(
         (m.0, x.0, v.0, spin) = merge.finish();
         body.spin += spin;
     }
-    if let Some(rule) = settings.collapse.sinks {
+    if let Some(rule) = collapse.sinks {
         let densest = gas
             .iter()
             .filter(|row| !taken.contains(&row.0))
@@ -207,9 +204,11 @@ mod tests {
         for (id, mut rho) in q.iter_mut(&mut world) {
             rho.0 = gas[id.0 as usize].2;
         }
-        let mut settings = Settings::default();
-        settings.collapse.sinks = rule;
-        world.insert_resource(settings);
+        world.insert_resource(Gravity::default());
+        world.insert_resource(Collapse {
+            sinks: rule,
+            ..Collapse::default()
+        });
         world.insert_resource(SimTime::default());
         world.insert_resource(SinkLog::default());
         world.insert_resource(Timings::default());

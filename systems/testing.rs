@@ -1,10 +1,12 @@
 //! Worlds for the systems' unit tests.
 
-use crate::components::{ParticleInit, spawn_particles};
+use crate::components::*;
 use crate::dim::{DVec1, Vector};
 use crate::domain::Domain;
-use crate::particles::Particles;
-use crate::resources::{Health, NeighbourList, Settings, SimTime, Timings};
+use crate::resources::{Health, NeighbourList, SimTime, Timings};
+use crate::scenario::{EquationOfState, Hydro, Integrator, Viscosity};
+use crate::systems::density::DensityClock;
+use crate::table::ParticleColumns;
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
 use glam::DVec2;
@@ -13,15 +15,89 @@ use glam::DVec2;
 pub fn world_with<V: Vector>(init: &[ParticleInit<V>], domain: Domain<V>) -> World {
     let mut world = World::new();
     spawn_particles(&mut world, init);
-    world.insert_resource(Settings::default());
+    let columns = ParticleColumns::core::<V>(&mut world);
+    world.insert_resource(columns);
+    world.insert_resource(EquationOfState::default());
+    world.insert_resource(Hydro::default());
+    world.insert_resource(Viscosity::default());
+    world.insert_resource(Integrator::default());
     world.insert_resource(domain);
-    world.insert_resource(Particles::<V>::default());
     world.insert_resource(Tree::<V>::default());
     world.insert_resource(NeighbourList::default());
+    world.insert_resource(DensityClock::default());
     world.insert_resource(Timings::default());
     world.insert_resource(Health::default());
     world.insert_resource(SimTime::default());
     world
+}
+
+/// The particle table's columns, copied out in row (tree) order for assertions.
+#[derive(Clone, Debug, Default)]
+pub struct Table<V: Vector> {
+    pub id: Vec<u64>,
+    pub x: Vec<V>,
+    pub v: Vec<V>,
+    pub m: Vec<f64>,
+    pub u: Vec<f64>,
+    pub h: Vec<f64>,
+    pub rho: Vec<f64>,
+    pub omega: Vec<f64>,
+    pub div_v: Vec<f64>,
+    pub curl_v: Vec<f64>,
+    pub p: Vec<f64>,
+    pub c: Vec<f64>,
+    pub f: Vec<f64>,
+    pub acc: Vec<V>,
+    pub du: Vec<f64>,
+}
+
+impl<V: Vector> Table<V> {
+    pub fn of(world: &mut World) -> Self {
+        let mut t = Table::default();
+        let mut q = world.query::<(
+            (
+                &ParticleId,
+                &Position<V>,
+                &Velocity<V>,
+                &Mass,
+                &InternalEnergy,
+                &SmoothingLength,
+                &Density,
+                &GradH,
+            ),
+            (
+                &VelocityDivergence,
+                &VelocityCurl,
+                &Pressure,
+                &SoundSpeed,
+                &SwitchFactor,
+                &Acceleration<V>,
+                &EnergyRate,
+            ),
+        )>();
+        for ((id, x, v, m, u, h, rho, omega), (div, curl, p, c, f, a, du)) in q.iter(world) {
+            t.id.push(id.0);
+            t.x.push(x.0);
+            t.v.push(v.0);
+            t.m.push(m.0);
+            t.u.push(u.0);
+            t.h.push(h.0);
+            t.rho.push(rho.0);
+            t.omega.push(omega.0);
+            t.div_v.push(div.0);
+            t.curl_v.push(curl.0);
+            t.p.push(p.0);
+            t.c.push(c.0);
+            t.f.push(f.0);
+            t.acc.push(a.0);
+            t.du.push(du.0);
+        }
+        t
+    }
+
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
 }
 
 /// `n` particles at `(k + 1/2) dx` with density `rho` and specific energy `u`, `h = 1.2 dx`.

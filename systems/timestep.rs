@@ -1,89 +1,70 @@
-//! Time step: `dt = min_i min(C_cour h_i / v_sig,i, C_acc sqrt(h_i / |a_i|))`, then cut to land
-//! exactly on the next stop (an output or the end): a step that would overshoot ends on it,
-//! and one that would leave less than half a step before it is halved, to avoid a sliver.
-//! A step below `min_dt` marks the run as collapsed.
+//! Time step: `dt = min_i min(C_cour h_i / v_sig,i, C_acc sqrt(h_i / |a_i|))`, and the limits the
+//! plug-ins set this step ([`StepLimit`]), then cut to land exactly on the next stop (an output
+//! or the end): a step that would overshoot ends on it, and one that would leave less than half
+//! a step before it is halved, to avoid a sliver. A step below `min_dt` marks the run as
+//! collapsed.
 //!
-//! Point masses add two limits: every gas particle's step stays below
-//! `C_acc sqrt(max(r_ib, eps_b)^3 / (G m_b))` for each body `b` (a fraction of the time to fall
-//! in, which the `h`-based limit misses for a particle with few neighbours), and a live body's
-//! below `C_acc sqrt(eps_b / |a_b|)`.
-//!
-//! Reads: `SmoothingLength, SignalSpeed, Acceleration, ParticleId, Position`, the bodies'
-//! `PointMass, Position, Mass, Acceleration`, `Settings`.
-//! Writes: `SimTime` (`dt`, `stable_dt`, `limiting`), `Health` when the step collapses.
+//! Reads: `SmoothingLength, SignalSpeed, Acceleration, ParticleId` of the gas, `Integrator`,
+//! `StepLimit`. Writes: `SimTime` (`dt`, `stable_dt`, `limiting`, `lands`), `StepLimit` (reset),
+//! `Health` when the step collapses.
 
-use crate::components::{
-    Acceleration, Mass, ParticleId, PointMass, Position, SignalSpeed, SmoothingLength,
-};
+use crate::components::{Acceleration, ParticleId, SignalSpeed, SmoothingLength};
 use crate::dim::Vector;
-use crate::resources::{Health, Settings, SimTime, Timings, Unphysical};
+use crate::resources::{Health, SimTime, StepLimit, Timings, Unphysical};
+use crate::scenario::Integrator;
+use crate::table::Gas;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
 pub const NAME: &str = "timestep";
 
 /// Largest stable step of one particle.
-pub fn particle_dt(h: f64, vsig: f64, acc: f64, s: &Settings) -> f64 {
+pub fn particle_dt(h: f64, vsig: f64, acc: f64, integrator: &Integrator) -> f64 {
     let courant = if vsig > 0.0 {
-        s.courant * h / vsig
+        integrator.courant() * h / vsig
     } else {
         f64::INFINITY
     };
     let accel = if acc > 0.0 {
-        s.acceleration_factor * (h / acc).sqrt()
+        integrator.acceleration() * (h / acc).sqrt()
     } else {
         f64::INFINITY
     };
     courant.min(accel)
 }
 
-type Gas<'a, V> = (
+type Row<'a, V> = (
     &'a ParticleId,
     &'a SmoothingLength,
     &'a SignalSpeed,
     &'a Acceleration<V>,
-    &'a Position<V>,
 );
 
 pub fn timestep<V: Vector>(
-    query: Query<Gas<V>>,
-    bodies: Query<(&PointMass, &Position<V>, &Mass, &Acceleration<V>)>,
-    settings: Res<Settings>,
+    gas: Query<Row<V>, Gas>,
+    integrator: Res<Integrator>,
+    mut limit: ResMut<StepLimit>,
     mut time: ResMut<SimTime>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let (mut dt, mut limiting) = (f64::INFINITY, 0);
-    let pulls: Vec<(V, f64, f64)> = bodies
-        .iter()
-        .map(|(b, x, m, a)| {
-            if b.live {
-                let ab = a.0.norm2().sqrt();
-                if ab > 0.0 {
-                    dt = dt.min(settings.acceleration_factor * (b.softening / ab).sqrt());
-                }
-            }
-            (x.0, settings.g * m.0, b.softening)
-        })
-        .collect();
-    for (id, h, vsig, a, x) in query.iter() {
-        let mut dti = particle_dt(h.0, vsig.0, a.0.norm2().sqrt(), &settings);
-        for &(xb, gm, eps) in &pulls {
-            let r = (x.0 - xb).norm2().sqrt().max(eps);
-            dti = dti.min(settings.acceleration_factor * (r * r * r / gm).sqrt());
-        }
+    let (mut dt, mut limiting) = (limit.dt, limit.particle);
+    for (id, h, vsig, a) in gas.iter() {
+        let dti = particle_dt(h.0, vsig.0, a.0.norm2().sqrt(), &integrator);
         if dti < dt {
             dt = dti;
             limiting = id.0;
         }
     }
-    if dt < settings.min_dt || dt.is_nan() {
+    *limit = StepLimit::default();
+    let min_dt = integrator.min_dt();
+    if dt < min_dt || dt.is_nan() {
         health.fail(Unphysical {
             system: NAME,
             particle: limiting,
             time: time.t,
-            what: format!("time step {dt:e} below min_dt {:e}", settings.min_dt),
+            what: format!("time step {dt:e} below min_dt {min_dt:e}"),
             limit: false,
         });
     }
@@ -104,15 +85,76 @@ pub fn timestep<V: Vector>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dim::DVec1;
+    use crate::systems::testing::{lattice_1d, world_with};
 
     #[test]
     fn courant_and_acceleration_limits() {
-        let s = Settings::default();
+        let s = Integrator::default();
         assert_eq!(particle_dt(0.1, 2.0, 0.0, &s), 0.3 * 0.1 / 2.0);
         assert_eq!(
             particle_dt(0.1, 0.0, 1000.0, &s),
             0.25 * (0.1f64 / 1000.0).sqrt()
         );
         assert_eq!(particle_dt(0.1, 0.0, 0.0, &s), f64::INFINITY);
+    }
+
+    fn step_of(vsig: f64, limit: StepLimit, next_stop: f64) -> SimTime {
+        let init = lattice_1d(4, 0.1, 1.0, 1.0);
+        let mut world = world_with(&init, crate::domain::Domain::<DVec1>::open());
+        for (k, mut s) in world
+            .query::<&mut SignalSpeed>()
+            .iter_mut(&mut world)
+            .enumerate()
+        {
+            s.0 = vsig * (1.0 + k as f64);
+        }
+        world.insert_resource(limit);
+        world.resource_mut::<SimTime>().next_stop = next_stop;
+        let mut schedule = Schedule::default();
+        schedule.add_systems(timestep::<DVec1>);
+        schedule.run(&mut world);
+        assert_eq!(world.resource::<StepLimit>().dt, f64::INFINITY);
+        world.resource::<SimTime>().clone()
+    }
+
+    #[test]
+    fn fastest_particle_or_a_plugin_limit_sets_the_step() {
+        // The fastest of the four has v_sig = 4: dt = 0.3 * 0.12 / 4.
+        let t = step_of(1.0, StepLimit::default(), 1.0);
+        assert!((t.stable_dt - 0.009).abs() < 1e-15);
+        assert_eq!((t.limiting, t.dt, t.lands), (3, t.stable_dt, false));
+        let t = step_of(
+            1.0,
+            StepLimit {
+                dt: 0.001,
+                particle: 77,
+            },
+            1.0,
+        );
+        assert_eq!((t.stable_dt, t.limiting), (0.001, 77));
+    }
+
+    #[test]
+    fn steps_land_on_the_next_stop_without_slivers() {
+        let t = step_of(1.0, StepLimit::default(), 0.005);
+        assert_eq!((t.dt, t.lands), (0.005, true));
+        let t = step_of(1.0, StepLimit::default(), 0.012);
+        assert_eq!((t.dt, t.lands), (0.006, false));
+    }
+
+    #[test]
+    fn a_collapsing_step_is_reported() {
+        let init = lattice_1d(2, 0.1, 1.0, 1.0);
+        let mut world = world_with(&init, crate::domain::Domain::<DVec1>::open());
+        world.insert_resource(StepLimit {
+            dt: 1e-20,
+            particle: 5,
+        });
+        let mut schedule = Schedule::default();
+        schedule.add_systems(timestep::<DVec1>);
+        schedule.run(&mut world);
+        let failure = world.resource::<Health>().0.clone().expect("collapsed");
+        assert_eq!((failure.system, failure.particle), (NAME, 5));
     }
 }

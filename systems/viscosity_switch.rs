@@ -2,19 +2,20 @@
 //! velocity derivatives the density pass computed (the curl vanishes identically in 1D).
 //! Runs only when the scenario asks for the switch; otherwise `f_i = 1`.
 //!
-//! Reads: `Particles` (`div_v, curl_v, c, h`). Writes: `Particles` (`f`), `SwitchFactor`.
+//! Reads: `VelocityDivergence, VelocityCurl, SoundSpeed, SmoothingLength`.
+//! Writes: `SwitchFactor`.
 
-use crate::components::SwitchFactor;
-use crate::dim::Vector;
-use crate::pairs::par_map;
-use crate::particles::Particles;
+use crate::components::*;
+use crate::pairs::par_fill;
 use crate::resources::Timings;
+use crate::table::{Gas, one_table, raw};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
 pub const NAME: &str = "viscosity_switch";
 
 /// The Balsara factor of one particle.
+#[inline(always)]
 pub fn balsara(div_v: f64, curl_v: f64, c: f64, h: f64) -> f64 {
     let denom = div_v.abs() + curl_v + 1e-4 * c / h;
     if denom > 0.0 {
@@ -24,19 +25,22 @@ pub fn balsara(div_v: f64, curl_v: f64, c: f64, h: f64) -> f64 {
     }
 }
 
-pub fn viscosity_switch<V: Vector>(
-    mut query: Query<(Entity, &mut SwitchFactor)>,
-    mut particles: ResMut<Particles<V>>,
-    mut timings: ResMut<Timings>,
-) {
+type Row<'a> = (
+    &'a VelocityDivergence,
+    &'a VelocityCurl,
+    &'a SoundSpeed,
+    &'a SmoothingLength,
+    &'a mut SwitchFactor,
+);
+
+pub fn viscosity_switch(mut gas: Query<Row, Gas>, mut timings: ResMut<Timings>) {
     let start = Instant::now();
-    let p = &*particles;
-    let f = par_map(p.len(), |i| {
-        balsara(p.div_v[i], p.curl_v[i], p.c[i], p.h[i])
-    });
-    particles.f = f;
-    let p = &*particles;
-    p.for_each_row(query.iter_mut(), |slot, mut s| s.0 = p.f[slot]);
+    if let Some((div, curl, c, h, f)) = one_table(gas.contiguous_iter_mut()) {
+        let (div, curl, c, h) = (values(div), values(curl), values(c), values(h));
+        par_fill(values_mut(raw(f)), |i, f| {
+            *f = balsara(div[i], curl[i], c[i], h[i])
+        });
+    }
     timings.record(NAME, start);
 }
 
@@ -44,7 +48,8 @@ pub fn viscosity_switch<V: Vector>(
 mod tests {
     use super::*;
     use crate::domain::{AxisBoundary, Domain};
-    use crate::systems::testing::{lattice_2d, world_with};
+    use crate::kernel::CubicSpline;
+    use crate::systems::testing::{Table, lattice_2d, world_with};
     use crate::systems::{
         density::density, eos::eos, neighbours::neighbours, tree_rebuild::tree_rebuild,
     };
@@ -59,15 +64,15 @@ mod tests {
         schedule.add_systems(
             (
                 tree_rebuild::<DVec2>,
-                neighbours::<DVec2>,
-                density::<DVec2>,
-                eos::<DVec2>,
-                viscosity_switch::<DVec2>,
+                neighbours::<DVec2, CubicSpline>,
+                density::<DVec2, CubicSpline>,
+                eos,
+                viscosity_switch,
             )
                 .chain(),
         );
         schedule.run(&mut world);
-        let p = world.resource::<Particles<DVec2>>();
+        let p = Table::<DVec2>::of(&mut world);
         let centre = (0..p.len())
             .min_by(|&a, &b| {
                 let da = (p.x[a] - DVec2::splat(0.5)).length();

@@ -4,12 +4,14 @@ mod common;
 
 use bevy_ecs::prelude::*;
 use glam::DVec2;
-use nebula::components::{EnergyRate, InternalEnergy};
+use nebula::components::{Column, EnergyRate, InternalEnergy, ParticleId};
 use nebula::dim::DVec1;
-use nebula::plugin::Plugin;
-use nebula::resources::Timings;
+use nebula::io::fields::{FieldInfo, FieldValues, OutputField, OutputFields, scalars};
+use nebula::plugins::{Plugin, Schedules};
+use nebula::resources::{SimTime, StepLimit, Timings};
 use nebula::run::{RunError, Simulation, run_scenario};
-use nebula::schedule::Phase;
+use nebula::sets::{Phase, StepPhase};
+use nebula::table::{Gas, ParticleColumns};
 use std::path::Path;
 use std::time::Instant;
 
@@ -46,7 +48,7 @@ fn run_wave(threads: usize, out: &Path) -> nebula::run::Report {
         .build()
         .unwrap();
     pool.install(|| {
-        let mut sim = Simulation::<DVec2>::new(parse(WAVE_2D, &[]), &[]).unwrap();
+        let mut sim = Simulation::<DVec2>::new(parse(WAVE_2D, &[]), Vec::new()).unwrap();
         perturb(&mut sim);
         sim.run(&quiet(Some(out.to_path_buf()))).unwrap()
     })
@@ -115,70 +117,123 @@ fn run_conditions_skip_what_the_scene_does_not_use() {
     assert_eq!(calls("viscosity_switch"), 2 * r.steps + 1);
 }
 
-/// A test plug-in: optically thin cooling `du/dt -= u / tau` in the `Sources` set.
-struct Cooling {
-    tau: f64,
+/// A plug-in written outside the crate, using every hook: constant heating `du/dt += q` (a
+/// rate in `Phase::Sources`), a step limit, its own per-particle column (the heat received,
+/// accumulated in `StepPhase::Sources`) and a snapshot field of it.
+struct Heating {
+    q: f64,
+    max_dt: f64,
 }
 
-#[derive(Resource)]
-struct CoolingTime(f64);
+#[derive(Resource, Clone, Copy)]
+struct HeatingRate(f64, f64);
 
-fn cool(
-    mut q: Query<(&InternalEnergy, &mut EnergyRate)>,
-    tau: Res<CoolingTime>,
-    mut timings: ResMut<Timings>,
-) {
+#[derive(Component, Copy, Clone)]
+#[repr(transparent)]
+struct Heat(f64);
+
+// SAFETY: `repr(transparent)` over `f64`.
+unsafe impl Column for Heat {
+    type Value = f64;
+}
+
+fn heat(mut q: Query<&mut EnergyRate, Gas>, rate: Res<HeatingRate>, mut t: ResMut<Timings>) {
     let start = Instant::now();
-    for (u, mut du) in q.iter_mut() {
-        du.0 -= u.0 / tau.0;
+    for mut du in q.iter_mut() {
+        du.0 += rate.0;
     }
-    timings.record("cooling", start);
+    t.record("heat", start);
 }
 
-impl Plugin<DVec1> for Cooling {
+fn heat_limit(rate: Res<HeatingRate>, mut limit: ResMut<StepLimit>) {
+    limit.lower(rate.1, 99);
+}
+
+fn count_heat(mut q: Query<&mut Heat, Gas>, rate: Res<HeatingRate>, time: Res<SimTime>) {
+    for mut h in q.iter_mut() {
+        h.0 += rate.0 * time.dt;
+    }
+}
+
+impl Plugin<DVec1> for Heating {
     fn name(&self) -> &'static str {
-        "cooling"
+        "heating"
+    }
+
+    fn systems(&self) -> Vec<&'static str> {
+        vec!["heat"]
     }
 
     fn setup(&self, world: &mut World) {
-        world.insert_resource(CoolingTime(self.tau));
+        world.insert_resource(HeatingRate(self.q, self.max_dt));
+        let gas: Vec<Entity> = world.query_filtered::<Entity, Gas>().iter(world).collect();
+        for e in gas {
+            world.entity_mut(e).insert(Heat(0.0));
+        }
+        world.resource_scope(|world, mut columns: Mut<ParticleColumns>| {
+            columns.register::<Heat>(world)
+        });
+        world.resource_mut::<OutputFields>().add(OutputField {
+            info: FieldInfo {
+                name: "Heat",
+                description: "Heat received per unit mass",
+                units: (0.0, 2.0, -2.0),
+            },
+            read: scalars::<Heat>,
+        });
     }
 
-    fn build(&self, derivatives: &mut Schedule) {
-        derivatives.add_systems(cool.in_set(Phase::Sources));
+    fn build(&self, schedules: &mut Schedules) {
+        schedules
+            .derivatives
+            .add_systems(heat.in_set(Phase::Sources));
+        schedules.step.add_systems((
+            heat_limit.in_set(StepPhase::Limit),
+            count_heat.in_set(StepPhase::Sources),
+        ));
     }
 }
 
 #[test]
-fn a_plugin_adds_its_system_to_the_derivatives() {
-    // Uniform gas at rest: hydrodynamics does nothing, so only the cooling acts.
+fn a_plugin_from_outside_uses_every_hook() {
+    // Uniform gas at rest: hydrodynamics does nothing, so only the heating acts, and RK2 is
+    // exact for a constant rate.
     let uniform = r#"Scenario(
-        name: "cooling", dimension: 1, end_time: 0.1,
+        name: "heating", dimension: 1, end_time: 0.1,
         regions: [(shape: Box(min: [0.0], max: [1.0]), spacing: 0.01,
                    state: (density: 1.0, velocity: [0.0], pressure: 0.4))],
         boundaries: (x: Periodic(min: 0.0, max: 1.0)),
     )"#;
-    let plugins: Vec<Box<dyn Plugin<DVec1>>> = vec![Box::new(Cooling { tau: 0.05 })];
-    let mut sim = Simulation::<DVec1>::new(parse(uniform, &[]), &plugins).unwrap();
+    let plugins: Vec<Box<dyn Plugin<DVec1>>> = vec![Box::new(Heating {
+        q: 3.0,
+        max_dt: 1e-3,
+    })];
+    let mut sim = Simulation::<DVec1>::new(parse(uniform, &[]), plugins).unwrap();
+    assert_eq!(sim.plugins, vec!["heating"]);
     let r = sim.run(&quiet(None)).unwrap();
-    let cooling = r.systems.iter().find(|s| s.name == "cooling").unwrap();
-    assert_eq!(cooling.calls, 2 * r.steps + 1);
-    // u0 = p / ((gamma - 1) rho) = 1 decays as exp(-t / tau). Each RK2 step multiplies u by
-    // 1 - x + x^2/2 > exp(-x), x = dt / tau <= 0.12 here, so the result lies a little above
-    // the exact value, by about (t / tau) x^2 / 6 relative.
-    let u: Vec<f64> = sim
+    let heat = r.systems.iter().find(|s| s.name == "heat").unwrap();
+    assert_eq!(heat.calls, 2 * r.steps + 1);
+    assert!(
+        r.steps >= 100,
+        "the plug-in's limit holds: {} steps",
+        r.steps
+    );
+    // u0 = p / ((gamma - 1) rho) = 1, heated at 3 for 0.1.
+    for (u, id) in sim
         .world
-        .query::<&InternalEnergy>()
+        .query::<(&InternalEnergy, &ParticleId)>()
         .iter(&sim.world)
-        .map(|u| u.0)
-        .collect();
-    let exact = (-0.1f64 / 0.05).exp();
-    for ui in u {
-        assert!(
-            ui > exact && ui - exact < 5e-3 * exact,
-            "u = {ui}, exact {exact}"
-        );
+    {
+        assert!((u.0 - 1.3).abs() < 1e-12, "particle {}: u = {}", id.0, u.0);
     }
+    let extras = sim.extras();
+    let (info, values) = &extras.fields[0];
+    assert_eq!(info.name, "Heat");
+    let FieldValues::Scalars(v) = values else {
+        panic!("a scalar field")
+    };
+    assert_eq!(v.len(), 100);
+    assert!(v.iter().all(|h| (h - 0.3).abs() < 1e-12), "{:?}", &v[..3]);
 }
 
 #[test]
@@ -189,7 +244,7 @@ fn walls_hold_a_uniform_gas_at_rest() {
                    state: (density: 1.0, velocity: [0.0, 0.0], pressure: 1.0))],
         boundaries: (x: Wall(min: Some(0.0), max: Some(1.0)), y: Periodic(min: 0.0, max: 0.5)),
     )"#;
-    let mut sim = Simulation::<DVec2>::new(parse(boxed, &[]), &[]).unwrap();
+    let mut sim = Simulation::<DVec2>::new(parse(boxed, &[]), Vec::new()).unwrap();
     sim.run(&quiet(None)).unwrap();
     let rows = sim.rows();
     let vmax = rows.iter().map(|r| r.v.length()).fold(0.0, f64::max);

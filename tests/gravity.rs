@@ -5,6 +5,7 @@ mod common;
 
 use glam::DVec2;
 use nebula::components::{Acceleration, Mass, PointMass, Position, Velocity};
+use nebula::io::fields::FieldValues;
 use nebula::run::{Simulation, run_scenario};
 
 use common::{parse, quiet};
@@ -80,7 +81,7 @@ const ORBIT: &str = r#"Scenario(
 
 #[test]
 fn a_test_particle_orbits_a_fixed_point_mass() {
-    let mut sim = Simulation::<DVec2>::new(parse(ORBIT, &[]), &[]).unwrap();
+    let mut sim = Simulation::<DVec2>::new(parse(ORBIT, &[]), Vec::new()).unwrap();
     let period = 2.0 * std::f64::consts::PI;
     sim.scenario.end_time = period;
     let report = sim.run(&quiet(None)).unwrap();
@@ -111,7 +112,7 @@ fn a_live_point_mass_and_the_gas_exchange_momentum_exactly() {
         "gravity: Some((self_gravity: false, point_masses: [(mass: 3.0, position: [0.1, 0.0],
             velocity: [0.0, 0.5], softening: 0.05, live: true)])),",
     );
-    let mut sim = Simulation::<DVec2>::new(parse(&text, &[]), &[]).unwrap();
+    let mut sim = Simulation::<DVec2>::new(parse(&text, &[]), Vec::new()).unwrap();
     let report = sim.run(&quiet(None)).unwrap();
     assert!(report.drift.momentum < 1e-13, "{:e}", report.drift.momentum);
     assert!(report.drift.energy < 1e-3, "{:e}", report.drift.energy);
@@ -171,7 +172,7 @@ fn a_sink_takes_the_collapsing_peak_and_the_run_goes_on() {
             "outputs.snapshots=false",
         ],
     );
-    let mut sim = Simulation::<DVec2>::new(scenario, &[]).unwrap();
+    let mut sim = Simulation::<DVec2>::new(scenario, Vec::new()).unwrap();
     let gas_mass: f64 = sim.rows().iter().map(|r| r.m).sum();
     let report = sim.run(&quiet(None)).unwrap();
     assert!(report.failure.is_none());
@@ -204,10 +205,22 @@ fn hdf5_snapshots_hold_the_gravity_fields_and_the_point_masses() {
         "gravity: Some((point_masses: [(mass: 1.0, position: [0.0, 0.0], softening: 0.05)])),",
     );
     let text = text.replace("outputs: (snapshots: false)", "outputs: (format: Both)");
-    let mut sim = Simulation::<DVec2>::new(parse(&text, &[]), &[]).unwrap();
+    let mut sim = Simulation::<DVec2>::new(parse(&text, &[]), Vec::new()).unwrap();
     let report = sim.run(&quiet(Some(out.clone()))).unwrap();
     let extras = sim.extras();
-    let gravity = extras.gravity.expect("gravity is on");
+    let field = |name: &str| {
+        extras
+            .fields
+            .iter()
+            .find(|(info, _)| info.name == name)
+            .map(|(_, v)| v.clone())
+            .expect("gravity is on")
+    };
+    let (FieldValues::Scalars(potentials), FieldValues::Vectors(accelerations)) =
+        (field("Potentials"), field("GravitationalAccelerations"))
+    else {
+        panic!("a scalar potential and a vector acceleration")
+    };
     let rows = sim.rows();
     let hdf5 = report.snapshots.last().unwrap().with_extension("hdf5");
     let file = hdf5_pure::File::open(&hdf5).unwrap();
@@ -222,11 +235,11 @@ fn hdf5_snapshots_hold_the_gravity_fields_and_the_point_masses() {
         .read_f64()
         .unwrap();
     assert_eq!(phi.len(), rows.len());
-    for (k, (g, f)) in gravity.iter().enumerate() {
+    for (k, (g, f)) in accelerations.iter().zip(&potentials).enumerate() {
         assert_eq!(phi[k], *f);
         assert_eq!(
             (acc[3 * k], acc[3 * k + 1], acc[3 * k + 2]),
-            (g.x, g.y, 0.0)
+            (g[0], g[1], g[2])
         );
         assert!(*f < 0.0);
     }

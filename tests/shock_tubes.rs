@@ -62,7 +62,7 @@ fn outputs_follow_the_contract() {
     assert!(
         rows.next()
             .unwrap()
-            .starts_with("t,dt,e_kin,e_int,e_pot,e_acc,e_tot,px,lz")
+            .starts_with("t,dt,e_kin,e_int,e_pot,e_acc,e_rad,e_tot,px,lz")
     );
     let final_row = rows.last().unwrap();
     assert!(final_row.starts_with("0.1,"), "{final_row}");

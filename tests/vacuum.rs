@@ -121,7 +121,8 @@ fn hdf5_snapshots_hold_every_field_in_swift_layout() {
         );
         assert_eq!(rho[k], row.rho);
         // SWIFT's convention: the kernel reaches gamma_K times SmoothingLengths, i.e. 2h.
-        assert!((h[k] * nebula::io::hdf5::kernel_gamma(2) - 2.0 * row.h).abs() < 1e-12 * row.h);
+        let gamma = nebula::kernel::KernelKind::CubicSpline.gamma(2);
+        assert!((h[k] * gamma - 2.0 * row.h).abs() < 1e-12 * row.h);
     }
     for name in ["Velocities", "Masses", "InternalEnergies", "Pressures"] {
         let ds = file.dataset(&format!("PartType0/{name}")).unwrap();

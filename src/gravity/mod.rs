@@ -61,8 +61,8 @@ impl Softening {
     }
 }
 
-/// Everything the walk needs besides the particles.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Everything the walk needs besides the particles: the self-gravity plug-in's settings.
+#[derive(bevy_ecs::prelude::Resource, Clone, Copy, Debug, PartialEq)]
 pub struct Params {
     pub g: f64,
     pub opening: Opening,

@@ -72,12 +72,12 @@ pub fn softened_pair(r: f64, h_i: f64, h_j: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kernel::w;
+    use crate::kernel::CubicSpline;
     use approx::assert_relative_eq;
 
     /// The 3D M4 kernel with support 2h: `W = w(q) / (pi h^3)`.
     fn kernel_3d(r: f64, h: f64) -> f64 {
-        w(r / h) / (std::f64::consts::PI * h * h * h)
+        CubicSpline::w(r / h) / (std::f64::consts::PI * h * h * h)
     }
 
     #[test]

@@ -1,13 +1,13 @@
 //! Conserved quantities of the whole system, logged every step to `diagnostics.csv` with
-//! columns `t,dt,e_kin,e_int,e_pot,e_acc,e_tot,px[,py,pz],lz,step,rho_min,rho_max`, where
-//! `e_acc` is the energy accreted gas carried into point masses (so `e_tot` stays conserved).
-//! Sums run in a fixed order (the world's table order, or snapshot rows by id), so the log is
-//! deterministic.
+//! columns `t,dt,e_kin,e_int,e_pot,e_acc,e_rad,e_tot,px[,py,pz],lz,step,rho_min,rho_max`,
+//! where `e_acc` is the energy accreted gas carried into point masses and `e_rad` the energy
+//! radiated by source terms (cooling), so `e_tot` stays conserved. Sums run in a fixed order
+//! (the table's tree order, or snapshot rows by id), so the log is deterministic.
 
 use super::snapshot::Row;
 use crate::components::{Density, InternalEnergy, Mass, PointMass, Position, Velocity};
 use crate::dim::Vector;
-use crate::resources::PotentialEnergy;
+use crate::resources::{EnergyLedger, PotentialEnergy};
 use bevy_ecs::prelude::World;
 use std::fmt::Write;
 
@@ -23,6 +23,8 @@ pub struct Totals<V: Vector> {
     /// Energy removed with accreted gas: its internal energy, its kinetic energy relative to
     /// the body and its potential energy in the body's field.
     pub e_acc: f64,
+    /// Energy radiated away by source terms.
+    pub e_rad: f64,
     pub momentum: V,
     /// Sum of `m |v|`, the scale against which momentum drift is measured.
     pub momentum_scale: f64,
@@ -66,6 +68,9 @@ impl<V: Vector> Totals<V> {
         if let Some(log) = world.get_resource::<crate::systems::sinks::SinkLog>() {
             tot.e_acc = log.accreted_energy;
         }
+        if let Some(ledger) = world.get_resource::<EnergyLedger>() {
+            tot.e_rad = ledger.radiated;
+        }
         tot
     }
 
@@ -95,6 +100,7 @@ impl<V: Vector> Totals<V> {
             e_int: 0.0,
             e_pot: 0.0,
             e_acc: 0.0,
+            e_rad: 0.0,
             momentum: V::ZERO,
             momentum_scale: 0.0,
             lz: 0.0,
@@ -112,11 +118,11 @@ impl<V: Vector> Totals<V> {
     }
 
     pub fn e_tot(&self) -> f64 {
-        self.e_kin + self.e_int + self.e_pot + self.e_acc
+        self.e_kin + self.e_int + self.e_pot + self.e_acc + self.e_rad
     }
 
     pub fn header() -> String {
-        let mut h = String::from("t,dt,e_kin,e_int,e_pot,e_acc,e_tot");
+        let mut h = String::from("t,dt,e_kin,e_int,e_pot,e_acc,e_rad,e_tot");
         for a in ["px", "py", "pz"].iter().take(V::D) {
             h.push(',');
             h.push_str(a);
@@ -127,13 +133,14 @@ impl<V: Vector> Totals<V> {
 
     pub fn csv_row(&self) -> String {
         let mut s = format!(
-            "{:?},{:?},{:?},{:?},{:?},{:?},{:?}",
+            "{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?}",
             self.t,
             self.dt,
             self.e_kin,
             self.e_int,
             self.e_pot,
             self.e_acc,
+            self.e_rad,
             self.e_tot()
         );
         for a in 0..V::D {
@@ -215,11 +222,11 @@ mod tests {
         assert_eq!((t.rho_min, t.rho_max), (1.0, 4.0));
         assert_eq!(
             Totals::<DVec2>::header(),
-            "t,dt,e_kin,e_int,e_pot,e_acc,e_tot,px,py,lz,step,rho_min,rho_max"
+            "t,dt,e_kin,e_int,e_pot,e_acc,e_rad,e_tot,px,py,lz,step,rho_min,rho_max"
         );
         assert_eq!(
             t.csv_row(),
-            "0.5,0.01,4.5,7.0,0.0,0.0,11.5,0.0,3.0,5.0,3,1.0,4.0"
+            "0.5,0.01,4.5,7.0,0.0,0.0,0.0,11.5,0.0,3.0,5.0,3,1.0,4.0"
         );
     }
 }

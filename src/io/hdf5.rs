@@ -12,46 +12,19 @@
 //! and sinks) go to `/PartType3` (SWIFT's sinks) with `Coordinates`, `Velocities`, `Masses`,
 //! `ParticleIDs`. Every dataset carries SWIFT's unit attributes.
 //!
-//! **Smoothing lengths.** nebula's `h` has kernel support `2h`. SWIFT writes
-//! `H / gamma_K` instead, `H` the support and `gamma_K` the kernel's ratio of support to
-//! standard deviation (1.732051, 1.778002, 1.825742 for the cubic spline in 1, 2, 3D), and
-//! swiftsimio's projections assume that. So `SmoothingLengths = 2 h / gamma_K`: the kernel of a
-//! SWIFT-aware tool then reaches exactly nebula's support. The CSV snapshots keep nebula's `h`.
-//! The dataset's attributes say so (`Kernel support in units of this quantity`).
+//! **Smoothing lengths.** nebula's `h` has kernel support `s_K h` ([`crate::kernel`]). SWIFT
+//! writes `H / gamma_K` instead, `H` the support and `gamma_K` the kernel's ratio of support to
+//! twice its standard deviation (1.732051, 1.778002, 1.825742 for the cubic spline in 1, 2, 3D),
+//! and swiftsimio's projections assume that. So `SmoothingLengths = s_K h / gamma_K`: the
+//! kernel of a SWIFT-aware tool then reaches exactly nebula's support. The CSV snapshots keep
+//! nebula's `h`. The dataset's attributes say so (`Kernel support in units of this quantity`),
+//! and `/HydroScheme` names the kernel used.
 
+use super::fields::{FieldInfo as Field, FieldValues};
 use super::snapshot::{Extras, Row};
 use crate::dim::Vector;
 use crate::scenario::Scenario;
 use hdf5_pure::{AttrValue, FileBuilder};
-
-/// `gamma_K = H / h_SWIFT` of the cubic spline (SWIFT, Dehnen & Aly 2012).
-pub fn kernel_gamma(d: usize) -> f64 {
-    match d {
-        1 => 1.732051,
-        2 => 1.778002,
-        _ => 1.825742,
-    }
-}
-
-/// SWIFT's unit exponents of a field: `(U_M, U_L, U_t)`.
-struct Field {
-    name: &'static str,
-    description: &'static str,
-    units: (f64, f64, f64),
-}
-
-const GRAVITY_FIELDS: [Field; 2] = [
-    Field {
-        name: "Potentials",
-        description: "Specific gravitational potentials of the particles",
-        units: (0.0, 2.0, -2.0),
-    },
-    Field {
-        name: "GravitationalAccelerations",
-        description: "Gravitational accelerations of the particles (self-gravity and point masses)",
-        units: (0.0, 1.0, -2.0),
-    },
-];
 
 const BODY_FIELDS: [&str; 4] = ["Coordinates", "Velocities", "Masses", "ParticleIDs"];
 
@@ -186,17 +159,17 @@ pub fn to_hdf5<V: Vector>(
     file.add_group(cosmo.finish());
 
     let mut hydro = file.create_group("HydroScheme");
-    hydro.set_attr(
-        "Scheme",
-        AttrValue::String("nebula grad-h SPH with Monaghan viscosity".into()),
-    );
-    hydro.set_attr(
-        "Kernel function",
-        AttrValue::String("Cubic spline (M4)".into()),
-    );
+    let kernel = scenario.hydro.kernel;
+    let scheme = if scenario.hydro.grad_h {
+        "nebula SPH with grad-h terms and Monaghan viscosity"
+    } else {
+        "nebula SPH, kernel-averaged pressure force (the paper's) and Monaghan viscosity"
+    };
+    hydro.set_attr("Scheme", AttrValue::String(scheme.into()));
+    hydro.set_attr("Kernel function", AttrValue::String(kernel.name().into()));
     hydro.set_attr("Adiabatic index", AttrValue::F64Array(vec![scenario.gamma]));
     hydro.set_attr("Kernel eta", AttrValue::F64Array(vec![scenario.hydro.eta]));
-    hydro.set_attr("Kernel gamma", AttrValue::F64Array(vec![kernel_gamma(d)]));
+    hydro.set_attr("Kernel gamma", AttrValue::F64Array(vec![kernel.gamma(d)]));
     hydro.set_attr("Dimension", AttrValue::I32Array(vec![d as i32]));
     file.add_group(hydro.finish());
 
@@ -219,7 +192,7 @@ pub fn to_hdf5<V: Vector>(
         )
     };
     let mut gas = file.create_group("PartType0");
-    let h_scale = 2.0 / kernel_gamma(d);
+    let h_scale = kernel.support(d) / kernel.gamma(d);
     for field in &FIELDS {
         let column = match field.name {
             "Coordinates" => vec3(&mut rows.iter().map(|r| r.x)),
@@ -231,17 +204,14 @@ pub fn to_hdf5<V: Vector>(
             "Pressures" => Column::Scalars(rows.iter().map(|r| r.p).collect()),
             _ => Column::Ids(rows.iter().map(|r| r.id).collect()),
         };
-        add_dataset(&mut gas, field, column, d);
+        add_dataset(&mut gas, field, column, kernel.gamma(d));
     }
-    if let Some(g) = &extras.gravity {
-        for field in &GRAVITY_FIELDS {
-            let column = if field.name == "Potentials" {
-                Column::Scalars(g.iter().map(|r| r.1).collect())
-            } else {
-                vec3(&mut g.iter().map(|r| r.0))
-            };
-            add_dataset(&mut gas, field, column, d);
-        }
+    for (field, values) in &extras.fields {
+        let column = match values {
+            FieldValues::Scalars(v) => Column::Scalars(v.clone()),
+            FieldValues::Vectors(v) => Column::Vectors(v.iter().flatten().copied().collect()),
+        };
+        add_dataset(&mut gas, field, column, kernel.gamma(d));
     }
     file.add_group(gas.finish());
     if !extras.bodies.is_empty() {
@@ -254,7 +224,7 @@ pub fn to_hdf5<V: Vector>(
                 "Masses" => Column::Scalars(b.iter().map(|r| r.m).collect()),
                 _ => Column::Ids(b.iter().map(|r| r.id).collect()),
             };
-            add_dataset(&mut sinks, field, column, d);
+            add_dataset(&mut sinks, field, column, kernel.gamma(d));
         }
         file.add_group(sinks.finish());
     }
@@ -269,19 +239,20 @@ enum Column {
     Ids(Vec<u64>),
 }
 
-/// Write `column` as the dataset `field` of `group`, with SWIFT's attributes.
-fn add_dataset(group: &mut hdf5_pure::GroupBuilder, field: &Field, column: Column, d: usize) {
+/// Write `column` as the dataset `field` of `group`, with SWIFT's attributes (`gamma` the
+/// kernel's, for the smoothing lengths).
+fn add_dataset(group: &mut hdf5_pure::GroupBuilder, field: &Field, column: Column, gamma: f64) {
     let ds = group.create_dataset(field.name);
     match column {
         Column::Scalars(v) => ds.with_f64_data(&v),
         Column::Vectors(v) => ds.with_f64_data(&v).with_shape(&[v.len() as u64 / 3, 3]),
         Column::Ids(v) => ds.with_u64_data(&v),
     };
-    swift_attrs(ds, field, d);
+    swift_attrs(ds, field, gamma);
 }
 
 /// SWIFT's unit and description attributes of a dataset.
-fn swift_attrs(ds: &mut hdf5_pure::DatasetBuilder, field: &Field, d: usize) {
+fn swift_attrs(ds: &mut hdf5_pure::DatasetBuilder, field: &Field, gamma: f64) {
     let (um, ul, ut) = field.units;
     for (key, value) in [
         ("U_M exponent", um),
@@ -320,7 +291,7 @@ fn swift_attrs(ds: &mut hdf5_pure::DatasetBuilder, field: &Field, d: usize) {
     if field.name == "SmoothingLengths" {
         ds.set_attr(
             "Kernel support in units of this quantity",
-            AttrValue::F64Array(vec![kernel_gamma(d)]),
+            AttrValue::F64Array(vec![gamma]),
         );
     }
 }

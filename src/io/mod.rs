@@ -2,6 +2,7 @@
 
 pub mod atomic;
 pub mod diagnostics;
+pub mod fields;
 pub mod hdf5;
 pub mod plot;
 pub mod render;

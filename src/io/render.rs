@@ -11,52 +11,21 @@
 
 use super::plot::{draw_png, plane_chart};
 use super::snapshot::Row;
-use crate::kernel::{SUPPORT, kernel_value};
+use crate::kernel::{Kernel, KernelKind};
+use crate::scenario::{Colours, FieldKind, MapSpec};
+use crate::with_kernel;
 use glam::DVec2;
 use plotters::prelude::*;
 use std::path::Path;
 
-/// The quantity a map shows.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
-pub enum FieldKind {
-    #[default]
-    Density,
-    Pressure,
-    InternalEnergy,
-    SpeedX,
-    SpeedY,
-}
-
-impl FieldKind {
-    pub fn parse(s: &str) -> Option<FieldKind> {
-        Some(match s {
-            "rho" | "density" => FieldKind::Density,
-            "p" | "pressure" => FieldKind::Pressure,
-            "u" | "e" | "energy" => FieldKind::InternalEnergy,
-            "vx" => FieldKind::SpeedX,
-            "vy" => FieldKind::SpeedY,
-            _ => return None,
-        })
-    }
-
-    pub fn label(self) -> &'static str {
-        match self {
-            FieldKind::Density => "rho",
-            FieldKind::Pressure => "p",
-            FieldKind::InternalEnergy => "u",
-            FieldKind::SpeedX => "vx",
-            FieldKind::SpeedY => "vy",
-        }
-    }
-
-    fn of(self, r: &Row<DVec2>) -> f64 {
-        match self {
-            FieldKind::Density => r.rho,
-            FieldKind::Pressure => r.p,
-            FieldKind::InternalEnergy => r.u,
-            FieldKind::SpeedX => r.v.x,
-            FieldKind::SpeedY => r.v.y,
-        }
+/// The value of `field` at a particle.
+fn value_of(field: FieldKind, r: &Row<DVec2>) -> f64 {
+    match field {
+        FieldKind::Density => r.rho,
+        FieldKind::Pressure => r.p,
+        FieldKind::InternalEnergy => r.u,
+        FieldKind::SpeedX => r.v.x,
+        FieldKind::SpeedY => r.v.y,
     }
 }
 
@@ -106,9 +75,9 @@ impl Map {
     }
 }
 
-/// Interpolate `field` of the particles onto `nx x ny` pixels over `window`; `periods` are
-/// the periods of x and y (0 where not periodic).
-pub fn interpolate(
+/// Interpolate `field` of the particles onto `nx x ny` pixels over `window` with the kernel
+/// `K`; `periods` are the periods of x and y (0 where not periodic).
+pub fn interpolate<K: Kernel>(
     rows: &[Row<DVec2>],
     field: FieldKind,
     window: [f64; 4],
@@ -123,8 +92,8 @@ pub fn interpolate(
     let normalised = field != FieldKind::Density;
     for r in rows {
         let h = r.h.max(0.5 * dx.max(dy));
-        let reach = SUPPORT * h;
-        let value = field.of(r);
+        let reach = K::support(2) * h;
+        let value = value_of(field, r);
         let volume = r.m / r.rho;
         for sx in image_shifts(r.x.x, reach, x0, x1, periods[0]) {
             for sy in image_shifts(r.x.y, reach, y0, y1, periods[1]) {
@@ -137,7 +106,7 @@ pub fn interpolate(
                     let py = y0 + (iy as f64 + 0.5) * dy;
                     for ix in ix0..ix1 {
                         let px = x0 + (ix as f64 + 0.5) * dx;
-                        let w = kernel_value::<DVec2>((DVec2::new(px, py) - c).length(), 1.0 / h);
+                        let w = K::value::<DVec2>((DVec2::new(px, py) - c).length(), 1.0 / h);
                         if w > 0.0 {
                             let k = iy * nx + ix;
                             if normalised {
@@ -177,16 +146,6 @@ fn image_shifts(x: f64, reach: f64, lo: f64, hi: f64, period: f64) -> Vec<f64> {
         .into_iter()
         .filter(|s| x + s + reach > lo && x + s - reach < hi)
         .collect()
-}
-
-/// Colour scale of a map.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
-pub enum Colours {
-    /// White = high, black = zero (the paper's figures).
-    #[default]
-    Grey,
-    /// A perceptual blue-green-yellow scale.
-    Viridis,
 }
 
 fn colour(scale: Colours, f: f64) -> RGBColor {
@@ -370,121 +329,6 @@ pub fn draw_particles(
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn lattice(n: usize, rho: f64) -> Vec<Row<DVec2>> {
-        let dx = 1.0 / n as f64;
-        let mut rows = Vec::new();
-        for i in 0..n {
-            for j in 0..n {
-                rows.push(Row {
-                    id: rows.len() as u64,
-                    x: DVec2::new((i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx),
-                    v: DVec2::new(1.0, 0.0),
-                    m: rho * dx * dx,
-                    h: 1.2 * dx,
-                    rho,
-                    p: 2.0,
-                    u: 3.0,
-                });
-            }
-        }
-        rows
-    }
-
-    #[test]
-    fn a_uniform_periodic_lattice_maps_to_its_density() {
-        let rows = lattice(40, 2.5);
-        let map = interpolate(
-            &rows,
-            FieldKind::Density,
-            [0.0, 1.0, 0.0, 1.0],
-            64,
-            64,
-            [1.0, 1.0],
-        );
-        for v in &map.values {
-            assert!((v / 2.5 - 1.0).abs() < 5e-3, "{v}");
-        }
-        let p = interpolate(
-            &rows,
-            FieldKind::Pressure,
-            [0.0, 1.0, 0.0, 1.0],
-            32,
-            32,
-            [1.0, 1.0],
-        );
-        assert!(p.values.iter().all(|v| (v - 2.0).abs() < 1e-12));
-        assert_eq!(map.cut_y(0.5).len(), 64);
-        assert_eq!(map.cut_x(0.5).len(), 64);
-    }
-
-    #[test]
-    fn mass_is_kept_on_the_grid() {
-        let rows = lattice(20, 1.0);
-        // Open boundaries, a window wide enough to hold every kernel.
-        let map = interpolate(
-            &rows,
-            FieldKind::Density,
-            [-0.2, 1.2, -0.2, 1.2],
-            140,
-            140,
-            [0.0, 0.0],
-        );
-        let (dx, dy) = map.pixel();
-        let mass: f64 = map.values.iter().sum::<f64>() * dx * dy;
-        assert!((mass - 1.0).abs() < 2e-3, "{mass}");
-    }
-
-    #[test]
-    fn vacuum_is_black_and_dense_is_white() {
-        assert_eq!(colour(Colours::Grey, 0.0), RGBColor(0, 0, 0));
-        assert_eq!(colour(Colours::Grey, 1.0), RGBColor(255, 255, 255));
-        assert_eq!(colour(Colours::Viridis, 1.0), RGBColor(253, 231, 37));
-    }
-}
-
-/// A map the scenario asks for at every snapshot (`outputs.maps`), or the command line.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MapSpec {
-    pub field: FieldKind,
-    /// `y = C1` of the horizontal cut.
-    pub cut_y: Option<f64>,
-    /// `x = C2` of the vertical cut.
-    pub cut_x: Option<f64>,
-    /// Pixels along the longer side.
-    pub pixels: usize,
-    pub colours: Colours,
-    /// Also draw the particles as dots.
-    pub particles: bool,
-    /// `[x0, x1, y0, y1]` of the map (default: the periodic box, else the particles' extent)
-    pub window: Option<[f64; 4]>,
-    /// Window of the particle plot (default: the map's).
-    pub particle_window: Option<[f64; 4]>,
-    /// Top of the colour scale and of the cuts (default: the map's maximum); higher values
-    /// saturate, so every snapshot of a run can share one scale.
-    pub max: Option<f64>,
-}
-
-impl Default for MapSpec {
-    fn default() -> Self {
-        MapSpec {
-            field: FieldKind::Density,
-            cut_y: None,
-            cut_x: None,
-            pixels: 400,
-            colours: Colours::Grey,
-            particles: false,
-            window: None,
-            particle_window: None,
-            max: None,
-        }
-    }
-}
-
 /// The particles' extent, padded by 2%.
 pub fn extent(rows: &[Row<DVec2>]) -> [f64; 4] {
     let mut w = [
@@ -508,10 +352,12 @@ pub fn extent(rows: &[Row<DVec2>]) -> [f64; 4] {
     [w[0] - px, w[1] + px, w[2] - py, w[3] + py]
 }
 
-/// Draw what `spec` asks for into `stem_map.png` (and `stem_particles.png`); returns the files.
+/// Draw what `spec` asks for into `stem_map.png` (and `stem_particles.png`), interpolating with
+/// `kernel`; returns the files.
 #[allow(clippy::too_many_arguments)]
 pub fn render(
     rows: &[Row<DVec2>],
+    kernel: KernelKind,
     spec: &MapSpec,
     default_window: Option<[f64; 4]>,
     periods: [f64; 2],
@@ -539,7 +385,8 @@ pub fn render(
             spec.pixels,
         )
     };
-    let map = interpolate(rows, spec.field, window, nx, ny, periods);
+    let map =
+        with_kernel!(kernel, K => interpolate::<K>(rows, spec.field, window, nx, ny, periods));
     let figure = Figure {
         title: title.to_string(),
         field: spec.field,
@@ -563,166 +410,79 @@ pub fn render(
     Ok(written)
 }
 
-/// `nebula render`: draw a 2D CSV snapshot as a map by SPH interpolation, with cuts.
-#[derive(clap::Args, Debug, Clone)]
-pub struct Request {
-    pub snapshot: std::path::PathBuf,
-    /// rho, p, u, vx or vy.
-    #[arg(long, default_value = "rho")]
-    pub field: String,
-    /// A cut: y=C1 (plotted above the map) or x=C2 (plotted to its right); repeatable.
-    #[arg(long = "cut", value_name = "AXIS=VALUE")]
-    pub cuts: Vec<String>,
-    /// Output PNG (default: the snapshot's name with .png).
-    #[arg(long)]
-    pub out: Option<std::path::PathBuf>,
-    /// Draw the particles as dots instead of the map.
-    #[arg(long)]
-    pub particles: bool,
-    /// x0,x1,y0,y1 (default: the periodic box, else the particles' extent).
-    #[arg(long, value_name = "X0,X1,Y0,Y1")]
-    pub window: Option<String>,
-    /// Pixels along the longer side.
-    #[arg(long, default_value_t = 400)]
-    pub pixels: usize,
-    /// grey (white = dense, black = vacuum) or viridis.
-    #[arg(long, default_value = "grey")]
-    pub colours: String,
-    /// Top of the colour scale (default: the map's maximum); higher values saturate.
-    #[arg(long)]
-    pub max: Option<f64>,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::CubicSpline;
 
-/// Render a CSV snapshot; the run's `scenario.ron` beside `snapshots/`, when present, gives the
-/// periodic box and the exact solution for the cut. Returns the PNG written.
-pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
-    let field = FieldKind::parse(&req.field)
-        .ok_or_else(|| format!("--field {}: expected rho, p, u, vx or vy", req.field))?;
-    let colours = match req.colours.as_str() {
-        "grey" | "gray" => Colours::Grey,
-        "viridis" => Colours::Viridis,
-        other => return Err(format!("--colours {other}: expected grey or viridis")),
-    };
-    if let Some(max) = req.max
-        && !(max.is_finite() && max > 0.0)
-    {
-        return Err(format!("--max {max}: expected a number > 0"));
-    }
-    let mut spec = MapSpec {
-        field,
-        pixels: req.pixels,
-        colours,
-        max: req.max,
-        ..MapSpec::default()
-    };
-    for cut in &req.cuts {
-        let (axis, value) = cut
-            .split_once('=')
-            .ok_or_else(|| format!("--cut {cut}: expected y=VALUE or x=VALUE"))?;
-        let value: f64 = value
-            .parse()
-            .map_err(|_| format!("--cut {cut}: `{value}` is not a number"))?;
-        match axis {
-            "y" => spec.cut_y = Some(value),
-            "x" => spec.cut_x = Some(value),
-            _ => return Err(format!("--cut {cut}: the axis is x or y")),
-        }
-    }
-    if let Some(w) = &req.window {
-        let v: Vec<f64> = w.split(',').filter_map(|s| s.trim().parse().ok()).collect();
-        match v[..] {
-            [x0, x1, y0, y1] if x0 < x1 && y0 < y1 => spec.window = Some([x0, x1, y0, y1]),
-            _ => {
-                return Err(format!(
-                    "--window {w}: expected x0,x1,y0,y1 with x0 < x1, y0 < y1"
-                ));
+    fn lattice(n: usize, rho: f64) -> Vec<Row<DVec2>> {
+        let dx = 1.0 / n as f64;
+        let mut rows = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                rows.push(Row {
+                    id: rows.len() as u64,
+                    x: DVec2::new((i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx),
+                    v: DVec2::new(1.0, 0.0),
+                    m: rho * dx * dx,
+                    h: 1.2 * dx,
+                    rho,
+                    p: 2.0,
+                    u: 3.0,
+                });
             }
         }
+        rows
     }
-    if spec.pixels == 0 || spec.pixels > 8192 {
-        return Err(format!("--pixels {}: expected 1..=8192", spec.pixels));
-    }
-    let rows = super::snapshot::read_csv::<DVec2>(&req.snapshot)?;
-    if rows.is_empty() {
-        return Err(format!("{}: no particles", req.snapshot.display()));
-    }
-    let run_dir = req.snapshot.parent().and_then(|d| d.parent());
-    let scenario = run_dir
-        .map(|d| d.join("scenario.ron"))
-        .filter(|p| p.exists())
-        .and_then(|p| crate::scenario::load(&p, &[]).ok());
-    let mut periods = [0.0; 2];
-    let mut default_window = None;
-    let mut time = None;
-    if let Some(s) = &scenario {
-        use crate::scenario::Boundary;
-        let axes = [s.boundaries.x, s.boundaries.y];
-        for (a, bc) in axes.iter().enumerate() {
-            if let Boundary::Periodic { min, max } = bc {
-                periods[a] = max - min;
-            }
-        }
-        if let [
-            Boundary::Periodic { min: x0, max: x1 },
-            Boundary::Periodic { min: y0, max: y1 },
-        ] = axes
-        {
-            default_window = Some([x0, x1, y0, y1]);
-        }
-        // snap_NNNN is the NNNN-th output: t = 0, then the output times in order.
-        let index = req
-            .snapshot
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .and_then(|s| s.strip_prefix("snap_"))
-            .and_then(|s| s.parse::<usize>().ok());
-        time = index.and_then(|k| {
-            if k == 0 {
-                Some(0.0)
-            } else {
-                s.output_times().get(k - 1).copied()
-            }
-        });
-    }
-    let check = scenario
-        .as_ref()
-        .and_then(|s| crate::verify::Check::of(s).ok().flatten());
-    let exact = match (check, time) {
-        (Some(c), Some(t)) if field == FieldKind::Density => {
-            Some(move |x: f64| c.exact.at(x, t).density)
-        }
-        _ => None,
-    };
-    let out = req
-        .out
-        .clone()
-        .unwrap_or_else(|| req.snapshot.with_extension("png"));
-    let title = format!(
-        "{}{}",
-        req.snapshot
-            .file_name()
-            .map(|n| n.to_string_lossy().to_string())
-            .unwrap_or_default(),
-        time.map(|t| format!(", t = {t}")).unwrap_or_default()
-    );
-    if req.particles {
-        let window = spec
-            .window
-            .or(default_window)
-            .unwrap_or_else(|| extent(&rows));
-        draw_particles(&out, &rows, window, &title)?;
-    } else {
-        let overlay = exact.as_ref().map(|f| f as &dyn Fn(f64) -> f64);
-        render(
+
+    #[test]
+    fn a_uniform_periodic_lattice_maps_to_its_density() {
+        let rows = lattice(40, 2.5);
+        let map = interpolate::<CubicSpline>(
             &rows,
-            &spec,
-            default_window,
-            periods,
-            &title,
-            overlay,
-            &out,
-            &out,
-        )?;
+            FieldKind::Density,
+            [0.0, 1.0, 0.0, 1.0],
+            64,
+            64,
+            [1.0, 1.0],
+        );
+        for v in &map.values {
+            assert!((v / 2.5 - 1.0).abs() < 5e-3, "{v}");
+        }
+        let p = interpolate::<CubicSpline>(
+            &rows,
+            FieldKind::Pressure,
+            [0.0, 1.0, 0.0, 1.0],
+            32,
+            32,
+            [1.0, 1.0],
+        );
+        assert!(p.values.iter().all(|v| (v - 2.0).abs() < 1e-12));
+        assert_eq!(map.cut_y(0.5).len(), 64);
+        assert_eq!(map.cut_x(0.5).len(), 64);
     }
-    Ok(out)
+
+    #[test]
+    fn mass_is_kept_on_the_grid() {
+        let rows = lattice(20, 1.0);
+        // Open boundaries, a window wide enough to hold every kernel.
+        let map = interpolate::<CubicSpline>(
+            &rows,
+            FieldKind::Density,
+            [-0.2, 1.2, -0.2, 1.2],
+            140,
+            140,
+            [0.0, 0.0],
+        );
+        let (dx, dy) = map.pixel();
+        let mass: f64 = map.values.iter().sum::<f64>() * dx * dy;
+        assert!((mass - 1.0).abs() < 2e-3, "{mass}");
+    }
+
+    #[test]
+    fn vacuum_is_black_and_dense_is_white() {
+        assert_eq!(colour(Colours::Grey, 0.0), RGBColor(0, 0, 0));
+        assert_eq!(colour(Colours::Grey, 1.0), RGBColor(255, 255, 255));
+        assert_eq!(colour(Colours::Viridis, 1.0), RGBColor(253, 231, 37));
+    }
 }

@@ -1,10 +1,11 @@
 //! Particle snapshots: one CSV row per particle, sorted by id, header
 //! `id,x[,y,z],vx[,vy,vz],m,h,rho,p,u` (`u` the specific internal energy, `h` the smoothing
-//! length with kernel support `2h`). Numbers are written in the shortest form that reads
+//! length of [`crate::kernel`]). Numbers are written in the shortest form that reads
 //! back to the same `f64`.
 
 use crate::components::*;
 use crate::dim::Vector;
+use crate::io::fields::{FieldInfo, FieldValues, OutputFields};
 use bevy_ecs::prelude::World;
 use std::fmt::Write;
 
@@ -59,22 +60,24 @@ pub struct BodyRow<V: Vector> {
     pub m: f64,
 }
 
-/// What a snapshot holds besides the gas rows: the gravitational acceleration and potential
-/// of each gas particle (in the rows' order) when gravity is on, and the point masses.
+/// What a snapshot holds besides the gas rows: the plug-ins' fields (each in the rows' order)
+/// and the point masses.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Extras<V: Vector> {
-    pub gravity: Option<Vec<(V, f64)>>,
+    pub fields: Vec<(FieldInfo, FieldValues)>,
     pub bodies: Vec<BodyRow<V>>,
 }
 
-/// The [`Extras`] of a world; `gravity` says whether the run has any.
-pub fn extras<V: Vector>(world: &mut World, gravity: bool) -> Extras<V> {
-    let field = gravity.then(|| {
-        let mut q = world.query::<(&ParticleId, &GravityAcceleration<V>, &Potential)>();
-        let mut g: Vec<(u64, V, f64)> = q.iter(world).map(|(id, a, f)| (id.0, a.0, f.0)).collect();
-        g.sort_by_key(|r| r.0);
-        g.into_iter().map(|(_, a, f)| (a, f)).collect()
-    });
+/// The [`Extras`] of a world.
+pub fn extras<V: Vector>(world: &mut World) -> Extras<V> {
+    let registered = world
+        .get_resource::<OutputFields>()
+        .map(|f| f.0.clone())
+        .unwrap_or_default();
+    let fields = registered
+        .iter()
+        .map(|f| (f.info, (f.read)(world)))
+        .collect();
     let mut q = world.query::<(&PointMass, &Position<V>, &Velocity<V>, &Mass)>();
     let mut bodies: Vec<BodyRow<V>> = q
         .iter(world)
@@ -86,10 +89,7 @@ pub fn extras<V: Vector>(world: &mut World, gravity: bool) -> Extras<V> {
         })
         .collect();
     bodies.sort_by_key(|b| b.id);
-    Extras {
-        gravity: field,
-        bodies,
-    }
+    Extras { fields, bodies }
 }
 
 /// The point masses as CSV, header `id,x[,y,z],vx[,vy,vz],m`.

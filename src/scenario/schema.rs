@@ -2,7 +2,11 @@
 //! not given takes the default written here (the paper's values), and the run writes the
 //! resolved scenario, defaults included, into its output folder.
 
+use bevy_ecs::prelude::Resource;
 use serde::{Deserialize, Serialize};
+
+pub use crate::kernel::KernelKind;
+pub use crate::plugins::physics::Physics;
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -31,11 +35,29 @@ pub struct Scenario {
     /// Measurements taken at every snapshot (2D).
     #[serde(default)]
     pub measure: Vec<crate::measure::Measure>,
+    /// Optional physics by plug-in, each at most once (self-gravity, point masses, sinks and
+    /// the collapse guard come from the `gravity` and `collapse` sections).
+    #[serde(default)]
+    pub physics: Vec<Physics>,
+}
+
+/// The equation of state of the gas: ideal, `p = (gamma - 1) rho u`.
+#[derive(Resource, Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+pub struct EquationOfState {
+    pub gamma: f64,
+}
+
+impl Default for EquationOfState {
+    fn default() -> Self {
+        EquationOfState {
+            gamma: default_gamma(),
+        }
+    }
 }
 
 /// Gravity: the tree self-gravity of the gas and/or point masses. Open boundaries only (no
 /// periodic images: there is no Ewald summation); walls' mirror images do not attract.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[derive(Resource, Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Gravity {
     /// `G`.
@@ -84,7 +106,7 @@ pub struct PointMassSpec {
 
 /// What to do when a collapse runs away: stop cleanly (final snapshot, exit status 0) when a
 /// bound is crossed, and/or hand the densest gas to a sink.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Resource, Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Collapse {
     pub max_density: Option<f64>,
@@ -263,7 +285,8 @@ pub enum Boundary {
     },
 }
 
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+/// The SPH scheme: kernel, smoothing lengths, pressure-force form and viscosity.
+#[derive(Resource, Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Hydro {
     pub kernel: KernelKind,
@@ -290,14 +313,8 @@ impl Default for Hydro {
     }
 }
 
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
-pub enum KernelKind {
-    /// The M4 cubic spline, support `2h`.
-    #[default]
-    CubicSpline,
-}
-
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+/// The artificial viscosity ([`crate::hydro::viscosity`]).
+#[derive(Resource, Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Viscosity {
     pub alpha: f64,
@@ -326,7 +343,7 @@ pub enum SwitchKind {
     None,
 }
 
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[derive(Resource, Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub enum Integrator {
     /// Second-order Runge-Kutta (midpoint).
     Rk2 {
@@ -347,6 +364,26 @@ fn default_acceleration() -> f64 {
 }
 fn default_min_dt() -> f64 {
     1e-12
+}
+
+impl Integrator {
+    /// The Courant factor `C_cour`.
+    pub fn courant(&self) -> f64 {
+        let Integrator::Rk2 { courant, .. } = self;
+        *courant
+    }
+
+    /// The acceleration factor `C_acc`.
+    pub fn acceleration(&self) -> f64 {
+        let Integrator::Rk2 { acceleration, .. } = self;
+        *acceleration
+    }
+
+    /// A step below this stops the run as collapsed.
+    pub fn min_dt(&self) -> f64 {
+        let Integrator::Rk2 { min_dt, .. } = self;
+        *min_dt
+    }
 }
 
 impl Default for Integrator {
@@ -374,7 +411,7 @@ pub struct Outputs {
     pub profile_plot: bool,
     /// 2D maps (with cuts, and the particles if asked) drawn at every snapshot into
     /// `maps/map_NNNN.png` and `maps/particles_NNNN.png`.
-    pub maps: Vec<crate::io::render::MapSpec>,
+    pub maps: Vec<MapSpec>,
 }
 
 impl Default for Outputs {
@@ -434,4 +471,87 @@ pub struct Primitive {
     pub density: f64,
     pub velocity: f64,
     pub pressure: f64,
+}
+
+/// A map the scenario asks for at every snapshot (`outputs.maps`), or the command line.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MapSpec {
+    pub field: FieldKind,
+    /// `y = C1` of the horizontal cut.
+    pub cut_y: Option<f64>,
+    /// `x = C2` of the vertical cut.
+    pub cut_x: Option<f64>,
+    /// Pixels along the longer side.
+    pub pixels: usize,
+    pub colours: Colours,
+    /// Also draw the particles as dots.
+    pub particles: bool,
+    /// `[x0, x1, y0, y1]` of the map (default: the periodic box, else the particles' extent)
+    pub window: Option<[f64; 4]>,
+    /// Window of the particle plot (default: the map's).
+    pub particle_window: Option<[f64; 4]>,
+    /// Top of the colour scale and of the cuts (default: the map's maximum); higher values
+    /// saturate, so every snapshot of a run can share one scale.
+    pub max: Option<f64>,
+}
+
+impl Default for MapSpec {
+    fn default() -> Self {
+        MapSpec {
+            field: FieldKind::Density,
+            cut_y: None,
+            cut_x: None,
+            pixels: 400,
+            colours: Colours::Grey,
+            particles: false,
+            window: None,
+            particle_window: None,
+            max: None,
+        }
+    }
+}
+
+/// The quantity a map shows.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum FieldKind {
+    #[default]
+    Density,
+    Pressure,
+    InternalEnergy,
+    SpeedX,
+    SpeedY,
+}
+
+impl FieldKind {
+    pub fn parse(s: &str) -> Option<FieldKind> {
+        Some(match s {
+            "rho" | "density" => FieldKind::Density,
+            "p" | "pressure" => FieldKind::Pressure,
+            "u" | "e" | "energy" => FieldKind::InternalEnergy,
+            "vx" => FieldKind::SpeedX,
+            "vy" => FieldKind::SpeedY,
+            _ => return None,
+        })
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            FieldKind::Density => "rho",
+            FieldKind::Pressure => "p",
+            FieldKind::InternalEnergy => "u",
+            FieldKind::SpeedX => "vx",
+            FieldKind::SpeedY => "vy",
+        }
+    }
+}
+
+/// Colour scale of a map.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Colours {
+    /// White = high, black = zero (the paper's figures).
+    #[default]
+    Grey,
+    /// A perceptual blue-green-yellow scale.
+    Viridis,
 }

@@ -1,0 +1,226 @@
+//! Momentum and energy pair terms.
+//!
+//! With grad-h terms ([`GradH`], the default, as in Gadget-2, Phantom and SWIFT; Springel &
+//! Hernquist 2002):
+//!
+//! `dv_i/dt = - sum_j m_j [ p_i/(Omega_i rho_i^2) grad_i W(r_ij, h_i)
+//!                        + p_j/(Omega_j rho_j^2) grad_i W(r_ij, h_j) + Pi_ij gradbar_ij ]`
+//! `du_i/dt =   sum_j m_j [ p_i/(Omega_i rho_i^2) grad_i W(r_ij, h_i) + Pi_ij/2 gradbar_ij ] . v_ij`
+//!
+//! and without them the paper's equations ([`KernelAverage`]), `Omega = 1` and both pressure
+//! terms on the kernel average `gradbar_ij = (grad_i W(r_ij, h_i) + grad_i W(r_ij, h_j))/2`:
+//!
+//! `dv_i/dt = - sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) gradbar_ij`
+//! `du_i/dt =   sum_j m_j (p_i/rho_i^2 + Pi_ij/2) v_ij . gradbar_ij`.
+//!
+//! The grad-h form is the one derived from the SPH Lagrangian with `h = eta (m/rho)^(1/D)`: its
+//! pressure force is consistent with the summed density, so shock jumps come out right (the
+//! paper's form over-estimates the momentum flux by the kernel's gradient error, about 2% in 1D
+//! at `eta = 1.2`). In both forms the force of `j` on `i` is minus that of `i` on `j`, so total
+//! momentum is conserved to round-off, and each pair's work on `u` matches its work on the
+//! kinetic energy.
+
+use crate::dim::Vector;
+use crate::hydro::viscosity::{Monaghan, ViscositySide};
+use crate::kernel::Kernel;
+use crate::pairs::Pair;
+
+/// Per-particle factors of the force pair terms, computed once per evaluation. Packed in one
+/// record, so a pair reads its neighbour's factors from one place.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct ForceTerms {
+    pub h: f64,
+    pub inv_h: f64,
+    /// `p / (Omega rho^2)` (`Omega = 1` without grad-h).
+    pub pressure: f64,
+    pub c: f64,
+    pub rho: f64,
+    /// Viscosity switch factor.
+    pub f: f64,
+    pub m: f64,
+}
+
+impl ForceTerms {
+    fn viscosity(&self) -> ViscositySide {
+        ViscositySide {
+            h: self.h,
+            c: self.c,
+            rho: self.rho,
+            f: self.f,
+        }
+    }
+}
+
+/// Which kernel gradients the two pressure terms use.
+pub trait PressureForm: Send + Sync + 'static {
+    /// Whether `Omega` divides the pressure factor.
+    const GRAD_H: bool;
+    /// `(w_i, w_j)` from `dW(r, h_i)/dr`, `dW(r, h_j)/dr` and their mean.
+    fn weights(dw_i: f64, dw_j: f64, dw_bar: f64) -> (f64, f64);
+}
+
+/// Each pressure term on its own particle's kernel, with `Omega`.
+pub struct GradH;
+
+impl PressureForm for GradH {
+    const GRAD_H: bool = true;
+    #[inline(always)]
+    fn weights(dw_i: f64, dw_j: f64, _: f64) -> (f64, f64) {
+        (dw_i, dw_j)
+    }
+}
+
+/// The paper's form: both terms on the mean gradient.
+pub struct KernelAverage;
+
+impl PressureForm for KernelAverage {
+    const GRAD_H: bool = false;
+    #[inline(always)]
+    fn weights(_: f64, _: f64, dw_bar: f64) -> (f64, f64) {
+        (dw_bar, dw_bar)
+    }
+}
+
+/// One pair's contribution to particle `i`.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct ForcePair<V: Vector> {
+    /// To `dv_i/dt`.
+    pub acc: V,
+    /// To `du_i/dt`.
+    pub du: f64,
+    /// `mu_ij` of the viscosity (`<= 0`), for the signal speed.
+    pub mu: f64,
+}
+
+/// The pressure and viscous pair term of `j` on `i`; zero for coincident particles.
+#[inline(always)]
+pub fn force_pair<K: Kernel, V: Vector, P: PressureForm>(
+    ti: &ForceTerms,
+    tj: &ForceTerms,
+    pair: &Pair<V>,
+    visc: &Monaghan,
+) -> ForcePair<V> {
+    if pair.r == 0.0 {
+        return ForcePair {
+            acc: V::ZERO,
+            du: 0.0,
+            mu: 0.0,
+        };
+    }
+    let e = pair.dx * (1.0 / pair.r);
+    let dw_i = K::dr::<V>(pair.r, ti.inv_h);
+    let dw_j = K::dr::<V>(pair.r, tj.inv_h);
+    let dw_bar = 0.5 * (dw_i + dw_j);
+    let vr = pair.dv.dot(pair.dx);
+    let (pi, mu) = visc.pair(vr, pair.r, &ti.viscosity(), &tj.viscosity());
+    let (w_i, w_j) = P::weights(dw_i, dw_j, dw_bar);
+    let m = tj.m;
+    ForcePair {
+        acc: -(e * (m * (ti.pressure * w_i + tj.pressure * w_j + pi * dw_bar))),
+        du: m * (ti.pressure * w_i + 0.5 * pi * dw_bar) * pair.dv.dot(e),
+        mu,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::{CubicSpline, QuinticSpline};
+    use approx::assert_relative_eq;
+    use glam::DVec2;
+
+    const VISC: Monaghan = Monaghan {
+        alpha: 1.0,
+        beta: 2.0,
+        epsilon: 0.01,
+    };
+
+    fn terms(h: f64, p: f64, rho: f64, m: f64) -> ForceTerms {
+        ForceTerms {
+            h,
+            inv_h: 1.0 / h,
+            pressure: p / (rho * rho),
+            c: 1.3,
+            rho,
+            f: 0.7,
+            m,
+        }
+    }
+
+    fn both<P: PressureForm>(
+        ti: &ForceTerms,
+        tj: &ForceTerms,
+        x: DVec2,
+        v: DVec2,
+    ) -> (ForcePair<DVec2>, ForcePair<DVec2>) {
+        let pair = |dx: DVec2, dv: DVec2| Pair {
+            j: 0,
+            dx,
+            r: dx.length(),
+            dv,
+        };
+        (
+            force_pair::<CubicSpline, DVec2, P>(ti, tj, &pair(x, v), &VISC),
+            force_pair::<CubicSpline, DVec2, P>(tj, ti, &pair(-x, -v), &VISC),
+        )
+    }
+
+    fn check_exchange<P: PressureForm>() {
+        let ti = terms(0.1, 2.0, 1.0, 0.01);
+        let tj = terms(0.13, 0.5, 1.5, 0.02);
+        let (x, v) = (DVec2::new(0.08, -0.05), DVec2::new(-0.7, 0.3));
+        let (a, b) = both::<P>(&ti, &tj, x, v);
+        // Momentum: m_i a_i = -m_j a_j.
+        let net = a.acc * ti.m + b.acc * tj.m;
+        assert!(net.length() < 1e-15 * (a.acc * ti.m).length(), "{net:?}");
+        // Energy: the pair's work on u equals minus its work on the kinetic energy.
+        let thermal = ti.m * a.du + tj.m * b.du;
+        assert_relative_eq!(thermal, -(ti.m * a.acc.dot(v)), max_relative = 1e-12);
+        assert_eq!(a.mu, b.mu);
+        assert!(a.mu < 0.0);
+    }
+
+    #[test]
+    fn pair_forces_are_antisymmetric_and_conserve_energy() {
+        check_exchange::<GradH>();
+        check_exchange::<KernelAverage>();
+    }
+
+    #[test]
+    fn pressure_alone_pushes_apart_with_the_known_value() {
+        // At rest: no viscosity, p_i/rho_i^2 = 2, p_j/rho_j^2 = 0.5 on the same h.
+        let ti = terms(0.1, 2.0, 1.0, 1.0);
+        let tj = terms(0.1, 0.5, 1.0, 1.0);
+        let dx = DVec2::new(0.1, 0.0);
+        let pair = Pair {
+            j: 0,
+            dx,
+            r: 0.1,
+            dv: DVec2::ZERO,
+        };
+        let f = force_pair::<QuinticSpline, DVec2, GradH>(&ti, &tj, &pair, &VISC);
+        let dw = QuinticSpline::dr::<DVec2>(0.1, 10.0);
+        assert!(dw < 0.0);
+        assert_relative_eq!(f.acc.x, -(2.5 * dw), max_relative = 1e-15);
+        assert_eq!(f.acc.y, 0.0);
+        assert_eq!((f.du, f.mu), (0.0, 0.0));
+        let zero = Pair { r: 0.0, ..pair };
+        assert_eq!(
+            force_pair::<QuinticSpline, DVec2, GradH>(&ti, &tj, &zero, &VISC).acc,
+            DVec2::ZERO
+        );
+    }
+
+    #[test]
+    fn the_forms_differ_only_with_unequal_smoothing_lengths() {
+        let ti = terms(0.1, 2.0, 1.0, 1.0);
+        let x = DVec2::new(0.07, 0.02);
+        let v = DVec2::new(-0.1, 0.0);
+        let (a, _) = both::<GradH>(&ti, &terms(0.1, 1.0, 1.0, 1.0), x, v);
+        let (b, _) = both::<KernelAverage>(&ti, &terms(0.1, 1.0, 1.0, 1.0), x, v);
+        assert_eq!(a, b);
+        let (a, _) = both::<GradH>(&ti, &terms(0.15, 1.0, 1.0, 1.0), x, v);
+        let (b, _) = both::<KernelAverage>(&ti, &terms(0.15, 1.0, 1.0, 1.0), x, v);
+        assert_ne!(a.acc, b.acc);
+    }
+}

@@ -1,0 +1,70 @@
+//! Running a scenario: the driver loop ([`driver`]), what it writes ([`outputs`]), the report
+//! ([`report`]) and the progress display ([`progress`]).
+
+pub mod driver;
+pub mod outputs;
+pub mod progress;
+pub mod report;
+
+pub use driver::Simulation;
+pub use progress::ProgressMode;
+pub use report::Report;
+
+use crate::dim::{DVec1, Vector};
+use glam::{DVec2, DVec3};
+use std::path::PathBuf;
+
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Output folder; `None` writes nothing.
+    pub out: Option<PathBuf>,
+    pub progress: ProgressMode,
+}
+
+#[derive(Debug)]
+pub enum RunError {
+    /// The run went unphysical; the report and the final snapshot were written.
+    Unphysical(Box<Report>),
+    Output {
+        path: PathBuf,
+        error: String,
+    },
+    Setup(String),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Unphysical(r) => {
+                let failure = r.failure.as_ref().expect("an unphysical run has a failure");
+                write!(f, "run stopped: {failure}")?;
+                if let Some(last) = r.snapshots.last() {
+                    write!(f, "; final snapshot {}", last.display())?;
+                }
+                Ok(())
+            }
+            RunError::Output { path, error } => write!(f, "{}: {error}", path.display()),
+            RunError::Setup(m) => write!(f, "{m}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+/// Build and run a scenario in its dimension, with the plug-ins it asks for.
+pub fn run_scenario(
+    scenario: crate::scenario::Scenario,
+    opts: &RunOptions,
+) -> Result<Report, RunError> {
+    fn go<V: Vector>(
+        scenario: crate::scenario::Scenario,
+        opts: &RunOptions,
+    ) -> Result<Report, RunError> {
+        Simulation::<V>::new(scenario, Vec::new())?.run(opts)
+    }
+    match scenario.dimension {
+        1 => go::<DVec1>(scenario, opts),
+        2 => go::<DVec2>(scenario, opts),
+        _ => go::<DVec3>(scenario, opts),
+    }
+}

@@ -1,0 +1,246 @@
+//! What a run writes: snapshots (CSV and HDF5), maps, the profile plot, the measurements,
+//! each through a temporary file renamed into place.
+
+use super::RunError;
+use super::driver::Simulation;
+use crate::dim::Vector;
+use crate::domain::{AxisBoundary, Domain};
+use crate::io::atomic::write_atomic;
+use crate::io::hdf5;
+use crate::io::plot::{self, Panel};
+use crate::io::render;
+use crate::io::snapshot::{self, Row};
+use crate::measure::Record;
+use crate::scenario::{FieldKind, SnapshotFormat};
+use crate::verify::Check;
+use glam::DVec2;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+impl<V: Vector> Simulation<V> {
+    /// Take the scenario's measurements of `rows`.
+    pub(super) fn measure(&self, rows: &[Row<V>], out: &mut Vec<Record>) {
+        let t = self.time().t;
+        let mut values = Vec::new();
+        let mut rings = Vec::new();
+        for m in &self.scenario.measure {
+            let r = m.take(rows, t);
+            values.extend(r.values);
+            rings.extend(r.rings);
+        }
+        if !self.scenario.measure.is_empty() {
+            out.push(Record { t, values, rings });
+        }
+    }
+
+    pub(super) fn snapshot(
+        &self,
+        out: Option<&Path>,
+        rows: &[Row<V>],
+        extras: &snapshot::Extras<V>,
+        check: Option<Check>,
+        written: &mut Vec<PathBuf>,
+    ) -> Result<(), RunError> {
+        let Some(dir) = out else { return Ok(()) };
+        if !self.scenario.outputs.snapshots {
+            return Ok(());
+        }
+        let stem = dir
+            .join("snapshots")
+            .join(format!("snap_{:04}", written.len()));
+        let format = self.scenario.outputs.format;
+        let mut first = None;
+        if format != SnapshotFormat::Hdf5 {
+            let path = stem.with_extension("csv");
+            write(&path, snapshot::to_csv(rows).as_bytes())?;
+            first = Some(path);
+            if !extras.bodies.is_empty() {
+                let bodies = dir
+                    .join("snapshots")
+                    .join(format!("snap_{:04}_bodies.csv", written.len()));
+                write(&bodies, snapshot::bodies_csv(&extras.bodies).as_bytes())?;
+            }
+        }
+        if format != SnapshotFormat::Csv {
+            let path = stem.with_extension("hdf5");
+            let bytes =
+                hdf5::to_hdf5(rows, extras, self.time().t, &self.scenario).map_err(|error| {
+                    RunError::Output {
+                        path: path.clone(),
+                        error,
+                    }
+                })?;
+            write(&path, &bytes)?;
+            first.get_or_insert(path);
+        }
+        let index = written.len();
+        written.extend(first);
+        if V::D == 2 {
+            self.maps(dir, index, rows, check)?;
+        }
+        Ok(())
+    }
+
+    /// The maps of `outputs.maps` for snapshot `index`.
+    fn maps(
+        &self,
+        dir: &Path,
+        index: usize,
+        rows: &[Row<V>],
+        check: Option<Check>,
+    ) -> Result<(), RunError> {
+        let specs = &self.scenario.outputs.maps;
+        if specs.is_empty() {
+            return Ok(());
+        }
+        let t = self.time().t;
+        let domain = self.world.resource::<Domain<V>>();
+        let mut plane: Vec<Row<DVec2>> = rows.iter().map(to_plane).collect();
+        mirror_walls(&mut plane, domain, self.scenario.hydro.kernel.support(V::D));
+        let periods = [0, 1].map(|a| domain.period(a).unwrap_or(0.0));
+        let exact = check.map(|c| move |x: f64| c.exact.at(x, t).density);
+        let title = format!("{}: t = {t}", self.scenario.name);
+        for (k, spec) in specs.iter().enumerate() {
+            let suffix = if specs.len() > 1 {
+                format!("_{k}")
+            } else {
+                String::new()
+            };
+            let map_path = dir.join("maps").join(format!("map_{index:04}{suffix}.png"));
+            let particles_path = dir
+                .join("maps")
+                .join(format!("particles_{index:04}{suffix}.png"));
+            let overlay = exact
+                .as_ref()
+                .filter(|_| spec.field == FieldKind::Density)
+                .map(|f| f as &dyn Fn(f64) -> f64);
+            render::render(
+                &plane,
+                self.scenario.hydro.kernel,
+                spec,
+                None,
+                periods,
+                &title,
+                overlay,
+                &map_path,
+                &particles_path,
+            )
+            .map_err(|error| RunError::Output {
+                path: map_path.clone(),
+                error,
+            })?;
+        }
+        Ok(())
+    }
+
+    pub(super) fn plot(
+        &self,
+        path: &Path,
+        rows: &[Row<V>],
+        check: Option<Check>,
+    ) -> Result<(), RunError> {
+        let t = self.time().t;
+        let xs = rows.iter().map(|r| r.x.get(0));
+        let (lo, hi) = match check {
+            Some(c) => c.interval,
+            None => xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x), b.max(x))
+            }),
+        };
+        let exact: Vec<(f64, [f64; 4])> = match check {
+            Some(c) => (0..=2000)
+                .map(|k| {
+                    let x = lo + (hi - lo) * k as f64 / 2000.0;
+                    let s = c.exact.at(x, t);
+                    let u = s.pressure / ((self.scenario.gamma - 1.0) * s.density);
+                    (x, [s.density, u, s.pressure, s.velocity])
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        let names = [
+            "density",
+            "specific internal energy",
+            "pressure",
+            "velocity",
+        ];
+        let panels: Vec<Panel> = (0..4)
+            .map(|k| Panel {
+                name: names[k],
+                points: rows
+                    .iter()
+                    .map(|r| {
+                        let y = [r.rho, r.u, r.p, r.v.get(0)][k];
+                        (r.x.get(0), y)
+                    })
+                    .collect(),
+                exact: exact.iter().map(|(x, q)| (*x, q[k])).collect(),
+            })
+            .collect();
+        let title = format!("{}: N = {}, t = {}", self.scenario.name, rows.len(), t);
+        plot::profiles(path, &title, (lo, hi), &panels).map_err(|error| RunError::Output {
+            path: path.to_path_buf(),
+            error,
+        })
+    }
+}
+
+/// Add the mirror images of the particles near walls, which the pair loops see, so that a
+/// map does not fade at a wall.
+fn mirror_walls<V: Vector>(plane: &mut Vec<Row<DVec2>>, domain: &Domain<V>, reach: f64) {
+    for axis in 0..2 {
+        let AxisBoundary::Wall { min, max } = domain.axis(axis) else {
+            continue;
+        };
+        let mut images = Vec::new();
+        for r in plane.iter() {
+            for w in [min, max].into_iter().flatten() {
+                if (r.x[axis] - w).abs() < reach * r.h {
+                    let mut m = r.clone();
+                    m.x[axis] = 2.0 * w - r.x[axis];
+                    m.v[axis] = -r.v[axis];
+                    images.push(m);
+                }
+            }
+        }
+        plane.extend(images);
+    }
+}
+
+/// A row of a 2D run as a plane row (the first two axes).
+fn to_plane<V: Vector>(r: &Row<V>) -> Row<DVec2> {
+    Row {
+        id: r.id,
+        x: DVec2::new(r.x.get(0), r.x.get(1)),
+        v: DVec2::new(r.v.get(0), r.v.get(1)),
+        m: r.m,
+        h: r.h,
+        rho: r.rho,
+        p: r.p,
+        u: r.u,
+    }
+}
+
+/// One line per snapshot: `t` and every measured value.
+pub(super) fn measurements_csv(records: &[Record]) -> String {
+    let mut s = String::from("t");
+    for (k, _) in &records[0].values {
+        write!(s, ",{k}").unwrap();
+    }
+    s.push('\n');
+    for r in records {
+        write!(s, "{:?}", r.t).unwrap();
+        for (_, v) in &r.values {
+            write!(s, ",{v:?}").unwrap();
+        }
+        s.push('\n');
+    }
+    s
+}
+
+pub(super) fn write(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+    write_atomic(path, bytes).map_err(|e| RunError::Output {
+        path: path.to_path_buf(),
+        error: e.to_string(),
+    })
+}

@@ -1,0 +1,191 @@
+//! The report of a finished (or stopped) run: the summary printed for people and written to
+//! `summary.json`.
+
+use crate::io::diagnostics::Drift;
+use crate::measure::Record;
+use crate::resources::{SystemStat, Unphysical};
+use crate::systems::sinks::SinkLog;
+use crate::verify::VerifyReport;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// What a finished (or stopped) run measured.
+#[derive(Clone, Debug)]
+pub struct Report {
+    pub name: String,
+    pub dimension: usize,
+    pub particles: usize,
+    pub steps: u64,
+    pub end_time: f64,
+    pub wall_seconds: f64,
+    pub systems: Vec<SystemStat>,
+    pub drift: Drift,
+    pub mean_neighbours: f64,
+    pub verify: Option<VerifyReport>,
+    pub failure: Option<Unphysical>,
+    pub snapshots: Vec<PathBuf>,
+    /// The scenario's measurements at every snapshot.
+    pub measurements: Vec<Record>,
+    /// Point masses at the end, sinks formed, gas accreted.
+    pub bodies: usize,
+    pub sinks: SinkLog,
+    /// Tree interactions per particle in the last gravity walk (nodes, pairs).
+    pub gravity_interactions: Option<(f64, f64)>,
+    /// The kernel and the plug-ins of the run, as the log names them.
+    pub kernel: &'static str,
+    pub plugins: Vec<&'static str>,
+}
+
+impl Report {
+    /// Wall time per particle per step.
+    pub fn seconds_per_particle_step(&self) -> f64 {
+        self.wall_seconds / (self.particles as f64 * self.steps.max(1) as f64)
+    }
+
+    pub fn summary_json(&self) -> serde_json::Value {
+        let systems: serde_json::Map<String, serde_json::Value> = self
+            .systems
+            .iter()
+            .map(|s| {
+                (
+                    s.name.to_string(),
+                    serde_json::json!({"calls": s.calls, "seconds": s.time.as_secs_f64()}),
+                )
+            })
+            .collect();
+        serde_json::json!({
+            "name": self.name,
+            "dimension": self.dimension,
+            "status": match &self.failure {
+                None => "completed".to_string(),
+                Some(f) => format!("stopped: {f}"),
+            },
+            "steps": self.steps,
+            "particles": self.particles,
+            "end_time": self.end_time,
+            "wall_seconds": self.wall_seconds,
+            "seconds_per_particle_step": self.seconds_per_particle_step(),
+            "mean_neighbours": self.mean_neighbours,
+            "systems": systems,
+            "conservation_drift": self.drift,
+            "verify": self.verify,
+            "measurements": self.measurements,
+            "point_masses": self.bodies,
+            "sinks_formed": self.sinks.formed,
+            "accreted_particles": self.sinks.accreted_particles,
+            "accreted_mass": self.sinks.accreted_mass,
+            "gravity_interactions_per_particle": self.gravity_interactions,
+            "kernel": self.kernel,
+            "plugins": self.plugins,
+        })
+    }
+
+    /// The end-of-run summary for people.
+    pub fn text(&self) -> String {
+        let mut s = String::new();
+        let status = match &self.failure {
+            None => "completed".to_string(),
+            Some(f) => format!("STOPPED: {f}"),
+        };
+        writeln!(s, "{}: {status}", self.name).unwrap();
+        writeln!(
+            s,
+            "  {} particles, {} steps to t = {}, wall {:.3} s, {:.3e} s per particle-step, {:.1} neighbours",
+            self.particles,
+            self.steps,
+            self.end_time,
+            self.wall_seconds,
+            self.seconds_per_particle_step(),
+            self.mean_neighbours
+        )
+        .unwrap();
+        let plugins = if self.plugins.is_empty() {
+            "none".to_string()
+        } else {
+            self.plugins.join(", ")
+        };
+        writeln!(s, "  kernel {}; plug-ins: {plugins}", self.kernel).unwrap();
+        writeln!(s, "  system              calls     seconds").unwrap();
+        for st in &self.systems {
+            if st.calls == 0 {
+                writeln!(s, "  {:<18} skipped", st.name).unwrap();
+            } else {
+                writeln!(
+                    s,
+                    "  {:<18} {:>6} {:>11.4}",
+                    st.name,
+                    st.calls,
+                    st.time.as_secs_f64()
+                )
+                .unwrap();
+            }
+        }
+        writeln!(
+            s,
+            "  drift: energy {:.3e}, momentum {:.3e}, angular momentum {:.3e}, mass {:.1e}",
+            self.drift.energy, self.drift.momentum, self.drift.angular_momentum, self.drift.mass
+        )
+        .unwrap();
+        if let Some((nodes, pairs)) = self.gravity_interactions {
+            writeln!(
+                s,
+                "  gravity: {nodes:.0} nodes and {pairs:.0} particles per particle in the last walk"
+            )
+            .unwrap();
+        }
+        if self.bodies > 0 {
+            writeln!(
+                s,
+                "  {} point masses at the end; {} sinks formed; {} gas particles ({:.4e} in mass) accreted",
+                self.bodies,
+                self.sinks.formed.len(),
+                self.sinks.accreted_particles,
+                self.sinks.accreted_mass
+            )
+            .unwrap();
+        }
+        for rec in &self.measurements {
+            let values: Vec<String> = rec
+                .values
+                .iter()
+                .map(|(k, v)| format!("{k} {v:.4e}"))
+                .collect();
+            writeln!(s, "  t = {:<8} {}", rec.t, values.join(", ")).unwrap();
+        }
+        if let Some(v) = &self.verify {
+            writeln!(
+                s,
+                "  L1 vs {} on [{}, {}] ({} particles): rho {:.4e}  v {:.4e}  p {:.4e}  u {:.4e}",
+                v.solution,
+                v.interval.0,
+                v.interval.1,
+                v.particles,
+                v.l1.rho,
+                v.l1.v,
+                v.l1.p,
+                v.l1.u
+            )
+            .unwrap();
+            if let Some(h) = &v.head {
+                writeln!(
+                    s,
+                    "  rarefaction head (density {:.0}% down) at x = {:.4}, exact {:.4} (kink at {:.4})",
+                    h.drop * 100.0,
+                    h.measured,
+                    h.exact,
+                    h.exact_kink
+                )
+                .unwrap();
+            }
+            if let Some(spread) = v.y_spread {
+                writeln!(
+                    s,
+                    "  density spread across y in the flat band: {:.3}%",
+                    spread * 100.0
+                )
+                .unwrap();
+            }
+        }
+        s
+    }
+}

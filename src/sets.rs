@@ -1,0 +1,83 @@
+//! The ordered system sets of the two schedules, where core systems and plug-ins place their
+//! systems.
+//!
+//! `Derivatives` evaluates `dv/dt` and `du/dt` for the current state:
+//! `Boundaries -> TreeRebuild -> Neighbours -> Density -> Eos -> ViscositySwitch ->
+//! HydroForces -> Gravity -> External -> Sources`. Boundary conditions come first so that the
+//! state being differentiated is inside the domain; `Gravity`, `External` and `Sources` are
+//! the plug-ins' (self-gravity, point masses, source terms that are rates).
+//!
+//! `Step` advances one RK2 step: `Limit -> Timestep -> SaveState -> Predict -> Evaluate ->
+//! Correct -> Sources -> Accretion -> Collapse`. `Limit` is where plug-ins lower the step ([`StepLimit`]);
+//! `Evaluate` runs `Derivatives` at the midpoint; `Sources` applies operator-split source terms
+//! to the completed step (cooling, integrated exactly over `dt`); `Accretion` (sinks) and
+//! `Collapse` (the collapse guard) act on the result.
+//!
+//! [`StepLimit`]: crate::resources::StepLimit
+
+use bevy_ecs::prelude::SystemSet;
+use bevy_ecs::schedule::ScheduleLabel;
+
+#[derive(ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]
+pub struct Derivatives;
+
+#[derive(ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]
+pub struct Step;
+
+/// The ordered sets of the `Derivatives` schedule.
+#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Phase {
+    Boundaries,
+    TreeRebuild,
+    Neighbours,
+    Density,
+    Eos,
+    ViscositySwitch,
+    HydroForces,
+    Gravity,
+    External,
+    Sources,
+}
+
+impl Phase {
+    pub const ALL: [Phase; 10] = [
+        Phase::Boundaries,
+        Phase::TreeRebuild,
+        Phase::Neighbours,
+        Phase::Density,
+        Phase::Eos,
+        Phase::ViscositySwitch,
+        Phase::HydroForces,
+        Phase::Gravity,
+        Phase::External,
+        Phase::Sources,
+    ];
+}
+
+/// The ordered sets of the `Step` schedule.
+#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum StepPhase {
+    Limit,
+    Timestep,
+    SaveState,
+    Predict,
+    Evaluate,
+    Correct,
+    Sources,
+    Accretion,
+    Collapse,
+}
+
+impl StepPhase {
+    pub const ALL: [StepPhase; 9] = [
+        StepPhase::Limit,
+        StepPhase::Timestep,
+        StepPhase::SaveState,
+        StepPhase::Predict,
+        StepPhase::Evaluate,
+        StepPhase::Correct,
+        StepPhase::Sources,
+        StepPhase::Accretion,
+        StepPhase::Collapse,
+    ];
+}

@@ -1,0 +1,193 @@
+//! The particle table: the gas particles' components are their one state of record.
+//!
+//! Every gas particle is an entity with the same components ([`crate::components`]), so all of
+//! them live in one bevy table, one column per component. The tree rebuild reorders the rows
+//! of that table into tree (Morton) order by moving the component values between rows
+//! ([`ParticleColumns::reorder`]): after it, row `i` of every column is the particle in tree
+//! slot `i`, and the tree's node ranges and the neighbour lists index the columns directly.
+//! A pair loop takes the columns it reads and writes as slices through bevy's contiguous query
+//! access ([`one_table`], [`raw`]); nothing is gathered into a second copy and nothing is
+//! scattered back. A particle is named by its `ParticleId`, which moves with its values; the
+//! `Entity` of a row is only a handle to the row.
+//!
+//! Particles that are not rows of the table are reached through the neighbour entries' image
+//! codes ([`crate::domain`]): periodic and mirror images today, imported particles of another
+//! domain later (as further codes over an import buffer).
+//!
+//! Every component of the gas table must be registered here (the core ones are, plug-ins add
+//! theirs with [`ParticleColumns::register`]) so that it is reordered with the rest;
+//! [`ParticleColumns::check`] refuses a table holding an unregistered column.
+
+use crate::components::*;
+use crate::dim::Vector;
+use bevy_ecs::change_detection::ContiguousMut;
+use bevy_ecs::component::{Component, ComponentId, Mutable};
+use bevy_ecs::prelude::*;
+use bevy_ecs::query::QueryNotDenseError;
+use rayon::prelude::*;
+
+/// The query filter of gas particles (point masses have no smoothing length; the `Without`
+/// lets a system hold gas and body queries that both write a shared component).
+pub type Gas = (With<SmoothingLength>, Without<PointMass>);
+
+/// The one table of a contiguous query over the gas: `None` when there is no gas.
+///
+/// Panics if the query is not dense (a component stored sparsely) or spans more than one
+/// table (a component given to some particles only): both break the table's contract.
+pub fn one_table<I: Iterator>(chunks: Result<I, QueryNotDenseError>) -> Option<I::Item> {
+    let mut chunks = chunks.expect("particle components are stored in tables");
+    let first = chunks.next();
+    assert!(
+        chunks.next().is_none(),
+        "the gas particles span more than one table: a component was given to some only"
+    );
+    first
+}
+
+/// A mutable column as a plain slice. The columns are the state itself, so bevy's change
+/// ticks (which no system reads) are not kept.
+pub fn raw<T>(column: ContiguousMut<'_, T>) -> &mut [T] {
+    ContiguousMut::bypass_change_detection_split(column).0
+}
+
+type Reorder = fn(&mut World, &[u32]);
+
+/// Every per-particle component, so the tree rebuild can reorder them all.
+#[derive(Resource, Clone, Default)]
+pub struct ParticleColumns {
+    columns: Vec<(ComponentId, &'static str, Reorder)>,
+}
+
+impl ParticleColumns {
+    /// The core columns of a run in dimension `V`.
+    pub fn core<V: Vector>(world: &mut World) -> Self {
+        let mut c = ParticleColumns::default();
+        c.register::<ParticleId>(world);
+        c.register::<Position<V>>(world);
+        c.register::<Velocity<V>>(world);
+        c.register::<Mass>(world);
+        c.register::<InternalEnergy>(world);
+        c.register::<SmoothingLength>(world);
+        c.register::<Density>(world);
+        c.register::<Pressure>(world);
+        c.register::<GradH>(world);
+        c.register::<VelocityDivergence>(world);
+        c.register::<VelocityCurl>(world);
+        c.register::<SoundSpeed>(world);
+        c.register::<Acceleration<V>>(world);
+        c.register::<EnergyRate>(world);
+        c.register::<SwitchFactor>(world);
+        c.register::<SignalSpeed>(world);
+        c.register::<GravityAcceleration<V>>(world);
+        c.register::<Potential>(world);
+        c.register::<SavedState<V>>(world);
+        c
+    }
+
+    /// Make `C` a column that moves with its particle.
+    pub fn register<C: Component<Mutability = Mutable> + Copy>(&mut self, world: &mut World) {
+        let id = world.register_component::<C>();
+        if !self.columns.iter().any(|c| c.0 == id) {
+            self.columns
+                .push((id, std::any::type_name::<C>(), permute::<C>));
+        }
+    }
+
+    /// Move every column's values so that row `i` holds what row `order[i]` held.
+    pub fn reorder(&self, world: &mut World, order: &[u32]) {
+        for &(_, _, reorder) in &self.columns {
+            reorder(world, order);
+        }
+    }
+
+    /// The gas table's components that are not registered (empty when the table is sound),
+    /// by name where bevy knows it (its `debug` feature), else by id.
+    pub fn check(&self, world: &mut World) -> Vec<String> {
+        let mut q = world.query_filtered::<Entity, Gas>();
+        let Some(e) = q.iter(world).next() else {
+            return Vec::new();
+        };
+        world
+            .entity(e)
+            .archetype()
+            .components()
+            .iter()
+            .filter(|id| !self.columns.iter().any(|c| c.0 == **id))
+            .map(|&id| {
+                world
+                    .components()
+                    .get_name(id)
+                    .map_or_else(|| format!("{id:?}"), |n| n.to_string())
+            })
+            .collect()
+    }
+}
+
+/// Rows below this are reordered on the calling thread.
+const PARALLEL_MIN: usize = 1 << 14;
+
+fn permute<C: Component<Mutability = Mutable> + Copy>(world: &mut World, order: &[u32]) {
+    let mut q = world.query_filtered::<&mut C, Gas>();
+    let Some(column) = one_table(q.contiguous_iter_mut(world)) else {
+        return;
+    };
+    let column = raw(column);
+    let moved: Vec<C> = if order.len() < PARALLEL_MIN {
+        order.iter().map(|&k| column[k as usize]).collect()
+    } else {
+        order.par_iter().map(|&k| column[k as usize]).collect()
+    };
+    column.copy_from_slice(&moved);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dim::DVec1;
+    use crate::systems::testing::{lattice_1d, world_with};
+
+    #[test]
+    fn reorder_moves_every_column_with_its_particle() {
+        let init = lattice_1d(10, 0.1, 1.0, 1.0);
+        let mut world = world_with(&init, crate::domain::Domain::open());
+        for (k, mut u) in world
+            .query::<&mut InternalEnergy>()
+            .iter_mut(&mut world)
+            .enumerate()
+        {
+            u.0 = 100.0 + k as f64;
+        }
+        let columns = ParticleColumns::core::<DVec1>(&mut world);
+        assert!(columns.check(&mut world).is_empty());
+        let order: Vec<u32> = (0..10).rev().collect();
+        columns.reorder(&mut world, &order);
+        let rows: Vec<(u64, f64, f64)> = world
+            .query::<(&ParticleId, &Position<DVec1>, &InternalEnergy)>()
+            .iter(&world)
+            .map(|(id, x, u)| (id.0, x.0.0, u.0))
+            .collect();
+        for (row, &(id, x, u)) in rows.iter().enumerate() {
+            let was = 9 - row as u64;
+            assert_eq!(id, was);
+            assert_eq!(x, (was as f64 + 0.5) * 0.1);
+            assert_eq!(u, 100.0 + was as f64);
+        }
+    }
+
+    #[test]
+    fn an_unregistered_column_is_named() {
+        #[derive(Component, Copy, Clone)]
+        struct Extra;
+        let init = lattice_1d(3, 0.1, 1.0, 1.0);
+        let mut world = world_with(&init, crate::domain::Domain::<DVec1>::open());
+        let entities: Vec<Entity> = world.query::<Entity>().iter(&world).collect();
+        for e in entities {
+            world.entity_mut(e).insert(Extra);
+        }
+        let columns = ParticleColumns::core::<DVec1>(&mut world);
+        assert_eq!(columns.check(&mut world).len(), 1);
+        let mut columns = columns;
+        columns.register::<Extra>(&mut world);
+        assert!(columns.check(&mut world).is_empty());
+    }
+}
