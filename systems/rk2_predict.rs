@@ -37,3 +37,53 @@ pub fn rk2_predict<V: Vector>(
     time.t += half;
     timings.record(NAME, start);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dim::DVec1;
+    use crate::systems::testing::{lattice_1d, world_with};
+
+    #[test]
+    fn moves_half_a_step_from_the_saved_state() {
+        let init = lattice_1d(3, 0.1, 1.0, 2.0);
+        let mut world = world_with(&init, crate::domain::Domain::open());
+        for (k, (mut s, mut a, mut du)) in world
+            .query::<(
+                &mut SavedState<DVec1>,
+                &mut Acceleration<DVec1>,
+                &mut EnergyRate,
+            )>()
+            .iter_mut(&mut world)
+            .enumerate()
+        {
+            *s = SavedState {
+                x: DVec1(k as f64),
+                v: DVec1(2.0),
+                u: 3.0,
+            };
+            a.0 = DVec1(-4.0);
+            du.0 = 6.0;
+        }
+        world.insert_resource(SimTime {
+            t: 1.0,
+            dt: 0.5,
+            ..Default::default()
+        });
+        let mut schedule = Schedule::default();
+        schedule.add_systems(rk2_predict::<DVec1>);
+        schedule.run(&mut world);
+        for (k, (x, v, u)) in world
+            .query::<(&Position<DVec1>, &Velocity<DVec1>, &InternalEnergy)>()
+            .iter(&world)
+            .enumerate()
+        {
+            // x0 + dt/2 v0, v0 + dt/2 a, u0 + dt/2 du/dt.
+            assert_eq!(x.0, DVec1(k as f64 + 0.5));
+            assert_eq!(v.0, DVec1(1.0));
+            assert_eq!(u.0, 4.5);
+        }
+        let time = world.resource::<SimTime>();
+        assert_eq!((time.step_start, time.t), (1.0, 1.25));
+    }
+}

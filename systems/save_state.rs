@@ -28,3 +28,42 @@ pub fn save_state<V: Vector>(mut query: Query<State<V>>, mut timings: ResMut<Tim
     }
     timings.record(NAME, start);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dim::DVec1;
+    use crate::systems::testing::{lattice_1d, world_with};
+
+    #[test]
+    fn remembers_every_particles_state() {
+        let mut init = lattice_1d(5, 0.1, 1.0, 2.0);
+        for (k, p) in init.iter_mut().enumerate() {
+            p.v = DVec1(k as f64 - 2.0);
+            p.u = 1.0 + k as f64;
+        }
+        let mut world = world_with(&init, crate::domain::Domain::open());
+        for (mut x, mut s) in world
+            .query::<(&mut Position<DVec1>, &mut SavedState<DVec1>)>()
+            .iter_mut(&mut world)
+        {
+            x.0.0 += 10.0;
+            s.u = -1.0;
+        }
+        let mut schedule = Schedule::default();
+        schedule.add_systems(save_state::<DVec1>);
+        schedule.run(&mut world);
+        for (x, v, u, s) in world
+            .query::<(
+                &Position<DVec1>,
+                &Velocity<DVec1>,
+                &InternalEnergy,
+                &SavedState<DVec1>,
+            )>()
+            .iter(&world)
+        {
+            assert_eq!((s.x, s.v, s.u), (x.0, v.0, u.0));
+        }
+        assert_eq!(world.resource::<Timings>().calls(NAME), 1);
+    }
+}

@@ -11,7 +11,8 @@
 //! live sink (softening and accretion radius `radius`) at their centre of mass, with their
 //! momentum.
 //!
-//! Runs once per step, after the corrector. Reads: `ParticleId, Position, Velocity, Mass,
+//! Gas is merged in id order, so the result does not depend on the table's row order. Runs
+//! once per step, after the corrector. Reads: `ParticleId, Position, Velocity, Mass,
 //! Density` of the gas, `Gravity` (`constant`), `Collapse` (`sinks`). Writes: the bodies' `PointMass,
 //! Position, Velocity, Mass`, `SinkLog`; despawns accreted gas and spawns sinks (commands).
 
@@ -108,7 +109,13 @@ pub fn sinks<V: Vector>(
         };
         let mut merge = Merge::default();
         merge.add(m.0, x.0, v.0);
-        for (e, _, xi, vi, mi, _, ui) in gas.iter() {
+        // In id order, so the result does not depend on the table's row order.
+        let mut near: Vec<_> = gas
+            .iter()
+            .filter(|row| (row.2.0 - x.0).norm2() < r_acc * r_acc)
+            .collect();
+        near.sort_by_key(|row| row.1.0);
+        for (e, _, xi, vi, mi, _, ui) in near {
             let r = (xi.0 - x.0).norm2().sqrt();
             if r >= r_acc || taken.contains(&e) {
                 continue;
@@ -132,7 +139,7 @@ pub fn sinks<V: Vector>(
         let densest = gas
             .iter()
             .filter(|row| !taken.contains(&row.0))
-            .max_by(|a, b| a.5.0.total_cmp(&b.5.0));
+            .max_by(|a, b| a.5.0.total_cmp(&b.5.0).then(b.1.cmp(a.1)));
         if let Some((_, _, xc, _, _, rho, _)) = densest
             && rho.0 > rule.density
             && !bodies.iter().any(|(b, xb, _, _)| {
@@ -142,8 +149,13 @@ pub fn sinks<V: Vector>(
         {
             let centre = xc.0;
             let mut merge = Merge::default();
-            for (e, _, xi, vi, mi, _, ui) in gas.iter() {
-                if (xi.0 - centre).norm2() < rule.radius * rule.radius && taken.insert(e) {
+            let mut near: Vec<_> = gas
+                .iter()
+                .filter(|row| (row.2.0 - centre).norm2() < rule.radius * rule.radius)
+                .collect();
+            near.sort_by_key(|row| row.1.0);
+            for (e, _, xi, vi, mi, _, ui) in near {
+                if taken.insert(e) {
                     merge.add(mi.0, xi.0, vi.0);
                     log.accreted_energy += mi.0 * ui.0;
                     log.accreted_mass += mi.0;

@@ -137,6 +137,39 @@ fn gravity_settings_are_checked() {
 }
 
 #[test]
+fn plugins_are_checked() {
+    let with =
+        |physics: &str| GOOD.replace("    ],\n)", &format!("    ],\n    physics: {physics},\n)"));
+    refused(
+        "plugin_unknown",
+        &with("[Heating(rate: 1.0)]"),
+        &[
+            ":11:15:",
+            "Unexpected variant named `Heating` in enum `Physics`",
+        ],
+    );
+    refused(
+        "plugin_twice",
+        &with("[Cooling(lambda: 1.0), Cooling(lambda: 2.0)]"),
+        &["physics[1]", "Cooling is given twice (first as physics[0])"],
+    );
+    refused(
+        "plugin_settings",
+        &with("[Cooling(lambda: 0.0, u_min: -1.0, timestep: Some(3.0))]"),
+        &[
+            ":11:31: physics[0].lambda: lambda must be > 0, got 0",
+            "physics[0].u_min: u_min must be >= 0",
+            "physics[0].timestep: timestep must be in (0, 1], got 3",
+        ],
+    );
+    refused(
+        "plugin_field",
+        &with("[Cooling(lambda: 1.0, tau: 2.0)]"),
+        &["Unexpected field named `tau` in `Cooling`"],
+    );
+}
+
+#[test]
 fn end_time_and_missing_value() {
     refused(
         "end",

@@ -242,6 +242,21 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             }
         }
     }
+    for (k, p) in s.physics.iter().enumerate() {
+        let pp = root.field("physics").index(k);
+        if let Some(first) = s.physics[..k].iter().position(|q| q.name() == p.name()) {
+            out.push(Problem {
+                path: pp.clone(),
+                message: format!("{} is given twice (first as physics[{first}])", p.name()),
+            });
+        }
+        for (field, message) in p.problems() {
+            out.push(Problem {
+                path: pp.field(field),
+                message,
+            });
+        }
+    }
     if s.outputs.profile_plot && dim != 1 {
         out.push(Problem {
             path: root.field("outputs").field("profile_plot"),
