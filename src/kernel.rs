@@ -6,8 +6,13 @@
 //! `sigma_K` (with `sigma^2 = <r^2>/D` over the kernel) equals the cubic spline's at the same `h`.
 //! Its support is then `H = s_K h` with `s_K = 2 gamma_K / gamma_M4`, where `gamma_K = H /
 //! (2 sigma_K)` is SWIFT's `kernel_gamma` (Dehnen & Aly 2012). So `h = eta (m/rho)^(1/D)`
-//! means the same resolution for every kernel, and the neighbour number follows the kernel:
-//! `N_K = N_M4 (gamma_K / gamma_M4)^D`.
+//! means the same resolution for every kernel.
+//!
+//! The neighbour number follows the kernel as Dehnen & Aly (2012) advise: the higher-order
+//! kernels are meant to be used with more neighbours, so each kernel scales the scenario's
+//! `eta` (given for the cubic spline) by its `ETA_SCALE`, chosen for the 3D neighbour numbers
+//! `N = 4 pi/3 (s_K eta_K)^3` of 58 (M4 at `eta = 1.2`), 113 (M6, as Phantom), 100 (Wendland C2),
+//! 200 (C4) and 400 (C6).
 //!
 //! `W(r, h) = C_D / h^D w(r/h)` with the kernel's shape `w` and normalisation `C_D` in `D`
 //! dimensions. A system is generic over its kernel type, so the kernel costs no dispatch in a
@@ -91,6 +96,11 @@ impl KernelKind {
     pub fn gamma(self, d: usize) -> f64 {
         with_kernel!(self, K => K::GAMMA[d - 1])
     }
+
+    /// The factor on the cubic spline's `eta` that gives this kernel its neighbour number.
+    pub fn eta_scale(self) -> f64 {
+        with_kernel!(self, K => K::ETA_SCALE)
+    }
 }
 
 /// `gamma` of the cubic spline, which fixes the common scale of all kernels.
@@ -106,6 +116,8 @@ pub trait Kernel: Copy + Clone + Send + Sync + std::fmt::Debug + 'static {
     const NAME: &'static str;
     /// `gamma_K = H / (2 sigma_K)` in 1, 2, 3 dimensions.
     const GAMMA: [f64; 3];
+    /// `eta_K / eta_M4` (see the module's documentation).
+    const ETA_SCALE: f64;
 
     /// `(f(q), f'(q))` for `0 <= q`, zero from `q = 1` on.
     fn shape(d: usize, q: f64) -> (f64, f64);
@@ -194,6 +206,7 @@ impl CubicSpline {
 impl Kernel for CubicSpline {
     const NAME: &'static str = "Cubic spline (M4)";
     const GAMMA: [f64; 3] = M4_GAMMA;
+    const ETA_SCALE: f64 = 1.0;
 
     fn shape(d: usize, q: f64) -> (f64, f64) {
         let (w, dw) = Self::shape_h(d, 2.0 * q);
@@ -234,6 +247,7 @@ pub struct QuinticSpline;
 impl Kernel for QuinticSpline {
     const NAME: &'static str = "Quintic spline (M6)";
     const GAMMA: [f64; 3] = [2.121_320, 2.158_131, 2.195_775];
+    const ETA_SCALE: f64 = 1.04;
 
     #[inline(always)]
     fn shape(_d: usize, q: f64) -> (f64, f64) {
@@ -263,6 +277,7 @@ pub struct WendlandC2;
 impl Kernel for WendlandC2 {
     const NAME: &'static str = "Wendland C2";
     const GAMMA: [f64; 3] = [1.620_185, 1.897_367, 1.936_492];
+    const ETA_SCALE: f64 = 1.13;
 
     #[inline(always)]
     fn shape(d: usize, q: f64) -> (f64, f64) {
@@ -292,6 +307,7 @@ pub struct WendlandC4;
 impl Kernel for WendlandC4 {
     const NAME: &'static str = "Wendland C4";
     const GAMMA: [f64; 3] = [1.936_492, 2.171_239, 2.207_940];
+    const ETA_SCALE: f64 = 1.25;
 
     #[inline(always)]
     fn shape(d: usize, q: f64) -> (f64, f64) {
@@ -323,6 +339,7 @@ pub struct WendlandC6;
 impl Kernel for WendlandC6 {
     const NAME: &'static str = "Wendland C6";
     const GAMMA: [f64; 3] = [2.207_940, 2.415_230, 2.449_490];
+    const ETA_SCALE: f64 = 1.42;
 
     #[inline(always)]
     fn shape(d: usize, q: f64) -> (f64, f64) {
@@ -498,6 +515,18 @@ mod tests {
             assert_relative_eq!(CubicSpline::w(s), expect, epsilon = 1e-14);
         }
         assert_eq!(KernelKind::CubicSpline.support(3), 2.0);
+        // The 3D neighbour numbers the eta scales are chosen for, at the cubic spline's 1.2.
+        for (kind, n) in [
+            (KernelKind::CubicSpline, 58.0),
+            (KernelKind::QuinticSpline, 113.0),
+            (KernelKind::WendlandC2, 100.0),
+            (KernelKind::WendlandC4, 200.0),
+            (KernelKind::WendlandC6, 400.0),
+        ] {
+            let reach = kind.support(3) * 1.2 * kind.eta_scale();
+            let got = 4.0 / 3.0 * PI * reach.powi(3);
+            assert!((got / n - 1.0).abs() < 0.015, "{kind:?}: {got}");
+        }
         // Wendland C4 in 3D: s_K = 2 * 2.207940 / 1.825742.
         assert_relative_eq!(
             KernelKind::WendlandC4.support(3),

@@ -11,13 +11,16 @@
 
 use crate::dim::Vector;
 use crate::domain::Domain;
+use crate::io::fields::OutputFields;
 use crate::kernel::{Kernel, KernelKind};
 use crate::plugins::{Plugin, Schedules};
-use crate::resources::{Timings, healthy};
-use crate::scenario::{SwitchKind, Viscosity};
+use crate::resources::{Health, NeighbourList, SimTime, StepLimit, Timings, healthy};
+use crate::scenario::{EquationOfState, Hydro, Integrator, SwitchKind, Viscosity};
 use crate::sets::{Derivatives, Phase, Step, StepPhase};
+use crate::systems::density::DensityClock;
 use crate::systems::*;
 use crate::table::ParticleColumns;
+use crate::tree::Tree;
 use crate::with_kernel;
 use bevy_ecs::prelude::*;
 
@@ -91,6 +94,30 @@ pub const CORE_SYSTEMS: [&str; 11] = [
     rk2_predict::NAME,
     rk2_correct::NAME,
 ];
+
+/// Insert the resources the core systems need: the settings of the scenario's sections and
+/// the run's empty state (clock, tree, lists, timings, health, the plug-ins' registries).
+pub fn insert_core_resources<V: Vector>(
+    world: &mut World,
+    domain: Domain<V>,
+    eos: EquationOfState,
+    hydro: &Hydro,
+    integrator: &Integrator,
+) {
+    world.insert_resource(domain);
+    world.insert_resource(eos);
+    world.insert_resource(hydro.clone());
+    world.insert_resource(hydro.viscosity.clone());
+    world.insert_resource(integrator.clone());
+    world.insert_resource(SimTime::default());
+    world.insert_resource(StepLimit::default());
+    world.insert_resource(Tree::<V>::default());
+    world.insert_resource(NeighbourList::default());
+    world.insert_resource(DensityClock::default());
+    world.insert_resource(Timings::default());
+    world.insert_resource(Health::default());
+    world.insert_resource(OutputFields::default());
+}
 
 /// Set up the plug-ins, add both schedules with their systems to `world`, and register every
 /// system's name for the timings. The world must hold the particles and the core resources.

@@ -16,7 +16,10 @@
 //!
 //! Every component of the gas table must be registered here (the core ones are, plug-ins add
 //! theirs with [`ParticleColumns::register`]) so that it is reordered with the rest;
-//! [`ParticleColumns::check`] refuses a table holding an unregistered column.
+//! [`ParticleColumns::check`] refuses a table holding an unregistered column. A column that
+//! every evaluation recomputes before anything reads it (density, pressure, forces, ...) is
+//! registered as derived ([`ParticleColumns::register_derived`]): a reorder leaves its values
+//! where they are, since they are overwritten before they are read.
 
 use crate::components::*;
 use crate::dim::Vector;
@@ -52,51 +55,81 @@ pub fn raw<T>(column: ContiguousMut<'_, T>) -> &mut [T] {
 
 type Reorder = fn(&mut World, &[u32]);
 
+/// One registered column.
+#[derive(Clone)]
+struct Registered {
+    id: ComponentId,
+    reorder: Reorder,
+    /// Recomputed by every evaluation before it is read: not moved by a reorder.
+    derived: bool,
+}
+
 /// Every per-particle component, so the tree rebuild can reorder them all.
 #[derive(Resource, Clone, Default)]
 pub struct ParticleColumns {
-    columns: Vec<(ComponentId, &'static str, Reorder)>,
+    columns: Vec<Registered>,
 }
 
 impl ParticleColumns {
     /// The core columns of a run in dimension `V`.
     pub fn core<V: Vector>(world: &mut World) -> Self {
         let mut c = ParticleColumns::default();
+        // The state, and what the next evaluation starts from (h, div v for the h guess, the
+        // last gravitational acceleration for the relative opening criterion).
         c.register::<ParticleId>(world);
         c.register::<Position<V>>(world);
         c.register::<Velocity<V>>(world);
         c.register::<Mass>(world);
         c.register::<InternalEnergy>(world);
         c.register::<SmoothingLength>(world);
-        c.register::<Density>(world);
-        c.register::<Pressure>(world);
-        c.register::<GradH>(world);
-        c.register::<VelocityDivergence>(world);
-        c.register::<VelocityCurl>(world);
-        c.register::<SoundSpeed>(world);
-        c.register::<Acceleration<V>>(world);
-        c.register::<EnergyRate>(world);
-        c.register::<SwitchFactor>(world);
-        c.register::<SignalSpeed>(world);
-        c.register::<GravityAcceleration<V>>(world);
-        c.register::<Potential>(world);
         c.register::<SavedState<V>>(world);
+        c.register::<VelocityDivergence>(world);
+        c.register::<GravityAcceleration<V>>(world);
+        // Set by the density, eos, switch, force and gravity systems of every evaluation.
+        c.register_derived::<Density>(world);
+        c.register_derived::<Pressure>(world);
+        c.register_derived::<GradH>(world);
+        c.register_derived::<VelocityCurl>(world);
+        c.register_derived::<SoundSpeed>(world);
+        c.register_derived::<Acceleration<V>>(world);
+        c.register_derived::<EnergyRate>(world);
+        c.register_derived::<SwitchFactor>(world);
+        c.register_derived::<SignalSpeed>(world);
+        c.register_derived::<Potential>(world);
         c
     }
 
     /// Make `C` a column that moves with its particle.
     pub fn register<C: Component<Mutability = Mutable> + Copy>(&mut self, world: &mut World) {
+        self.add::<C>(world, false);
+    }
+
+    /// Make `C` a column that every evaluation sets before anything reads it, so a reorder
+    /// need not move it (its values are stale from the reorder until the system that sets it
+    /// has run).
+    pub fn register_derived<C: Component<Mutability = Mutable> + Copy>(
+        &mut self,
+        world: &mut World,
+    ) {
+        self.add::<C>(world, true);
+    }
+
+    fn add<C: Component<Mutability = Mutable> + Copy>(&mut self, world: &mut World, derived: bool) {
         let id = world.register_component::<C>();
-        if !self.columns.iter().any(|c| c.0 == id) {
-            self.columns
-                .push((id, std::any::type_name::<C>(), permute::<C>));
+        if !self.columns.iter().any(|c| c.id == id) {
+            self.columns.push(Registered {
+                id,
+                reorder: permute::<C>,
+                derived,
+            });
         }
     }
 
-    /// Move every column's values so that row `i` holds what row `order[i]` held.
+    /// Move every column's values so that row `i` holds what row `order[i]` held (derived
+    /// columns excepted).
     pub fn reorder(&self, world: &mut World, order: &[u32]) {
-        for &(_, _, reorder) in &self.columns {
-            reorder(world, order);
+        for c in self.columns.iter().filter(|c| !c.derived) {
+            (c.reorder)(world, order);
         }
     }
 
@@ -112,7 +145,7 @@ impl ParticleColumns {
             .archetype()
             .components()
             .iter()
-            .filter(|id| !self.columns.iter().any(|c| c.0 == **id))
+            .filter(|id| !self.columns.iter().any(|c| c.id == **id))
             .map(|&id| {
                 world
                     .components()

@@ -1,7 +1,7 @@
 //! Density by summation with the adaptive smoothing length, iterated together:
 //!
 //! `rho_i = sum_j m_j W(|x_i - x_j|, h_i)` (self term included) and
-//! `h_i = eta (m_i / rho_i)^(1/D)`,
+//! `h_i = eta_K (m_i / rho_i)^(1/D)` (`eta_K` the kernel's, [`Hydro::kernel_eta`]),
 //!
 //! solved per particle by Newton-Raphson on `F(h) = rho(h) - m_i (eta / h)^D` to the relative
 //! tolerance `h_tolerance`, starting from the previous `h`, with the pair terms of
@@ -218,7 +218,8 @@ fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V
     let d = V::D as i32;
     let m = inp.m[i];
     let hydro = inp.hydro;
-    let eta_d = hydro.eta.powi(d);
+    let eta = hydro.kernel_eta();
+    let eta_d = eta.powi(d);
     let h0 = inp.h[i];
     let margin = hydro.neighbour_margin;
     // Start from h advanced by the continuity equation, dh/dt = h div v / D, with the
@@ -249,7 +250,7 @@ fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V
         let fp = drho + d as f64 * m * eta_d / h.powi(d + 1);
         let mut next = h - f / fp;
         if !(fp > 0.0 && next.is_finite()) {
-            next = hydro.eta * (m / rho).powf(1.0 / d as f64);
+            next = eta * (m / rho).powf(1.0 / d as f64);
         }
         let next = next.clamp(0.7 * h, 1.3 * h).clamp(0.5 * h0, 2.0 * h0);
         // Converged: keep this h, at which rho is the exact sum, rather than the next
@@ -319,6 +320,47 @@ mod tests {
             );
         }
         assert_eq!(world.resource::<Timings>().calls(NAME), 1);
+    }
+
+    #[test]
+    fn every_kernel_finds_the_lattice_density_at_its_own_eta() {
+        fn one<K: Kernel>(kind: crate::kernel::KernelKind) -> (f64, f64) {
+            let n = 30;
+            let dx = 1.0 / n as f64;
+            let init = lattice_2d(n, dx, 1.0, 1.0, |_| DVec2::ZERO);
+            let periodic = AxisBoundary::Periodic { min: 0.0, max: 1.0 };
+            let mut world =
+                world_with(&init, Domain::new([periodic, periodic, AxisBoundary::Open]));
+            world.resource_mut::<Hydro>().kernel = kind;
+            let mut schedule = Schedule::default();
+            schedule.add_systems(
+                (
+                    tree_rebuild::<DVec2>,
+                    neighbours::neighbours::<DVec2, K>,
+                    density::<DVec2, K>,
+                )
+                    .chain(),
+            );
+            schedule.run(&mut world);
+            let p = Table::<DVec2>::of(&mut world);
+            let eta = world.resource::<Hydro>().kernel_eta();
+            let worst = (0..p.len())
+                .map(|i| (p.rho[i] - 1.0).abs())
+                .fold(0.0, f64::max);
+            for i in 0..p.len() {
+                let h = eta * (p.m[i] / p.rho[i]).sqrt();
+                assert!((p.h[i] / h - 1.0).abs() < 2e-4, "{}", K::NAME);
+            }
+            (worst, world.resource::<NeighbourList>().mean_count())
+        }
+        let mut counts = Vec::new();
+        for kind in crate::kernel::KernelKind::ALL {
+            let (err, count) = crate::with_kernel!(kind, K => one::<K>(kind));
+            assert!(err < 1e-2, "{kind:?}: density error {err}");
+            counts.push(count);
+        }
+        // The neighbour number grows with the kernel's order.
+        assert!(counts[0] < counts[1] && counts[2] < counts[3] && counts[3] < counts[4]);
     }
 
     #[test]

@@ -3,11 +3,9 @@
 use crate::components::*;
 use crate::dim::{DVec1, Vector};
 use crate::domain::Domain;
-use crate::resources::{Health, NeighbourList, SimTime, Timings};
-use crate::scenario::{EquationOfState, Hydro, Integrator, Viscosity};
-use crate::systems::density::DensityClock;
+use crate::scenario::{EquationOfState, Hydro, Integrator};
+use crate::schedule::insert_core_resources;
 use crate::table::ParticleColumns;
-use crate::tree::Tree;
 use bevy_ecs::prelude::*;
 use glam::DVec2;
 
@@ -17,17 +15,13 @@ pub fn world_with<V: Vector>(init: &[ParticleInit<V>], domain: Domain<V>) -> Wor
     spawn_particles(&mut world, init);
     let columns = ParticleColumns::core::<V>(&mut world);
     world.insert_resource(columns);
-    world.insert_resource(EquationOfState::default());
-    world.insert_resource(Hydro::default());
-    world.insert_resource(Viscosity::default());
-    world.insert_resource(Integrator::default());
-    world.insert_resource(domain);
-    world.insert_resource(Tree::<V>::default());
-    world.insert_resource(NeighbourList::default());
-    world.insert_resource(DensityClock::default());
-    world.insert_resource(Timings::default());
-    world.insert_resource(Health::default());
-    world.insert_resource(SimTime::default());
+    insert_core_resources(
+        &mut world,
+        domain,
+        EquationOfState::default(),
+        &Hydro::default(),
+        &Integrator::default(),
+    );
     world
 }
 

@@ -129,11 +129,7 @@ mod tests {
     use approx::assert_relative_eq;
     use glam::DVec2;
 
-    const VISC: Monaghan = Monaghan {
-        alpha: 1.0,
-        beta: 2.0,
-        epsilon: 0.01,
-    };
+    const VISC: Monaghan = crate::hydro::viscosity::TEST_VISCOSITY;
 
     fn terms(h: f64, p: f64, rho: f64, m: f64) -> ForceTerms {
         ForceTerms {

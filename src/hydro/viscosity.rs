@@ -60,16 +60,20 @@ impl Monaghan {
     }
 }
 
+/// The parameters the pair-term tests use.
+#[cfg(test)]
+pub const TEST_VISCOSITY: Monaghan = Monaghan {
+    alpha: 1.0,
+    beta: 2.0,
+    epsilon: 0.01,
+};
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
-    const VISC: Monaghan = Monaghan {
-        alpha: 1.0,
-        beta: 2.0,
-        epsilon: 0.01,
-    };
+    const VISC: Monaghan = TEST_VISCOSITY;
 
     fn side(f: f64) -> ViscositySide {
         ViscositySide {

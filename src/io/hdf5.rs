@@ -168,7 +168,10 @@ pub fn to_hdf5<V: Vector>(
     hydro.set_attr("Scheme", AttrValue::String(scheme.into()));
     hydro.set_attr("Kernel function", AttrValue::String(kernel.name().into()));
     hydro.set_attr("Adiabatic index", AttrValue::F64Array(vec![scenario.gamma]));
-    hydro.set_attr("Kernel eta", AttrValue::F64Array(vec![scenario.hydro.eta]));
+    hydro.set_attr(
+        "Kernel eta",
+        AttrValue::F64Array(vec![scenario.hydro.kernel_eta()]),
+    );
     hydro.set_attr("Kernel gamma", AttrValue::F64Array(vec![kernel.gamma(d)]));
     hydro.set_attr("Dimension", AttrValue::I32Array(vec![d as i32]));
     file.add_group(hydro.finish());

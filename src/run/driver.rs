@@ -10,17 +10,14 @@ use crate::components::{PointMass, spawn_particles};
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
 use crate::io::diagnostics::{Drift, Totals};
-use crate::io::fields::OutputFields;
 use crate::io::snapshot::{self, Row};
 use crate::plugins::{Plugin, registry};
-use crate::resources::{Health, NeighbourList, SimTime, StepLimit, Timings, Unphysical};
+use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{Boundary, EquationOfState, Scenario, init};
 use crate::schedule;
 use crate::sets::{Derivatives, Step};
-use crate::systems::density::DensityClock;
 use crate::systems::gravity::GravityStats;
 use crate::systems::sinks::SinkLog;
-use crate::tree::Tree;
 use crate::verify::Check;
 use bevy_ecs::prelude::World;
 use std::time::Instant;
@@ -56,21 +53,15 @@ impl<V: Vector> Simulation<V> {
         let mut world = World::new();
         spawn_particles(&mut world, &particles);
         let b = &scenario.boundaries;
-        world.insert_resource(Domain::<V>::new([axis(b.x), axis(b.y), axis(b.z)]));
-        world.insert_resource(EquationOfState {
-            gamma: scenario.gamma,
-        });
-        world.insert_resource(scenario.hydro.clone());
-        world.insert_resource(scenario.hydro.viscosity.clone());
-        world.insert_resource(scenario.integrator.clone());
-        world.insert_resource(SimTime::default());
-        world.insert_resource(StepLimit::default());
-        world.insert_resource(Tree::<V>::default());
-        world.insert_resource(NeighbourList::default());
-        world.insert_resource(DensityClock::default());
-        world.insert_resource(Timings::default());
-        world.insert_resource(Health::default());
-        world.insert_resource(OutputFields::default());
+        schedule::insert_core_resources(
+            &mut world,
+            Domain::<V>::new([axis(b.x), axis(b.y), axis(b.z)]),
+            EquationOfState {
+                gamma: scenario.gamma,
+            },
+            &scenario.hydro,
+            &scenario.integrator,
+        );
         let mut plugins = registry::plugins::<V>(&scenario);
         plugins.extend(extra);
         schedule::install::<V>(&mut world, scenario.hydro.kernel, &plugins);

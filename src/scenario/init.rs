@@ -132,7 +132,12 @@ pub fn particles<V: Vector>(s: &Scenario) -> Vec<ParticleInit<V>> {
     let mut out = Vec::new();
     for r in &s.regions {
         let next = out.len() as u64;
-        out.extend(region_particles::<V>(r, s.gamma, s.hydro.eta, next));
+        out.extend(region_particles::<V>(
+            r,
+            s.gamma,
+            s.hydro.kernel_eta(),
+            next,
+        ));
     }
     out
 }

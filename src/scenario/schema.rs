@@ -290,7 +290,8 @@ pub enum Boundary {
 #[serde(deny_unknown_fields, default)]
 pub struct Hydro {
     pub kernel: KernelKind,
-    /// `h = eta (m / rho)^(1/D)`.
+    /// `h = eta (m / rho)^(1/D)` for the cubic spline; another kernel scales it to its own
+    /// neighbour number ([`Hydro::kernel_eta`]).
     pub eta: f64,
     pub h_tolerance: f64,
     pub neighbour_margin: f64,
@@ -298,6 +299,13 @@ pub struct Hydro {
     /// Gadget-2, Phantom and SWIFT do; `false` gives the paper's equations literally.
     pub grad_h: bool,
     pub viscosity: Viscosity,
+}
+
+impl Hydro {
+    /// The `eta` of the kernel in use: `eta` times the kernel's scale.
+    pub fn kernel_eta(&self) -> f64 {
+        self.eta * self.kernel.eta_scale()
+    }
 }
 
 impl Default for Hydro {
