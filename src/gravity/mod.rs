@@ -21,6 +21,7 @@
 //! group's result is independent of the thread count.
 
 pub mod multipole;
+pub mod settings;
 pub mod softening;
 
 use crate::dim::Vector;

@@ -6,7 +6,7 @@
 
 use super::{Plugin, Schedules};
 use crate::dim::Vector;
-use crate::scenario::Collapse;
+use crate::gravity::settings::Collapse;
 use crate::sets::StepPhase;
 use crate::systems::collapse_guard;
 use bevy_ecs::prelude::*;

@@ -17,8 +17,7 @@
 //! This file is the worked example of a plug-in: its settings, its systems, its field and one
 //! line in [`super::physics`].
 
-use super::physics::PhysicsSettings;
-use super::{Plugin, Schedules};
+use super::{PhysicsSettings, Plugin, Schedules};
 use crate::components::{Density, InternalEnergy, Mass, ParticleId};
 use crate::dim::Vector;
 use crate::io::fields::{FieldInfo, FieldValues, OutputField, OutputFields};

@@ -1,6 +1,6 @@
 //! Optional physics as plug-ins.
 //!
-//! A plug-in is a value built from the scenario ([`registry`]): it inserts its resources and
+//! A plug-in is a value built from the scenario ([`crate::run::registry`]): it inserts its resources and
 //! entities, registers any per-particle column it adds ([`crate::table::ParticleColumns`]) and
 //! any snapshot field ([`crate::io::fields::OutputFields`]) in [`Plugin::setup`], and places its
 //! systems in the sets of either schedule ([`crate::sets`]) in [`Plugin::build`]: forces in
@@ -16,7 +16,6 @@ pub mod collapse_guard;
 pub mod cooling;
 pub mod physics;
 pub mod point_masses;
-pub mod registry;
 pub mod self_gravity;
 pub mod sinks;
 
@@ -27,6 +26,13 @@ use bevy_ecs::prelude::{Schedule, World};
 pub struct Schedules<'a> {
     pub derivatives: &'a mut Schedule,
     pub step: &'a mut Schedule,
+}
+
+/// What the scenario's `physics` list needs of a plug-in's settings besides being its
+/// plug-in ([`physics`]).
+pub trait PhysicsSettings: serde::Serialize + serde::de::DeserializeOwned {
+    /// What is wrong with the settings: `(field, message)` pairs, none when they are sound.
+    fn problems(&self) -> Vec<(&'static str, String)>;
 }
 
 pub trait Plugin<V: Vector>: Send + Sync {

@@ -3,17 +3,11 @@
 //! (a type that is its [`Plugin`] and [`PhysicsSettings`]), written as a struct variant:
 //! `physics: [Cooling(lambda: 2.0, u_min: 0.01)]`.
 
-use super::Plugin;
+use super::{PhysicsSettings, Plugin};
 use crate::dim::Vector;
 use serde::de::{self, DeserializeOwned, EnumAccess, VariantAccess, Visitor};
 use serde::ser::{self, Impossible, SerializeStruct, SerializeStructVariant};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
-/// What the registry needs of a plug-in's settings besides being its plug-in.
-pub trait PhysicsSettings: Serialize + DeserializeOwned {
-    /// What is wrong with the settings: `(field, message)` pairs, none when they are sound.
-    fn problems(&self) -> Vec<(&'static str, String)>;
-}
 
 macro_rules! physics {
     ($($variant:ident => $settings:ty),* $(,)?) => {

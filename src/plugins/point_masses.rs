@@ -9,8 +9,8 @@
 use super::{Plugin, Schedules};
 use crate::components::{PointMass, spawn_point_mass};
 use crate::dim::Vector;
+use crate::gravity::settings::Gravity;
 use crate::resources::PotentialEnergy;
-use crate::scenario::Gravity;
 use crate::sets::{Phase, StepPhase};
 use crate::systems::{point_mass_step, point_masses};
 use bevy_ecs::prelude::*;

@@ -2,16 +2,16 @@
 //! step, write the outputs, and measure the result against an exact solution when the
 //! scenario names one.
 
-use super::outputs::{measurements_csv, write};
 use super::progress::Progress;
+use super::registry;
 use super::report::Report;
-use super::{RunError, RunOptions};
+use super::{RunError, RunOptions, write};
 use crate::components::{PointMass, spawn_particles};
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
 use crate::io::diagnostics::{Drift, Totals};
 use crate::io::snapshot::{self, Row};
-use crate::plugins::{Plugin, registry};
+use crate::plugins::Plugin;
 use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{Boundary, EquationOfState, Scenario, init};
 use crate::schedule;
@@ -200,21 +200,7 @@ impl<V: Vector> Simulation<V> {
             plugins: self.plugins.clone(),
         };
         if let Some(dir) = out {
-            write(
-                &dir.join("diagnostics.csv"),
-                (log.join("\n") + "\n").as_bytes(),
-            )?;
-            if !report.measurements.is_empty() {
-                write(
-                    &dir.join("measurements.csv"),
-                    measurements_csv(&report.measurements).as_bytes(),
-                )?;
-            }
-            let json = serde_json::to_string_pretty(&report.summary_json()).expect("plain data");
-            write(&dir.join("summary.json"), json.as_bytes())?;
-            if self.scenario.outputs.profile_plot && report.failure.is_none() {
-                self.plot(&dir.join("profiles.png"), &rows, check)?;
-            }
+            self.final_outputs(dir, &log, &report, &rows, check)?;
         }
         if report.failure.as_ref().is_some_and(|f| !f.limit) {
             return Err(RunError::Unphysical(Box::new(report)));

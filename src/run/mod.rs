@@ -1,9 +1,11 @@
-//! Running a scenario: the driver loop ([`driver`]), what it writes ([`outputs`]), the report
-//! ([`report`]) and the progress display ([`progress`]).
+//! Running a scenario: the plug-ins it asks for ([`registry`]), the driver loop ([`driver`]),
+//! what it writes ([`outputs`]), the report ([`report`]) and the progress display
+//! ([`progress`]).
 
 pub mod driver;
 pub mod outputs;
 pub mod progress;
+pub mod registry;
 pub mod report;
 
 pub use driver::Simulation;
@@ -11,8 +13,9 @@ pub use progress::ProgressMode;
 pub use report::Report;
 
 use crate::dim::{DVec1, Vector};
+use crate::io::atomic::write_atomic;
 use glam::{DVec2, DVec3};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Clone, Debug)]
 pub struct RunOptions {
@@ -67,4 +70,12 @@ pub fn run_scenario(
         2 => go::<DVec2>(scenario, opts),
         _ => go::<DVec3>(scenario, opts),
     }
+}
+
+/// Write `bytes` to `path` through a temporary file, as every output is.
+fn write(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+    write_atomic(path, bytes).map_err(|e| RunError::Output {
+        path: path.to_path_buf(),
+        error: e.to_string(),
+    })
 }

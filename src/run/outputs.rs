@@ -1,11 +1,10 @@
 //! What a run writes: snapshots (CSV and HDF5), maps, the profile plot, the measurements,
 //! each through a temporary file renamed into place.
 
-use super::RunError;
 use super::driver::Simulation;
+use super::{Report, RunError, write};
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain};
-use crate::io::atomic::write_atomic;
 use crate::io::hdf5;
 use crate::io::plot::{self, Panel};
 use crate::io::render;
@@ -18,6 +17,34 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 impl<V: Vector> Simulation<V> {
+    /// What a run writes at its end: `diagnostics.csv`, `measurements.csv`, `summary.json`
+    /// and, in 1D, `profiles.png`.
+    pub(super) fn final_outputs(
+        &self,
+        dir: &Path,
+        log: &[String],
+        report: &Report,
+        rows: &[Row<V>],
+        check: Option<Check>,
+    ) -> Result<(), RunError> {
+        write(
+            &dir.join("diagnostics.csv"),
+            (log.join("\n") + "\n").as_bytes(),
+        )?;
+        if !report.measurements.is_empty() {
+            write(
+                &dir.join("measurements.csv"),
+                measurements_csv(&report.measurements).as_bytes(),
+            )?;
+        }
+        let json = serde_json::to_string_pretty(&report.summary_json()).expect("plain data");
+        write(&dir.join("summary.json"), json.as_bytes())?;
+        if self.scenario.outputs.profile_plot && report.failure.is_none() {
+            self.plot(&dir.join("profiles.png"), rows, check)?;
+        }
+        Ok(())
+    }
+
     /// Take the scenario's measurements of `rows`.
     pub(super) fn measure(&self, rows: &[Row<V>], out: &mut Vec<Record>) {
         let t = self.time().t;
@@ -222,7 +249,7 @@ fn to_plane<V: Vector>(r: &Row<V>) -> Row<DVec2> {
 }
 
 /// One line per snapshot: `t` and every measured value.
-pub(super) fn measurements_csv(records: &[Record]) -> String {
+fn measurements_csv(records: &[Record]) -> String {
     let mut s = String::from("t");
     for (k, _) in &records[0].values {
         write!(s, ",{k}").unwrap();
@@ -236,11 +263,4 @@ pub(super) fn measurements_csv(records: &[Record]) -> String {
         s.push('\n');
     }
     s
-}
-
-pub(super) fn write(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
-    write_atomic(path, bytes).map_err(|e| RunError::Output {
-        path: path.to_path_buf(),
-        error: e.to_string(),
-    })
 }

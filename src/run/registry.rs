@@ -2,13 +2,13 @@
 //! section gives self-gravity and point masses, the `collapse` section (and point masses that
 //! accrete) sinks and the collapse guard, and the `physics` list the rest.
 
-use super::Plugin;
-use super::collapse_guard::CollapseGuard;
-use super::point_masses::PointMasses;
-use super::self_gravity::SelfGravity;
-use super::sinks::Sinks;
 use crate::dim::Vector;
 use crate::gravity::Params;
+use crate::plugins::Plugin;
+use crate::plugins::collapse_guard::CollapseGuard;
+use crate::plugins::point_masses::PointMasses;
+use crate::plugins::self_gravity::SelfGravity;
+use crate::plugins::sinks::Sinks;
 use crate::scenario::Scenario;
 
 /// The plug-ins `s` asks for.
