@@ -51,6 +51,18 @@ enum Command {
 /// Exit code for a scenario that cannot be run as written.
 const BAD_INPUT: u8 = 2;
 
+/// Most worker threads a run may ask for.
+const MAX_THREADS: usize = 1024;
+
+/// The particle count and the plug-ins of a scenario, without running it.
+fn described<V: nebula::dim::Vector>(s: &scenario::Scenario) -> (usize, Vec<&'static str>) {
+    let plugins = nebula::run::registry::plugins::<V>(s);
+    (
+        init::particles::<V>(s).len(),
+        plugins.iter().map(|p| p.name()).collect(),
+    )
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -66,18 +78,24 @@ fn main() -> ExitCode {
         },
         Command::Check { scenario, sets } => match scenario::load(&scenario, &sets) {
             Ok(s) => {
-                let n = match s.dimension {
-                    1 => init::particles::<nebula::dim::DVec1>(&s).len(),
-                    2 => init::particles::<glam::DVec2>(&s).len(),
-                    _ => init::particles::<glam::DVec3>(&s).len(),
+                let (n, plugins) = match s.dimension {
+                    1 => described::<nebula::dim::DVec1>(&s),
+                    2 => described::<glam::DVec2>(&s),
+                    _ => described::<glam::DVec3>(&s),
                 };
                 println!(
-                    "{}: ok: {} particles in {}D, t = 0 to {}, {} output times",
+                    "{}: ok: {} particles in {}D, t = 0 to {}, {} output times, kernel {}, plug-ins: {}",
                     scenario.display(),
                     n,
                     s.dimension,
                     s.end_time,
-                    s.output_times().len()
+                    s.output_times().len(),
+                    s.hydro.kernel.name(),
+                    if plugins.is_empty() {
+                        "none".to_string()
+                    } else {
+                        plugins.join(", ")
+                    }
                 );
                 ExitCode::SUCCESS
             }
@@ -101,8 +119,8 @@ fn main() -> ExitCode {
                 }
             };
             if let Some(n) = threads {
-                if n == 0 {
-                    eprintln!("error: --threads must be at least 1");
+                if !(1..=MAX_THREADS).contains(&n) {
+                    eprintln!("error: --threads {n}: expected 1..={MAX_THREADS}");
                     return ExitCode::from(BAD_INPUT);
                 }
                 if let Err(e) = rayon::ThreadPoolBuilder::new()

@@ -194,6 +194,77 @@ fn bad_override() {
 }
 
 #[test]
+fn sizes_and_counts_are_bounded_before_any_work() {
+    let cases: [(&str, &[&str], &str); 9] = [
+        (
+            "vacuum_rows.ron",
+            &["regions.0.shape.Box.max=[1e308,1]"],
+            "a region is not finite",
+        ),
+        (
+            "vacuum_rows.ron",
+            &["regions.0.spacing=1e-4"],
+            "about 1.000e8 particles: at most 67108864",
+        ),
+        (
+            "sod.ron",
+            &["end_time=1e9"],
+            "asks for 2.000e10 snapshots: at most 100000",
+        ),
+        (
+            "vacuum_rows.ron",
+            &["outputs.every=1e-15"],
+            "asks for 5.000e14 snapshots",
+        ),
+        (
+            "vacuum_staggered_random.ron",
+            &["verify.VacuumFan.bins=100000000000"],
+            "verify.bins: bins must be in 1..=1000000",
+        ),
+        (
+            "disk_collapse.ron",
+            &["measure.1.Isotropy.rings=4000000000"],
+            "rings x sectors at most 1000000",
+        ),
+        (
+            "spirals.ron",
+            &["measure.0.Modes.m_max=4000000000"],
+            "m_max must be in 1..=1000",
+        ),
+        (
+            "sod.ron",
+            &["name=\"../../escape\""],
+            "it names the output folder",
+        ),
+        ("sod.ron", &["name=\".hidden\""], "not starting with '.'"),
+    ];
+    for (file, sets, expect) in cases {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(file);
+        let mut args = vec!["check".to_string(), path.to_string_lossy().to_string()];
+        for set in sets {
+            args.extend(["--set".to_string(), set.to_string()]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let out = nebula(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{file} {sets:?}: {err}");
+        assert!(
+            err.contains(expect),
+            "{file} {sets:?}: `{expect}` not in {err}"
+        );
+        assert!(
+            err.contains(&format!("{file}:")),
+            "{file}: no place in {err}"
+        );
+    }
+    let out = nebula(&["run", "scenarios/sod.ron", "--threads", "99999999999"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected 1..=1024"));
+}
+
+#[test]
 fn every_shipped_scenario_checks() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     let mut n = 0;

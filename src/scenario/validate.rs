@@ -44,6 +44,30 @@ fn length(out: &mut Vec<Problem>, path: Path, what: &str, got: usize, dim: usize
     true
 }
 
+/// Most snapshot times a scenario may ask for.
+pub const MAX_OUTPUTS: f64 = 100_000.0;
+/// Most bins, rings x sectors, or modes a measurement may ask for.
+const MAX_BINS: usize = 1_000_000;
+const MAX_MODES: u32 = 1000;
+
+/// An upper estimate of the particles a region makes, from its bounding box and spacing,
+/// before any is generated (infinite when the box is not finite).
+pub fn estimated_particles(r: &Region, dim: usize) -> f64 {
+    let (min, max) = r.shape.bounds();
+    (0..dim).fold(1.0, |n, a| {
+        let (lo, hi) = (
+            min.get(a).copied().unwrap_or(0.0),
+            max.get(a).copied().unwrap_or(0.0),
+        );
+        let count = ((hi - lo) / r.spacing).ceil() + 1.0;
+        if count.is_finite() {
+            n * count.max(0.0)
+        } else {
+            f64::INFINITY
+        }
+    })
+}
+
 /// Every problem found in `s`.
 pub fn validate(s: &Scenario) -> Vec<Problem> {
     let mut out = Vec::new();
@@ -69,8 +93,42 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             message: "no regions: the scenario has no gas".into(),
         });
     }
+    if !s
+        .name
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+        || s.name.is_empty()
+        || s.name.starts_with('.')
+    {
+        out.push(Problem {
+            path: root.field("name"),
+            message: format!(
+                "name {:?} must be letters, digits, '-', '_' or '.', not starting with '.' \
+                 (it names the output folder)",
+                s.name
+            ),
+        });
+    }
     for (k, r) in s.regions.iter().enumerate() {
         region(&mut out, root.field("regions").index(k), r, dim);
+    }
+    if out.is_empty() {
+        let estimate: f64 = s.regions.iter().map(|r| estimated_particles(r, dim)).sum();
+        let limit = crate::domain::MAX_PARTICLES as f64;
+        if !estimate.is_finite() {
+            out.push(Problem {
+                path: root.field("regions"),
+                message: "a region is not finite: its bounds or spacing give no particle count"
+                    .into(),
+            });
+        } else if estimate > limit {
+            out.push(Problem {
+                path: root.field("regions"),
+                message: format!(
+                    "the regions would make about {estimate:.3e} particles: at most {limit} are supported"
+                ),
+            });
+        }
     }
     boundaries(&mut out, root.field("boundaries"), &s.boundaries, dim);
     if let Some(g) = &s.gravity {
@@ -128,6 +186,15 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
     let o = root.field("outputs");
     if let Some(every) = s.outputs.every {
         positive(&mut out, o.field("every"), "outputs.every", every);
+        let count = s.end_time / every;
+        if every > 0.0 && (count.is_nan() || count > MAX_OUTPUTS) {
+            out.push(Problem {
+                path: o.field("every"),
+                message: format!(
+                    "outputs.every {every:e} asks for {count:.3e} snapshots: at most {MAX_OUTPUTS} are written"
+                ),
+            });
+        }
     }
     for (k, &t) in s.outputs.times.iter().enumerate() {
         if !(t.is_finite() && t >= 0.0 && t <= s.end_time) {
@@ -182,10 +249,10 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             if let Some(band) = flat {
                 ordered(&mut out, vpath.field("flat"), "flat", *band);
             }
-            if *bins == 0 {
+            if !(1..=MAX_BINS).contains(bins) {
                 out.push(Problem {
                     path: vpath.field("bins"),
-                    message: "bins must be at least 1".into(),
+                    message: format!("bins must be in 1..={MAX_BINS}, got {bins}"),
                 });
             }
         }
@@ -227,15 +294,28 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
                 ..
             } => {
                 positive(&mut out, mp.field("radius"), "radius", radius);
-                if rings == 0 || sectors == 0 {
+                if rings == 0 || sectors == 0 || rings.saturating_mul(sectors) > MAX_BINS {
                     out.push(Problem {
                         path: mp,
-                        message: "rings and sectors must be at least 1".into(),
+                        message: format!(
+                            "rings and sectors must be at least 1, rings x sectors at most {MAX_BINS}, got {rings} x {sectors}"
+                        ),
                     });
                 }
             }
-            crate::measure::Measure::Modes { r_min, r_max, .. } => {
-                ordered(&mut out, mp, "(r_min, r_max)", (r_min, r_max))
+            crate::measure::Measure::Modes {
+                r_min,
+                r_max,
+                m_max,
+                ..
+            } => {
+                ordered(&mut out, mp.clone(), "(r_min, r_max)", (r_min, r_max));
+                if !(1..=MAX_MODES).contains(&m_max) {
+                    out.push(Problem {
+                        path: mp.field("m_max"),
+                        message: format!("m_max must be in 1..={MAX_MODES}, got {m_max}"),
+                    });
+                }
             }
             crate::measure::Measure::Central { radius, .. } => {
                 positive(&mut out, mp.field("radius"), "radius", radius)
