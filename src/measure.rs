@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub enum Measure {
     /// Departure from circular symmetry about `centre`: `rings` rings of equal width out to
     /// `radius`, each cut into `sectors` equal angular sectors; in each ring, the mean particle

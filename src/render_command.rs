@@ -66,7 +66,9 @@ pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
             .ok_or_else(|| format!("--cut {cut}: expected y=VALUE or x=VALUE"))?;
         let value: f64 = value
             .parse()
-            .map_err(|_| format!("--cut {cut}: `{value}` is not a number"))?;
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| format!("--cut {cut}: `{value}` is not a finite number"))?;
         match axis {
             "y" => spec.cut_y = Some(value),
             "x" => spec.cut_x = Some(value),
@@ -76,10 +78,14 @@ pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
     if let Some(w) = &req.window {
         let v: Vec<f64> = w.split(',').filter_map(|s| s.trim().parse().ok()).collect();
         match v[..] {
-            [x0, x1, y0, y1] if x0 < x1 && y0 < y1 => spec.window = Some([x0, x1, y0, y1]),
+            [x0, x1, y0, y1]
+                if x0 < x1 && y0 < y1 && (x1 - x0).is_finite() && (y1 - y0).is_finite() =>
+            {
+                spec.window = Some([x0, x1, y0, y1])
+            }
             _ => {
                 return Err(format!(
-                    "--window {w}: expected x0,x1,y0,y1 with x0 < x1, y0 < y1"
+                    "--window {w}: expected finite x0,x1,y0,y1 with x0 < x1, y0 < y1"
                 ));
             }
         }

@@ -252,7 +252,9 @@ fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V
         if !(fp > 0.0 && next.is_finite()) {
             next = eta * (m / rho).powf(1.0 / d as f64);
         }
-        let next = next.clamp(0.7 * h, 1.3 * h).clamp(0.5 * h0, 2.0 * h0);
+        // Bounded without `clamp`, which panics on the NaN bounds of a broken state: a NaN
+        // h runs out the iterations and is reported below.
+        let next = next.max(0.7 * h).min(1.3 * h).max(0.5 * h0).min(2.0 * h0);
         // Converged: keep this h, at which rho is the exact sum, rather than the next
         // (closer by less than the tolerance) at the price of another pass.
         if (next - h).abs() <= hydro.h_tolerance * h || next == h || iteration == MAX_ITERATIONS {

@@ -265,6 +265,36 @@ fn sizes_and_counts_are_bounded_before_any_work() {
 }
 
 #[test]
+fn unknown_fields_in_variants_bad_bytes_and_underflowing_masses_are_refused() {
+    refused(
+        "variant_field",
+        &GOOD.replace(
+            "    ],\n)",
+            "    ],\n    integrator: Rk2(courant: 0.3, cournat: 5.0),\n)",
+        ),
+        &[":11:35:", "Unexpected field named `cournat` in `Rk2`"],
+    );
+    refused(
+        "tiny_mass",
+        &GOOD.replace("density: 1.0,", "density: 5e-324,"),
+        &[
+            "regions[0].state.density",
+            "is not a normal positive number",
+        ],
+    );
+    let dir = common::scratch("cli_bytes");
+    let file = dir.join("bytes.ron");
+    std::fs::write(&file, b"Scenario(\n  name: \"x\xff\",\n)").unwrap();
+    let out = nebula(&["check", file.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        err.contains("bytes.ron:2:11: the file is not UTF-8 text"),
+        "{err}"
+    );
+}
+
+#[test]
 fn every_shipped_scenario_checks() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     let mut n = 0;
@@ -370,6 +400,8 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
             "expected rho, p, u, vx or vy",
         ),
         (vec!["--window", "1,0,0,1"], "x0 < x1"),
+        (vec!["--window=-1e308,1e308,0,1"], "expected finite x0,x1,y0,y1"),
+        (vec!["--cut", "y=NaN"], "`NaN` is not a finite number"),
         (vec!["--max", "0"], "--max 0: expected a number > 0"),
     ] {
         let mut all = vec!["render", snap.to_str().unwrap()];
@@ -379,6 +411,13 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
         assert_eq!(out.status.code(), Some(2), "{err}");
         assert!(err.contains(expect) && !err.contains("panicked"), "{err}");
     }
+    let text = std::fs::read_to_string(&snap).unwrap();
+    let cut = dir.join("cut.csv");
+    std::fs::write(&cut, &text[..text.len() - 3]).unwrap();
+    let out = nebula(&["render", cut.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("cut.csv:") && err.contains("cut short"), "{err}");
     let missing = nebula(&["render", dir.join("nothing.csv").to_str().unwrap()]);
     assert_eq!(missing.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&missing.stderr).contains("nothing.csv"));

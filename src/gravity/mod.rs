@@ -35,6 +35,7 @@ pub const GROUP_SIZE: usize = 32;
 
 /// When a tree node may stand for its particles.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub enum Opening {
     /// Accept when `b_max < theta d`.
     Geometric { theta: f64 },

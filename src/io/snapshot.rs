@@ -147,6 +147,14 @@ pub fn to_csv<V: Vector>(rows: &[Row<V>]) -> String {
 /// Read a snapshot CSV written by [`to_csv`] for dimension `V`.
 pub fn read_csv<V: Vector>(path: &std::path::Path) -> Result<Vec<Row<V>>, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    // Every row the writer makes ends its line: a file that does not was cut short.
+    if !text.is_empty() && !text.ends_with('\n') {
+        return Err(format!(
+            "{}:{}: the last line is cut short (no line end)",
+            path.display(),
+            text.lines().count()
+        ));
+    }
     let mut lines = text.lines();
     let head = lines.next().unwrap_or_default();
     if head != header(V::D) {

@@ -137,9 +137,20 @@ pub fn parse(file: &FsPath, source: &str, sets: &[String]) -> Result<Scenario, S
 
 /// Read and [`parse`] a scenario file.
 pub fn load(file: &FsPath, sets: &[String]) -> Result<Scenario, ScenarioError> {
-    let source = std::fs::read_to_string(file).map_err(|error| ScenarioError::Read {
+    let bytes = std::fs::read(file).map_err(|error| ScenarioError::Read {
         file: file.to_path_buf(),
         error,
+    })?;
+    let source = String::from_utf8(bytes).map_err(|e| {
+        let good = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+        let line = 1 + good.iter().filter(|&&b| b == b'\n').count();
+        let col = 1 + good.iter().rev().take_while(|&&b| b != b'\n').count();
+        ScenarioError::Syntax {
+            file: file.to_path_buf(),
+            line,
+            col,
+            message: "the file is not UTF-8 text".into(),
+        }
     })?;
     parse(file, &source, sets)
 }

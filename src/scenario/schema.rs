@@ -73,6 +73,7 @@ pub struct Region {
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub enum Shape {
     /// The box `min <= x < max` (one entry per dimension).
     Box { min: Vec<f64>, max: Vec<f64> },
@@ -110,6 +111,7 @@ impl Shape {
 /// How a region's particles are placed. Every lattice has one particle per `spacing^D` of
 /// volume, so the particle mass is `rho * spacing^D` (for `Random`, `rho V / N`).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
 pub enum Lattice {
     /// Rows: particles at `min + (k + 1/2) spacing` along every axis (square / cubic).
     #[default]
@@ -203,6 +205,7 @@ pub struct Boundaries {
 }
 
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
 pub enum Boundary {
     /// Nothing: gas may stream out into vacuum.
     #[default]
@@ -285,6 +288,7 @@ pub enum SwitchKind {
 }
 
 #[derive(Resource, Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub enum Integrator {
     /// Second-order Runge-Kutta (midpoint).
     Rk2 {
@@ -378,6 +382,7 @@ pub enum SnapshotFormat {
 
 /// An exact solution to measure the run against.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub enum Verify {
     /// The Riemann problem of two uniform states meeting at `x0`, errors on `interval`.
     Riemann {

@@ -347,10 +347,10 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
 }
 
 fn ordered(out: &mut Vec<Problem>, path: Path, what: &str, (lo, hi): (f64, f64)) {
-    if !below(lo, hi) {
+    if !(below(lo, hi) && (hi - lo).is_finite()) {
         out.push(Problem {
             path,
-            message: format!("{what} must have min < max, got ({lo}, {hi})"),
+            message: format!("{what} must be finite with min < max, got ({lo}, {hi})"),
         });
     }
 }
@@ -367,6 +367,15 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
         dim,
     );
     positive(out, path.field("spacing"), "spacing", r.spacing);
+    let mass = r.state.density * r.spacing.powi(dim as i32);
+    if r.state.density > 0.0 && r.spacing > 0.0 && !mass.is_normal() {
+        out.push(Problem {
+            path: st.field("density"),
+            message: format!(
+                "the particle mass density x spacing^{dim} = {mass:e} is not a normal positive number"
+            ),
+        });
+    }
     let shape = path.field("shape");
     match &r.shape {
         Shape::Box { min, max } => {
