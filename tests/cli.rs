@@ -400,7 +400,10 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
             "expected rho, p, u, vx or vy",
         ),
         (vec!["--window", "1,0,0,1"], "x0 < x1"),
-        (vec!["--window=-1e308,1e308,0,1"], "expected finite x0,x1,y0,y1"),
+        (
+            vec!["--window=-1e308,1e308,0,1"],
+            "expected finite x0,x1,y0,y1",
+        ),
         (vec!["--cut", "y=NaN"], "`NaN` is not a finite number"),
         (vec!["--max", "0"], "--max 0: expected a number > 0"),
     ] {
@@ -417,7 +420,10 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
     let out = nebula(&["render", cut.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("cut.csv:") && err.contains("cut short"), "{err}");
+    assert!(
+        err.contains("cut.csv:") && err.contains("cut short"),
+        "{err}"
+    );
     let missing = nebula(&["render", dir.join("nothing.csv").to_str().unwrap()]);
     assert_eq!(missing.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&missing.stderr).contains("nothing.csv"));

@@ -93,12 +93,17 @@ pub struct Panel {
     pub exact: Vec<(f64, f64)>,
 }
 
-fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-        (a.min(v), b.max(v))
-    });
+/// The padded range of the finite values, or `None` when there are none or their span
+/// overflows (the plotting library would never finish laying out such an axis).
+fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
     let pad = 0.05 * (hi - lo).max(1e-12 * hi.abs().max(1.0));
-    (lo - pad, hi + pad)
+    let (lo, hi) = (lo - pad, hi + pad);
+    ((hi - lo).is_finite() && lo < hi).then_some((lo, hi))
 }
 
 /// Draw the panels in a 2 x 2 grid into `path` (PNG), written atomically.
@@ -119,7 +124,8 @@ pub fn profiles(
                     .filter(in_range)
                     .chain(panel.exact.iter().filter(in_range))
                     .map(|p| p.1),
-            );
+            )
+            .ok_or_else(|| format!("the {} values have no finite range to plot", panel.name))?;
             let mut chart = ChartBuilder::on(area)
                 .margin(12)
                 .x_label_area_size(36)
