@@ -171,3 +171,18 @@ pub fn profiles(
         Ok(())
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_skip_non_finite_values_and_refuse_overflowing_spans() {
+        let (lo, hi) = range([1.0, f64::NAN, 3.0, f64::INFINITY].into_iter()).unwrap();
+        assert!((lo - 0.9).abs() < 1e-12 && (hi - 3.1).abs() < 1e-12);
+        assert_eq!(range([-1e308, 1e308].into_iter()), None);
+        assert_eq!(range([f64::NAN].into_iter()), None);
+        let (lo, hi) = range([2.0, 2.0].into_iter()).unwrap();
+        assert!(lo < 2.0 && hi > 2.0);
+    }
+}
