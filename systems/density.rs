@@ -31,7 +31,7 @@ use crate::pairs::{PairContext, par_map_with};
 use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{Hydro, SwitchKind, Viscosity};
 use crate::systems::neighbours;
-use crate::table::{Gas, one_table, raw};
+use crate::table::{Gas, column, one_table};
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -101,12 +101,8 @@ pub fn density<V: Vector, K: Kernel>(
         return;
     };
     let (x, v, m) = (values(x), values(v), values(m));
-    let (h, rho, omega) = (
-        values_mut(raw(h)),
-        values_mut(raw(rho)),
-        values_mut(raw(omega)),
-    );
-    let (div_v, curl_v) = (values_mut(raw(div_v)), values_mut(raw(curl_v)));
+    let (h, rho, omega) = (column(h), column(rho), column(omega));
+    let (div_v, curl_v) = (column(div_v), column(curl_v));
     let solved: Vec<Solved> = {
         let inputs = Inputs {
             ctx: PairContext {

@@ -7,7 +7,7 @@ use crate::components::*;
 use crate::pairs::par_fill2;
 use crate::resources::{Health, SimTime, Timings, Unphysical};
 use crate::scenario::EquationOfState;
-use crate::table::{Gas, one_table, raw};
+use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -40,7 +40,7 @@ pub fn eos(
         return;
     };
     let (rho, u) = (values(rho), values(u));
-    let (p, c) = (values_mut(raw(p)), values_mut(raw(c)));
+    let (p, c) = (column(p), column(c));
     let gamma = eos.gamma;
     par_fill2(p, c, |i, p, c| (*p, *c) = ideal_gas(gamma, rho[i], u[i]));
     if let Some(i) = u.iter().position(|u| !(u.is_finite() && *u >= 0.0)) {

@@ -26,7 +26,7 @@ use crate::gravity::{self, Opening, Params, Softening, Sources, WalkStats, multi
 use crate::kernel::Kernel;
 use crate::pairs::par_map;
 use crate::resources::{Health, NeighbourList, PotentialEnergy, SimTime, Timings, Unphysical};
-use crate::table::{Gas, one_table, raw};
+use crate::table::{Gas, column, one_table};
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -85,11 +85,7 @@ pub fn gravity<V: Vector, K: Kernel>(
         return;
     };
     let (x, m, h) = (values(x), values(m), values(h));
-    let (acc, grav, pot) = (
-        values_mut(raw(acc)),
-        values_mut(raw(grav)),
-        values_mut(raw(pot)),
-    );
+    let (acc, grav, pot) = (column(acc), column(grav), column(pot));
     let a_old: Vec<f64> = if matches!(params.opening, Opening::Relative { .. }) {
         grav.iter().map(|g| g.norm2().sqrt()).collect()
     } else {

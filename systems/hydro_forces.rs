@@ -21,7 +21,7 @@ use crate::kernel::Kernel;
 use crate::pairs::{PairContext, par_fill3};
 use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{Hydro, Viscosity};
-use crate::table::{Gas, one_table, raw};
+use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -143,11 +143,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
         domain: &domain,
     };
     let visc = Monaghan::from(&*viscosity);
-    let (acc, du, vsig) = (
-        values_mut(raw(acc)),
-        values_mut(raw(du)),
-        values_mut(raw(vsig)),
-    );
+    let (acc, du, vsig) = (column(acc), column(du), column(vsig));
     let cols = Columns {
         m: values(m),
         h: values(h),

@@ -20,7 +20,7 @@ use crate::gravity::softening::softened;
 use crate::pairs::par_map;
 use crate::resources::{PotentialEnergy, Timings};
 use crate::scenario::Gravity;
-use crate::table::{Gas, one_table, raw};
+use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -115,11 +115,7 @@ pub fn point_masses<V: Vector>(
         a.0 = pull;
     }
     if let Some((_, (acc, grav, pot))) = table {
-        let (acc, grav, pot) = (
-            values_mut(raw(acc)),
-            values_mut(raw(grav)),
-            values_mut(raw(pot)),
-        );
+        let (acc, grav, pot) = (column(acc), column(grav), column(pot));
         // Self-gravity, when on, has just set its own part of these.
         let adds = self_gravity.is_some();
         for (i, &(ga, phi)) in field.iter().enumerate() {

@@ -28,8 +28,7 @@ pub fn tree_rebuild<V: Vector>(world: &mut World) {
         Tree::sort_order(values(x), None)
     };
     if order.iter().enumerate().any(|(i, &k)| k as usize != i) {
-        let columns = world.resource::<ParticleColumns>().clone();
-        columns.reorder(world, &order);
+        world.resource_scope(|world, columns: Mut<ParticleColumns>| columns.reorder(world, &order));
     }
     world.resource_scope(|world, mut tree: Mut<Tree<V>>| {
         let mut q = world.query_filtered::<(&Position<V>, &SmoothingLength), Gas>();

@@ -2,9 +2,9 @@
 //! core ones: a plug-in registers each in [`OutputFields`] with its SWIFT-style metadata and a
 //! reader of its column.
 
-use crate::components::{Column, ParticleId};
+use crate::components::{Column, ParticleId, values};
 use crate::dim::Vector;
-use crate::table::Gas;
+use crate::table::{Gas, one_table};
 use bevy_ecs::prelude::*;
 
 /// A dataset's name, description and SWIFT unit exponents `(U_M, U_L, U_t)`.
@@ -43,28 +43,34 @@ impl OutputFields {
     }
 }
 
-/// The scalar column `C` of every gas particle, in id order.
-pub fn scalars<C: Column<Value = f64>>(world: &mut World) -> FieldValues {
+/// The values of column `C` of every gas particle, in id order.
+pub fn by_id<C: Column>(world: &mut World) -> Vec<C::Value> {
     let mut q = world.query_filtered::<(&ParticleId, &C), Gas>();
-    let mut rows: Vec<(u64, f64)> = q.iter(world).map(|(id, c)| (id.0, *value(c))).collect();
+    let Some((id, c)) = one_table(q.contiguous_iter(world)) else {
+        return Vec::new();
+    };
+    let mut rows: Vec<(u64, C::Value)> = values(id)
+        .iter()
+        .copied()
+        .zip(values(c).iter().copied())
+        .collect();
     rows.sort_by_key(|r| r.0);
-    FieldValues::Scalars(rows.into_iter().map(|r| r.1).collect())
+    rows.into_iter().map(|r| r.1).collect()
 }
 
-/// The vector column `C` of every gas particle, in id order.
+/// The scalar column `C` as a field.
+pub fn scalars<C: Column<Value = f64>>(world: &mut World) -> FieldValues {
+    FieldValues::Scalars(by_id::<C>(world))
+}
+
+/// The vector column `C` as a field.
 pub fn vectors<V: Vector, C: Column<Value = V>>(world: &mut World) -> FieldValues {
-    let mut q = world.query_filtered::<(&ParticleId, &C), Gas>();
-    let mut rows: Vec<(u64, V)> = q.iter(world).map(|(id, c)| (id.0, *value(c))).collect();
-    rows.sort_by_key(|r| r.0);
     FieldValues::Vectors(
-        rows.into_iter()
-            .map(|(_, v)| [0, 1, 2].map(|a| if a < V::D { v.get(a) } else { 0.0 }))
+        by_id::<C>(world)
+            .into_iter()
+            .map(|v| [0, 1, 2].map(|a| if a < V::D { v.get(a) } else { 0.0 }))
             .collect(),
     )
-}
-
-fn value<C: Column>(c: &C) -> &C::Value {
-    &crate::components::values(std::slice::from_ref(c))[0]
 }
 
 #[cfg(test)]

@@ -20,7 +20,7 @@
 use super::{PhysicsSettings, Plugin, Schedules};
 use crate::components::{Density, InternalEnergy, Mass, ParticleId};
 use crate::dim::Vector;
-use crate::io::fields::{FieldInfo, FieldValues, OutputField, OutputFields};
+use crate::io::fields::{FieldInfo, FieldValues, OutputField, OutputFields, by_id};
 use crate::resources::{EnergyLedger, SimTime, StepLimit, Timings};
 use crate::sets::StepPhase;
 use crate::table::{Gas, one_table, raw};
@@ -150,13 +150,13 @@ pub fn cooling_step(
 
 fn cooling_rates(world: &mut World) -> FieldValues {
     let settings = world.resource::<Cooling>().clone();
-    let mut q = world.query_filtered::<(&ParticleId, &Density, &InternalEnergy), Gas>();
-    let mut rows: Vec<(u64, f64)> = q
-        .iter(world)
-        .map(|(id, rho, u)| (id.0, settings.rate(rho.0, u.0)))
-        .collect();
-    rows.sort_by_key(|r| r.0);
-    FieldValues::Scalars(rows.into_iter().map(|r| r.1).collect())
+    let (rho, u) = (by_id::<Density>(world), by_id::<InternalEnergy>(world));
+    FieldValues::Scalars(
+        rho.iter()
+            .zip(&u)
+            .map(|(&rho, &u)| settings.rate(rho, u))
+            .collect(),
+    )
 }
 
 impl<V: Vector> Plugin<V> for Cooling {
