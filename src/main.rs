@@ -37,12 +37,19 @@ enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        /// Refuse a scenario estimated to make more particles (default: what the memory
+        /// available holds at 1.5 KB per particle).
+        #[arg(long)]
+        max_particles: Option<usize>,
     },
     /// Validate a scenario and say what it would run.
     Check {
         scenario: PathBuf,
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
+        /// As for `run`.
+        #[arg(long)]
+        max_particles: Option<usize>,
     },
     /// Draw a 2D CSV snapshot as a map by SPH interpolation, with cuts.
     Render(render_command::Request),
@@ -53,6 +60,35 @@ const BAD_INPUT: u8 = 2;
 
 /// Most worker threads a run may ask for.
 const MAX_THREADS: usize = 1024;
+
+/// Load a scenario and refuse it, before any particle is made, when its regions would make
+/// more than `max_particles`.
+fn load(
+    file: &std::path::Path,
+    sets: &[String],
+    max_particles: Option<usize>,
+) -> Result<scenario::Scenario, String> {
+    let s = scenario::load(file, sets).map_err(|e| e.to_string())?;
+    let (limit, why) = match max_particles {
+        Some(n) => (n, "--max-particles"),
+        None => (
+            nebula::run::default_max_particles(),
+            "the memory available at 1.5 KB per particle; see --max-particles",
+        ),
+    };
+    let estimate: f64 = s
+        .regions
+        .iter()
+        .map(|r| scenario::validate::estimated_particles(r, s.dimension as usize))
+        .sum();
+    if estimate > limit as f64 {
+        return Err(format!(
+            "{}: regions: the regions would make about {estimate:.3e} particles, above {limit} ({why})",
+            file.display()
+        ));
+    }
+    Ok(s)
+}
 
 /// The particle count and the plug-ins of a scenario, without running it.
 fn described<V: nebula::dim::Vector>(s: &scenario::Scenario) -> (usize, Vec<&'static str>) {
@@ -76,7 +112,11 @@ fn main() -> ExitCode {
                 ExitCode::from(BAD_INPUT)
             }
         },
-        Command::Check { scenario, sets } => match scenario::load(&scenario, &sets) {
+        Command::Check {
+            scenario,
+            sets,
+            max_particles,
+        } => match load(&scenario, &sets, max_particles) {
             Ok(s) => {
                 let (n, plugins) = match s.dimension {
                     1 => described::<nebula::dim::DVec1>(&s),
@@ -110,8 +150,9 @@ fn main() -> ExitCode {
             sets,
             threads,
             quiet,
+            max_particles,
         } => {
-            let s = match scenario::load(&scenario, &sets) {
+            let s = match load(&scenario, &sets, max_particles) {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");

@@ -195,3 +195,43 @@ pub fn healthy(health: bevy_ecs::prelude::Res<Health>) -> bool {
 pub struct EnergyLedger {
     pub radiated: f64,
 }
+
+/// One particle a numerical guard acted on.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct GuardEvent {
+    pub particle: u64,
+    pub time: f64,
+    pub what: String,
+    /// How far from what it wanted: `|ln(h_wanted / h)|` for a smoothing length.
+    #[serde(skip)]
+    pub miss: f64,
+}
+
+/// What the numerical guards did over the run, counted in particle-evaluations: smoothing
+/// lengths the solver left unconverged after its iterations or held at the 0.5-2x bound of one
+/// evaluation, and the optional floors (`hydro.u_min`, `hydro.rho_min`) applied.
+#[derive(Resource, Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct GuardLog {
+    pub h_unconverged: u64,
+    pub h_limited: u64,
+    /// The particle whose accepted `h` was furthest from the one its density asked for.
+    pub worst_h: Option<GuardEvent>,
+    pub u_floored: u64,
+    /// Energy the `u` floor added (sum of `m (u_min - u)`).
+    pub u_floor_energy: f64,
+    pub rho_floored: u64,
+}
+
+impl GuardLog {
+    /// Keep `event` as the worst smoothing length if it misses by more.
+    pub fn note_h(&mut self, event: GuardEvent) {
+        if self.worst_h.as_ref().is_none_or(|w| event.miss > w.miss) {
+            self.worst_h = Some(event);
+        }
+    }
+
+    /// Whether any guard acted.
+    pub fn acted(&self) -> bool {
+        self.h_unconverged + self.h_limited + self.u_floored + self.rho_floored > 0
+    }
+}

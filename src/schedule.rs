@@ -14,7 +14,7 @@ use crate::domain::Domain;
 use crate::io::fields::OutputFields;
 use crate::kernel::{Kernel, KernelKind};
 use crate::plugins::{Plugin, Schedules};
-use crate::resources::{Health, NeighbourList, SimTime, StepLimit, Timings, healthy};
+use crate::resources::{GuardLog, Health, NeighbourList, SimTime, StepLimit, Timings, healthy};
 use crate::scenario::{EquationOfState, Hydro, Integrator, SwitchKind, Viscosity};
 use crate::sets::{Derivatives, Phase, Step, StepPhase};
 use crate::systems::density::DensityClock;
@@ -116,6 +116,7 @@ pub fn insert_core_resources<V: Vector>(
     world.insert_resource(DensityClock::default());
     world.insert_resource(Timings::default());
     world.insert_resource(Health::default());
+    world.insert_resource(GuardLog::default());
     world.insert_resource(OutputFields::default());
 }
 

@@ -11,7 +11,9 @@
 //! the velocity derivatives at the returned `h` (as SWIFT's density loop does),
 //! `div v_i = -1/rho_i sum_j m_j v_ij . grad_i W(r_ij, h_i)` and
 //! `curl v_i = -1/rho_i sum_j m_j v_ij x grad_i W(r_ij, h_i)` (zero in 1D). `h` may change by at
-//! most a factor 2 per evaluation. A particle whose `h` outgrows its neighbour list gathers
+//! most a factor 2 per evaluation; a particle held at that bound, or not converged after
+//! `MAX_ITERATIONS`, is counted in `GuardLog` (and stops the run under `hydro.h_strict`). With
+//! `hydro.rho_min` set, a smaller density is raised to it and counted. A particle whose `h` outgrows its neighbour list gathers
 //! afresh from the tree, and the lists are then rebuilt for everyone so that the force loop
 //! sees every pair.
 //!
@@ -19,8 +21,8 @@
 //! (the last evaluation's, the starting guess), `NeighbourList`, `Tree`, `Domain`, `Hydro`,
 //! `Viscosity` (`switch`), `SimTime`, `DensityClock`.
 //! Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl`, `DensityClock`,
-//! `NeighbourList` and `Tree` (`hmax`) when a list was outgrown, `Health` on a non-finite or
-//! non-positive density.
+//! `GuardLog`, `NeighbourList` and `Tree` (`hmax`) when a list was outgrown, `Health` on a
+//! non-finite or non-positive density (or a flagged `h` under `h_strict`).
 
 use crate::components::*;
 use crate::dim::Vector;
@@ -28,7 +30,7 @@ use crate::domain::Domain;
 use crate::hydro::density::{density_pair, grad_h_factor, velocity_gradient_pair};
 use crate::kernel::Kernel;
 use crate::pairs::{PairContext, par_map_with};
-use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
+use crate::resources::{GuardEvent, GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{Hydro, SwitchKind, Viscosity};
 use crate::systems::neighbours;
 use crate::table::{Gas, column, one_table};
@@ -56,6 +58,18 @@ struct Solved {
     div_v: f64,
     curl_v: f64,
     outgrew_list: bool,
+    flag: HFlag,
+    /// `|ln(h_wanted / h)|`, `h_wanted` the last Newton step's target.
+    miss: f64,
+}
+
+/// How the iteration of one particle ended.
+#[derive(Copy, Clone, Debug, PartialEq)]
+enum HFlag {
+    Converged,
+    /// Held at `0.5 h0` or `2 h0`.
+    Limited,
+    Unconverged,
 }
 
 type Row<'a, V> = (
@@ -92,6 +106,7 @@ pub fn density<V: Vector, K: Kernel>(
     viscosity: Res<Viscosity>,
     time: Res<SimTime>,
     mut clock: ResMut<DensityClock>,
+    mut guards: ResMut<GuardLog>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
 ) {
@@ -126,7 +141,40 @@ pub fn density<V: Vector, K: Kernel>(
     clock.evaluated_at = time.t;
     for (i, s) in solved.iter().enumerate() {
         h[i] = s.h;
-        rho[i] = s.rho;
+        rho[i] = match hydro.rho_min {
+            Some(floor) if s.rho < floor => {
+                guards.rho_floored += 1;
+                floor
+            }
+            _ => s.rho,
+        };
+        if s.flag != HFlag::Converged {
+            let what = match s.flag {
+                HFlag::Limited => "held at the 0.5-2x bound of one evaluation",
+                _ => "not converged after the iterations",
+            };
+            let event = GuardEvent {
+                particle: id[i].0,
+                time: time.t,
+                what: format!("h = {:e} {what} (wanted {:e})", s.h, s.h * s.miss.exp()),
+                miss: s.miss,
+            };
+            if s.flag == HFlag::Limited {
+                guards.h_limited += 1;
+            } else {
+                guards.h_unconverged += 1;
+            }
+            if hydro.h_strict {
+                health.fail(Unphysical {
+                    system: NAME,
+                    particle: event.particle,
+                    time: time.t,
+                    what: format!("{} (hydro.h_strict)", event.what),
+                    limit: false,
+                });
+            }
+            guards.note_h(event);
+        }
         omega[i] = s.omega;
         div_v[i] = s.div_v;
         curl_v[i] = s.curl_v;
@@ -244,16 +292,25 @@ fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V
         let (rho, drho) = sums::<V, K>(m, pairs, h);
         let f = rho - m * eta_d / h.powi(d);
         let fp = drho + d as f64 * m * eta_d / h.powi(d + 1);
-        let mut next = h - f / fp;
-        if !(fp > 0.0 && next.is_finite()) {
-            next = eta * (m / rho).powf(1.0 / d as f64);
+        let mut wanted = h - f / fp;
+        if !(fp > 0.0 && wanted.is_finite()) {
+            wanted = eta * (m / rho).powf(1.0 / d as f64);
         }
         // Bounded without `clamp`, which panics on the NaN bounds of a broken state: a NaN
         // h runs out the iterations and is reported below.
-        let next = next.max(0.7 * h).min(1.3 * h).max(0.5 * h0).min(2.0 * h0);
+        let damped = wanted.max(0.7 * h).min(1.3 * h);
+        let next = damped.max(0.5 * h0).min(2.0 * h0);
         // Converged: keep this h, at which rho is the exact sum, rather than the next
         // (closer by less than the tolerance) at the price of another pass.
-        if (next - h).abs() <= hydro.h_tolerance * h || next == h || iteration == MAX_ITERATIONS {
+        let converged = (next - h).abs() <= hydro.h_tolerance * h || next == h;
+        if converged || iteration == MAX_ITERATIONS {
+            let flag = if next != damped {
+                HFlag::Limited
+            } else if converged {
+                HFlag::Converged
+            } else {
+                HFlag::Unconverged
+            };
             let (div_v, curl_v) = if inp.velocity_derivatives {
                 velocity_derivatives::<V, K>(pairs, h, rho)
             } else {
@@ -266,6 +323,8 @@ fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V
                 div_v,
                 curl_v,
                 outgrew_list,
+                flag,
+                miss: (wanted / h).ln().abs(),
             };
         }
         h = next;
@@ -294,6 +353,61 @@ mod tests {
                 .chain(),
         );
         schedule.run(world);
+    }
+
+    #[test]
+    fn a_smoothing_length_held_at_its_bound_is_counted_and_stops_a_strict_run() {
+        let n = 40;
+        let dx = 1.0 / n as f64;
+        let mut init = lattice_1d(n, dx, 1.0, 1.0);
+        // Particle 7 starts with a tenth of its h: one evaluation may only double it.
+        init[7].h *= 0.1;
+        let h0 = init[7].h;
+        let periodic = AxisBoundary::Periodic { min: 0.0, max: 1.0 };
+        let domain = Domain::new([periodic, AxisBoundary::Open, AxisBoundary::Open]);
+        let mut world = world_with(&init, domain.clone());
+        run::<DVec1>(&mut world);
+        let g = world.resource::<GuardLog>().clone();
+        assert_eq!((g.h_limited, g.h_unconverged), (1, 0));
+        let worst = g.worst_h.expect("the held particle is named");
+        assert_eq!(worst.particle, 7);
+        assert!(worst.what.contains("0.5-2x"), "{}", worst.what);
+        let p = Table::<DVec1>::of(&mut world);
+        let k = p.id.iter().position(|&id| id == 7).unwrap();
+        assert!((p.h[k] / (2.0 * h0) - 1.0).abs() < 1e-12);
+        assert!(world.resource::<Health>().is_ok());
+        // Two more doublings (0.48, 0.96 of its h), then it converges and nothing new is flagged.
+        run::<DVec1>(&mut world);
+        run::<DVec1>(&mut world);
+        assert_eq!(world.resource::<GuardLog>().h_limited, 3);
+        run::<DVec1>(&mut world);
+        assert_eq!(world.resource::<GuardLog>().h_limited, 3);
+
+        let mut world = world_with(&init, domain);
+        world.resource_mut::<Hydro>().h_strict = true;
+        run::<DVec1>(&mut world);
+        let failure = world
+            .resource::<Health>()
+            .0
+            .clone()
+            .expect("strict run stops");
+        assert_eq!((failure.system, failure.particle), (NAME, 7));
+        assert!(failure.what.contains("h_strict"));
+    }
+
+    #[test]
+    fn the_density_floor_is_applied_and_counted() {
+        let n = 20;
+        let init = lattice_1d(n, 1.0 / n as f64, 1.0, 1.0);
+        let mut world = world_with(&init, Domain::<DVec1>::open());
+        world.resource_mut::<Hydro>().rho_min = Some(0.9);
+        run::<DVec1>(&mut world);
+        let p = Table::<DVec1>::of(&mut world);
+        // The two ends of an open row see half a kernel of neighbours: rho ~ 0.5-0.7 there.
+        let floored = p.rho.iter().filter(|&&r| r == 0.9).count();
+        assert!(floored >= 2, "{:?}", p.rho);
+        assert_eq!(world.resource::<GuardLog>().rho_floored, floored as u64);
+        assert!(p.rho.iter().all(|&r| r >= 0.9));
     }
 
     #[test]

@@ -1,12 +1,15 @@
-//! Ideal-gas equation of state: `p = (gamma - 1) rho u`, `c = sqrt(gamma p / rho)`.
+//! Ideal-gas equation of state: `p = (gamma - 1) rho u`, `c = sqrt(gamma p / rho)`. With
+//! `hydro.u_min` set, `u` is first raised to it (counted, with the energy added, in `GuardLog`).
 //!
-//! Reads: `Density, InternalEnergy, ParticleId`, `EquationOfState` (`gamma`), `SimTime`.
-//! Writes: `Pressure`, `SoundSpeed`, `Health` on a negative or non-finite internal energy.
+//! Reads: `Density, InternalEnergy, Mass, ParticleId`, `EquationOfState` (`gamma`), `Hydro`
+//! (`u_min`), `SimTime`.
+//! Writes: `Pressure`, `SoundSpeed`, `InternalEnergy` and `GuardLog` under a floor, `Health` on
+//! a negative or non-finite internal energy.
 
 use crate::components::*;
 use crate::pairs::par_fill2;
-use crate::resources::{Health, SimTime, Timings, Unphysical};
-use crate::scenario::EquationOfState;
+use crate::resources::{GuardLog, Health, SimTime, Timings, Unphysical};
+use crate::scenario::{EquationOfState, Hydro};
 use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -16,7 +19,8 @@ pub const NAME: &str = "eos";
 type Row<'a> = (
     &'a ParticleId,
     &'a Density,
-    &'a InternalEnergy,
+    &'a Mass,
+    &'a mut InternalEnergy,
     &'a mut Pressure,
     &'a mut SoundSpeed,
 );
@@ -31,15 +35,28 @@ pub fn ideal_gas(gamma: f64, rho: f64, u: f64) -> (f64, f64) {
 pub fn eos(
     mut gas: Query<Row, Gas>,
     eos: Res<EquationOfState>,
+    hydro: Res<Hydro>,
     time: Res<SimTime>,
+    mut guards: ResMut<GuardLog>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let Some((id, rho, u, p, c)) = one_table(gas.contiguous_iter_mut()) else {
+    let Some((id, rho, m, u, p, c)) = one_table(gas.contiguous_iter_mut()) else {
         return;
     };
-    let (rho, u) = (values(rho), values(u));
+    let (rho, m, u) = (values(rho), values(m), column(u));
+    if let Some(floor) = hydro.u_min {
+        for (u, m) in u.iter_mut().zip(m) {
+            // A NaN stays NaN, for the check below.
+            if *u < floor {
+                guards.u_floored += 1;
+                guards.u_floor_energy += m * (floor - *u);
+                *u = floor;
+            }
+        }
+    }
+    let u = &*u;
     let (p, c) = (column(p), column(c));
     let gamma = eos.gamma;
     par_fill2(p, c, |i, p, c| (*p, *c) = ideal_gas(gamma, rho[i], u[i]));
@@ -65,8 +82,13 @@ mod tests {
     use crate::systems::{density::density, neighbours::neighbours, tree_rebuild::tree_rebuild};
 
     fn run(u: f64) -> World {
+        run_with(u, None)
+    }
+
+    fn run_with(u: f64, u_min: Option<f64>) -> World {
         let init = lattice_1d(30, 0.1, 2.0, u);
         let mut world = world_with(&init, Domain::<DVec1>::open());
+        world.resource_mut::<Hydro>().u_min = u_min;
         let mut schedule = Schedule::default();
         schedule.add_systems(
             (
@@ -114,5 +136,24 @@ mod tests {
         let failure = world.resource::<Health>().0.clone().expect("must fail");
         assert_eq!(failure.system, NAME);
         assert!(failure.what.contains("-1"));
+    }
+
+    #[test]
+    fn the_energy_floor_raises_u_and_counts_what_it_added() {
+        let mut world = run_with(-1.0, Some(0.5));
+        assert!(world.resource::<Health>().is_ok());
+        let u: Vec<f64> = world
+            .query::<&InternalEnergy>()
+            .iter(&world)
+            .map(|u| u.0)
+            .collect();
+        assert!(u.iter().all(|&u| u == 0.5));
+        let mass: f64 = world.query::<&Mass>().iter(&world).map(|m| m.0).sum();
+        let g = world.resource::<GuardLog>();
+        assert_eq!(g.u_floored, 30);
+        assert!((g.u_floor_energy - 1.5 * mass).abs() < 1e-12 * mass);
+        // Above the floor nothing is touched.
+        let world = run_with(3.0, Some(0.5));
+        assert_eq!(world.resource::<GuardLog>().u_floored, 0);
     }
 }

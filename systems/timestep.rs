@@ -1,14 +1,20 @@
-//! Time step: `dt = min_i min(C_cour h_i / v_sig,i, C_acc sqrt(h_i / |a_i|))`, and the limits the
-//! plug-ins set this step ([`StepLimit`]), then cut to land exactly on the next stop (an output
+//! Time step: `dt = min_i min(C_cour h_i / v_sig,i, C_acc sqrt(h_i / |a_i|), C_u u_i / |du_i/dt|)`
+//! (the last only where `du/dt < 0`: a cooling particle loses at most the fraction `C_u` of its
+//! energy per step, so expansion into vacuum cannot drive `u` negative; heating is left to the
+//! Courant limit, since a cold gas being shocked has `u ~ 0` and would stall the run), and the
+//! limits the plug-ins set this step ([`StepLimit`]), then cut to land exactly on the next stop (an output
 //! or the end): a step that would overshoot ends on it, and one that would leave less than half
 //! a step before it is halved, to avoid a sliver. A step below `min_dt` marks the run as
 //! collapsed.
 //!
-//! Reads: `SmoothingLength, SignalSpeed, Acceleration, ParticleId` of the gas, `Integrator`,
+//! Reads: `SmoothingLength, SignalSpeed, Acceleration, InternalEnergy, EnergyRate, ParticleId`
+//! of the gas, `Integrator`,
 //! `StepLimit`. Writes: `SimTime` (`dt`, `stable_dt`, `limiting`, `lands`), `StepLimit` (reset),
 //! `Health` when the step collapses.
 
-use crate::components::{Acceleration, ParticleId, SignalSpeed, SmoothingLength};
+use crate::components::{
+    Acceleration, EnergyRate, InternalEnergy, ParticleId, SignalSpeed, SmoothingLength,
+};
 use crate::dim::Vector;
 use crate::resources::{Health, SimTime, StepLimit, Timings, Unphysical};
 use crate::scenario::Integrator;
@@ -18,7 +24,16 @@ use std::time::Instant;
 
 pub const NAME: &str = "timestep";
 
-/// Largest stable step of one particle.
+/// What a particle's `du/dt` allows: `C_u u / |du/dt|` when it cools, no limit otherwise.
+pub fn energy_dt(u: f64, dudt: f64, integrator: &Integrator) -> f64 {
+    if dudt < 0.0 {
+        integrator.energy() * u / -dudt
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Largest stable step of one particle from its motion.
 pub fn particle_dt(h: f64, vsig: f64, acc: f64, integrator: &Integrator) -> f64 {
     let courant = if vsig > 0.0 {
         integrator.courant() * h / vsig
@@ -38,6 +53,8 @@ type Row<'a, V> = (
     &'a SmoothingLength,
     &'a SignalSpeed,
     &'a Acceleration<V>,
+    &'a InternalEnergy,
+    &'a EnergyRate,
 );
 
 pub fn timestep<V: Vector>(
@@ -50,8 +67,12 @@ pub fn timestep<V: Vector>(
 ) {
     let start = Instant::now();
     let (mut dt, mut limiting) = (limit.dt, limit.particle);
-    for (id, h, vsig, a) in gas.iter() {
-        let dti = particle_dt(h.0, vsig.0, a.0.norm2().sqrt(), &integrator);
+    for (id, h, vsig, a, u, dudt) in gas.iter() {
+        let dti = particle_dt(h.0, vsig.0, a.0.norm2().sqrt(), &integrator).min(energy_dt(
+            u.0,
+            dudt.0,
+            &integrator,
+        ));
         if dti < dt {
             dt = dti;
             limiting = id.0;
@@ -97,6 +118,17 @@ mod tests {
             0.25 * (0.1f64 / 1000.0).sqrt()
         );
         assert_eq!(particle_dt(0.1, 0.0, 0.0, &s), f64::INFINITY);
+    }
+
+    #[test]
+    fn cooling_particles_lose_at_most_c_u_of_their_energy() {
+        let s = Integrator::default();
+        assert_eq!(energy_dt(2.0, -10.0, &s), 0.3 * 2.0 / 10.0);
+        assert_eq!(energy_dt(2.0, 10.0, &s), f64::INFINITY);
+        assert_eq!(energy_dt(0.0, 0.0, &s), f64::INFINITY);
+        // A first-order step of that length leaves 1 - C_u of u.
+        let dt = energy_dt(2.0, -10.0, &s);
+        assert!((2.0 - 10.0 * dt - 0.7 * 2.0).abs() < 1e-15);
     }
 
     fn step_of(vsig: f64, limit: StepLimit, next_stop: f64) -> SimTime {

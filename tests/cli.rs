@@ -195,7 +195,7 @@ fn bad_override() {
 
 #[test]
 fn sizes_and_counts_are_bounded_before_any_work() {
-    let cases: [(&str, &[&str], &str); 9] = [
+    let cases: [(&str, &[&str], &str); 16] = [
         (
             "vacuum_rows.ron",
             &["regions.0.shape.Box.max=[1e308,1]"],
@@ -237,6 +237,33 @@ fn sizes_and_counts_are_bounded_before_any_work() {
             "it names the output folder",
         ),
         ("sod.ron", &["name=\".hidden\""], "not starting with '.'"),
+        ("sod.ron", &["hydro.eta=0.6"], "eta must be in [0.8, 3]"),
+        (
+            "vacuum_staggered_random.ron",
+            &["regions.0.lattice.StaggeredRandom.fraction=1e308"],
+            "fraction must be in [0, 1] (of a spacing), got 1e308",
+        ),
+        (
+            "vacuum_rows.ron",
+            &["regions.0.shape.Box.max=[1,2]"],
+            "spans [0, 2] along y, outside its periodic box [0, 1]",
+        ),
+        (
+            "vacuum_rows.ron",
+            &["regions.0.shape.Box.min=[-0.5,0]"],
+            "outside its walls [0, open]",
+        ),
+        (
+            "sod.ron",
+            &["regions.1.shape.Box.min=[0.4]"],
+            "regions[1].shape: overlaps regions[0]",
+        ),
+        (
+            "vacuum_rows.ron",
+            &["integrator.Rk2.energy=1"],
+            "energy must be < 1",
+        ),
+        ("vacuum_rows.ron", &["hydro.u_min=-1"], "u_min must be > 0"),
     ];
     for (file, sets, expect) in cases {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -259,6 +286,21 @@ fn sizes_and_counts_are_bounded_before_any_work() {
             "{file}: no place in {err}"
         );
     }
+    let sod = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/sod.ron");
+    let sod = sod.to_str().unwrap();
+    let superposed = [
+        "check",
+        sod,
+        "--set",
+        "regions.1.shape.Box.min=[0.4]",
+        "--set",
+        "regions.1.superpose=true",
+    ];
+    assert_eq!(nebula(&superposed).status.code(), Some(0));
+    let out = nebula(&["check", sod, "--max-particles", "100"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(err.contains("above 100 (--max-particles)"), "{err}");
     let out = nebula(&["run", "scenarios/sod.ron", "--threads", "99999999999"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("expected 1..=1024"));
@@ -281,6 +323,11 @@ fn unknown_fields_in_variants_bad_bytes_and_underflowing_masses_are_refused() {
             "regions[0].state.density",
             "is not a normal positive number",
         ],
+    );
+    refused(
+        "infinite_shape",
+        &GOOD.replace("max: [0.5]", "max: [inf]"),
+        &["regions[0].shape", "bounds must be finite"],
     );
     let dir = common::scratch("cli_bytes");
     let file = dir.join("bytes.ron");

@@ -23,7 +23,8 @@ pub fn register_font() {
 /// `.png` ending the encoder goes by); the folder is created.
 pub fn temporary(path: &Path) -> Result<std::path::PathBuf, String> {
     let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| format!("{}: cannot create the folder: {e}", dir.display()))?;
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
@@ -45,7 +46,7 @@ pub fn draw_png(
 ) -> Result<(), String> {
     register_font();
     let tmp = temporary(path)?;
-    {
+    let drawn = (|| {
         let root = BitMapBackend::new(&tmp, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let root = root
@@ -53,8 +54,12 @@ pub fn draw_png(
             .map_err(|e| e.to_string())?;
         draw(&root)?;
         root.present().map_err(|e| e.to_string())?;
-    }
-    std::fs::rename(&tmp, path).map_err(|e| e.to_string())
+        std::fs::rename(&tmp, path).map_err(|e| e.to_string())
+    })();
+    drawn.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("{}: cannot write the picture: {e}", path.display())
+    })
 }
 
 /// A chart over the plane `[x0, x1] x [y0, y1]` with labelled axes and no grid.

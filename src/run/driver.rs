@@ -12,7 +12,7 @@ use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
 use crate::io::diagnostics::{Drift, Totals};
 use crate::io::snapshot::{self, Row};
 use crate::plugins::Plugin;
-use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
+use crate::resources::{GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{Boundary, EquationOfState, Scenario, init};
 use crate::schedule;
 use crate::sets::{Derivatives, Step};
@@ -198,6 +198,7 @@ impl<V: Vector> Simulation<V> {
             measurements,
             kernel: self.scenario.hydro.kernel.name(),
             plugins: self.plugins.clone(),
+            guards: self.world.resource::<GuardLog>().clone(),
         };
         if let Some(dir) = out {
             self.final_outputs(dir, &log, &report, &rows, check)?;

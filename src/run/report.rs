@@ -3,7 +3,7 @@
 
 use crate::io::diagnostics::Drift;
 use crate::measure::Record;
-use crate::resources::{SystemStat, Unphysical};
+use crate::resources::{GuardLog, SystemStat, Unphysical};
 use crate::systems::sinks::SinkLog;
 use crate::verify::VerifyReport;
 use std::fmt::Write as _;
@@ -34,6 +34,8 @@ pub struct Report {
     /// The kernel and the plug-ins of the run, as the log names them.
     pub kernel: &'static str,
     pub plugins: Vec<&'static str>,
+    /// What the numerical guards did.
+    pub guards: GuardLog,
 }
 
 impl Report {
@@ -77,6 +79,7 @@ impl Report {
             "gravity_interactions_per_particle": self.gravity_interactions,
             "kernel": self.kernel,
             "plugins": self.plugins,
+            "guards": self.guards,
         })
     }
 
@@ -126,6 +129,32 @@ impl Report {
             self.drift.energy, self.drift.momentum, self.drift.angular_momentum, self.drift.mass
         )
         .unwrap();
+        let g = &self.guards;
+        if g.acted() {
+            write!(
+                s,
+                "  guards: h unconverged {}, h held at the 0.5-2x bound {} (particle-evaluations)",
+                g.h_unconverged, g.h_limited
+            )
+            .unwrap();
+            if g.u_floored + g.rho_floored > 0 {
+                write!(
+                    s,
+                    "; u floor {} (energy added {:.3e}), rho floor {}",
+                    g.u_floored, g.u_floor_energy, g.rho_floored
+                )
+                .unwrap();
+            }
+            writeln!(s).unwrap();
+            if let Some(w) = &g.worst_h {
+                writeln!(
+                    s,
+                    "  worst h: particle {} at t = {:.6e}: {}",
+                    w.particle, w.time, w.what
+                )
+                .unwrap();
+            }
+        }
         if let Some((nodes, pairs)) = self.gravity_interactions {
             writeln!(
                 s,

@@ -161,6 +161,7 @@ mod tests {
                 pressure: 0.8,
                 rotation: None,
             },
+            superpose: false,
         }
     }
 

@@ -70,6 +70,10 @@ pub struct Region {
     #[serde(default)]
     pub lattice: Lattice,
     pub state: State,
+    /// Regions may not overlap unless one of the two says `superpose: true`; then both keep
+    /// their particles where they overlap, and the densities add.
+    #[serde(default)]
+    pub superpose: bool,
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -91,6 +95,39 @@ impl Shape {
                 centre.iter().map(|c| c - radius).collect(),
                 centre.iter().map(|c| c + radius).collect(),
             ),
+        }
+    }
+
+    /// Whether the interiors of two shapes meet.
+    pub fn overlaps(&self, other: &Shape) -> bool {
+        match (self, other) {
+            (Shape::Box { min: a0, max: a1 }, Shape::Box { min: b0, max: b1 }) => a0
+                .iter()
+                .zip(a1)
+                .zip(b0.iter().zip(b1))
+                .all(|((a0, a1), (b0, b1))| a0.max(*b0) < a1.min(*b1)),
+            (Shape::Ball { centre, radius }, Shape::Box { min, max })
+            | (Shape::Box { min, max }, Shape::Ball { centre, radius }) => {
+                let d2: f64 = centre
+                    .iter()
+                    .zip(min.iter().zip(max))
+                    .map(|(c, (lo, hi))| (c - c.clamp(*lo, hi.max(*lo))).powi(2))
+                    .sum();
+                d2 < radius * radius
+            }
+            (
+                Shape::Ball {
+                    centre: c1,
+                    radius: r1,
+                },
+                Shape::Ball {
+                    centre: c2,
+                    radius: r2,
+                },
+            ) => {
+                let d2: f64 = c1.iter().zip(c2).map(|(a, b)| (a - b).powi(2)).sum();
+                d2 < (r1 + r2).powi(2)
+            }
         }
     }
 
@@ -235,6 +272,13 @@ pub struct Hydro {
     /// Gadget-2, Phantom and SWIFT do; `false` gives the paper's equations literally.
     pub grad_h: bool,
     pub viscosity: Viscosity,
+    /// Stop the run when a smoothing length does not converge or is held at the 0.5-2x bound
+    /// of one evaluation (otherwise counted and reported).
+    pub h_strict: bool,
+    /// Floors, off unless given: `u` is raised to `u_min` before the pressure is computed,
+    /// the summed density to `rho_min`; every use is counted in the summary.
+    pub u_min: Option<f64>,
+    pub rho_min: Option<f64>,
 }
 
 impl Hydro {
@@ -253,6 +297,9 @@ impl Default for Hydro {
             neighbour_margin: 0.1,
             grad_h: true,
             viscosity: Viscosity::default(),
+            h_strict: false,
+            u_min: None,
+            rho_min: None,
         }
     }
 }
@@ -296,6 +343,9 @@ pub enum Integrator {
         courant: f64,
         #[serde(default = "default_acceleration")]
         acceleration: f64,
+        /// `C_u`: a cooling particle loses at most this fraction of its `u` in a step.
+        #[serde(default = "default_energy")]
+        energy: f64,
         #[serde(default = "default_min_dt")]
         min_dt: f64,
     },
@@ -306,6 +356,9 @@ fn default_courant() -> f64 {
 }
 fn default_acceleration() -> f64 {
     0.25
+}
+fn default_energy() -> f64 {
+    0.3
 }
 fn default_min_dt() -> f64 {
     1e-12
@@ -324,6 +377,12 @@ impl Integrator {
         *acceleration
     }
 
+    /// The energy factor `C_u`.
+    pub fn energy(&self) -> f64 {
+        let Integrator::Rk2 { energy, .. } = self;
+        *energy
+    }
+
     /// A step below this stops the run as collapsed.
     pub fn min_dt(&self) -> f64 {
         let Integrator::Rk2 { min_dt, .. } = self;
@@ -336,6 +395,7 @@ impl Default for Integrator {
         Integrator::Rk2 {
             courant: default_courant(),
             acceleration: default_acceleration(),
+            energy: default_energy(),
             min_dt: default_min_dt(),
         }
     }

@@ -10,6 +10,16 @@ pub struct Problem {
     pub message: String,
 }
 
+/// A number as a message shows it: plain when moderate, in exponent form otherwise (so that
+/// 1e308 is not printed with 300 digits).
+pub fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// `a < b`, false when either is NaN.
 fn below(a: f64, b: f64) -> bool {
     a < b
@@ -19,7 +29,7 @@ fn positive(out: &mut Vec<Problem>, path: Path, what: &str, value: f64) {
     if !(value.is_finite() && value > 0.0) {
         out.push(Problem {
             path,
-            message: format!("{what} must be > 0, got {value}"),
+            message: format!("{what} must be > 0, got {}", num(value)),
         });
     }
 }
@@ -28,7 +38,7 @@ fn non_negative(out: &mut Vec<Problem>, path: Path, what: &str, value: f64) {
     if !(value.is_finite() && value >= 0.0) {
         out.push(Problem {
             path,
-            message: format!("{what} must be >= 0, got {value}"),
+            message: format!("{what} must be >= 0, got {}", num(value)),
         });
     }
 }
@@ -43,6 +53,12 @@ fn length(out: &mut Vec<Problem>, path: Path, what: &str, got: usize, dim: usize
     }
     true
 }
+
+/// The range of `hydro.eta` (in the cubic spline's units; another kernel scales it by its
+/// `ETA_SCALE`): below 0.8 a particle has too few neighbours for a positive density
+/// derivative and the forces go NaN (0.6 does at t = 0), above 3 the neighbour lists grow
+/// past a thousand in 3D for no gain in accuracy.
+pub const ETA_RANGE: (f64, f64) = (0.8, 3.0);
 
 /// Most snapshot times a scenario may ask for.
 pub const MAX_OUTPUTS: f64 = 100_000.0;
@@ -83,7 +99,7 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
     if !(s.gamma.is_finite() && s.gamma > 1.0) {
         out.push(Problem {
             path: root.field("gamma"),
-            message: format!("gamma must be > 1, got {}", s.gamma),
+            message: format!("gamma must be > 1, got {}", num(s.gamma)),
         });
     }
     positive(&mut out, root.field("end_time"), "end_time", s.end_time);
@@ -110,7 +126,21 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         });
     }
     for (k, r) in s.regions.iter().enumerate() {
-        region(&mut out, root.field("regions").index(k), r, dim);
+        let path = root.field("regions").index(k);
+        region(&mut out, path.clone(), r, dim);
+        inside_boundaries(&mut out, path.field("shape"), r, &s.boundaries, dim);
+        if let Some(j) = s.regions[..k]
+            .iter()
+            .position(|q| !(q.superpose || r.superpose) && q.shape.overlaps(&r.shape))
+        {
+            out.push(Problem {
+                path: path.field("shape"),
+                message: format!(
+                    "overlaps regions[{j}]: overlapping regions would double the gas there \
+                     (say `superpose: true` in one of them to add their densities)"
+                ),
+            });
+        }
     }
     if out.is_empty() {
         let estimate: f64 = s.regions.iter().map(|r| estimated_particles(r, dim)).sum();
@@ -141,7 +171,21 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         s.gravity.is_some(),
     );
     let h = root.field("hydro");
-    positive(&mut out, h.field("eta"), "eta", s.hydro.eta);
+    let (lo, hi) = ETA_RANGE;
+    if !(lo..=hi).contains(&s.hydro.eta) {
+        let scale = s.hydro.kernel.eta_scale();
+        out.push(Problem {
+            path: h.field("eta"),
+            message: format!(
+                "eta must be in [{lo}, {hi}] (for the {} kernel, whose eta is scaled by {scale}: \
+                 h from {:.3} to {:.3} (m/rho)^(1/D)), got {}",
+                s.hydro.kernel.name(),
+                lo * scale,
+                hi * scale,
+                num(s.hydro.eta)
+            ),
+        });
+    }
     positive(
         &mut out,
         h.field("h_tolerance"),
@@ -154,6 +198,12 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         "neighbour_margin",
         s.hydro.neighbour_margin,
     );
+    if let Some(u) = s.hydro.u_min {
+        positive(&mut out, h.field("u_min"), "u_min", u);
+    }
+    if let Some(rho) = s.hydro.rho_min {
+        positive(&mut out, h.field("rho_min"), "rho_min", rho);
+    }
     let v = h.field("viscosity");
     non_negative(&mut out, v.field("alpha"), "alpha", s.hydro.viscosity.alpha);
     non_negative(&mut out, v.field("beta"), "beta", s.hydro.viscosity.beta);
@@ -166,6 +216,7 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
     let Integrator::Rk2 {
         courant,
         acceleration,
+        energy,
         min_dt,
     } = s.integrator;
     let i = root.field("integrator");
@@ -173,7 +224,7 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
     if courant > 1.0 {
         out.push(Problem {
             path: i.field("courant"),
-            message: format!("courant must be <= 1 for stability, got {courant}"),
+            message: format!("courant must be <= 1 for stability, got {}", num(courant)),
         });
     }
     positive(
@@ -182,6 +233,16 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         "acceleration",
         acceleration,
     );
+    positive(&mut out, i.field("energy"), "energy", energy);
+    if energy >= 1.0 {
+        out.push(Problem {
+            path: i.field("energy"),
+            message: format!(
+                "energy must be < 1 (a step may not take all of a particle's u), got {}",
+                num(energy)
+            ),
+        });
+    }
     positive(&mut out, i.field("min_dt"), "min_dt", min_dt);
     let o = root.field("outputs");
     if let Some(every) = s.outputs.every {
@@ -376,7 +437,34 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
             ),
         });
     }
+    for (a, v) in r.state.velocity.iter().enumerate() {
+        if !v.is_finite() {
+            out.push(Problem {
+                path: st.field("velocity").index(a),
+                message: format!("velocity must be finite, got {}", num(*v)),
+            });
+        }
+    }
+    if let Lattice::StaggeredRandom { fraction, .. } = r.lattice
+        && !(0.0..=1.0).contains(&fraction)
+    {
+        out.push(Problem {
+            path: path.field("lattice").field("fraction"),
+            message: format!(
+                "fraction must be in [0, 1] (of a spacing), got {}",
+                num(fraction)
+            ),
+        });
+    }
     let shape = path.field("shape");
+    let (lo, hi) = r.shape.bounds();
+    if lo.iter().chain(&hi).any(|c| !c.is_finite()) {
+        out.push(Problem {
+            path: shape,
+            message: format!("the shape's bounds must be finite, got {lo:?} to {hi:?}"),
+        });
+        return;
+    }
     match &r.shape {
         Shape::Box { min, max } => {
             let ok = length(out, shape.field("min"), "min", min.len(), dim)
@@ -422,7 +510,7 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
         if !rot.omega.is_finite() {
             out.push(Problem {
                 path: rp.field("omega"),
-                message: format!("omega must be finite, got {}", rot.omega),
+                message: format!("omega must be finite, got {}", num(rot.omega)),
             });
         }
         if !rot.centre.is_empty() {
@@ -439,6 +527,42 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
     }
 }
 
+/// A region must lie inside its periodic box and on the gas side of its walls: outside, the
+/// periodic images or the mirrors of its particles would land on other particles.
+fn inside_boundaries(out: &mut Vec<Problem>, path: Path, r: &Region, b: &Boundaries, dim: usize) {
+    let (lo, hi) = r.shape.bounds();
+    if lo.len() < dim || hi.len() < dim {
+        return;
+    }
+    for (a, (name, bc)) in [("x", b.x), ("y", b.y), ("z", b.z)]
+        .into_iter()
+        .enumerate()
+        .take(dim)
+    {
+        let (min, max, what) = match bc {
+            Boundary::Open => continue,
+            Boundary::Periodic { min, max } => (Some(min), Some(max), "periodic box"),
+            Boundary::Wall { min, max } => (min, max, "walls"),
+        };
+        let slack = 1e-12 * (hi[a] - lo[a]).abs().max(1.0);
+        let below = min.is_some_and(|m| lo[a] < m - slack);
+        let above = max.is_some_and(|m| hi[a] > m + slack);
+        if below || above {
+            let show = |v: Option<f64>| v.map_or("open".to_string(), |v| v.to_string());
+            out.push(Problem {
+                path: path.clone(),
+                message: format!(
+                    "the region spans [{}, {}] along {name}, outside its {what} [{}, {}]",
+                    lo[a],
+                    hi[a],
+                    show(min),
+                    show(max)
+                ),
+            });
+        }
+    }
+}
+
 fn gravity(out: &mut Vec<Problem>, path: Path, g: &Gravity, s: &Scenario) {
     let dim = s.dimension as usize;
     positive(out, path.field("constant"), "constant", g.constant);
@@ -447,7 +571,7 @@ fn gravity(out: &mut Vec<Problem>, path: Path, g: &Gravity, s: &Scenario) {
             if !(theta.is_finite() && (0.0..=1.0).contains(&theta)) {
                 out.push(Problem {
                     path: path.field("opening"),
-                    message: format!("theta must be in [0, 1], got {theta}"),
+                    message: format!("theta must be in [0, 1], got {}", num(theta)),
                 });
             }
         }
