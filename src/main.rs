@@ -41,6 +41,9 @@ enum Command {
         /// available holds at 1.5 KB per particle).
         #[arg(long)]
         max_particles: Option<usize>,
+        /// Stop cleanly after this many steps, with a final snapshot and the summary.
+        #[arg(long)]
+        max_steps: Option<u64>,
     },
     /// Validate a scenario and say what it would run.
     Check {
@@ -82,8 +85,14 @@ fn load(
         .map(|r| scenario::validate::estimated_particles(r, s.dimension as usize))
         .sum();
     if estimate > limit as f64 {
+        let place = std::fs::read_to_string(file)
+            .ok()
+            .and_then(|src| {
+                scenario::locate::locate(&src, &scenario::locate::Path::default().field("regions"))
+            })
+            .map_or(String::new(), |(line, col)| format!(":{line}:{col}"));
         return Err(format!(
-            "{}: regions: the regions would make about {estimate:.3e} particles, above {limit} ({why})",
+            "{}{place}: regions: the regions would make about {estimate:.3e} particles, above {limit} ({why})",
             file.display()
         ));
     }
@@ -151,6 +160,7 @@ fn main() -> ExitCode {
             threads,
             quiet,
             max_particles,
+            max_steps,
         } => {
             let s = match load(&scenario, &sets, max_particles) {
                 Ok(s) => s,
@@ -183,6 +193,7 @@ fn main() -> ExitCode {
             let opts = RunOptions {
                 out: Some(out.clone()),
                 progress,
+                max_steps,
             };
             match run_scenario(s, &opts) {
                 Ok(report) => {

@@ -81,11 +81,7 @@ impl Check {
                 interval,
             } => Check {
                 exact: Exact::Riemann {
-                    solution: Riemann::new(*left, *right, s.gamma).map_err(|_| {
-                        "verify: the Riemann states generate a vacuum, which the exact solver \
-                         does not cover"
-                            .to_string()
-                    })?,
+                    solution: Riemann::new(*left, *right, s.gamma),
                     x0: *x0,
                 },
                 interval: *interval,

@@ -22,7 +22,7 @@ const CLOUD: &str = r#"Scenario(
                  rotation: Some((omega: 1.0, perturbation: Some((amplitude: 0.3, m: 3)))))),
         (shape: Ball(centre: [0.3, 0.2], radius: 0.15), spacing: 0.0125,
          lattice: StaggeredRandom(fraction: 0.25, seed: 3),
-         state: (density: 4.0, velocity: [0.0, 0.0], pressure: 0.05)),
+         state: (density: 4.0, velocity: [0.0, 0.0], pressure: 0.05), superpose: true),
     ],
     gravity: Some(()),
     outputs: (snapshots: false),

@@ -20,6 +20,7 @@ fn small(name: &str, out: Option<std::path::PathBuf>) -> nebula::run::Report {
         &RunOptions {
             out,
             progress: ProgressMode::Quiet,
+            max_steps: None,
         },
     )
     .unwrap()
@@ -86,6 +87,7 @@ fn hdf5_snapshots_hold_every_field_in_swift_layout() {
         &RunOptions {
             out: Some(dir.clone()),
             progress: ProgressMode::Quiet,
+            max_steps: None,
         },
     )
     .unwrap();
@@ -151,6 +153,7 @@ fn maps_are_drawn_at_every_snapshot() {
         &RunOptions {
             out: Some(dir.clone()),
             progress: ProgressMode::Quiet,
+            max_steps: None,
         },
     )
     .unwrap();

@@ -1,6 +1,8 @@
 //! Exact solution of the Riemann problem for the ideal gas (Toro 1999, chapter 4):
 //! the star pressure from Newton iteration on `f_L(p) + f_R(p) + u_R - u_L = 0`, then the
-//! self-similar sampling of the wave pattern at `s = (x - x0) / t`.
+//! self-similar sampling of the wave pattern at `s = (x - x0) / t`. States that pull apart
+//! faster than `2 (c_L + c_R) / (gamma - 1)` open a vacuum between two rarefactions whose
+//! fronts move at `u_L + 2 c_L / (gamma - 1)` and `u_R - 2 c_R / (gamma - 1)` (Toro 4.6).
 
 use crate::scenario::Primitive;
 
@@ -19,12 +21,11 @@ pub struct Riemann {
     pub left: Primitive,
     pub right: Primitive,
     pub gamma: f64,
+    /// Zero pressure and densities when a vacuum opens (then `u` is NaN: see `vacuum`).
     pub star: Star,
+    /// The speeds of the left and right vacuum fronts, when a vacuum opens.
+    pub vacuum: Option<(f64, f64)>,
 }
-
-/// The initial states create a vacuum; this solver does not cover that case.
-#[derive(Debug, Clone, PartialEq)]
-pub struct VacuumGenerated;
 
 fn sound(s: &Primitive, g: f64) -> f64 {
     (g * s.pressure / s.density).sqrt()
@@ -52,11 +53,25 @@ fn pressure_function(p: f64, s: &Primitive, g: f64) -> (f64, f64) {
 }
 
 impl Riemann {
-    pub fn new(left: Primitive, right: Primitive, gamma: f64) -> Result<Self, VacuumGenerated> {
+    pub fn new(left: Primitive, right: Primitive, gamma: f64) -> Self {
         let g = gamma;
         let (cl, cr) = (sound(&left, g), sound(&right, g));
         if 2.0 / (g - 1.0) * (cl + cr) <= right.velocity - left.velocity {
-            return Err(VacuumGenerated);
+            return Riemann {
+                left,
+                right,
+                gamma,
+                star: Star {
+                    p: 0.0,
+                    u: f64::NAN,
+                    rho_left: 0.0,
+                    rho_right: 0.0,
+                },
+                vacuum: Some((
+                    left.velocity + 2.0 * cl / (g - 1.0),
+                    right.velocity - 2.0 * cr / (g - 1.0),
+                )),
+            };
         }
         // Two-rarefaction guess (Toro 4.46), robust for every test of Table 4.1.
         let z = (g - 1.0) / (2.0 * g);
@@ -87,7 +102,7 @@ impl Riemann {
                 s.density * r.powf(1.0 / g)
             }
         };
-        Ok(Riemann {
+        Riemann {
             left,
             right,
             gamma,
@@ -97,7 +112,8 @@ impl Riemann {
                 rho_left: star_density(&left),
                 rho_right: star_density(&right),
             },
-        })
+            vacuum: None,
+        }
     }
 
     /// `(rho, u, p)` at speed `s = (x - x0) / t` (Toro section 4.5).
@@ -109,15 +125,24 @@ impl Riemann {
             velocity,
             pressure,
         };
+        // The star velocity each side's wave ends at: the vacuum front's, if one opens.
+        let (on_left, u_left, u_right) = match self.vacuum {
+            None => (s <= st.u, st.u, st.u),
+            Some((front_left, front_right)) => {
+                if s > front_left && s < front_right {
+                    return prim(0.0, 0.0, 0.0);
+                }
+                (s <= front_left, front_left, front_right)
+            }
+        };
         // Mirror the right side onto the left so one code path serves both.
-        let (side, sign, s, rho_star) = if s <= st.u {
-            (self.left, 1.0, s, st.rho_left)
+        let (side, sign, s, rho_star, u_star) = if on_left {
+            (self.left, 1.0, s, st.rho_left, u_left)
         } else {
             let mut r = self.right;
             r.velocity = -r.velocity;
-            (r, -1.0, -s, st.rho_right)
+            (r, -1.0, -s, st.rho_right, -u_right)
         };
-        let u_star = sign * st.u;
         let c = sound(&side, g);
         let out = if st.p > side.pressure {
             let shock = side.velocity
@@ -223,7 +248,7 @@ mod tests {
             ),
         ];
         for (k, (l, r, p, u, rl, rr)) in cases.into_iter().enumerate() {
-            let s = Riemann::new(l, r, 1.4).unwrap().star;
+            let s = Riemann::new(l, r, 1.4).star;
             // Toro prints test 2's star pressure to 3 and its densities to 4 significant digits.
             let (p_digits, rho_digits) = if k == 1 { (3, 4) } else { (5, 5) };
             let n = k + 1;
@@ -244,7 +269,7 @@ mod tests {
 
     #[test]
     fn sod_profile_regions() {
-        let r = Riemann::new(prim(1.0, 0.0, 1.0), prim(0.125, 0.0, 0.1), 1.4).unwrap();
+        let r = Riemann::new(prim(1.0, 0.0, 1.0), prim(0.125, 0.0, 0.1), 1.4);
         let t = 0.25;
         assert_eq!(r.at(0.0, 0.5, t), prim(1.0, 0.0, 1.0));
         assert_eq!(r.at(1.0, 0.5, t), prim(0.125, 0.0, 0.1));
@@ -255,6 +280,33 @@ mod tests {
         let a = r.at(0.35, 0.5, t);
         let b = r.at(0.4, 0.5, t);
         assert!(a.density > b.density && a.velocity < b.velocity);
-        assert!(Riemann::new(prim(1.0, -20.0, 0.4), prim(1.0, 20.0, 0.4), 1.4).is_err());
+    }
+
+    #[test]
+    fn pulling_apart_fast_opens_a_vacuum_between_two_fans() {
+        // 2 (c_L + c_R) / (gamma - 1) = 7.48 < u_R - u_L = 10.
+        let r = Riemann::new(prim(1.0, -5.0, 0.4), prim(1.0, 5.0, 0.4), 1.4);
+        let c = (1.4f64 * 0.4).sqrt();
+        let (fl, fr) = r.vacuum.expect("a vacuum opens");
+        assert!((fl - (-5.0 + 5.0 * c)).abs() < 1e-14 && (fr - (5.0 - 5.0 * c)).abs() < 1e-14);
+        let t = 0.1;
+        assert_eq!(r.at(0.5, 0.5, t), prim(0.0, 0.0, 0.0));
+        assert_eq!(
+            r.at(0.5 + (-5.0 - c) * t - 1e-9, 0.5, t),
+            prim(1.0, -5.0, 0.4)
+        );
+        // Symmetric, the density falls to zero at the fronts through the fans.
+        for s in [-5.2, -4.0, -2.0] {
+            let (a, b) = (r.sample(s), r.sample(-s));
+            assert!(
+                (a.density - b.density).abs() < 1e-14 && (a.velocity + b.velocity).abs() < 1e-14
+            );
+        }
+        assert!(r.sample(fl - 1e-9).density < 1e-12);
+        assert!(r.sample(-5.0 - c + 1e-9).density > 0.999);
+        // The fan is the rarefaction of the left state into vacuum (Toro 4.104).
+        let s = -4.0;
+        let k = 2.0 / 2.4 + 0.4 / (2.4 * c) * (-5.0 - s);
+        assert!((r.sample(s).density - k.powf(5.0)).abs() < 1e-14);
     }
 }

@@ -119,8 +119,7 @@ mod tests {
             },
             near_vacuum,
             1.4,
-        )
-        .unwrap();
+        );
         for x in [0.45, 0.7, 1.0, 1.3] {
             let a = f.at(x, 0.5);
             let b = r.at(x, 1.0, 0.5);

@@ -6,7 +6,7 @@ use super::progress::Progress;
 use super::registry;
 use super::report::Report;
 use super::{RunError, RunOptions, write};
-use crate::components::{PointMass, spawn_particles};
+use crate::components::{ParticleInit, PointMass, spawn_particles};
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
 use crate::io::diagnostics::{Drift, Totals};
@@ -42,8 +42,18 @@ pub struct Simulation<V: Vector> {
 impl<V: Vector> Simulation<V> {
     /// The world of `scenario` with the plug-ins it asks for, and `extra` plug-ins after them.
     pub fn new(scenario: Scenario, extra: Vec<Box<dyn Plugin<V>>>) -> Result<Self, RunError> {
-        assert_eq!(scenario.dimension as usize, V::D, "dimension mismatch");
         let particles = init::particles::<V>(&scenario);
+        Self::with_particles(scenario, &particles, extra)
+    }
+
+    /// The world of `scenario`'s settings holding `particles` in place of its regions' (initial
+    /// conditions made in code); `extra` plug-ins after the scenario's.
+    pub fn with_particles(
+        scenario: Scenario,
+        particles: &[ParticleInit<V>],
+        extra: Vec<Box<dyn Plugin<V>>>,
+    ) -> Result<Self, RunError> {
+        assert_eq!(scenario.dimension as usize, V::D, "dimension mismatch");
         if particles.len() > MAX_PARTICLES {
             return Err(RunError::Setup(format!(
                 "{} particles: at most {MAX_PARTICLES} are supported",
@@ -51,7 +61,7 @@ impl<V: Vector> Simulation<V> {
             )));
         }
         let mut world = World::new();
-        spawn_particles(&mut world, &particles);
+        spawn_particles(&mut world, particles);
         let b = &scenario.boundaries;
         schedule::insert_core_resources(
             &mut world,
@@ -143,8 +153,28 @@ impl<V: Vector> Simulation<V> {
         let mut next = 0;
         while self.failure().is_none() && next < stops.len() {
             self.step(stops[next]);
-            if self.failure().is_none() {
-                self.evaluate();
+            let step = self.time().step;
+            if opts.max_steps.is_some_and(|n| step >= n) && self.failure().is_none() {
+                let time = self.time();
+                let stop = Unphysical {
+                    system: "driver",
+                    particle: time.limiting,
+                    time: time.t,
+                    what: format!("step limit reached: {step} steps (--max-steps)"),
+                    limit: true,
+                };
+                self.world.resource_mut::<Health>().fail(stop);
+            }
+            match self.failure() {
+                None => self.evaluate(),
+                // A clean stop keeps a consistent final state: density, pressure and
+                // potential at the final positions, not the midpoint's.
+                Some(stop) if stop.limit => {
+                    self.world.resource_mut::<Health>().0 = None;
+                    self.evaluate();
+                    self.world.resource_mut::<Health>().0 = Some(stop);
+                }
+                Some(_) => {}
             }
             let time = self.time().clone();
             let landed = time.t == stops[next];

@@ -22,6 +22,8 @@ pub struct RunOptions {
     /// Output folder; `None` writes nothing.
     pub out: Option<PathBuf>,
     pub progress: ProgressMode,
+    /// Stop cleanly (final snapshot, summary) after this many steps.
+    pub max_steps: Option<u64>,
 }
 
 #[derive(Debug)]

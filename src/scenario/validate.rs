@@ -293,6 +293,12 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
                     "pressure",
                     st.pressure,
                 );
+                if !st.velocity.is_finite() {
+                    out.push(Problem {
+                        path: vpath.field(side).field("velocity"),
+                        message: format!("velocity must be finite, got {}", num(st.velocity)),
+                    });
+                }
             }
             ordered(&mut out, vpath.field("interval"), "interval", *interval);
         }

@@ -10,6 +10,7 @@ pub fn quiet(out: Option<PathBuf>) -> RunOptions {
     RunOptions {
         out,
         progress: ProgressMode::Quiet,
+        max_steps: None,
     }
 }
 
