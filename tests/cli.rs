@@ -199,7 +199,7 @@ fn sizes_and_counts_are_bounded_before_any_work() {
         (
             "vacuum_rows.ron",
             &["regions.0.shape.Box.max=[1e308,1]"],
-            "a region is not finite",
+            "a region is too large for its spacing",
         ),
         (
             "vacuum_rows.ron",

@@ -148,8 +148,7 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         if !estimate.is_finite() {
             out.push(Problem {
                 path: root.field("regions"),
-                message: "a region is not finite: its bounds or spacing give no particle count"
-                    .into(),
+                message: "a region is too large for its spacing: no finite particle count".into(),
             });
         } else if estimate > limit {
             out.push(Problem {
@@ -301,6 +300,22 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
                 }
             }
             ordered(&mut out, vpath.field("interval"), "interval", *interval);
+            let exact = crate::exact::Riemann::new(*left, *right, s.gamma);
+            let star = exact.star;
+            let finite = exact.vacuum.map_or(
+                star.p.is_finite()
+                    && star.u.is_finite()
+                    && star.rho_left.is_finite()
+                    && star.rho_right.is_finite(),
+                |(a, b)| a.is_finite() && b.is_finite(),
+            );
+            if out.is_empty() && !finite {
+                out.push(Problem {
+                    path: vpath.clone(),
+                    message: "the exact solution of these states is not finite (a value overflows)"
+                        .into(),
+                });
+            }
         }
         Some(Verify::VacuumFan {
             density,
