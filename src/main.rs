@@ -44,6 +44,10 @@ enum Command {
         /// Stop cleanly after this many steps, with a final snapshot and the summary.
         #[arg(long)]
         max_steps: Option<u64>,
+        /// Clear a previous run's outputs in the output folder first (a folder that is not
+        /// empty is refused otherwise).
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Validate a scenario and say what it would run.
     Check {
@@ -161,6 +165,7 @@ fn main() -> ExitCode {
             quiet,
             max_particles,
             max_steps,
+            overwrite,
         } => {
             let s = match load(&scenario, &sets, max_particles) {
                 Ok(s) => s,
@@ -183,6 +188,10 @@ fn main() -> ExitCode {
                 }
             }
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&s.name));
+            if let Err(e) = nebula::run::prepare_output(&out, overwrite) {
+                eprintln!("error: {e}");
+                return ExitCode::from(BAD_INPUT);
+            }
             let progress = if quiet {
                 ProgressMode::Quiet
             } else if std::io::stderr().is_terminal() {

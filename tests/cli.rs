@@ -393,6 +393,87 @@ fn a_run_writes_its_outputs_and_prints_the_summary() {
     let resolved = std::fs::read_to_string(out_dir.join("scenario.ron")).unwrap();
     assert!(resolved.contains("alpha: 0.8"), "{resolved}");
     assert!(out_dir.join("snapshots/snap_0001.csv").exists());
+
+    // The folder now holds a run: a second run into it is refused, nothing touched ...
+    let again = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+            "--quiet",
+            "--set",
+            "outputs.every=None",
+        ];
+        args.extend_from_slice(extra);
+        nebula(&args)
+    };
+    let refused = again(&[]);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{err}");
+    assert!(err.contains("the output folder is not empty"), "{err}");
+    assert!(out_dir.join("snapshots/snap_0001.csv").exists());
+    // ... and with --overwrite the old outputs go first: no stale snapshot stays beside the new.
+    let stale = out_dir.join("snapshots/snap_0099.csv");
+    std::fs::write(&stale, "id,x\n").unwrap();
+    assert!(again(&["--overwrite"]).status.success());
+    assert!(!stale.exists() && out_dir.join("snapshots/snap_0001.csv").exists());
+    // A folder holding something a run does not write is never cleared.
+    std::fs::write(out_dir.join("notes.txt"), "mine").unwrap();
+    let kept = again(&["--overwrite"]);
+    let err = String::from_utf8_lossy(&kept.stderr);
+    assert_eq!(kept.status.code(), Some(2), "{err}");
+    assert!(err.contains("`notes.txt` is not one"), "{err}");
+    assert!(out_dir.join("notes.txt").exists());
+}
+
+#[test]
+fn set_takes_ron_values_and_switches_sections_on() {
+    let sod = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/sod.ron");
+    let sod = sod.to_str().unwrap();
+    let spirals = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/spirals.ron");
+    let ok = |args: &[&str], expect: &str| {
+        let out = nebula(args);
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(text.contains(expect), "{args:?}: {text}");
+    };
+    ok(
+        &[
+            "check",
+            spirals.to_str().unwrap(),
+            "--set",
+            "gravity.opening=Relative(alpha: 0.0025)",
+        ],
+        "self-gravity",
+    );
+    ok(
+        &["check", sod, "--set", "gravity=Some((constant: 1.0))"],
+        "plug-ins: self-gravity",
+    );
+    ok(
+        &["check", sod, "--set", "gravity.constant=2"],
+        "plug-ins: self-gravity",
+    );
+    ok(
+        &["check", sod, "--set", "outputs.every=Some(0.1)"],
+        "2 output times",
+    );
+    ok(
+        &["check", sod, "--set", r#"gravity={"constant": 1.0}"#],
+        "plug-ins: self-gravity",
+    );
+    ok(
+        &["check", sod, "--set", "hydro.viscosity.switch=None"],
+        "ok",
+    );
+    let out = nebula(&["check", sod, "--set", "hydro.eta=inf"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("finite numbers only"));
 }
 
 #[test]

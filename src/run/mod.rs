@@ -86,6 +86,61 @@ pub fn default_max_particles() -> usize {
     })
 }
 
+/// What a run writes into its output folder: only these are cleared by `--overwrite`.
+pub const OUTPUT_ENTRIES: [&str; 7] = [
+    "scenario.ron",
+    "summary.json",
+    "diagnostics.csv",
+    "measurements.csv",
+    "profiles.png",
+    "snapshots",
+    "maps",
+];
+
+/// Make `dir` ready for a run: absent or empty is fine; a previous run's outputs are refused
+/// unless `overwrite`, then cleared (so that no old snapshot stays beside the new ones). A
+/// folder holding anything a run does not write is never cleared.
+pub fn prepare_output(dir: &Path, overwrite: bool) -> Result<(), String> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(());
+    };
+    let names: Vec<String> = entries
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    if names.is_empty() {
+        return Ok(());
+    }
+    if !overwrite {
+        return Err(format!(
+            "{}: the output folder is not empty ({} entries): choose another --out, or pass              --overwrite to clear a previous run's outputs",
+            dir.display(),
+            names.len()
+        ));
+    }
+    let foreign: Vec<&String> = names
+        .iter()
+        .filter(|n| !OUTPUT_ENTRIES.contains(&n.as_str()) && !n.ends_with(".tmp"))
+        .collect();
+    if let Some(first) = foreign.first() {
+        return Err(format!(
+            "{}: --overwrite clears only a run's outputs, and `{first}` is not one ({} such              entries): choose another --out",
+            dir.display(),
+            foreign.len()
+        ));
+    }
+    for name in &names {
+        let path = dir.join(name);
+        let removed = if path.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
+        removed.map_err(|e| format!("{}: cannot clear: {e}", path.display()))?;
+    }
+    Ok(())
+}
+
 /// Build and run a scenario in its dimension, with the plug-ins it asks for.
 pub fn run_scenario(
     scenario: crate::scenario::Scenario,

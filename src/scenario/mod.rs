@@ -3,6 +3,7 @@
 pub mod init;
 pub mod locate;
 pub mod overrides;
+pub mod ron_value;
 pub mod schema;
 pub mod validate;
 
