@@ -96,7 +96,17 @@ fn hdf5_snapshots_hold_every_field_in_swift_layout() {
     let file = hdf5_pure::File::open(dir.join("snapshots/snap_0001.hdf5")).unwrap();
     let n = r.particles;
     let header = file.group("Header").unwrap().attrs().unwrap();
-    assert!(header.contains_key("Time") && header.contains_key("BoxSize"));
+    let triple = |name: &str| match header.get(name) {
+        Some(hdf5_pure::AttrValue::F64Array(v)) => [v[0], v[1], v[2]],
+        other => panic!("{name}: {other:?}"),
+    };
+    let (size, shift) = (triple("BoxSize"), triple("Shift"));
+    assert!(header.contains_key("Time"));
+    // y is periodic on [0, 1): the box is the period; x (a wall at 0, gas streaming out) spans
+    // the wall and every particle with 1% to spare.
+    assert_eq!((size[1], shift[1]), (1.0, 0.0));
+    let x_max = csv.iter().map(|r| r.x.x).fold(0.0, f64::max);
+    assert!((size[0] - 1.02 * x_max).abs() < 1e-12 && (shift[0] - 0.01 * x_max).abs() < 1e-12);
     let coords = file.dataset("PartType0/Coordinates").unwrap();
     assert_eq!(coords.shape().unwrap(), vec![n as u64, 3]);
     let x = coords.read_f64().unwrap();
@@ -119,8 +129,14 @@ fn hdf5_snapshots_hold_every_field_in_swift_layout() {
         assert_eq!(ids[k], row.id);
         assert_eq!(
             (x[3 * k], x[3 * k + 1], x[3 * k + 2]),
-            (row.x.x, row.x.y, 0.0)
+            (row.x.x + shift[0], row.x.y + shift[1], 0.0)
         );
+        for a in 0..2 {
+            assert!(
+                (0.0..size[a]).contains(&x[3 * k + a]),
+                "{k}: outside the box"
+            );
+        }
         assert_eq!(rho[k], row.rho);
         // SWIFT's convention: the kernel reaches gamma_K times SmoothingLengths, i.e. 2h.
         let gamma = nebula::kernel::KernelKind::CubicSpline.gamma(2);

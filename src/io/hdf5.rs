@@ -1,16 +1,21 @@
 //! Snapshots in the HDF5 layout of SWIFT (and, for the common part, Gadget), written by a
 //! pure-Rust HDF5 writer: `h5py`, `swiftsimio`, `yt` and `sarracen` read them.
 //!
-//! Layout: `/Header` (`Time`, `Dimension`, `BoxSize`, `NumPart_ThisFile`, `NumPart_Total`,
+//! Layout: `/Header` (`Time`, `Dimension`, `BoxSize`, `Shift`, `NumPart_ThisFile`, `NumPart_Total`,
 //! `NumPart_Total_HighWord`, `MassTable`, `NumFilesPerSnapshot`, `Redshift`, `Scale-factor`,
 //! `Flag_Entropy_ICs`, `Code`, ...), `/Units` and `/InternalCodeUnits` (code units = 1 in
-//! cgs: the runs are dimensionless), `/Cosmology` (not cosmological), `/HydroScheme`,
+//! cgs: the runs are dimensionless), `/Cosmology` (not cosmological), `/Policy`,
+//! `/SubgridScheme` (empty), `/HydroScheme`,
 //! `/Parameters` (every setting of the resolved scenario as a string attribute) and
 //! `/PartType0` with `Coordinates` and `Velocities` (N x 3, zero-padded below 3D),
 //! `Masses`, `Densities`, `InternalEnergies`, `SmoothingLengths`, `Pressures`, `ParticleIDs`,
 //! and with gravity `Potentials` and `GravitationalAccelerations`; point masses (external bodies
 //! and sinks) go to `/PartType3` (SWIFT's sinks) with `Coordinates`, `Velocities`, `Masses`,
 //! `ParticleIDs`. Every dataset carries SWIFT's unit attributes.
+//!
+//! **Coordinates.** SWIFT-aware tools take the particles to lie in `[0, BoxSize)`, so the
+//! snapshot's `Coordinates` are nebula's positions plus `Header/Shift` ([`box_and_shift`]):
+//! subtract it to get the run's own coordinates (the CSV snapshots hold those).
 //!
 //! **Smoothing lengths.** nebula's `h` has kernel support `s_K h` ([`crate::kernel`]). SWIFT
 //! writes `H / gamma_K` instead, `H` the support and `gamma_K` the kernel's ratio of support to
@@ -115,10 +120,9 @@ pub fn to_hdf5<V: Vector>(
     let mut header = file.create_group("Header");
     header.set_attr("Time", AttrValue::F64Array(vec![t]));
     header.set_attr("Dimension", AttrValue::I32Array(vec![d as i32]));
-    header.set_attr(
-        "BoxSize",
-        AttrValue::F64Array(box_size(rows, scenario).to_vec()),
-    );
+    let (size, shift) = box_and_shift(rows, scenario);
+    header.set_attr("BoxSize", AttrValue::F64Array(size.to_vec()));
+    header.set_attr("Shift", AttrValue::F64Array(shift.to_vec()));
     let mut counts = vec![0u64; 7];
     counts[0] = n;
     counts[3] = extras.bodies.len() as u64;
@@ -131,7 +135,13 @@ pub fn to_hdf5<V: Vector>(
     header.set_attr("Redshift", AttrValue::F64Array(vec![0.0]));
     header.set_attr("Scale-factor", AttrValue::F64Array(vec![1.0]));
     header.set_attr("Flag_Entropy_ICs", AttrValue::I32Array(vec![0; 7]));
-    header.set_attr("Code", AttrValue::String("nebula".into()));
+    // Readers take `Code` for the layout (yt picks its SWIFT frontend by it); the writer is
+    // named beside it.
+    header.set_attr("Code", AttrValue::String("SWIFT".into()));
+    header.set_attr(
+        "Producer",
+        AttrValue::String(format!("nebula {}", env!("CARGO_PKG_VERSION"))),
+    );
     header.set_attr("RunName", AttrValue::String(scenario.name.clone()));
     header.set_attr("OutputType", AttrValue::String("FullVolume".into()));
     header.set_attr("SelectOutput", AttrValue::String("Default".into()));
@@ -158,6 +168,16 @@ pub fn to_hdf5<V: Vector>(
     cosmo.set_attr("Scale-factor", AttrValue::F64Array(vec![1.0]));
     file.add_group(cosmo.finish());
 
+    // SWIFT's run policy and sub-grid groups, which yt's SWIFT frontend reads.
+    let mut policy = file.create_group("Policy");
+    policy.set_attr("cosmological integration", AttrValue::I32Array(vec![0]));
+    policy.set_attr("hydro", AttrValue::I32Array(vec![1]));
+    let gravity = i32::from(scenario.gravity.is_some());
+    policy.set_attr("self gravity", AttrValue::I32Array(vec![gravity]));
+    file.add_group(policy.finish());
+    let subgrid = file.create_group("SubgridScheme");
+    file.add_group(subgrid.finish());
+
     let mut hydro = file.create_group("HydroScheme");
     let kernel = scenario.hydro.kernel;
     let scheme = if scenario.hydro.grad_h {
@@ -183,14 +203,24 @@ pub fn to_hdf5<V: Vector>(
         &serde_json::to_value(scenario).expect("plain data"),
         &mut flat,
     );
+    // SWIFT's one periodicity flag: all axes in use periodic, or none treated so.
+    let b = &scenario.boundaries;
+    let periodic = [b.x, b.y, b.z]
+        .iter()
+        .take(d)
+        .all(|a| matches!(a, crate::scenario::Boundary::Periodic { .. }));
+    flat.push((
+        "InitialConditions:periodic".into(),
+        i32::from(periodic).to_string(),
+    ));
     for (k, v) in flat {
         params.set_attr(&k, AttrValue::String(v));
     }
     file.add_group(params.finish());
 
-    let vec3 = |v: &mut dyn Iterator<Item = V>| -> Column {
+    let vec3 = |v: &mut dyn Iterator<Item = V>, offset: [f64; 3]| -> Column {
         Column::Vectors(
-            v.flat_map(|v| [0, 1, 2].map(|a| if a < d { v.get(a) } else { 0.0 }))
+            v.flat_map(|v| [0, 1, 2].map(|a| if a < d { v.get(a) + offset[a] } else { 0.0 }))
                 .collect(),
         )
     };
@@ -198,8 +228,8 @@ pub fn to_hdf5<V: Vector>(
     let h_scale = kernel.support(d) / kernel.gamma(d);
     for field in &FIELDS {
         let column = match field.name {
-            "Coordinates" => vec3(&mut rows.iter().map(|r| r.x)),
-            "Velocities" => vec3(&mut rows.iter().map(|r| r.v)),
+            "Coordinates" => vec3(&mut rows.iter().map(|r| r.x), shift),
+            "Velocities" => vec3(&mut rows.iter().map(|r| r.v), [0.0; 3]),
             "Masses" => Column::Scalars(rows.iter().map(|r| r.m).collect()),
             "Densities" => Column::Scalars(rows.iter().map(|r| r.rho).collect()),
             "InternalEnergies" => Column::Scalars(rows.iter().map(|r| r.u).collect()),
@@ -222,8 +252,8 @@ pub fn to_hdf5<V: Vector>(
         let mut sinks = file.create_group("PartType3");
         for field in FIELDS.iter().filter(|f| BODY_FIELDS.contains(&f.name)) {
             let column = match field.name {
-                "Coordinates" => vec3(&mut b.iter().map(|r| r.x)),
-                "Velocities" => vec3(&mut b.iter().map(|r| r.v)),
+                "Coordinates" => vec3(&mut b.iter().map(|r| r.x), shift),
+                "Velocities" => vec3(&mut b.iter().map(|r| r.v), [0.0; 3]),
                 "Masses" => Column::Scalars(b.iter().map(|r| r.m).collect()),
                 _ => Column::Ids(b.iter().map(|r| r.id).collect()),
             };
@@ -299,21 +329,31 @@ fn swift_attrs(ds: &mut hdf5_pure::DatasetBuilder, field: &Field, gamma: f64) {
     }
 }
 
-/// Box size: the periodic extent where an axis is periodic, otherwise the particles' extent
-/// (from the origin), 1 on unused axes.
-fn box_size<V: Vector>(rows: &[Row<V>], s: &Scenario) -> [f64; 3] {
+/// The box the snapshot's coordinates lie in, `[0, BoxSize)` on every axis, and the shift
+/// added to nebula's coordinates to put them there (SWIFT-aware tools clip to that box). A
+/// periodic axis is its period, shifted by `-min`; an open or walled axis spans every particle
+/// and wall with 1% of the extent to spare on both sides (so the box follows an expanding gas
+/// from snapshot to snapshot); unused axes are 1 long, unshifted.
+pub fn box_and_shift<V: Vector>(rows: &[Row<V>], s: &Scenario) -> ([f64; 3], [f64; 3]) {
     use crate::scenario::Boundary;
     let axes = [s.boundaries.x, s.boundaries.y, s.boundaries.z];
-    let mut size = [1.0; 3];
+    let (mut size, mut shift) = ([1.0; 3], [0.0; 3]);
     for (a, bc) in axes.iter().enumerate().take(V::D) {
-        size[a] = match bc {
-            Boundary::Periodic { min, max } => max - min,
-            _ => rows
-                .iter()
-                .map(|r| r.x.get(a))
-                .fold(0.0, f64::max)
-                .max(1e-300),
+        let (lo, hi) = match *bc {
+            Boundary::Periodic { min, max } => {
+                size[a] = max - min;
+                shift[a] = -min;
+                continue;
+            }
+            Boundary::Wall { min, max } => (min, max),
+            Boundary::Open => (None, None),
         };
+        let xs = rows.iter().map(|r| r.x.get(a));
+        let lo = xs.clone().chain(lo).fold(f64::INFINITY, f64::min);
+        let hi = xs.chain(hi).fold(f64::NEG_INFINITY, f64::max);
+        let pad = 0.01 * (hi - lo).max(1e-300);
+        size[a] = hi - lo + 2.0 * pad;
+        shift[a] = pad - lo;
     }
-    size
+    (size, shift)
 }

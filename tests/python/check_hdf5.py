@@ -23,8 +23,8 @@ def check_h5py(path):
     with h5py.File(path, "r") as f:
         header = dict(f["Header"].attrs)
         n = int(header["NumPart_ThisFile"][0])
-        dim = int(header["Dimension"][0])
-        print(f"h5py: {path}: t = {header['Time'][0]}, D = {dim}, N = {n}, "
+        dim = int(np.ravel(header["Dimension"])[0])
+        print(f"h5py: {path}: t = {np.ravel(header['Time'])[0]}, D = {dim}, N = {n}, "
               f"BoxSize = {list(header['BoxSize'])}")
         data = {}
         gravity = [g for g in GRAVITY_FIELDS if g in f["PartType0"]]
@@ -50,6 +50,11 @@ def check_h5py(path):
         for group in ["Units", "Cosmology", "Parameters", "HydroScheme"]:
             assert group in f, group
         print(f"  Parameters: {len(f['Parameters'].attrs)} settings")
+        box, shift = np.asarray(header["BoxSize"]), np.asarray(header["Shift"])
+        inside = (data["Coordinates"] >= 0) & (data["Coordinates"] < box)
+        assert inside[:, :dim].all(), "a particle lies outside [0, BoxSize)"
+        print(f"  every particle inside [0, BoxSize), Shift = {list(shift)}")
+        data["Shift"] = shift
         return data, dim
 
 
@@ -60,7 +65,9 @@ def check_against_csv(data, dim, csv_path):
     axes = "xyz"[:dim]
     for k, a in enumerate(axes):
         x = np.array([float(r[a]) for r in rows])
-        assert np.array_equal(x, data["Coordinates"][order, k]), a
+        # Coordinates are the run's positions plus Header/Shift.
+        assert np.allclose(x + data["Shift"][k], data["Coordinates"][order, k],
+                           rtol=0, atol=1e-12 * max(1.0, np.abs(x).max())), a
     rho = np.array([float(r["rho"]) for r in rows])
     assert np.array_equal(rho, data["Densities"][order])
     h = np.array([float(r["h"]) for r in rows])
@@ -85,7 +92,12 @@ def check_swiftsimio(path, n):
         names.append("potentials")
     except AttributeError:
         pass
-    print(f"swiftsimio: read {n} {', '.join(names)}, every field; boxsize {d.metadata.boxsize}")
+    box = np.asarray(d.metadata.boxsize)
+    x = np.asarray(gas.coordinates)
+    dim = int(d.metadata.dimension[0]) if np.ndim(d.metadata.dimension) else int(d.metadata.dimension)
+    assert ((x[:, :dim] >= 0) & (x[:, :dim] < box[:dim])).all(), "swiftsimio: outside the box"
+    print(f"swiftsimio: read {n} {', '.join(names)}, every field, all inside the box "
+          f"{d.metadata.boxsize}")
 
 
 def main():
