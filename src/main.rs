@@ -83,11 +83,7 @@ fn load(
             "the memory available at 1.5 KB per particle; see --max-particles",
         ),
     };
-    let estimate: f64 = s
-        .regions
-        .iter()
-        .map(|r| scenario::validate::estimated_particles(r, s.dimension as usize))
-        .sum();
+    let estimate = scenario::validate::estimated_total(&s);
     if estimate > limit as f64 {
         let place = std::fs::read_to_string(file)
             .ok()

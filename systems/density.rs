@@ -59,7 +59,7 @@ struct Solved {
     curl_v: f64,
     outgrew_list: bool,
     flag: HFlag,
-    /// `|ln(h_wanted / h)|`, `h_wanted` the last Newton step's target.
+    /// `|ln(h_wanted / h)|`, `h_wanted` the last Newton step's target (0 when converged).
     miss: f64,
 }
 
@@ -324,7 +324,11 @@ fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V
                 curl_v,
                 outgrew_list,
                 flag,
-                miss: (wanted / h).ln().abs(),
+                miss: if flag == HFlag::Converged {
+                    0.0
+                } else {
+                    (wanted / h).ln().abs()
+                },
             };
         }
         h = next;

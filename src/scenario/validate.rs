@@ -84,6 +84,12 @@ pub fn estimated_particles(r: &Region, dim: usize) -> f64 {
     })
 }
 
+/// [`estimated_particles`] summed over the scenario's regions.
+pub fn estimated_total(s: &Scenario) -> f64 {
+    let dim = s.dimension as usize;
+    s.regions.iter().map(|r| estimated_particles(r, dim)).sum()
+}
+
 /// Every problem found in `s`.
 pub fn validate(s: &Scenario) -> Vec<Problem> {
     let mut out = Vec::new();
@@ -143,7 +149,7 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         }
     }
     if out.is_empty() {
-        let estimate: f64 = s.regions.iter().map(|r| estimated_particles(r, dim)).sum();
+        let estimate = estimated_total(s);
         let limit = crate::domain::MAX_PARTICLES as f64;
         if !estimate.is_finite() {
             out.push(Problem {

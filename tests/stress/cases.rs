@@ -168,6 +168,14 @@ fn drift_figures(report: &Report, energy: f64, momentum: f64) -> Vec<Figure> {
     ]
 }
 
+/// [`drift_figures`] of a tree-gravity run: its multipoles are not pairwise symmetric, so
+/// momentum is kept to the force-error level, 1e-3.
+fn tree_drift_figures(report: &Report, energy: f64) -> Vec<Figure> {
+    let mut figures = drift_figures(report, energy, 1e-3);
+    figures[1].what = "momentum drift (tree)";
+    figures
+}
+
 /// Run a world to its end; `stop` names the clean stop the case expects, if any.
 fn finish<V: Vector>(
     name: &'static str,
@@ -795,16 +803,7 @@ fn cold_collapse(size: Size) -> Outcome {
         value: (t_stop / t_exact - 1.0).abs(),
         bound: 0.05,
     });
-    out.figures.push(Figure {
-        what: "energy drift",
-        value: report.drift.energy,
-        bound: 1e-2,
-    });
-    out.figures.push(Figure {
-        what: "momentum drift (tree)",
-        value: report.drift.momentum,
-        bound: 1e-3,
-    });
+    out.figures.extend(tree_drift_figures(&report, 1e-2));
     out
 }
 
@@ -861,15 +860,6 @@ fn plummer(size: Size) -> Outcome {
         value: (r_half_1 / r_half_0 - 1.0).abs(),
         bound: 0.1,
     });
-    out.figures.push(Figure {
-        what: "energy drift",
-        value: report.drift.energy,
-        bound: 2e-2,
-    });
-    out.figures.push(Figure {
-        what: "momentum drift (tree)",
-        value: report.drift.momentum,
-        bound: 1e-3,
-    });
+    out.figures.extend(tree_drift_figures(&report, 2e-2));
     out
 }
