@@ -100,12 +100,14 @@ fn load(
 }
 
 /// The particle count and the plug-ins of a scenario, without running it.
-fn described<V: nebula::dim::Vector>(s: &scenario::Scenario) -> (usize, Vec<&'static str>) {
+fn described<V: nebula::dim::Vector>(
+    s: &scenario::Scenario,
+) -> Result<(usize, Vec<&'static str>), String> {
     let plugins = nebula::run::registry::plugins::<V>(s);
-    (
-        init::particles::<V>(s).len(),
+    Ok((
+        init::particles::<V>(s)?.len(),
         plugins.iter().map(|p| p.name()).collect(),
-    )
+    ))
 }
 
 fn main() -> ExitCode {
@@ -127,10 +129,17 @@ fn main() -> ExitCode {
             max_particles,
         } => match load(&scenario, &sets, max_particles) {
             Ok(s) => {
-                let (n, plugins) = match s.dimension {
+                let made = match s.dimension {
                     1 => described::<nebula::dim::DVec1>(&s),
                     2 => described::<glam::DVec2>(&s),
                     _ => described::<glam::DVec3>(&s),
+                };
+                let (n, plugins) = match made {
+                    Ok(m) => m,
+                    Err(e) => {
+                        eprintln!("error: {}: {e}", scenario.display());
+                        return ExitCode::from(BAD_INPUT);
+                    }
                 };
                 println!(
                     "{}: ok: {} particles in {}D, t = 0 to {}, {} output times, kernel {}, plug-ins: {}",
@@ -210,6 +219,10 @@ fn main() -> ExitCode {
                     print!("{}", report.text());
                     eprintln!("error: {}", RunError::Unphysical(report));
                     ExitCode::FAILURE
+                }
+                Err(RunError::Input(e)) => {
+                    eprintln!("error: {}: {e}", scenario.display());
+                    ExitCode::from(BAD_INPUT)
                 }
                 Err(e) => {
                     eprintln!("error: {e}");

@@ -4,6 +4,7 @@
 
 use crate::dim::Vector;
 use crate::io::snapshot::Row;
+use crate::scenario::expression::Expression;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -32,6 +33,107 @@ pub enum Measure {
     },
     /// The peak particle density, and the mean particle density within `radius` of `centre`.
     Central { centre: (f64, f64), radius: f64 },
+    /// A radial profile against an exact one: `L1 = sum_i |q_i - exact(r_i, t)| / N` over the
+    /// `N` particles with `r_i < r_max` about `centre`, `exact` an expression of `r` and `t`
+    /// ([`crate::scenario::expression`]). With `front`, also the outer edge of the region where
+    /// the profile (in bins of `r_max / 200`) reaches `front`: a shock's radius.
+    Radial {
+        centre: (f64, f64),
+        quantity: RadialQuantity,
+        exact: String,
+        r_max: f64,
+        #[serde(default)]
+        front: Option<f64>,
+    },
+}
+
+/// What a [`Measure::Radial`] compares.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+pub enum RadialQuantity {
+    Density,
+    Pressure,
+    InternalEnergy,
+    /// `v_phi = (x v_y - y v_x) / r` about the centre.
+    AzimuthalVelocity,
+    /// `v_r = (x v_x + y v_y) / r` about the centre.
+    RadialVelocity,
+}
+
+impl RadialQuantity {
+    fn name(self) -> &'static str {
+        match self {
+            RadialQuantity::Density => "density",
+            RadialQuantity::Pressure => "pressure",
+            RadialQuantity::InternalEnergy => "u",
+            RadialQuantity::AzimuthalVelocity => "v_phi",
+            RadialQuantity::RadialVelocity => "v_r",
+        }
+    }
+
+    fn of<V: Vector>(self, r: &Row<V>, c: (f64, f64)) -> (f64, f64) {
+        let (dx, dy) = (r.x.get(0) - c.0, r.x.get(1) - c.1);
+        let rad = (dx * dx + dy * dy).sqrt();
+        let (vx, vy) = (r.v.get(0), r.v.get(1));
+        let q = match self {
+            RadialQuantity::Density => r.rho,
+            RadialQuantity::Pressure => r.p,
+            RadialQuantity::InternalEnergy => r.u,
+            RadialQuantity::AzimuthalVelocity if rad > 0.0 => (dx * vy - dy * vx) / rad,
+            RadialQuantity::RadialVelocity if rad > 0.0 => (dx * vx + dy * vy) / rad,
+            _ => 0.0,
+        };
+        (rad, q)
+    }
+}
+
+/// The exact profile of a [`Measure::Radial`], an expression of `r` (slot 0) and `t` (1).
+pub fn radial_exact(text: &str) -> Result<Expression, String> {
+    Expression::parse(text, &|n| match n {
+        "r" => Some(0),
+        "t" => Some(1),
+        _ => None,
+    })
+    .map_err(|e| format!("cannot read the expression \"{text}\" (of r and t): {e}"))
+}
+
+/// The L1 error of a radial profile and, with `front`, the outer edge where it reaches it.
+fn radial<V: Vector>(
+    rows: &[Row<V>],
+    centre: (f64, f64),
+    quantity: RadialQuantity,
+    exact: &Expression,
+    r_max: f64,
+    front: Option<f64>,
+    t: f64,
+) -> Vec<(String, f64)> {
+    const BINS: usize = 200;
+    let (mut error, mut n) = (0.0, 0usize);
+    let mut sum = [0.0; BINS];
+    let mut count = [0usize; BINS];
+    for r in rows {
+        let (rad, q) = quantity.of(r, centre);
+        if rad >= r_max {
+            continue;
+        }
+        error += (q - exact.eval(&[rad, t])).abs();
+        n += 1;
+        let k = ((rad / r_max * BINS as f64) as usize).min(BINS - 1);
+        sum[k] += q;
+        count[k] += 1;
+    }
+    let name = quantity.name();
+    let mut values = vec![
+        (format!("L1_{name}"), error / n.max(1) as f64),
+        (format!("L1_{name}_particles"), n as f64),
+    ];
+    if let Some(level) = front {
+        let edge = (0..BINS)
+            .rev()
+            .find(|&k| count[k] > 0 && sum[k] / count[k] as f64 >= level)
+            .map_or(0.0, |k| (k + 1) as f64 * r_max / BINS as f64);
+        values.push((format!("{name}_front_radius"), edge));
+    }
+    values
 }
 
 fn default_min_particles() -> usize {
@@ -144,6 +246,21 @@ pub fn modes<V: Vector>(
 impl Measure {
     pub fn take<V: Vector>(&self, rows: &[Row<V>], t: f64) -> Record {
         match *self {
+            Measure::Radial {
+                centre,
+                quantity,
+                ref exact,
+                r_max,
+                front,
+            } => Record {
+                t,
+                // Validated when the scenario was read.
+                values: radial_exact(exact).map_or_else(
+                    |_| Vec::new(),
+                    |e| radial(rows, centre, quantity, &e, r_max, front, t),
+                ),
+                rings: Vec::new(),
+            },
             Measure::Isotropy {
                 centre,
                 radius,
@@ -270,5 +387,59 @@ mod tests {
         let a = modes(&weighted, (0.0, 0.0), 0.2, 0.9, 4);
         assert!((a[1] - 0.1).abs() < 1e-9, "{a:?}");
         assert!(a[0] < 1e-12 && a[2] < 1e-12 && a[3] < 1e-12, "{a:?}");
+    }
+
+    #[test]
+    fn a_radial_profile_is_measured_against_its_exact_form() {
+        // Density 16 inside r = 0.3, 4 outside: the exact Noh profile at t = 0.9 in 2D.
+        let rows = polar_rows(|r, _| if r < 0.3 { 16.0 } else { 1.0 + 0.9 / r });
+        let exact = radial_exact("if(r < t/3, 16, 1 + t/r)").unwrap();
+        let v = radial(
+            &rows,
+            (0.0, 0.0),
+            RadialQuantity::Density,
+            &exact,
+            0.8,
+            Some(10.0),
+            0.9,
+        );
+        assert_eq!(v[0].0, "L1_density");
+        assert!(v[0].1 < 1e-12, "{v:?}");
+        assert_eq!(v[1].1, 40.0 * 640.0);
+        assert_eq!(v[2].0, "density_front_radius");
+        assert!((v[2].1 - 0.3).abs() <= 0.8 / 200.0, "{v:?}");
+        // Off by 1 everywhere: L1 = 1.
+        let off = radial_exact("if(r < t/3, 17, 2 + t/r)").unwrap();
+        let w = radial(
+            &rows,
+            (0.0, 0.0),
+            RadialQuantity::Density,
+            &off,
+            0.8,
+            None,
+            0.9,
+        );
+        assert!((w[0].1 - 1.0).abs() < 1e-12 && w.len() == 2);
+        // A solid-body rotation has v_phi = omega r.
+        let mut spin = polar_rows(|_, _| 1.0);
+        for r in &mut spin {
+            r.v = DVec2::new(-r.x.y, r.x.x) * 2.0;
+        }
+        let vphi = radial_exact("2*r").unwrap();
+        let a = radial(
+            &spin,
+            (0.0, 0.0),
+            RadialQuantity::AzimuthalVelocity,
+            &vphi,
+            1.0,
+            None,
+            0.0,
+        );
+        assert!(a[0].1 < 1e-14, "{a:?}");
+        assert!(
+            radial_exact("q * r")
+                .unwrap_err()
+                .contains("unknown name `q`")
+        );
     }
 }

@@ -26,6 +26,14 @@ fn nebula(args: &[&str]) -> Output {
         .expect("the binary runs")
 }
 
+/// Run `nebula` with `args`, which must succeed; its standard output.
+fn succeeds(args: &[&str]) -> String {
+    let out = nebula(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
@@ -190,7 +198,7 @@ fn bad_override() {
     let out = nebula(&["check", file.to_str().unwrap(), "--set", "hydro.etta=2"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2));
-    assert!(err.contains("no setting `hydro.etta`"), "{err}");
+    assert!(err.contains("unknown field `etta`"), "{err}");
 }
 
 #[test]
@@ -555,4 +563,184 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
     let missing = nebula(&["render", dir.join("nothing.csv").to_str().unwrap()]);
     assert_eq!(missing.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&missing.stderr).contains("nothing.csv"));
+}
+
+/// A scenario running the gas of `file` in the periodic tube [0, 2).
+fn file_scenario(dir: &Path, name: &str, file: &str, end: f64) -> PathBuf {
+    write(
+        dir,
+        &format!("{name}.ron"),
+        &format!(
+            r#"Scenario(
+    name: "{name}",
+    dimension: 1,
+    gamma: 1.6666666666666667,
+    end_time: {end},
+    regions: [(shape: FromFile(path: "{file}"))],
+    boundaries: (x: Periodic(min: 0.0, max: 2.0)),
+    outputs: (format: Both),
+)
+"#
+        ),
+    )
+}
+
+#[test]
+fn a_swift_layout_file_and_nebula_snapshots_are_initial_conditions() {
+    let dir = common::scratch("cli_file_region");
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/swift_sod.hdf5");
+    std::fs::copy(&fixture, dir.join("swift_sod.hdf5")).unwrap();
+    // The relative path is taken from the scenario's folder, not the working directory.
+    let first = file_scenario(&dir, "from_swift", "swift_sod.hdf5", 0.02);
+    let text = succeeds(&["check", first.to_str().unwrap()]);
+    assert!(text.contains("ok: 90 particles in 1D"), "{text}");
+    let run_dir = dir.join("run1");
+    succeeds(&[
+        "run",
+        first.to_str().unwrap(),
+        "--out",
+        run_dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let resolved = std::fs::read_to_string(run_dir.join("scenario.ron")).unwrap();
+    let absolute = dir.join("swift_sod.hdf5");
+    assert!(resolved.contains(absolute.to_str().unwrap()), "{resolved}");
+    // Both of the run's final snapshots start a new run with the same particles.
+    let csv = run_dir.join("snapshots/snap_0001.csv");
+    let h5 = run_dir.join("snapshots/snap_0001.hdf5");
+    let rows = |p: &Path| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+            .collect()
+    };
+    let last = rows(&csv);
+    for (k, snap) in [csv.clone(), h5].iter().enumerate() {
+        let again = file_scenario(&dir, &format!("again{k}"), snap.to_str().unwrap(), 1e-9);
+        let next = dir.join(format!("run2_{k}"));
+        succeeds(&[
+            "run",
+            again.to_str().unwrap(),
+            "--out",
+            next.to_str().unwrap(),
+            "--quiet",
+        ]);
+        let start = rows(&next.join("snapshots/snap_0000.csv"));
+        assert_eq!(start.len(), last.len());
+        // id, x, vx, m, h, rho, p, u: positions, velocities, masses and energies carried over
+        // (HDF5 through its shift), h the density solver's again.
+        for (a, b) in start.iter().zip(&last) {
+            for c in [1, 2, 3, 7] {
+                assert!(
+                    (a[c] - b[c]).abs() <= 1e-12 * b[c].abs().max(1.0),
+                    "{k}: {a:?} vs {b:?}"
+                );
+            }
+            assert!((a[5] - b[5]).abs() < 1e-6 * b[5], "{k}: {a:?} vs {b:?}");
+        }
+    }
+}
+
+#[test]
+fn file_regions_are_refused_with_the_file_and_the_problem() {
+    let dir = common::scratch("cli_file_refused");
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/swift_sod.hdf5");
+    let fixture = fixture.to_str().unwrap();
+    let missing = file_scenario(&dir, "missing", "nowhere.hdf5", 0.1);
+    let out = nebula(&["check", missing.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        err.contains("missing.ron:6:38: regions[0].shape.path:"),
+        "{err}"
+    );
+    assert!(err.contains("nowhere.hdf5: cannot read"), "{err}");
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["boundaries.x.Periodic.max=3"],
+            "BoxSize along x is 2, the periodic box [0, 3) is 3 long",
+        ),
+        (
+            &["dimension=2", "boundaries.y=Open"],
+            "the file is 1-dimensional, the scenario 2-dimensional",
+        ),
+        (
+            &["regions.0.spacing=0.1"],
+            "a file region takes its particles from the file: `spacing` is not used",
+        ),
+        (
+            &[
+                "boundaries.x.Periodic.min=0.5",
+                "boundaries.x.Periodic.max=2.5",
+            ],
+            "particle 0 lies at 0.00625 on axis 0, outside the periodic box [0.5, 2.5)",
+        ),
+    ];
+    let good = file_scenario(&dir, "good", fixture, 0.1);
+    for (sets, expect) in cases {
+        let mut args = vec!["check", good.to_str().unwrap()];
+        for s in sets {
+            args.extend(["--set", s]);
+        }
+        let out = nebula(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{sets:?}: {err}");
+        assert!(err.contains(expect), "{sets:?}: `{expect}` not in {err}");
+        assert!(err.contains("good.ron"), "{err}");
+    }
+    let text = dir.join("text.csv");
+    std::fs::write(&text, "id,x,vx,m,h,rho,p,u\n0,0.5,0,1,1,1,1,-2\n").unwrap();
+    let bad = file_scenario(&dir, "bad_values", text.to_str().unwrap(), 0.1);
+    let out = nebula(&["check", bad.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        err.contains("regions[0].shape: ")
+            && err.contains(
+                "text.csv: particle 0 (row 0 of the file): internal energy must be >= 0, got -2"
+            ),
+        "{err}"
+    );
+}
+
+#[test]
+fn profiles_are_read_evaluated_and_their_errors_placed() {
+    let dir = common::scratch("cli_profiles");
+    let profiled = GOOD.replace(
+        "state: (density: 1.0, velocity: [0.0], pressure: 1.0)",
+        "state: (density: \"1 + x\", velocity: [\"0.1 * sin(2 * pi * x)\"], internal_energy: \"k\")",
+    ).replace("    ],\n)", "    ],\n    definitions: {\"k\": \"2 * r\"},\n)");
+    let file = write(&dir, "profiled.ron", &profiled);
+    succeeds(&["check", file.to_str().unwrap()]);
+    refused(
+        "bad_expression",
+        &GOOD.replace("density: 1.0,", "density: \"1 + * x\","),
+        &[
+            ":7:27:",
+            "regions[0].state.density: cannot read the expression \"1 + * x\": at character 5: expected a number",
+        ],
+    );
+    refused(
+        "negative_profile",
+        &GOOD.replace("density: 1.0,", "density: \"0.25 - x\","),
+        &[
+            "regions[0].state.density: density must be > 0, got -0.005",
+            "at (0.255)",
+        ],
+    );
+    refused(
+        "both_energies",
+        &GOOD.replace("pressure: 1.0)", "pressure: 1.0, internal_energy: 2.0)"),
+        &["regions[0].state.internal_energy: give pressure or internal_energy, not both"],
+    );
+    refused(
+        "cyclic_definitions",
+        &GOOD.replace(
+            "    ],\n)",
+            "    ],\n    definitions: {\"a\": \"b\", \"b\": \"a + 1\"},\n)",
+        ),
+        &["definitions: a: `a` is defined in terms of itself"],
+    );
 }

@@ -4,6 +4,7 @@ pub mod atomic;
 pub mod diagnostics;
 pub mod fields;
 pub mod hdf5;
+pub mod ics;
 pub mod plot;
 pub mod render;
 pub mod snapshot;

@@ -42,7 +42,7 @@ pub struct Simulation<V: Vector> {
 impl<V: Vector> Simulation<V> {
     /// The world of `scenario` with the plug-ins it asks for, and `extra` plug-ins after them.
     pub fn new(scenario: Scenario, extra: Vec<Box<dyn Plugin<V>>>) -> Result<Self, RunError> {
-        let particles = init::particles::<V>(&scenario);
+        let particles = init::particles::<V>(&scenario).map_err(RunError::Input)?;
         Self::with_particles(scenario, &particles, extra)
     }
 

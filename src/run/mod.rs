@@ -35,6 +35,9 @@ pub enum RunError {
         error: String,
     },
     Setup(String),
+    /// The scenario's regions cannot make their particles (a profile's value, a file's
+    /// content): bad input, as a validation problem is.
+    Input(String),
 }
 
 impl std::fmt::Display for RunError {
@@ -49,7 +52,7 @@ impl std::fmt::Display for RunError {
                 Ok(())
             }
             RunError::Output { path, error } => write!(f, "{}: {error}", path.display()),
-            RunError::Setup(m) => write!(f, "{m}"),
+            RunError::Setup(m) | RunError::Input(m) => write!(f, "{m}"),
         }
     }
 }

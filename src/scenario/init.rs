@@ -1,6 +1,7 @@
 //! Initial conditions: particles from a scenario's regions.
 
-use super::schema::{Lattice, Region, Scenario};
+use super::profile::{Definitions, Profile, ProfileError};
+use super::schema::{Boundary, Lattice, Region, Scenario, Shape};
 use crate::components::ParticleInit;
 use crate::dim::Vector;
 use rand::{RngExt, SeedableRng};
@@ -63,25 +64,24 @@ fn staggered_box<V: Vector>(min: &[f64], max: &[f64], spacing: f64) -> Vec<V> {
     }
 }
 
-/// Positions and the particle mass of a region: the lattice filling the shape's bounding box,
-/// cut to the shape.
-fn place<V: Vector>(r: &Region) -> (Vec<V>, f64) {
-    let (min, max) = r.shape.bounds();
-    let (mut x, m) = fill::<V>(r, &min, &max);
+/// Positions of a region and the volume each stands for: the lattice filling the shape's
+/// bounding box, cut to the shape.
+fn place<V: Vector>(r: &Region, spacing: f64) -> (Vec<V>, f64) {
+    let (min, max) = r.shape.bounds().expect("a lattice region has bounds");
+    let (mut x, volume) = fill::<V>(r.lattice, spacing, &min, &max);
     x.retain(|p| {
         r.shape
             .contains(&(0..V::D).map(|a| p.get(a)).collect::<Vec<_>>())
     });
-    (x, m)
+    (x, volume)
 }
 
-/// Positions filling the box `[min, max)` and the particle mass.
-fn fill<V: Vector>(r: &Region, min: &[f64], max: &[f64]) -> (Vec<V>, f64) {
-    let dx = r.spacing;
-    let cell_mass = r.state.density * dx.powi(V::D as i32);
-    match r.lattice {
-        Lattice::Regular => (box_lattice::<V>(min, max, dx, regular), cell_mass),
-        Lattice::Staggered => (staggered_box::<V>(min, max, dx), cell_mass),
+/// Positions filling the box `[min, max)` and the volume per particle.
+fn fill<V: Vector>(lattice: Lattice, dx: f64, min: &[f64], max: &[f64]) -> (Vec<V>, f64) {
+    let cell = dx.powi(V::D as i32);
+    match lattice {
+        Lattice::Regular => (box_lattice::<V>(min, max, dx, regular), cell),
+        Lattice::Staggered => (staggered_box::<V>(min, max, dx), cell),
         Lattice::StaggeredRandom { fraction, seed } => {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let mut x = staggered_box::<V>(min, max, dx);
@@ -90,85 +90,167 @@ fn fill<V: Vector>(r: &Region, min: &[f64], max: &[f64]) -> (Vec<V>, f64) {
                     p.set(a, p.get(a) + fraction * dx * rng.random::<f64>());
                 }
             }
-            (x, cell_mass)
+            (x, cell)
         }
         Lattice::Random { seed } => {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let volume: f64 = (0..V::D).map(|a| max[a] - min[a]).product();
-            let n = (volume / dx.powi(V::D as i32)).round().max(1.0) as usize;
+            let n = (volume / cell).round().max(1.0) as usize;
             let x = (0..n)
                 .map(|_| V::from_fn(|a| min[a] + (max[a] - min[a]) * rng.random::<f64>()))
                 .collect();
-            (x, r.state.density * volume / n as f64)
+            (x, volume / n as f64)
         }
     }
 }
 
-/// The particles of one region, numbered from `first_id`.
+fn three<V: Vector>(x: V) -> [f64; 3] {
+    [0, 1, 2].map(|a| if a < V::D { x.get(a) } else { 0.0 })
+}
+
+/// The particles of one lattice region, numbered from `first_id`: each takes the profile's
+/// state at its site, and the mass `rho(x) x` its volume (so the mass follows the density).
 pub fn region_particles<V: Vector>(
     r: &Region,
+    defs: &Definitions,
     gamma: f64,
     eta: f64,
     first_id: u64,
-) -> Vec<ParticleInit<V>> {
-    let (positions, m) = place::<V>(r);
-    let u = r.state.pressure / ((gamma - 1.0) * r.state.density);
+) -> Result<Vec<ParticleInit<V>>, ProfileError> {
+    let (Some(spacing), Some(state)) = (r.spacing, &r.state) else {
+        return Err(ProfileError {
+            field: "state".into(),
+            message: "a lattice region needs spacing and state".into(),
+        });
+    };
+    let profile = Profile::new(state, defs, V::D, gamma)?;
+    let (positions, volume) = place::<V>(r, spacing);
     positions
         .into_iter()
         .enumerate()
-        .map(|(k, x)| ParticleInit {
-            id: first_id + k as u64,
-            x,
-            v: r.state.velocity_at(x),
-            m,
-            u,
-            h: eta * r.spacing,
+        .map(|(k, x)| {
+            let q = profile.at(three(x))?;
+            Ok(ParticleInit {
+                id: first_id + k as u64,
+                x,
+                v: V::from_fn(|a| q.velocity[a]),
+                m: q.density * volume,
+                u: q.u,
+                h: eta * spacing,
+            })
         })
         .collect()
 }
 
-/// Every particle of a (validated) scenario.
-pub fn particles<V: Vector>(s: &Scenario) -> Vec<ParticleInit<V>> {
-    let mut out = Vec::new();
-    for r in &s.regions {
-        let next = out.len() as u64;
-        out.extend(region_particles::<V>(
-            r,
-            s.gamma,
-            s.hydro.kernel_eta(),
-            next,
-        ));
+/// The particles of a file region, numbered from `first_id`: as the file gives them, each
+/// inside the scenario's periodic boxes and on the gas side of its walls. Without smoothing
+/// lengths in the file, `h` starts at `eta` times the mean spacing of the particles' bounding
+/// box.
+pub fn file_particles<V: Vector>(
+    path: &std::path::Path,
+    s: &Scenario,
+    first_id: u64,
+) -> Result<Vec<ParticleInit<V>>, String> {
+    let gas = crate::io::ics::read(path, V::D)?;
+    let n = gas.x.len();
+    let axes = [s.boundaries.x, s.boundaries.y, s.boundaries.z];
+    for (k, x) in gas.x.iter().enumerate() {
+        for (a, b) in axes.iter().enumerate().take(V::D) {
+            let (lo, hi, what) = match *b {
+                Boundary::Periodic { min, max } => (Some(min), Some(max), "periodic box"),
+                Boundary::Wall { min, max } => (min, max, "walls"),
+                Boundary::Open => continue,
+            };
+            let c = x[a];
+            if lo.is_some_and(|lo| c < lo) || hi.is_some_and(|hi| c >= hi) {
+                return Err(format!(
+                    "particle {k} lies at {c} on axis {a}, outside the {what} [{}, {}) of the \
+                     boundaries",
+                    lo.map_or("-inf".into(), |v| v.to_string()),
+                    hi.map_or("inf".into(), |v| v.to_string()),
+                ));
+            }
+        }
     }
-    out
+    let guess = gas.h.is_none().then(|| {
+        let span = |a: usize| {
+            let (lo, hi) = gas
+                .x
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
+                    (l.min(x[a]), h.max(x[a]))
+                });
+            (hi - lo).max(f64::MIN_POSITIVE)
+        };
+        let volume: f64 = (0..V::D).map(span).product();
+        s.hydro.kernel_eta() * (volume / n as f64).powf(1.0 / V::D as f64)
+    });
+    Ok((0..n)
+        .map(|k| ParticleInit {
+            id: first_id + k as u64,
+            x: V::from_fn(|a| gas.x[k][a]),
+            v: V::from_fn(|a| gas.v[k][a]),
+            m: gas.m[k],
+            u: gas.u[k],
+            h: gas
+                .h
+                .as_ref()
+                .map_or_else(|| guess.expect("no h"), |h| h[k]),
+        })
+        .collect())
+}
+
+/// Every particle of a (validated) scenario, or the region and the problem that stops one
+/// being made.
+pub fn particles<V: Vector>(s: &Scenario) -> Result<Vec<ParticleInit<V>>, String> {
+    let defs =
+        Definitions::new(&s.definitions).map_err(|e| format!("{}: {}", e.field, e.message))?;
+    let mut out = Vec::new();
+    for (k, r) in s.regions.iter().enumerate() {
+        let next = out.len() as u64;
+        let made = match &r.shape {
+            Shape::FromFile { path } => file_particles::<V>(std::path::Path::new(path), s, next)
+                .map_err(|e| format!("regions[{k}].shape: {path}: {e}"))?,
+            _ => region_particles::<V>(r, &defs, s.gamma, s.hydro.kernel_eta(), next)
+                .map_err(|e| format!("regions[{k}].state.{}: {}", e.field, e.message))?,
+        };
+        out.extend(made);
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::dim::DVec1;
-    use crate::scenario::schema::{Perturbation, Rotation, Shape, State};
+    use crate::scenario::schema::{Perturbation, Quantity, Rotation, Shape, State};
     use glam::DVec2;
 
     fn region(min: Vec<f64>, max: Vec<f64>, spacing: f64) -> Region {
         let d = min.len();
         Region {
             shape: Shape::Box { min, max },
-            spacing,
+            spacing: Some(spacing),
             lattice: Lattice::Regular,
-            state: State {
-                density: 2.0,
-                velocity: vec![0.5; d],
-                pressure: 0.8,
+            state: Some(State {
+                density: 2.0.into(),
+                velocity: vec![0.5.into(); d],
+                pressure: Some(0.8.into()),
+                internal_energy: None,
                 rotation: None,
-            },
+                centre: Vec::new(),
+            }),
             superpose: false,
         }
     }
 
+    fn make<V: Vector>(r: &Region, gamma: f64, eta: f64, first: u64) -> Vec<ParticleInit<V>> {
+        region_particles::<V>(r, &Definitions::default(), gamma, eta, first).unwrap()
+    }
+
     #[test]
     fn regular_lattice_fills_the_box_with_the_region_density() {
-        let ps =
-            region_particles::<DVec2>(&region(vec![0.0, 0.0], vec![1.0, 0.5], 0.1), 1.4, 1.2, 7);
+        let ps = make::<DVec2>(&region(vec![0.0, 0.0], vec![1.0, 0.5], 0.1), 1.4, 1.2, 7);
         assert_eq!(ps.len(), 50);
         assert_eq!(ps[0].id, 7);
         assert!((ps[0].m - 2.0 * 0.01).abs() < 1e-15);
@@ -190,7 +272,7 @@ mod tests {
 
     #[test]
     fn staggered_rows_alternate_by_half_a_spacing() {
-        let ps = region_particles::<DVec2>(&with(Lattice::Staggered), 1.4, 1.2, 0);
+        let ps = make::<DVec2>(&with(Lattice::Staggered), 1.4, 1.2, 0);
         assert_eq!(ps.len(), 400);
         let row = |y: f64| -> Vec<f64> {
             let mut xs: Vec<f64> = ps
@@ -215,8 +297,8 @@ mod tests {
             min: vec![0.0; 3],
             max: vec![0.2; 3],
         };
-        r.state.velocity = vec![0.0; 3];
-        let ps = region_particles::<glam::DVec3>(&r, 1.4, 1.2, 0);
+        r.state.as_mut().unwrap().velocity = vec![0.0.into(); 3];
+        let ps = make::<glam::DVec3>(&r, 1.4, 1.2, 0);
         assert_eq!(ps.len(), 64);
         let first_x = |y: f64, z: f64| {
             ps.iter()
@@ -239,14 +321,14 @@ mod tests {
             fraction: 0.25,
             seed: 3,
         };
-        let a = region_particles::<DVec2>(&with(lattice), 1.4, 1.2, 0);
-        let b = region_particles::<DVec2>(&with(lattice), 1.4, 1.2, 0);
-        let base = region_particles::<DVec2>(&with(Lattice::Staggered), 1.4, 1.2, 0);
+        let a = make::<DVec2>(&with(lattice), 1.4, 1.2, 0);
+        let b = make::<DVec2>(&with(lattice), 1.4, 1.2, 0);
+        let base = make::<DVec2>(&with(Lattice::Staggered), 1.4, 1.2, 0);
         let other = Lattice::StaggeredRandom {
             fraction: 0.25,
             seed: 4,
         };
-        let c = region_particles::<DVec2>(&with(other), 1.4, 1.2, 0);
+        let c = make::<DVec2>(&with(other), 1.4, 1.2, 0);
         assert!(a.iter().zip(&b).all(|(p, q)| p.x == q.x));
         assert!(a.iter().zip(&c).any(|(p, q)| p.x != q.x));
         let mut largest: f64 = 0.0;
@@ -262,7 +344,7 @@ mod tests {
 
     #[test]
     fn random_lattice_keeps_the_mean_density() {
-        let ps = region_particles::<DVec2>(&with(Lattice::Random { seed: 1 }), 1.4, 1.2, 0);
+        let ps = make::<DVec2>(&with(Lattice::Random { seed: 1 }), 1.4, 1.2, 0);
         assert_eq!(ps.len(), 400);
         let mass: f64 = ps.iter().map(|p| p.m).sum();
         assert!((mass - 2.0).abs() < 1e-12);
@@ -274,7 +356,7 @@ mod tests {
 
     #[test]
     fn spacing_is_kept_when_it_does_not_divide_the_box() {
-        let ps = region_particles::<DVec1>(&region(vec![0.5], vec![1.5], 0.0012514), 1.4, 1.2, 0);
+        let ps = make::<DVec1>(&region(vec![0.5], vec![1.5], 0.0012514), 1.4, 1.2, 0);
         assert_eq!(ps.len(), 799);
         assert!((ps[1].x.0 - ps[0].x.0 - 0.0012514).abs() < 1e-15);
     }
@@ -286,7 +368,7 @@ mod tests {
             centre: vec![0.5, -0.5],
             radius: 0.3,
         };
-        let ps = region_particles::<DVec2>(&r, 1.4, 1.2, 0);
+        let ps = make::<DVec2>(&r, 1.4, 1.2, 0);
         let centre = DVec2::new(0.5, -0.5);
         assert!(ps.iter().all(|p| (p.x - centre).length() < 0.3));
         // One site per spacing^2 of the disk's area, to the lattice's edge discreteness.
@@ -305,8 +387,9 @@ mod tests {
     #[test]
     fn rotation_adds_the_perturbed_solid_body_velocity() {
         let mut r = region(vec![-1.0; 2], vec![1.0; 2], 0.1);
-        r.state.velocity = vec![0.0, 0.0];
-        r.state.rotation = Some(Rotation {
+        let st = r.state.as_mut().unwrap();
+        st.velocity = vec![0.0.into(), 0.0.into()];
+        st.rotation = Some(Rotation {
             omega: 2.0,
             centre: Vec::new(),
             perturbation: Some(Perturbation {
@@ -314,11 +397,64 @@ mod tests {
                 m: 2,
             }),
         });
-        for p in region_particles::<DVec2>(&r, 1.4, 1.2, 0) {
+        for p in make::<DVec2>(&r, 1.4, 1.2, 0) {
             let phi = p.x.y.atan2(p.x.x);
             let omega = 2.0 * (1.0 + 0.1 * (2.0 * phi).sin());
             let expect = DVec2::new(-p.x.y, p.x.x) * omega;
             assert!((p.v - expect).length() < 1e-14);
         }
+    }
+
+    #[test]
+    fn a_density_profile_sets_each_mass_and_the_energy_follows_the_pressure() {
+        let mut r = region(vec![0.0; 2], vec![1.0; 2], 0.1);
+        let st = r.state.as_mut().unwrap();
+        st.density = Quantity::Expression("if(x < 0.5, 2, 1)".into());
+        st.velocity = vec![
+            Quantity::Expression("-(y - 0.5) * w".into()),
+            Quantity::Expression("(x - 0.5) * w".into()),
+        ];
+        st.pressure = Some(Quantity::Expression("1 + r^2".into()));
+        st.centre = vec![0.5, 0.5];
+        let defs = Definitions::new(&[("w".to_string(), "3".to_string())].into()).unwrap();
+        let ps = region_particles::<DVec2>(&r, &defs, 5.0 / 3.0, 1.2, 0).unwrap();
+        assert_eq!(ps.len(), 100);
+        for p in &ps {
+            let rho = if p.x.x < 0.5 { 2.0 } else { 1.0 };
+            assert!((p.m - rho * 0.01).abs() < 1e-15);
+            let r2 = (p.x - DVec2::splat(0.5)).length_squared();
+            assert!((p.u - (1.0 + r2) / (2.0 / 3.0 * rho)).abs() < 1e-13);
+            let v = DVec2::new(-(p.x.y - 0.5), p.x.x - 0.5) * 3.0;
+            assert!((p.v - v).length() < 1e-14);
+        }
+        // A negative density is refused at the first site that has one.
+        r.state.as_mut().unwrap().density = Quantity::Expression("x - 0.5".into());
+        let e = region_particles::<DVec2>(&r, &defs, 1.4, 1.2, 0).unwrap_err();
+        assert_eq!(e.field, "density");
+        assert_eq!(e.message, "density must be > 0, got -0.45 at (0.05, 0.05)");
+    }
+
+    #[test]
+    fn an_annulus_and_a_shell_keep_the_sites_between_their_radii() {
+        let mut r = region(vec![0.0; 2], vec![0.0; 2], 0.01);
+        r.shape = Shape::Annulus {
+            centre: vec![0.0, 0.0],
+            inner: 0.5,
+            outer: 1.0,
+        };
+        let ps = make::<DVec2>(&r, 1.4, 1.2, 0);
+        assert!(ps.iter().all(|p| (0.5..1.0).contains(&p.x.length())));
+        let expect = std::f64::consts::PI * 0.75 / 1e-4;
+        assert!((ps.len() as f64 - expect).abs() < 0.01 * expect);
+        let mut shell = region(vec![0.0; 3], vec![0.0; 3], 0.05);
+        shell.shape = Shape::Shell {
+            centre: vec![0.0; 3],
+            inner: 0.5,
+            outer: 1.0,
+        };
+        let ps = make::<glam::DVec3>(&shell, 1.4, 1.2, 0);
+        assert!(ps.iter().all(|p| (0.5..1.0).contains(&p.x.length())));
+        let expect = 4.0 / 3.0 * std::f64::consts::PI * 0.875 / 0.05f64.powi(3);
+        assert!((ps.len() as f64 - expect).abs() < 0.02 * expect);
     }
 }

@@ -1,8 +1,10 @@
 //! Scenarios: the RON schema, loading with clear errors, overrides and initial conditions.
 
+pub mod expression;
 pub mod init;
 pub mod locate;
 pub mod overrides;
+pub mod profile;
 pub mod ron_value;
 pub mod schema;
 pub mod validate;
@@ -95,7 +97,7 @@ pub fn parse(file: &FsPath, source: &str, sets: &[String]) -> Result<Scenario, S
         col: e.span.start.col,
         message: e.code.to_string(),
     })?;
-    let scenario = if sets.is_empty() {
+    let mut scenario = if sets.is_empty() {
         parsed
     } else {
         let mut doc = serde_json::to_value(&parsed).expect("a scenario is plain data");
@@ -111,6 +113,7 @@ pub fn parse(file: &FsPath, source: &str, sets: &[String]) -> Result<Scenario, S
             },
         })?
     };
+    resolve_files(&mut scenario, file.parent().unwrap_or(FsPath::new("")));
     let problems = validate::validate(&scenario);
     if problems.is_empty() {
         return Ok(scenario);
@@ -134,6 +137,18 @@ pub fn parse(file: &FsPath, source: &str, sets: &[String]) -> Result<Scenario, S
             })
             .collect(),
     })
+}
+
+/// Make the relative paths of file regions relative to `base` (the scenario's folder), and
+/// absolute, so that the resolved scenario written beside the outputs names the same files.
+fn resolve_files(s: &mut Scenario, base: &FsPath) {
+    for r in &mut s.regions {
+        if let Shape::FromFile { path } = &mut r.shape {
+            let joined = base.join(&*path);
+            let full = std::path::absolute(&joined).unwrap_or(joined);
+            *path = full.to_string_lossy().into_owned();
+        }
+    }
 }
 
 /// Read and [`parse`] a scenario file.
@@ -232,7 +247,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(s.hydro.viscosity.alpha, 0.5);
-        assert_eq!(s.regions[1].state.density, 0.25);
+        assert_eq!(s.regions[1].state.as_ref().unwrap().density, 0.25.into());
         let e = parse_str(GOOD, &["gamma=0.9"]).unwrap_err().to_string();
         assert!(
             e.contains("gamma must be > 1") && e.contains("command line"),

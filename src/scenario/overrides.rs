@@ -36,30 +36,28 @@ pub fn apply(doc: &mut Value, sets: &[String]) -> Result<(), OverrideError> {
         let value = value_of(raw).map_err(|e| err(format!("`{raw}`: {e}")))?;
         let mut node = &mut *doc;
         let keys: Vec<&str> = path.split('.').collect();
-        let mut switched_on = false;
         for (k, key) in keys.iter().enumerate() {
             let here = keys[..=k].join(".");
             if node.is_null() {
                 // An absent section: made present, its other settings take their defaults.
                 *node = Value::Object(Map::new());
-                switched_on = true;
             }
             node = match node {
                 Value::Object(map) => {
-                    if switched_on {
-                        map.entry(key.to_string()).or_insert(Value::Null)
-                    } else if !map.contains_key(*key) && map.len() == 1 {
+                    let variant_field = !map.contains_key(*key)
+                        && map.len() == 1
+                        && map
+                            .values()
+                            .next()
+                            .is_some_and(|inner| inner.get(*key).is_some());
+                    if variant_field {
                         // An enum variant with fields is {"Variant": {...}}: allow skipping it.
                         let inner = map.values_mut().next().expect("one entry");
-                        match inner {
-                            Value::Object(m) if m.contains_key(*key) => {
-                                m.get_mut(*key).expect("checked")
-                            }
-                            _ => return Err(err(format!("no setting `{here}`"))),
-                        }
+                        inner.get_mut(*key).expect("checked")
                     } else {
-                        map.get_mut(*key)
-                            .ok_or_else(|| err(format!("no setting `{here}`")))?
+                        // A setting left at its default may be absent from the view; an unknown
+                        // name is refused when the scenario is read back.
+                        map.entry(key.to_string()).or_insert(Value::Null)
                     }
                 }
                 Value::Array(items) => {
@@ -134,10 +132,12 @@ mod tests {
     }
 
     #[test]
-    fn unknown_paths_are_refused() {
-        let mut doc = json!({"hydro": {"eta": 1.2}});
-        let e = apply(&mut doc, &["hydro.etta=1".into()]).unwrap_err();
-        assert_eq!(e.message, "no setting `hydro.etta`");
-        assert!(apply(&mut doc, &["hydro".into()]).is_err());
+    fn absent_settings_are_added_and_non_paths_refused() {
+        let mut doc = json!({"regions": [{"shape": {"Box": {}}}]});
+        apply(&mut doc, &["regions.0.superpose=true".into()]).unwrap();
+        assert_eq!(doc["regions"][0]["superpose"], json!(true));
+        assert!(apply(&mut doc, &["regions".into()]).is_err());
+        assert!(apply(&mut doc, &["regions.x=1".into()]).is_err());
+        assert!(apply(&mut doc, &["regions.0.superpose.a=1".into()]).is_err());
     }
 }

@@ -4,7 +4,9 @@
 
 use bevy_ecs::prelude::Resource;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
+pub use super::profile::Quantity;
 pub use crate::gravity::settings::{Collapse, Gravity, PointMassSpec, Sinks};
 pub use crate::kernel::KernelKind;
 pub use crate::plugins::physics::Physics;
@@ -40,6 +42,10 @@ pub struct Scenario {
     /// the collapse guard come from the `gravity` and `collapse` sections).
     #[serde(default)]
     pub physics: Vec<Physics>,
+    /// Named expressions of the position that the regions' profiles may use by name
+    /// (`{"vphi": "if(r < 0.2, 5*r, 0)"}`); a definition may use earlier-resolved others.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub definitions: BTreeMap<String, String>,
 }
 
 /// The equation of state of the gas: ideal, `p = (gamma - 1) rho u`.
@@ -60,20 +66,57 @@ fn default_gamma() -> f64 {
     1.4
 }
 
-/// Gas filling a shape, placed on a lattice.
+/// Gas filling a shape, placed on a lattice, or read from a particle file.
+///
+/// Regions may not overlap unless one of the two says `superpose: true`; then both keep their
+/// particles where they overlap, and the densities add. A file region (`FromFile`) is taken
+/// as it is: it needs no `spacing`, `lattice` or `state`, and is not checked for overlap.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Region {
     pub shape: Shape,
-    /// Distance between neighbouring particles; the particle mass is `rho * spacing^D`.
-    pub spacing: f64,
-    #[serde(default)]
+    /// Distance between neighbouring lattice sites; a particle's mass is its density times
+    /// `spacing^D`. Required for a lattice region.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        with = "plain_option"
+    )]
+    pub spacing: Option<f64>,
+    #[serde(default, skip_serializing_if = "is_default")]
     pub lattice: Lattice,
-    pub state: State,
-    /// Regions may not overlap unless one of the two says `superpose: true`; then both keep
-    /// their particles where they overlap, and the densities add.
-    #[serde(default)]
+    /// Required for a lattice region.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        with = "plain_option"
+    )]
+    pub state: Option<State>,
+    #[serde(default, skip_serializing_if = "is_default")]
     pub superpose: bool,
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
+}
+
+/// An optional field written as its plain value (`spacing: 0.01`, not `Some(0.01)`), and left
+/// out when absent.
+mod plain_option {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer, T: Serialize>(v: &Option<T>, s: S) -> Result<S::Ok, S::Error> {
+        match v {
+            Some(x) => x.serialize(s),
+            None => s.serialize_none(),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
+        d: D,
+    ) -> Result<Option<T>, D::Error> {
+        T::deserialize(d).map(Some)
+    }
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -84,62 +127,104 @@ pub enum Shape {
     /// `|x - centre| < radius`: a disk in 2D, a sphere in 3D. The lattice is laid over the
     /// bounding box `centre -+ radius` and cut to the ball.
     Ball { centre: Vec<f64>, radius: f64 },
+    /// `inner <= |x - centre| < outer` in 2D: a ring.
+    Annulus {
+        centre: Vec<f64>,
+        inner: f64,
+        outer: f64,
+    },
+    /// `inner <= |x - centre| < outer` in 3D: a spherical shell.
+    Shell {
+        centre: Vec<f64>,
+        inner: f64,
+        outer: f64,
+    },
+    /// The gas particles of a file ([`crate::io::ics`]): a SWIFT or GADGET HDF5 file
+    /// (`PartType0`), or a nebula snapshot (HDF5 or CSV). A relative path is taken from the
+    /// scenario file's folder.
+    FromFile { path: String },
 }
 
 impl Shape {
-    /// The bounding box `(min, max)`.
-    pub fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+    /// The centre and the inner and outer radii of a round shape.
+    fn radial(&self) -> Option<(&[f64], f64, f64)> {
         match self {
-            Shape::Box { min, max } => (min.clone(), max.clone()),
-            Shape::Ball { centre, radius } => (
-                centre.iter().map(|c| c - radius).collect(),
-                centre.iter().map(|c| c + radius).collect(),
-            ),
+            Shape::Ball { centre, radius } => Some((centre, 0.0, *radius)),
+            Shape::Annulus {
+                centre,
+                inner,
+                outer,
+            }
+            | Shape::Shell {
+                centre,
+                inner,
+                outer,
+            } => Some((centre, *inner, *outer)),
+            Shape::Box { .. } | Shape::FromFile { .. } => None,
         }
     }
 
-    /// Whether the interiors of two shapes meet.
+    /// The bounding box `(min, max)`; `None` for a file, known only once it is read.
+    pub fn bounds(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        if let Shape::Box { min, max } = self {
+            return Some((min.clone(), max.clone()));
+        }
+        let (centre, _, outer) = self.radial()?;
+        Some((
+            centre.iter().map(|c| c - outer).collect(),
+            centre.iter().map(|c| c + outer).collect(),
+        ))
+    }
+
+    /// Whether the interiors of two shapes meet (never, for a file, which is not checked).
     pub fn overlaps(&self, other: &Shape) -> bool {
+        let distance = |a: &[f64], b: &[f64]| -> f64 {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
         match (self, other) {
+            (Shape::FromFile { .. }, _) | (_, Shape::FromFile { .. }) => false,
             (Shape::Box { min: a0, max: a1 }, Shape::Box { min: b0, max: b1 }) => a0
                 .iter()
                 .zip(a1)
                 .zip(b0.iter().zip(b1))
                 .all(|((a0, a1), (b0, b1))| a0.max(*b0) < a1.min(*b1)),
-            (Shape::Ball { centre, radius }, Shape::Box { min, max })
-            | (Shape::Box { min, max }, Shape::Ball { centre, radius }) => {
-                let d2: f64 = centre
-                    .iter()
-                    .zip(min.iter().zip(max))
-                    .map(|(c, (lo, hi))| (c - c.clamp(*lo, hi.max(*lo))).powi(2))
-                    .sum();
-                d2 < radius * radius
+            (round, Shape::Box { min, max }) | (Shape::Box { min, max }, round) => {
+                let (centre, inner, outer) = round.radial().expect("a round shape");
+                // The box's nearest point must be inside the outer circle and its farthest
+                // outside the inner one.
+                let (mut near, mut far) = (0.0, 0.0);
+                for (c, (lo, hi)) in centre.iter().zip(min.iter().zip(max)) {
+                    near += (c - c.clamp(*lo, hi.max(*lo))).powi(2);
+                    far += (c - lo).abs().max((c - hi).abs()).powi(2);
+                }
+                near < outer * outer && far > inner * inner
             }
-            (
-                Shape::Ball {
-                    centre: c1,
-                    radius: r1,
-                },
-                Shape::Ball {
-                    centre: c2,
-                    radius: r2,
-                },
-            ) => {
-                let d2: f64 = c1.iter().zip(c2).map(|(a, b)| (a - b).powi(2)).sum();
-                d2 < (r1 + r2).powi(2)
+            (a, b) => {
+                let (c1, in1, out1) = a.radial().expect("a round shape");
+                let (c2, in2, out2) = b.radial().expect("a round shape");
+                let d = distance(c1, c2);
+                // Apart, or one inside the other's hole.
+                let apart = d >= out1 + out2;
+                let in_hole = d + out2 <= in1 || d + out1 <= in2;
+                !(apart || in_hole)
             }
         }
     }
 
     pub fn contains(&self, x: &[f64]) -> bool {
-        match self {
-            Shape::Box { .. } => true,
-            Shape::Ball { centre, radius } => {
-                x.iter()
+        match self.radial() {
+            None => true,
+            Some((centre, inner, outer)) => {
+                let r2 = x
+                    .iter()
                     .zip(centre)
                     .map(|(a, c)| (a - c) * (a - c))
-                    .sum::<f64>()
-                    < radius * radius
+                    .sum::<f64>();
+                r2 < outer * outer && r2 >= inner * inner
             }
         }
     }
@@ -177,17 +262,33 @@ fn default_fraction() -> f64 {
     0.25
 }
 
-/// Gas state of a region: uniform density and pressure, a constant velocity plus, if given,
-/// a rotation.
+/// Gas state of a region. Density, pressure (or internal energy) and velocity are numbers or
+/// expressions of the position ([`crate::scenario::profile`]), evaluated at each particle;
+/// the rotation, if given, is added to the velocity.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct State {
-    pub density: f64,
+    pub density: Quantity,
     /// One entry per dimension.
-    pub velocity: Vec<f64>,
-    pub pressure: f64,
+    pub velocity: Vec<Quantity>,
+    /// Give `pressure` or `internal_energy` (the specific `u`), not both.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        with = "plain_option"
+    )]
+    pub pressure: Option<Quantity>,
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        with = "plain_option"
+    )]
+    pub internal_energy: Option<Quantity>,
     #[serde(default)]
     pub rotation: Option<Rotation>,
+    /// Where the expressions' `r` and `phi` are measured from (default: the origin).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub centre: Vec<f64>,
 }
 
 /// Rotation about the z axis through `centre`: `v += omega(phi) z x (x - centre)`, with
@@ -210,23 +311,16 @@ pub struct Perturbation {
     pub m: u32,
 }
 
-impl State {
-    /// The velocity at `x`.
-    pub fn velocity_at<V: crate::dim::Vector>(&self, x: V) -> V {
-        let mut v = V::from_fn(|a| self.velocity[a]);
-        if let Some(rot) = &self.rotation
-            && V::D >= 2
-        {
-            let c = |a: usize| rot.centre.get(a).copied().unwrap_or(0.0);
-            let (dx, dy) = (x.get(0) - c(0), x.get(1) - c(1));
-            let factor = rot.perturbation.map_or(1.0, |p| {
-                1.0 + p.amplitude * (p.m as f64 * dy.atan2(dx)).sin()
-            });
-            let omega = rot.omega * factor;
-            v.set(0, v.get(0) - omega * dy);
-            v.set(1, v.get(1) + omega * dx);
-        }
-        v
+impl Rotation {
+    /// The rotation's velocity at `x` (first two axes).
+    pub fn velocity_at(&self, x: [f64; 2]) -> [f64; 2] {
+        let c = |a: usize| self.centre.get(a).copied().unwrap_or(0.0);
+        let (dx, dy) = (x[0] - c(0), x[1] - c(1));
+        let factor = self.perturbation.map_or(1.0, |p| {
+            1.0 + p.amplitude * (p.m as f64 * dy.atan2(dx)).sin()
+        });
+        let omega = self.omega * factor;
+        [-omega * dy, omega * dx]
     }
 }
 

@@ -1,6 +1,7 @@
 //! Refuse unphysical or inconsistent scenarios before anything runs.
 
 use super::locate::Path;
+use super::profile::{Definitions, Profile};
 use super::schema::*;
 
 /// One thing wrong with a scenario, at a path into it.
@@ -66,16 +67,22 @@ pub const MAX_OUTPUTS: f64 = 100_000.0;
 const MAX_BINS: usize = 1_000_000;
 const MAX_MODES: u32 = 1000;
 
-/// An upper estimate of the particles a region makes, from its bounding box and spacing,
-/// before any is generated (infinite when the box is not finite).
+/// An upper estimate of the particles a region makes, from its bounding box and spacing (a
+/// file's count from its header), before any is generated (infinite when the box is not
+/// finite, 0 when the region cannot be sized).
 pub fn estimated_particles(r: &Region, dim: usize) -> f64 {
-    let (min, max) = r.shape.bounds();
+    if let Shape::FromFile { path } = &r.shape {
+        return crate::io::ics::inspect(std::path::Path::new(path)).map_or(0.0, |h| h.count as f64);
+    }
+    let (Some((min, max)), Some(spacing)) = (r.shape.bounds(), r.spacing) else {
+        return 0.0;
+    };
     (0..dim).fold(1.0, |n, a| {
         let (lo, hi) = (
             min.get(a).copied().unwrap_or(0.0),
             max.get(a).copied().unwrap_or(0.0),
         );
-        let count = ((hi - lo) / r.spacing).ceil() + 1.0;
+        let count = ((hi - lo) / spacing).ceil() + 1.0;
         if count.is_finite() {
             n * count.max(0.0)
         } else {
@@ -131,9 +138,23 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             ),
         });
     }
+    let defs = match Definitions::new(&s.definitions) {
+        Ok(d) => d,
+        Err(e) => {
+            out.push(Problem {
+                path: root.field("definitions"),
+                message: format!(
+                    "{}: {}",
+                    e.field.trim_start_matches("definitions."),
+                    e.message
+                ),
+            });
+            Definitions::default()
+        }
+    };
     for (k, r) in s.regions.iter().enumerate() {
         let path = root.field("regions").index(k);
-        region(&mut out, path.clone(), r, dim);
+        region(&mut out, path.clone(), r, s, &defs);
         inside_boundaries(&mut out, path.field("shape"), r, &s.boundaries, dim);
         if let Some(j) = s.regions[..k]
             .iter()
@@ -408,6 +429,17 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             crate::measure::Measure::Central { radius, .. } => {
                 positive(&mut out, mp.field("radius"), "radius", radius)
             }
+            crate::measure::Measure::Radial {
+                ref exact, r_max, ..
+            } => {
+                positive(&mut out, mp.field("r_max"), "r_max", r_max);
+                if let Err(e) = crate::measure::radial_exact(exact) {
+                    out.push(Problem {
+                        path: mp.field("exact"),
+                        message: e,
+                    });
+                }
+            }
         }
     }
     for (k, p) in s.physics.iter().enumerate() {
@@ -443,32 +475,143 @@ fn ordered(out: &mut Vec<Problem>, path: Path, what: &str, (lo, hi): (f64, f64))
     }
 }
 
-fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
+/// A path to a profile's field (`density`, `velocity[1]`) under `state`.
+fn state_field(st: &Path, field: &str) -> Path {
+    match field.strip_suffix(']').and_then(|f| f.split_once('[')) {
+        Some((_, k)) => st.field("velocity").index(k.parse().unwrap_or(0)),
+        None => match field {
+            "density" => st.field("density"),
+            "pressure" => st.field("pressure"),
+            "internal_energy" => st.field("internal_energy"),
+            _ => st.clone(),
+        },
+    }
+}
+
+/// A file region: no lattice settings, a readable file whose header agrees with the scenario.
+fn file_region(out: &mut Vec<Problem>, path: Path, r: &Region, file: &str, s: &Scenario) {
+    let dim = s.dimension as usize;
+    for (given, field) in [
+        (r.spacing.is_some(), "spacing"),
+        (r.state.is_some(), "state"),
+        (r.lattice != Lattice::default(), "lattice"),
+    ] {
+        if given {
+            out.push(Problem {
+                path: path.field(field),
+                message: format!(
+                    "a file region takes its particles from the file: `{field}` is not used"
+                ),
+            });
+        }
+    }
+    let at = path.field("shape").field("path");
+    let header = match crate::io::ics::inspect(std::path::Path::new(file)) {
+        Ok(h) => h,
+        Err(e) => {
+            out.push(Problem {
+                path: at,
+                message: format!("{file}: {e}"),
+            });
+            return;
+        }
+    };
+    if let Some(d) = header.dimension
+        && d != dim
+    {
+        out.push(Problem {
+            path: at.clone(),
+            message: format!("{file}: the file is {d}-dimensional, the scenario {dim}-dimensional"),
+        });
+    }
+    let b = &s.boundaries;
+    for (a, (name, bc)) in [("x", b.x), ("y", b.y), ("z", b.z)]
+        .into_iter()
+        .enumerate()
+        .take(dim)
+    {
+        if let (Boundary::Periodic { min, max }, Some(size)) = (bc, header.box_size)
+            && (size[a] - (max - min)).abs() > 1e-9 * (max - min).abs()
+        {
+            out.push(Problem {
+                path: at.clone(),
+                message: format!(
+                    "{file}: BoxSize along {name} is {}, the periodic box [{min}, {max}) is {} long",
+                    size[a],
+                    max - min
+                ),
+            });
+        }
+    }
+}
+
+fn region(out: &mut Vec<Problem>, path: Path, r: &Region, s: &Scenario, defs: &Definitions) {
+    let dim = s.dimension as usize;
+    if let Shape::FromFile { path: file } = &r.shape {
+        file_region(out, path, r, file, s);
+        return;
+    }
     let st = path.field("state");
-    positive(out, st.field("density"), "density", r.state.density);
-    non_negative(out, st.field("pressure"), "pressure", r.state.pressure);
+    let Some(spacing) = r.spacing else {
+        out.push(Problem {
+            path: path.field("spacing"),
+            message: "a lattice region needs a spacing".into(),
+        });
+        return;
+    };
+    let Some(state) = &r.state else {
+        out.push(Problem {
+            path: st,
+            message: "a lattice region needs a state (density, velocity, pressure)".into(),
+        });
+        return;
+    };
+    if let Some(rho) = state.density.value() {
+        positive(out, st.field("density"), "density", rho);
+    }
+    for (field, q) in [
+        ("pressure", &state.pressure),
+        ("internal_energy", &state.internal_energy),
+    ] {
+        if let Some(v) = q.as_ref().and_then(Quantity::value) {
+            non_negative(out, st.field(field), field, v);
+        }
+    }
+    if let Err(e) = Profile::new(state, defs, dim, s.gamma) {
+        out.push(Problem {
+            path: state_field(&st, &e.field),
+            message: e.message,
+        });
+    }
     length(
         out,
         st.field("velocity"),
         "velocity",
-        r.state.velocity.len(),
+        state.velocity.len(),
         dim,
     );
-    positive(out, path.field("spacing"), "spacing", r.spacing);
-    let mass = r.state.density * r.spacing.powi(dim as i32);
-    if r.state.density > 0.0 && r.spacing > 0.0 && !mass.is_normal() {
-        out.push(Problem {
-            path: st.field("density"),
-            message: format!(
-                "the particle mass density x spacing^{dim} = {mass:e} is not a normal positive number"
-            ),
-        });
+    if !state.centre.is_empty() {
+        length(out, st.field("centre"), "centre", state.centre.len(), dim);
     }
-    for (a, v) in r.state.velocity.iter().enumerate() {
-        if !v.is_finite() {
+    positive(out, path.field("spacing"), "spacing", spacing);
+    if let Some(rho) = state.density.value() {
+        let mass = rho * spacing.powi(dim as i32);
+        if rho > 0.0 && spacing > 0.0 && !mass.is_normal() {
+            out.push(Problem {
+                path: st.field("density"),
+                message: format!(
+                    "the particle mass density x spacing^{dim} = {mass:e} is not a normal positive number"
+                ),
+            });
+        }
+    }
+    for (a, v) in state.velocity.iter().enumerate() {
+        if let Some(v) = v.value()
+            && !v.is_finite()
+        {
             out.push(Problem {
                 path: st.field("velocity").index(a),
-                message: format!("velocity must be finite, got {}", num(*v)),
+                message: format!("velocity must be finite, got {}", num(v)),
             });
         }
     }
@@ -484,7 +627,7 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
         });
     }
     let shape = path.field("shape");
-    let (lo, hi) = r.shape.bounds();
+    let (lo, hi) = r.shape.bounds().expect("a lattice shape has bounds");
     if lo.iter().chain(&hi).any(|c| !c.is_finite()) {
         out.push(Problem {
             path: shape,
@@ -496,15 +639,15 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
         Shape::Box { min, max } => {
             let ok = length(out, shape.field("min"), "min", min.len(), dim)
                 & length(out, shape.field("max"), "max", max.len(), dim);
-            if ok && r.spacing > 0.0 {
+            if ok && spacing > 0.0 {
                 for a in 0..dim {
                     // The lattice puts particles at min + (k + 1/2) spacing < max.
-                    if !below(0.5 * r.spacing, max[a] - min[a]) {
+                    if !below(0.5 * spacing, max[a] - min[a]) {
                         out.push(Problem {
                             path: shape.clone(),
                             message: format!(
-                                "empty region: axis {a} spans [{}, {}], no particle fits at spacing {}",
-                                min[a], max[a], r.spacing
+                                "empty region: axis {a} spans [{}, {}], no particle fits at spacing {spacing}",
+                                min[a], max[a]
                             ),
                         });
                         break;
@@ -515,18 +658,63 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
         Shape::Ball { centre, radius } => {
             length(out, shape.field("centre"), "centre", centre.len(), dim);
             positive(out, shape.field("radius"), "radius", *radius);
-            if *radius > 0.0 && r.spacing > 0.0 && !below(0.5 * r.spacing, *radius) {
+            if *radius > 0.0 && spacing > 0.0 && !below(0.5 * spacing, *radius) {
                 out.push(Problem {
                     path: shape.field("radius"),
                     message: format!(
-                        "empty region: radius {radius} holds no particle at spacing {}",
-                        r.spacing
+                        "empty region: radius {radius} holds no particle at spacing {spacing}"
                     ),
                 });
             }
         }
+        Shape::Annulus {
+            centre,
+            inner,
+            outer,
+        }
+        | Shape::Shell {
+            centre,
+            inner,
+            outer,
+        } => {
+            let (name, needs) = if matches!(r.shape, Shape::Annulus { .. }) {
+                ("an annulus", 2)
+            } else {
+                ("a shell", 3)
+            };
+            if dim != needs {
+                out.push(Problem {
+                    path: shape.clone(),
+                    message: format!(
+                        "{name} is for dimension {needs} (Annulus in 2D, Shell in 3D), got {dim}"
+                    ),
+                });
+            }
+            length(out, shape.field("centre"), "centre", centre.len(), dim);
+            non_negative(out, shape.field("inner"), "inner", *inner);
+            if !(below(*inner, *outer) && outer.is_finite()) {
+                out.push(Problem {
+                    path: shape.field("outer"),
+                    message: format!(
+                        "outer must be finite and > inner ({}), got {}",
+                        num(*inner),
+                        num(*outer)
+                    ),
+                });
+            } else if spacing > 0.0 && !below(0.5 * spacing, outer - inner) {
+                out.push(Problem {
+                    path: shape.field("outer"),
+                    message: format!(
+                        "empty region: the width {} holds no particle at spacing {spacing}",
+                        outer - inner
+                    ),
+                });
+            }
+        }
+        // Checked by `file_region`.
+        Shape::FromFile { .. } => {}
     }
-    if let Some(rot) = &r.state.rotation {
+    if let Some(rot) = &state.rotation {
         let rp = st.field("rotation");
         if dim < 2 {
             out.push(Problem {
@@ -557,7 +745,9 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, dim: usize) {
 /// A region must lie inside its periodic box and on the gas side of its walls: outside, the
 /// periodic images or the mirrors of its particles would land on other particles.
 fn inside_boundaries(out: &mut Vec<Problem>, path: Path, r: &Region, b: &Boundaries, dim: usize) {
-    let (lo, hi) = r.shape.bounds();
+    let Some((lo, hi)) = r.shape.bounds() else {
+        return;
+    };
     if lo.len() < dim || hi.len() < dim {
         return;
     }

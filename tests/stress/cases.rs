@@ -635,7 +635,7 @@ fn sedov<V: Vector>(name: &'static str, e: f64, size: Size, bound: f64) -> Outco
         ),
         &[],
     );
-    let mut ps = init::particles::<V>(&s);
+    let mut ps = init::particles::<V>(&s).expect("the case builds");
     // The 2^D particles nearest the centre share the energy.
     let near: Vec<usize> = (0..ps.len())
         .filter(|&k| (0..V::D).all(|a| ps[k].x.get(a).abs() < dx))
@@ -733,7 +733,7 @@ fn random_velocities(size: Size) -> Outcome {
         ),
         &[],
     );
-    let mut ps = init::particles::<DVec2>(&s);
+    let mut ps = init::particles::<DVec2>(&s).expect("the case builds");
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     for p in &mut ps {
         p.v = DVec2::new(
