@@ -58,7 +58,7 @@ enum Command {
         #[arg(long)]
         max_particles: Option<usize>,
     },
-    /// Draw a 2D CSV snapshot as a map by SPH interpolation, with cuts.
+    /// Draw a 2D snapshot (CSV, or HDF5: nebula's or SWIFT's) as a map by SPH interpolation, with cuts.
     Render(render_command::Request),
 }
 

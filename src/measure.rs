@@ -407,7 +407,8 @@ mod tests {
         assert!(v[0].1 < 1e-12, "{v:?}");
         assert_eq!(v[1].1, 40.0 * 640.0);
         assert_eq!(v[2].0, "density_front_radius");
-        assert!((v[2].1 - 0.3).abs() <= 0.8 / 200.0, "{v:?}");
+        // The last ring inside is at 0.29, the first outside at 0.31.
+        assert!((0.29..=0.31).contains(&v[2].1), "{v:?}");
         // Off by 1 everywhere: L1 = 1.
         let off = radial_exact("if(r < t/3, 17, 2 + t/r)").unwrap();
         let w = radial(

@@ -1,4 +1,4 @@
-//! `nebula render`: draw a 2D CSV snapshot as a map by SPH interpolation, with cuts. The run's
+//! `nebula render`: draw a 2D snapshot (CSV, or HDF5: nebula's or SWIFT's) as a map by SPH interpolation, with cuts. The run's
 //! `scenario.ron` beside `snapshots/`, when present, gives the kernel, the periodic box and the
 //! exact solution for the cut.
 
@@ -38,7 +38,7 @@ pub struct Request {
     pub max: Option<f64>,
 }
 
-/// Render a CSV snapshot; the run's `scenario.ron` beside `snapshots/`, when present, gives the
+/// Render a snapshot; the run's `scenario.ron` beside `snapshots/`, when present, gives the
 /// periodic box and the exact solution for the cut. Returns the PNG written.
 pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
     let field = FieldKind::parse(&req.field)
@@ -93,7 +93,22 @@ pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
     if spec.pixels == 0 || spec.pixels > 8192 {
         return Err(format!("--pixels {}: expected 1..=8192", spec.pixels));
     }
-    let rows = read_csv::<DVec2>(&req.snapshot)?;
+    let (rows, file_time) = if nebula::io::ics::is_hdf5(&req.snapshot)
+        .map_err(|e| format!("{}: {e}", req.snapshot.display()))?
+    {
+        let gas = nebula::io::ics::read::<DVec2>(&req.snapshot)
+            .map_err(|e| format!("{}: {e}", req.snapshot.display()))?;
+        if !gas.has_density {
+            return Err(format!(
+                "{}: no PartType0/Densities and Pressures: initial conditions, not a snapshot \
+                 (render interpolates with the densities a run computed)",
+                req.snapshot.display()
+            ));
+        }
+        (gas.rows, gas.time)
+    } else {
+        (read_csv::<DVec2>(&req.snapshot)?, None)
+    };
     if rows.is_empty() {
         return Err(format!("{}: no particles", req.snapshot.display()));
     }
@@ -135,6 +150,7 @@ pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
             }
         });
     }
+    let time = file_time.or(time);
     let check = scenario
         .as_ref()
         .and_then(|s| nebula::verify::Check::of(s).ok().flatten());

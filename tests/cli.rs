@@ -505,6 +505,8 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
         "outputs.maps=[]",
         "--set",
         "verify.bins=20",
+        "--set",
+        "outputs.format=Both",
     ]);
     assert!(
         run.status.success(),
@@ -512,6 +514,34 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
         String::from_utf8_lossy(&run.stderr)
     );
     let snap = out_dir.join("snapshots/snap_0001.csv");
+    // The HDF5 snapshot draws the same map (its coordinates shifted back); without cuts the
+    // picture is the map alone.
+    let (from_csv, from_h5) = (dir.join("plain_csv.png"), dir.join("plain_h5.png"));
+    let h5 = out_dir.join("snapshots/snap_0001.hdf5");
+    for (input, png) in [(&snap, &from_csv), (&h5, &from_h5)] {
+        succeeds(&[
+            "render",
+            input.to_str().unwrap(),
+            "--out",
+            png.to_str().unwrap(),
+        ]);
+    }
+    let size = |p: &Path| {
+        let b = std::fs::read(p).unwrap();
+        let word = |k: usize| u32::from_be_bytes(b[k..k + 4].try_into().unwrap());
+        (word(16), word(20))
+    };
+    assert_eq!(size(&from_csv), size(&from_h5));
+    let (w, h) = size(&from_csv);
+    assert!(w <= 800 && h <= 800, "{w} x {h}: room left for cuts");
+    let ics = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/swift_sod.hdf5");
+    let out = nebula(&["render", ics.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("swift_sod.hdf5: the file is 1-dimensional"),
+        "{err}"
+    );
     let png = dir.join("map.png");
     let ok = nebula(&[
         "render",

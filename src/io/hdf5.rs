@@ -3,8 +3,9 @@
 //!
 //! Layout: `/Header` (`Time`, `Dimension`, `BoxSize`, `Shift`, `NumPart_ThisFile`, `NumPart_Total`,
 //! `NumPart_Total_HighWord`, `MassTable`, `NumFilesPerSnapshot`, `Redshift`, `Scale-factor`,
-//! `Flag_Entropy_ICs`, `Code`, ...), `/Units` and `/InternalCodeUnits` (code units = 1 in
-//! cgs: the runs are dimensionless), `/Cosmology` (not cosmological), `/Policy`,
+//! `Flag_Entropy_ICs`, `Code`, ...), `/Units` and `/InternalCodeUnits` (the scenario's
+//! [`Units`] in cgs; without units, 1 and every dataset's exponents 0: dimensionless),
+//! `/Cosmology` (not cosmological), `/Policy`,
 //! `/SubgridScheme` (empty), `/HydroScheme`,
 //! `/Parameters` (every setting of the resolved scenario as a string attribute) and
 //! `/PartType0` with `Coordinates` and `Velocities` (N x 3, zero-padded below 3D),
@@ -29,6 +30,7 @@ use super::fields::{FieldInfo as Field, FieldValues};
 use super::snapshot::{Extras, Row};
 use crate::dim::Vector;
 use crate::scenario::Scenario;
+use crate::scenario::units::Units;
 use hdf5_pure::{AttrValue, FileBuilder};
 
 const BODY_FIELDS: [&str; 4] = ["Coordinates", "Velocities", "Masses", "ParticleIDs"];
@@ -76,17 +78,36 @@ const FIELDS: [Field; 8] = [
     },
 ];
 
-/// Code units in cgs: 1 throughout (the runs are dimensionless).
-fn unit_attrs(builder: &mut hdf5_pure::GroupBuilder) {
+/// SWIFT's unit group: the cgs values of the code units, 1 and named "dimensionless" when the
+/// scenario names no units.
+fn unit_attrs(builder: &mut hdf5_pure::GroupBuilder, units: Option<&Units>) {
+    let (m, l, t) = units.map_or((1.0, 1.0, 1.0), Units::cgs);
     for (key, value) in [
-        ("Unit mass in cgs (U_M)", 1.0),
-        ("Unit length in cgs (U_L)", 1.0),
-        ("Unit time in cgs (U_t)", 1.0),
+        ("Unit mass in cgs (U_M)", m),
+        ("Unit length in cgs (U_L)", l),
+        ("Unit time in cgs (U_t)", t),
         ("Unit current in cgs (U_I)", 1.0),
         ("Unit temperature in cgs (U_T)", 1.0),
     ] {
         builder.set_attr(key, AttrValue::F64Array(vec![value]));
     }
+}
+
+/// SWIFT's parameter-file entries of the unit system, and its name.
+fn unit_parameters(units: Option<&Units>) -> Vec<(String, String)> {
+    let (m, l, t) = units.map_or((1.0, 1.0, 1.0), Units::cgs);
+    let name = units.map_or("dimensionless: the scenario names no units", Units::name);
+    [
+        ("UnitMass_in_cgs", format!("{m:e}")),
+        ("UnitLength_in_cgs", format!("{l:e}")),
+        ("UnitVelocity_in_cgs", format!("{:e}", l / t)),
+        ("UnitCurrent_in_cgs", "1".into()),
+        ("UnitTemp_in_cgs", "1".into()),
+        ("name", name.into()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (format!("InternalUnitSystem:{k}"), v))
+    .collect()
 }
 
 /// Flatten a JSON view of the scenario into `key.path = value` strings.
@@ -115,6 +136,7 @@ pub fn to_hdf5<V: Vector>(
 ) -> Result<Vec<u8>, String> {
     let d = V::D;
     let n = rows.len() as u64;
+    let units = scenario.units.as_ref();
     let mut file = FileBuilder::new();
 
     let mut header = file.create_group("Header");
@@ -158,7 +180,7 @@ pub fn to_hdf5<V: Vector>(
 
     for group in ["Units", "InternalCodeUnits"] {
         let mut g = file.create_group(group);
-        unit_attrs(&mut g);
+        unit_attrs(&mut g, scenario.units.as_ref());
         file.add_group(g.finish());
     }
 
@@ -213,6 +235,7 @@ pub fn to_hdf5<V: Vector>(
         "InitialConditions:periodic".into(),
         i32::from(periodic).to_string(),
     ));
+    flat.extend(unit_parameters(units));
     for (k, v) in flat {
         params.set_attr(&k, AttrValue::String(v));
     }
@@ -237,14 +260,14 @@ pub fn to_hdf5<V: Vector>(
             "Pressures" => Column::Scalars(rows.iter().map(|r| r.p).collect()),
             _ => Column::Ids(rows.iter().map(|r| r.id).collect()),
         };
-        add_dataset(&mut gas, field, column, kernel.gamma(d));
+        add_dataset(&mut gas, field, column, kernel.gamma(d), units);
     }
     for (field, values) in &extras.fields {
         let column = match values {
             FieldValues::Scalars(v) => Column::Scalars(v.clone()),
             FieldValues::Vectors(v) => Column::Vectors(v.iter().flatten().copied().collect()),
         };
-        add_dataset(&mut gas, field, column, kernel.gamma(d));
+        add_dataset(&mut gas, field, column, kernel.gamma(d), units);
     }
     file.add_group(gas.finish());
     if !extras.bodies.is_empty() {
@@ -257,7 +280,7 @@ pub fn to_hdf5<V: Vector>(
                 "Masses" => Column::Scalars(b.iter().map(|r| r.m).collect()),
                 _ => Column::Ids(b.iter().map(|r| r.id).collect()),
             };
-            add_dataset(&mut sinks, field, column, kernel.gamma(d));
+            add_dataset(&mut sinks, field, column, kernel.gamma(d), units);
         }
         file.add_group(sinks.finish());
     }
@@ -274,19 +297,35 @@ enum Column {
 
 /// Write `column` as the dataset `field` of `group`, with SWIFT's attributes (`gamma` the
 /// kernel's, for the smoothing lengths).
-fn add_dataset(group: &mut hdf5_pure::GroupBuilder, field: &Field, column: Column, gamma: f64) {
+fn add_dataset(
+    group: &mut hdf5_pure::GroupBuilder,
+    field: &Field,
+    column: Column,
+    gamma: f64,
+    units: Option<&Units>,
+) {
     let ds = group.create_dataset(field.name);
     match column {
         Column::Scalars(v) => ds.with_f64_data(&v),
         Column::Vectors(v) => ds.with_f64_data(&v).with_shape(&[v.len() as u64 / 3, 3]),
         Column::Ids(v) => ds.with_u64_data(&v),
     };
-    swift_attrs(ds, field, gamma);
+    swift_attrs(ds, field, gamma, units);
 }
 
 /// SWIFT's unit and description attributes of a dataset.
-fn swift_attrs(ds: &mut hdf5_pure::DatasetBuilder, field: &Field, gamma: f64) {
-    let (um, ul, ut) = field.units;
+fn swift_attrs(
+    ds: &mut hdf5_pure::DatasetBuilder,
+    field: &Field,
+    gamma: f64,
+    units: Option<&Units>,
+) {
+    // Without units every quantity is a pure number: exponents 0, so that readers that build
+    // units from them (swiftsimio) label nothing as cgs.
+    let exponents = units.map_or((0.0, 0.0, 0.0), |_| field.units);
+    let (factor, expression) =
+        units.map_or((1.0, "[ - ] ".to_string()), |u| u.conversion(exponents));
+    let (um, ul, ut) = exponents;
     for (key, value) in [
         ("U_M exponent", um),
         ("U_L exponent", ul),
@@ -304,17 +343,17 @@ fn swift_attrs(ds: &mut hdf5_pure::DatasetBuilder, field: &Field, gamma: f64) {
     }
     ds.set_attr(
         "Conversion factor to CGS (not including cosmological corrections)",
-        AttrValue::F64Array(vec![1.0]),
+        AttrValue::F64Array(vec![factor]),
     );
     ds.set_attr(
         "Conversion factor to physical CGS (including cosmological corrections)",
-        AttrValue::F64Array(vec![1.0]),
+        AttrValue::F64Array(vec![factor]),
     );
-    ds.set_attr("Description", AttrValue::String(field.description.into()));
     ds.set_attr(
         "Expression for physical CGS units",
-        AttrValue::String("[ - ] ".into()),
+        AttrValue::String(expression),
     );
+    ds.set_attr("Description", AttrValue::String(field.description.into()));
     ds.set_attr("Lossy compression filter", AttrValue::String("None".into()));
     ds.set_attr("Value stored as physical", AttrValue::I32Array(vec![1]));
     ds.set_attr(

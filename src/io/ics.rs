@@ -12,18 +12,21 @@
 //! nebula's `h` (support `2h`) and are only the density solver's first guess. Values are taken
 //! as numbers in the scenario's units; the file's `Units` group is not applied.
 
+use crate::dim::Vector;
+use crate::io::snapshot::{Row, read_csv};
 use hdf5_pure::AttrValue;
 use std::path::Path;
 
-/// The gas of a file, in nebula's conventions, each vector with three entries.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct FileGas {
-    pub x: Vec<[f64; 3]>,
-    pub v: Vec<[f64; 3]>,
-    pub m: Vec<f64>,
-    pub u: Vec<f64>,
-    /// Smoothing lengths (support `2h`), when the file has them.
-    pub h: Option<Vec<f64>>,
+/// The gas of a file as snapshot rows, and what the file did not hold (those values are 0).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FileGas<V: Vector> {
+    pub rows: Vec<Row<V>>,
+    /// The file gave smoothing lengths (support `2h`).
+    pub has_h: bool,
+    /// The file gave densities and pressures (a snapshot's, not initial conditions').
+    pub has_density: bool,
+    /// The header's time, if any.
+    pub time: Option<f64>,
 }
 
 /// What a file's header says, read without its particles.
@@ -42,10 +45,6 @@ fn cubic_gamma(dim: usize) -> f64 {
         2 => 1.778002,
         _ => 1.825742,
     }
-}
-
-fn is_hdf5(path: &Path) -> Result<bool, String> {
-    hdf5_pure::is_hdf5(path).map_err(|e| format!("cannot read: {e}"))
 }
 
 /// The header of `path`.
@@ -78,53 +77,65 @@ pub fn inspect(path: &Path) -> Result<FileHeader, String> {
     }
 }
 
-/// The gas of `path` for a run in `dim` dimensions with adiabatic index `gamma`.
-pub fn read(path: &Path, dim: usize) -> Result<FileGas, String> {
-    let gas = if is_hdf5(path)? {
-        Hdf5::open(path)?.gas(dim)?
-    } else {
-        csv(&read_text(path)?, dim)?
-    };
-    check(&gas, dim)?;
-    Ok(gas)
-}
-
 fn read_text(path: &Path) -> Result<String, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
     String::from_utf8(bytes)
         .map_err(|_| "neither an HDF5 file nor a CSV snapshot (not UTF-8 text)".to_string())
 }
 
+/// Whether `path` is an HDF5 file (else it is read as CSV).
+pub fn is_hdf5(path: &Path) -> Result<bool, String> {
+    hdf5_pure::is_hdf5(path).map_err(|e| format!("cannot read: {e}"))
+}
+
+/// The gas of `path`, every value checked.
+pub fn read<V: Vector>(path: &Path) -> Result<FileGas<V>, String> {
+    let gas = if is_hdf5(path)? {
+        Hdf5::open(path)?.gas::<V>()?
+    } else {
+        let shown = path.display().to_string();
+        let rows = read_csv::<V>(path).map_err(|e| match e.strip_prefix(shown.as_str()) {
+            Some(rest) => format!("line {}", rest.trim_start_matches(':')),
+            None => e,
+        })?;
+        FileGas {
+            rows,
+            has_h: true,
+            has_density: true,
+            time: None,
+        }
+    };
+    check(&gas)?;
+    Ok(gas)
+}
+
 /// Every value usable: finite, masses and smoothing lengths positive, energies non-negative.
-fn check(g: &FileGas, dim: usize) -> Result<(), String> {
-    if g.x.is_empty() {
+fn check<V: Vector>(g: &FileGas<V>) -> Result<(), String> {
+    if g.rows.is_empty() {
         return Err("the file holds no gas particles".into());
     }
-    for k in 0..g.x.len() {
+    for (k, r) in g.rows.iter().enumerate() {
         let bad = |what: &str, value: String| {
             Err(format!(
                 "particle {k} (row {k} of the file): {what}, got {value}"
             ))
         };
-        if g.x[k][..dim].iter().any(|c| !c.is_finite()) {
-            return bad(
-                "coordinates must be finite",
-                format!("{:?}", &g.x[k][..dim]),
-            );
+        let x: Vec<f64> = (0..V::D).map(|a| r.x.get(a)).collect();
+        let v: Vec<f64> = (0..V::D).map(|a| r.v.get(a)).collect();
+        if x.iter().any(|c| !c.is_finite()) {
+            return bad("coordinates must be finite", format!("{x:?}"));
         }
-        if g.v[k][..dim].iter().any(|c| !c.is_finite()) {
-            return bad("velocities must be finite", format!("{:?}", &g.v[k][..dim]));
+        if v.iter().any(|c| !c.is_finite()) {
+            return bad("velocities must be finite", format!("{v:?}"));
         }
-        if !(g.m[k].is_finite() && g.m[k] > 0.0) {
-            return bad("mass must be > 0", g.m[k].to_string());
+        if !(r.m.is_finite() && r.m > 0.0) {
+            return bad("mass must be > 0", r.m.to_string());
         }
-        if !(g.u[k].is_finite() && g.u[k] >= 0.0) {
-            return bad("internal energy must be >= 0", g.u[k].to_string());
+        if !(r.u.is_finite() && r.u >= 0.0) {
+            return bad("internal energy must be >= 0", r.u.to_string());
         }
-        if let Some(h) = &g.h
-            && !(h[k].is_finite() && h[k] > 0.0)
-        {
-            return bad("smoothing length must be > 0", h[k].to_string());
+        if g.has_h && !(r.h.is_finite() && r.h > 0.0) {
+            return bad("smoothing length must be > 0", r.h.to_string());
         }
     }
     Ok(())
@@ -249,12 +260,17 @@ impl Hdf5 {
             .collect())
     }
 
-    fn gas(&self, dim: usize) -> Result<FileGas, String> {
+    fn optional(&self, names: &[&str], n: usize) -> Result<Option<Vec<f64>>, String> {
+        self.find(names).map(|p| self.scalars(&p, n)).transpose()
+    }
+
+    fn gas<V: Vector>(&self) -> Result<FileGas<V>, String> {
+        let dim = V::D;
         if let Some(d) = self.header_int("Dimension")?
             && d as usize != dim
         {
             return Err(format!(
-                "the file is {d}-dimensional (Header/Dimension), the scenario {dim}-dimensional"
+                "the file is {d}-dimensional (Header/Dimension), not {dim}-dimensional"
             ));
         }
         let entropy = self.header("Flag_Entropy_ICs")?;
@@ -278,8 +294,8 @@ impl Hdf5 {
             Some(path) => self.vectors(&path, n, dim)?,
             None => return Err("no dataset PartType0/Velocities".into()),
         };
-        let m = match self.find(&["Masses"]) {
-            Some(path) => self.scalars(&path, n)?,
+        let m = match self.optional(&["Masses"], n)? {
+            Some(m) => m,
             None => {
                 let table = self.header("MassTable")?.unwrap_or_default();
                 match table.first() {
@@ -292,10 +308,9 @@ impl Hdf5 {
                 }
             }
         };
-        let u = match self.find(&["InternalEnergy", "InternalEnergies"]) {
-            Some(path) => self.scalars(&path, n)?,
-            None => return Err("no dataset PartType0/InternalEnergy (or InternalEnergies)".into()),
-        };
+        let u = self
+            .optional(&["InternalEnergy", "InternalEnergies"], n)?
+            .ok_or("no dataset PartType0/InternalEnergy (or InternalEnergies)")?;
         let h = match self.find(&["SmoothingLength", "SmoothingLengths"]) {
             Some(path) => {
                 let gamma = self
@@ -310,125 +325,74 @@ impl Hdf5 {
                     .and_then(|g| g.first().copied())
                     .unwrap_or(cubic_gamma(dim));
                 let values = self.scalars(&path, n)?;
-                Some(values.iter().map(|h| 0.5 * gamma * h).collect())
+                Some(values.iter().map(|h| 0.5 * gamma * h).collect::<Vec<_>>())
             }
             None => None,
         };
-        Ok(FileGas { x, v, m, u, h })
-    }
-}
-
-/// A nebula CSV snapshot: `id,x[,y,z],vx[,vy,vz],m,h,...,u`, columns found by name.
-fn csv(text: &str, dim: usize) -> Result<FileGas, String> {
-    let mut lines = text.lines().enumerate();
-    let header: Vec<&str> = lines
-        .next()
-        .map(|(_, l)| l.split(',').map(str::trim).collect())
-        .unwrap_or_default();
-    let col = |name: &str| -> Result<usize, String> {
-        header.iter().position(|h| *h == name).ok_or_else(|| {
-            format!(
-                "line 1: no column `{name}` (a nebula CSV snapshot starts `id,x,...,vx,...,m,h,rho,p,u`)"
-            )
-        })
-    };
-    let axes = ["x", "y", "z"];
-    let vels = ["vx", "vy", "vz"];
-    let xs: Vec<usize> = axes[..dim]
-        .iter()
-        .map(|a| col(a))
-        .collect::<Result<_, _>>()?;
-    let vs: Vec<usize> = vels[..dim]
-        .iter()
-        .map(|a| col(a))
-        .collect::<Result<_, _>>()?;
-    if dim < 3 && header.contains(&axes[dim]) {
-        return Err(format!(
-            "line 1: the snapshot has a `{}` column: it is of a higher dimension than the \
-             scenario ({dim})",
-            axes[dim]
-        ));
-    }
-    let (cm, ch, cu) = (col("m")?, col("h")?, col("u")?);
-    let mut g = FileGas {
-        h: Some(Vec::new()),
-        ..FileGas::default()
-    };
-    for (k, line) in lines {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let cells: Vec<&str> = line.split(',').collect();
-        let get = |c: usize| -> Result<f64, String> {
-            let cell = cells.get(c).ok_or_else(|| {
-                format!(
-                    "line {}: {} cells, expected {}",
-                    k + 1,
-                    cells.len(),
-                    header.len()
-                )
-            })?;
-            cell.trim().parse().map_err(|_| {
-                format!(
-                    "line {}: `{}` in column `{}` is not a number",
-                    k + 1,
-                    cell,
-                    header[c]
-                )
+        let rho = self.optional(&["Densities", "Density"], n)?;
+        let p = self.optional(&["Pressures", "Pressure"], n)?;
+        let has_density = rho.is_some() && p.is_some();
+        let rows = (0..n)
+            .map(|k| Row {
+                id: k as u64,
+                x: V::from_fn(|a| x[k][a]),
+                v: V::from_fn(|a| v[k][a]),
+                m: m[k],
+                h: h.as_ref().map_or(0.0, |h| h[k]),
+                rho: rho.as_ref().map_or(0.0, |r| r[k]),
+                p: p.as_ref().map_or(0.0, |p| p[k]),
+                u: u[k],
             })
-        };
-        let mut x = [0.0; 3];
-        let mut v = [0.0; 3];
-        for a in 0..dim {
-            x[a] = get(xs[a])?;
-            v[a] = get(vs[a])?;
-        }
-        g.x.push(x);
-        g.v.push(v);
-        g.m.push(get(cm)?);
-        g.u.push(get(cu)?);
-        g.h.as_mut().expect("set above").push(get(ch)?);
+            .collect();
+        Ok(FileGas {
+            rows,
+            has_h: h.is_some(),
+            has_density,
+            time: self.header("Time")?.and_then(|t| t.first().copied()),
+        })
     }
-    Ok(g)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dim::DVec1;
 
-    #[test]
-    fn a_csv_snapshot_reads_back_by_column_name() {
-        let text = "id,x,y,vx,vy,m,h,rho,p,u\n0,0.5,0.25,1,-1,0.01,0.02,1,0.4,1.5\n\
-                    1,0.75,0.25,0,0,0.01,0.02,1,0.4,2\n";
-        let g = csv(text, 2).unwrap();
-        assert_eq!(g.x, vec![[0.5, 0.25, 0.0], [0.75, 0.25, 0.0]]);
-        assert_eq!(g.v[0], [1.0, -1.0, 0.0]);
-        assert_eq!(g.m, vec![0.01, 0.01]);
-        assert_eq!(g.u, vec![1.5, 2.0]);
-        assert_eq!(g.h, Some(vec![0.02, 0.02]));
-        assert!(csv(text, 1).unwrap_err().contains("higher dimension"));
-        assert!(csv(text, 3).unwrap_err().contains("no column `z`"));
-        let bad = "id,x,vx,m,h,rho,p,u\n0,0.5,zero,1,1,1,1,1\n";
-        assert_eq!(
-            csv(bad, 1).unwrap_err(),
-            "line 2: `zero` in column `vx` is not a number"
-        );
+    fn gas(text: &str) -> Result<FileGas<DVec1>, String> {
+        let path = std::env::temp_dir().join(format!("nebula-ics-{}.csv", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        let g = read::<DVec1>(&path);
+        std::fs::remove_file(&path).unwrap();
+        g
     }
 
     #[test]
-    fn values_are_checked_per_particle() {
-        let mut g = csv(
-            "id,x,vx,m,h,rho,p,u\n0,0.5,0,1,1,1,1,1\n1,0.6,0,1,1,1,1,-1\n",
-            1,
-        )
-        .unwrap();
+    fn a_csv_snapshot_reads_back_and_its_values_are_checked() {
+        let g = gas("id,x,vx,m,h,rho,p,u\n0,0.5,1,0.01,0.02,1,0.4,1.5\n").unwrap();
+        assert_eq!(g.rows[0].x.0, 0.5);
+        assert_eq!((g.rows[0].m, g.rows[0].h, g.rows[0].u), (0.01, 0.02, 1.5));
+        assert!(g.has_h && g.has_density && g.time.is_none());
         assert_eq!(
-            check(&g, 1).unwrap_err(),
+            gas("id,x,vx,m,h,rho,p,u\n0,0.5,1,1,1,1,1,1\n1,0.6,0,1,1,1,1,-1\n").unwrap_err(),
             "particle 1 (row 1 of the file): internal energy must be >= 0, got -1"
         );
-        g.u[1] = 1.0;
-        g.m[0] = f64::NAN;
-        assert!(check(&g, 1).unwrap_err().contains("mass must be > 0"));
-        assert!(check(&FileGas::default(), 1).is_err());
+        assert!(
+            gas("id,x,vx,m,h,rho,p,u\n0,0.5,1,0,1,1,1,1\n")
+                .unwrap_err()
+                .contains("mass must be > 0")
+        );
+        assert_eq!(
+            gas("id,x,vx,m,h,rho,p,u\n0,0.5,zero,1,1,1,1,1\n").unwrap_err(),
+            "line 2: a position or velocity is not a number"
+        );
+        assert!(
+            gas("id,x,y,vx,vy,m,h,rho,p,u\n")
+                .unwrap_err()
+                .contains("1D snapshot")
+        );
+        assert_eq!(
+            gas("id,x,vx,m,h,rho,p,u\n").unwrap_err(),
+            "the file holds no gas particles"
+        );
     }
 }

@@ -198,17 +198,26 @@ fn err(e: impl std::fmt::Display) -> String {
 
 /// Draw a map with its cuts into `path` (PNG, written atomically).
 pub fn draw_map(path: &Path, map: &Map, fig: &Figure) -> Result<(), String> {
+    // The cut panels take room only when there are cuts; the map keeps its window's aspect.
     let (side, panel) = (760u32, 260u32);
-    let size = (side + panel + 40, side + panel + 40);
+    let [x0, x1, y0, y1] = map.window;
+    let aspect = ((y1 - y0) / (x1 - x0)).clamp(0.25, 2.0);
+    let (map_w, map_h) = if aspect <= 1.0 {
+        (side, (side as f64 * aspect).round() as u32)
+    } else {
+        ((side as f64 / aspect).round() as u32, side)
+    };
+    let top_h = if fig.cut_y.is_some() { panel } else { 0 };
+    let right_w = if fig.cut_x.is_some() { panel } else { 0 };
+    let size = (map_w + right_w + 40, map_h + top_h + 40);
     draw_png(path, size, &fig.title, 22, |root| {
-        let (top, bottom) = root.split_vertically(panel);
-        let (map_area, right) = bottom.split_horizontally(side);
-        let (top_left, _) = top.split_horizontally(side);
+        let (top, bottom) = root.split_vertically(top_h);
+        let (map_area, right) = bottom.split_horizontally(map_w);
+        let (top_left, _) = top.split_horizontally(map_w);
         let vmax = fig
             .max
             .unwrap_or_else(|| map.values.iter().cloned().fold(0.0, f64::max))
             .max(1e-300);
-        let [x0, x1, y0, y1] = map.window;
 
         let mut chart = plane_chart(&map_area, map.window)?;
         let (dx, dy) = map.pixel();

@@ -151,17 +151,17 @@ pub fn file_particles<V: Vector>(
     s: &Scenario,
     first_id: u64,
 ) -> Result<Vec<ParticleInit<V>>, String> {
-    let gas = crate::io::ics::read(path, V::D)?;
-    let n = gas.x.len();
+    let gas = crate::io::ics::read::<V>(path)?;
+    let n = gas.rows.len();
     let axes = [s.boundaries.x, s.boundaries.y, s.boundaries.z];
-    for (k, x) in gas.x.iter().enumerate() {
+    for (k, r) in gas.rows.iter().enumerate() {
         for (a, b) in axes.iter().enumerate().take(V::D) {
             let (lo, hi, what) = match *b {
                 Boundary::Periodic { min, max } => (Some(min), Some(max), "periodic box"),
                 Boundary::Wall { min, max } => (min, max, "walls"),
                 Boundary::Open => continue,
             };
-            let c = x[a];
+            let c = r.x.get(a);
             if lo.is_some_and(|lo| c < lo) || hi.is_some_and(|hi| c >= hi) {
                 return Err(format!(
                     "particle {k} lies at {c} on axis {a}, outside the {what} [{}, {}) of the \
@@ -172,30 +172,30 @@ pub fn file_particles<V: Vector>(
             }
         }
     }
-    let guess = gas.h.is_none().then(|| {
+    let guess = {
         let span = |a: usize| {
             let (lo, hi) = gas
-                .x
+                .rows
                 .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
-                    (l.min(x[a]), h.max(x[a]))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), r| {
+                    (l.min(r.x.get(a)), h.max(r.x.get(a)))
                 });
             (hi - lo).max(f64::MIN_POSITIVE)
         };
         let volume: f64 = (0..V::D).map(span).product();
         s.hydro.kernel_eta() * (volume / n as f64).powf(1.0 / V::D as f64)
-    });
-    Ok((0..n)
-        .map(|k| ParticleInit {
+    };
+    Ok(gas
+        .rows
+        .iter()
+        .enumerate()
+        .map(|(k, r)| ParticleInit {
             id: first_id + k as u64,
-            x: V::from_fn(|a| gas.x[k][a]),
-            v: V::from_fn(|a| gas.v[k][a]),
-            m: gas.m[k],
-            u: gas.u[k],
-            h: gas
-                .h
-                .as_ref()
-                .map_or_else(|| guess.expect("no h"), |h| h[k]),
+            x: r.x,
+            v: r.v,
+            m: r.m,
+            u: r.u,
+            h: if gas.has_h { r.h } else { guess },
         })
         .collect())
 }

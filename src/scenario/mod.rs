@@ -7,6 +7,7 @@ pub mod overrides;
 pub mod profile;
 pub mod ron_value;
 pub mod schema;
+pub mod units;
 pub mod validate;
 
 pub use schema::*;

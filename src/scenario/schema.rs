@@ -46,6 +46,10 @@ pub struct Scenario {
     /// (`{"vphi": "if(r < 0.2, 5*r, 0)"}`); a definition may use earlier-resolved others.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub definitions: BTreeMap<String, String>,
+    /// The units of the scenario's numbers, for the snapshots' metadata
+    /// ([`super::units`]); none: dimensionless.
+    #[serde(default)]
+    pub units: Option<super::units::Units>,
 }
 
 /// The equation of state of the gas: ideal, `p = (gamma - 1) rho u`.

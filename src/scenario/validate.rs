@@ -442,6 +442,14 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             }
         }
     }
+    if let Some(u) = &s.units {
+        for (field, message) in u.problems() {
+            out.push(Problem {
+                path: root.field("units").field(field),
+                message,
+            });
+        }
+    }
     for (k, p) in s.physics.iter().enumerate() {
         let pp = root.field("physics").index(k);
         if let Some(first) = s.physics[..k].iter().position(|q| q.name() == p.name()) {

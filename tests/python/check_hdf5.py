@@ -35,6 +35,8 @@ def check_h5py(path):
             assert values.shape[0] == n, (name, values.shape)
             assert np.all(np.isfinite(values)), name
             data[name] = values
+            if name == "SmoothingLengths":
+                data["gamma_K"] = float(np.ravel(ds.attrs["Kernel support in units of this quantity"])[0])
             print(f"  {name}: shape {values.shape}, dtype {values.dtype}, "
                   f"min {values.min():.6g}, max {values.max():.6g}")
         assert data["Coordinates"].shape == (n, 3)
@@ -71,8 +73,10 @@ def check_against_csv(data, dim, csv_path):
     rho = np.array([float(r["rho"]) for r in rows])
     assert np.array_equal(rho, data["Densities"][order])
     h = np.array([float(r["h"]) for r in rows])
-    # SmoothingLengths follow SWIFT: kernel support = gamma_K * SmoothingLengths = 2 h.
-    assert np.allclose(data["SmoothingLengths"][order] * GAMMA_K[dim], 2.0 * h, rtol=1e-12)
+    # SmoothingLengths follow SWIFT: kernel support = gamma_K * SmoothingLengths = 2 h, with
+    # the cubic spline's gamma_K (sqrt(3), 1.778002, sqrt(10/3)) written beside them.
+    assert abs(data["gamma_K"] / GAMMA_K[dim] - 1) < 1e-6, data["gamma_K"]
+    assert np.allclose(data["SmoothingLengths"][order] * data["gamma_K"], 2.0 * h, rtol=1e-12)
     print(f"  matches {csv_path} (positions, densities, smoothing lengths)")
 
 
@@ -96,8 +100,22 @@ def check_swiftsimio(path, n):
     x = np.asarray(gas.coordinates)
     dim = int(d.metadata.dimension[0]) if np.ndim(d.metadata.dimension) else int(d.metadata.dimension)
     assert ((x[:, :dim] >= 0) & (x[:, :dim] < box[:dim])).all(), "swiftsimio: outside the box"
+    # Units: a scenario without units is dimensionless, one with units carries them.
+    with h5py.File(path, "r") as f:
+        system = f["Parameters"].attrs["InternalUnitSystem:name"]
+        system = system.decode() if isinstance(system, bytes) else str(system)
+        unit_length = float(np.ravel(f["Units"].attrs["Unit length in cgs (U_L)"])[0])
+        unit_mass = float(np.ravel(f["Units"].attrs["Unit mass in cgs (U_M)"])[0])
+    rho = gas.densities
+    if system.startswith("dimensionless"):
+        assert rho.units.is_dimensionless, rho.units
+    else:
+        cgs = float(rho[0].to("g/cm**3").value)
+        expect = float(np.asarray(rho[0].value)) * unit_mass / unit_length**3
+        # swiftsimio maps the unit values onto named units (Msun, kpc) of its own.
+        assert abs(cgs / expect - 1) < 1e-4, (cgs, expect)
     print(f"swiftsimio: read {n} {', '.join(names)}, every field, all inside the box "
-          f"{d.metadata.boxsize}")
+          f"{d.metadata.boxsize}; units {system}: densities in {rho.units}")
 
 
 def main():
