@@ -1,13 +1,17 @@
-//! The `nebula` command: run or check a scenario, or draw a snapshot.
+//! The `nebula` command: run, resume or check a scenario, or draw a snapshot.
 
 mod render_command;
 
 use clap::{Parser, Subcommand};
 use nebula::run::{ProgressMode, RunError, RunOptions, run_scenario};
 use nebula::scenario::{self, init};
+use signal_hook::consts::{SIGINT, SIGTERM};
+use signal_hook::flag;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 #[derive(Parser)]
 #[command(
@@ -48,6 +52,18 @@ enum Command {
         /// empty is refused otherwise).
         #[arg(long)]
         overwrite: bool,
+    },
+    /// Go on with a run from the checkpoint in its output folder, to its end time.
+    Resume {
+        dir: PathBuf,
+        /// Worker threads (default: all cores); need not be the run's.
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long)]
+        quiet: bool,
+        /// Stop cleanly after this many steps in all (counting the run's before).
+        #[arg(long)]
+        max_steps: Option<u64>,
     },
     /// Validate a scenario and say what it would run.
     Check {
@@ -108,6 +124,91 @@ fn described<V: nebula::dim::Vector>(
         init::particles::<V>(s)?.len(),
         plugins.iter().map(|p| p.name()).collect(),
     ))
+}
+
+/// Size rayon's pool (default: all cores).
+fn start_threads(threads: Option<usize>) -> Result<(), ExitCode> {
+    let Some(n) = threads else { return Ok(()) };
+    if !(1..=MAX_THREADS).contains(&n) {
+        eprintln!("error: --threads {n}: expected 1..={MAX_THREADS}");
+        return Err(ExitCode::from(BAD_INPUT));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build_global()
+        .map_err(|e| {
+            eprintln!("error: cannot start {n} threads: {e}");
+            ExitCode::FAILURE
+        })
+}
+
+/// The options of a run into `out`, listening for SIGINT and SIGTERM: the first finishes the
+/// step and stops with a checkpoint, a second one ends the process at once.
+fn options(out: &std::path::Path, quiet: bool, max_steps: Option<u64>) -> RunOptions {
+    let progress = if quiet {
+        ProgressMode::Quiet
+    } else if std::io::stderr().is_terminal() {
+        ProgressMode::Bar
+    } else {
+        ProgressMode::Lines
+    };
+    let signal = Arc::new(AtomicUsize::new(0));
+    let pending = Arc::new(AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM] {
+        // Registration fails only for a forbidden signal; without it the signal keeps its
+        // default action, which ends the run as before.
+        let _ = flag::register_conditional_shutdown(sig, 128 + sig, pending.clone());
+        let _ = flag::register(sig, pending.clone());
+        let _ = flag::register_usize(sig, signal.clone(), sig as usize);
+    }
+    RunOptions {
+        out: Some(out.to_path_buf()),
+        progress,
+        max_steps,
+        interrupt: Some(signal),
+    }
+}
+
+/// Print a run's report and give its exit status: 0 completed or stopped at a bound, 1
+/// unphysical or unwritable, 2 bad input, 128 + the signal when interrupted.
+fn finish(
+    result: Result<nebula::run::Report, RunError>,
+    opts: &RunOptions,
+    input: &std::path::Path,
+) -> ExitCode {
+    let out = opts.out.as_deref().unwrap_or(std::path::Path::new("."));
+    match result {
+        Ok(report) => {
+            print!("{}", report.text());
+            println!("  outputs in {}", out.display());
+            let signal = opts
+                .interrupt
+                .as_ref()
+                .map_or(0, |s| s.load(Ordering::SeqCst));
+            if signal != 0 && report.failure.is_some() {
+                println!(
+                    "  checkpoint in {}: `nebula resume {}` goes on",
+                    out.join(nebula::run::checkpoint::FILE).display(),
+                    out.display()
+                );
+                return ExitCode::from(128 + signal as u8);
+            }
+            ExitCode::SUCCESS
+        }
+        Err(RunError::Unphysical(report)) => {
+            print!("{}", report.text());
+            eprintln!("error: {}", RunError::Unphysical(report));
+            ExitCode::FAILURE
+        }
+        Err(RunError::Input(e)) => {
+            eprintln!("error: {}: {e}", input.display());
+            ExitCode::from(BAD_INPUT)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }
 
 fn main() -> ExitCode {
@@ -179,56 +280,29 @@ fn main() -> ExitCode {
                     return ExitCode::from(BAD_INPUT);
                 }
             };
-            if let Some(n) = threads {
-                if !(1..=MAX_THREADS).contains(&n) {
-                    eprintln!("error: --threads {n}: expected 1..={MAX_THREADS}");
-                    return ExitCode::from(BAD_INPUT);
-                }
-                if let Err(e) = rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build_global()
-                {
-                    eprintln!("error: cannot start {n} threads: {e}");
-                    return ExitCode::FAILURE;
-                }
+            if let Err(code) = start_threads(threads) {
+                return code;
             }
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&s.name));
             if let Err(e) = nebula::run::prepare_output(&out, overwrite) {
                 eprintln!("error: {e}");
                 return ExitCode::from(BAD_INPUT);
             }
-            let progress = if quiet {
-                ProgressMode::Quiet
-            } else if std::io::stderr().is_terminal() {
-                ProgressMode::Bar
-            } else {
-                ProgressMode::Lines
-            };
-            let opts = RunOptions {
-                out: Some(out.clone()),
-                progress,
-                max_steps,
-            };
-            match run_scenario(s, &opts) {
-                Ok(report) => {
-                    print!("{}", report.text());
-                    println!("  outputs in {}", out.display());
-                    ExitCode::SUCCESS
-                }
-                Err(RunError::Unphysical(report)) => {
-                    print!("{}", report.text());
-                    eprintln!("error: {}", RunError::Unphysical(report));
-                    ExitCode::FAILURE
-                }
-                Err(RunError::Input(e)) => {
-                    eprintln!("error: {}: {e}", scenario.display());
-                    ExitCode::from(BAD_INPUT)
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::FAILURE
-                }
+            let opts = options(&out, quiet, max_steps);
+            finish(run_scenario(s, &opts), &opts, &scenario)
+        }
+        Command::Resume {
+            dir,
+            threads,
+            quiet,
+            max_steps,
+        } => {
+            if let Err(code) = start_threads(threads) {
+                return code;
             }
+            let opts = options(&dir, quiet, max_steps);
+            let file = dir.join(nebula::run::checkpoint::FILE);
+            finish(nebula::run::resume(&file, &opts), &opts, &file)
         }
     }
 }

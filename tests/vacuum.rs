@@ -21,6 +21,7 @@ fn small(name: &str, out: Option<std::path::PathBuf>) -> nebula::run::Report {
             out,
             progress: ProgressMode::Quiet,
             max_steps: None,
+            interrupt: None,
         },
     )
     .unwrap()
@@ -88,6 +89,7 @@ fn hdf5_snapshots_hold_every_field_in_swift_layout() {
             out: Some(dir.clone()),
             progress: ProgressMode::Quiet,
             max_steps: None,
+            interrupt: None,
         },
     )
     .unwrap();
@@ -170,6 +172,7 @@ fn maps_are_drawn_at_every_snapshot() {
             out: Some(dir.clone()),
             progress: ProgressMode::Quiet,
             max_steps: None,
+            interrupt: None,
         },
     )
     .unwrap();

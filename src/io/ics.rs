@@ -83,8 +83,13 @@ fn read_text(path: &Path) -> Result<String, String> {
         .map_err(|_| "neither an HDF5 file nor a CSV snapshot (not UTF-8 text)".to_string())
 }
 
-/// Whether `path` is an HDF5 file (else it is read as CSV).
+/// Whether `path` is an HDF5 file (else it is read as CSV). Only a regular file is read (a
+/// device or a pipe could be endless).
 pub fn is_hdf5(path: &Path) -> Result<bool, String> {
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read: {e}"))?;
+    if !meta.is_file() {
+        return Err("cannot read: not a regular file".into());
+    }
     hdf5_pure::is_hdf5(path).map_err(|e| format!("cannot read: {e}"))
 }
 

@@ -2,24 +2,30 @@
 //! step, write the outputs, and measure the result against an exact solution when the
 //! scenario names one.
 
+use super::checkpoint::{self, Checkpoint, Ledger};
 use super::progress::Progress;
 use super::registry;
 use super::report::Report;
 use super::{RunError, RunOptions, write};
-use crate::components::{ParticleInit, PointMass, spawn_particles};
+use crate::components::{
+    GravityAcceleration, ParticleId, ParticleInit, PointMass, VelocityDivergence, spawn_particles,
+    spawn_point_mass,
+};
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
 use crate::io::diagnostics::{Drift, Totals};
 use crate::io::snapshot::{self, Row};
 use crate::plugins::Plugin;
 use crate::resources::{GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
-use crate::scenario::{Boundary, EquationOfState, Scenario, init};
+use crate::scenario::{Boundary, CheckpointEvery, EquationOfState, Scenario, init};
 use crate::schedule;
 use crate::sets::{Derivatives, Step};
 use crate::systems::gravity::GravityStats;
 use crate::systems::sinks::SinkLog;
 use crate::verify::Check;
 use bevy_ecs::prelude::World;
+use signal_hook::consts::SIGTERM;
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 fn axis(b: Boundary) -> AxisBoundary {
@@ -117,87 +123,164 @@ impl<V: Vector> Simulation<V> {
     /// split runs inline instead of waking another thread.
     pub fn run(&mut self, opts: &RunOptions) -> Result<Report, RunError> {
         let mut result = None;
-        rayon::scope(|_| result = Some(self.run_in_pool(opts)));
+        rayon::scope(|_| result = Some(self.run_in_pool(opts, None)));
         result.expect("the scope ran its body")
     }
 
-    fn run_in_pool(&mut self, opts: &RunOptions) -> Result<Report, RunError> {
+    /// The world of a checkpoint: the scenario it holds, its particles and point masses in
+    /// their order, its clock and ledgers.
+    pub fn from_checkpoint(c: &Checkpoint<V>) -> Result<(Self, Ledger<V>), RunError> {
+        let scenario: Scenario = ron::from_str(&c.scenario)
+            .map_err(|e| RunError::Input(format!("the checkpoint's scenario: {e}")))?;
+        let particles: Vec<ParticleInit<V>> = c
+            .gas
+            .iter()
+            .map(|p| ParticleInit {
+                id: p.id,
+                x: p.x,
+                v: p.v,
+                m: p.m,
+                u: p.u,
+                h: p.h,
+            })
+            .collect();
+        let mut sim = Self::with_particles(scenario, &particles, Vec::new())?;
+        let world = &mut sim.world;
+        let mut q = world.query::<(
+            &ParticleId,
+            &mut VelocityDivergence,
+            &mut GravityAcceleration<V>,
+        )>();
+        for ((id, mut d, mut g), p) in q.iter_mut(world).zip(&c.gas) {
+            if id.0 != p.id {
+                return Err(RunError::Input(
+                    "the checkpoint's particles are not in table order".into(),
+                ));
+            }
+            d.0 = p.div_v;
+            g.0 = p.gravity;
+        }
+        // The scenario's bodies were spawned by its plug-in; the checkpoint's replace them.
+        let spawned: Vec<_> = world
+            .query_filtered::<bevy_ecs::entity::Entity, bevy_ecs::query::With<PointMass>>()
+            .iter(world)
+            .collect();
+        for e in spawned {
+            world.despawn(e);
+        }
+        for b in &c.bodies {
+            spawn_point_mass(world, b.body, b.x, b.v, b.m);
+        }
+        c.restore_resources(world);
+        Ok((sim, c.ledger.clone()))
+    }
+
+    /// Go on from a checkpoint ([`Self::from_checkpoint`]) to the end time.
+    pub fn resume(&mut self, opts: &RunOptions, ledger: Ledger<V>) -> Result<Report, RunError> {
+        let mut result = None;
+        rayon::scope(|_| result = Some(self.run_in_pool(opts, Some(ledger))));
+        result.expect("the scope ran its body")
+    }
+
+    fn run_in_pool(
+        &mut self,
+        opts: &RunOptions,
+        resumed: Option<Ledger<V>>,
+    ) -> Result<Report, RunError> {
         let wall = Instant::now();
         let out = opts.out.as_deref();
         let check = Check::of(&self.scenario)
             .map_err(|e| RunError::Setup(format!("{}: {e}", self.scenario.name)))?;
-        if let Some(dir) = out {
-            let text = format!(
-                "// resolved by nebula {}\n{}\n",
-                env!("CARGO_PKG_VERSION"),
-                self.scenario.to_ron()
-            );
-            write(&dir.join("scenario.ron"), text.as_bytes())?;
-        }
         let stops = self.scenario.output_times();
         let end = self.scenario.end_time;
         let mut progress = Progress::new(opts.progress, end);
-        let mut snapshots = Vec::new();
-        let mut log = vec![Totals::<V>::header()];
-        let mut measurements = Vec::new();
-
-        self.evaluate();
-        let mut rows = self.rows();
-        let extras = self.extras();
-        let first = Totals::<V>::of_world(&mut self.world, 0.0, 0.0, 0);
-        let mut momentum_scale = first.momentum_scale;
-        let mut last = first.clone();
-        log.push(first.csv_row());
-        self.snapshot(out, &rows, &extras, check, &mut snapshots)?;
-        self.measure(&rows, &mut measurements);
-        let mut next = 0;
-        while self.failure().is_none() && next < stops.len() {
-            self.step(stops[next]);
+        let (mut book, mut rows) = match resumed {
+            // The checkpoint was taken after a step, before its evaluation: finish that step.
+            Some(book) => {
+                let mut book = book;
+                let rows = self.after_step(&mut book, &stops, out, check, &mut progress)?;
+                (book, rows)
+            }
+            None => {
+                if let Some(dir) = out {
+                    let text = format!(
+                        "// resolved by nebula {}\n{}\n",
+                        env!("CARGO_PKG_VERSION"),
+                        self.scenario.to_ron()
+                    );
+                    write(&dir.join("scenario.ron"), text.as_bytes())?;
+                }
+                self.evaluate();
+                let rows = self.rows();
+                let extras = self.extras();
+                let first = Totals::<V>::of_world(&mut self.world, 0.0, 0.0, 0);
+                let mut book = Ledger {
+                    next: 0,
+                    snapshots: Vec::new(),
+                    log: vec![Totals::<V>::header(), first.csv_row()],
+                    measurements: Vec::new(),
+                    momentum_scale: first.momentum_scale,
+                    first,
+                    wall_before: 0.0,
+                };
+                self.snapshot(out, &rows, &extras, check, &mut book.snapshots)?;
+                self.measure(&rows, &mut book.measurements);
+                (book, rows)
+            }
+        };
+        let mut last_checkpoint = Instant::now();
+        let mut checkpoint_t = self.time().t;
+        while self.failure().is_none() && book.next < stops.len() {
+            self.step(stops[book.next]);
             let step = self.time().step;
-            if opts.max_steps.is_some_and(|n| step >= n) && self.failure().is_none() {
+            let signal = opts
+                .interrupt
+                .as_ref()
+                .map_or(0, |s| s.load(Ordering::SeqCst));
+            let stop = if signal != 0 {
+                Some(format!(
+                    "interrupted by {}",
+                    if signal == SIGTERM as usize {
+                        "SIGTERM"
+                    } else {
+                        "SIGINT"
+                    }
+                ))
+            } else if opts.max_steps.is_some_and(|n| step >= n) {
+                Some(format!("step limit reached: {step} steps (--max-steps)"))
+            } else {
+                None
+            };
+            if let Some(what) = stop.filter(|_| self.failure().is_none() && self.time().t < end) {
                 let time = self.time();
                 let stop = Unphysical {
                     system: "driver",
                     particle: time.limiting,
                     time: time.t,
-                    what: format!("step limit reached: {step} steps (--max-steps)"),
+                    what,
                     limit: true,
                 };
                 self.world.resource_mut::<Health>().fail(stop);
             }
-            match self.failure() {
-                None => self.evaluate(),
-                // A clean stop keeps a consistent final state: density, pressure and
-                // potential at the final positions, not the midpoint's.
-                Some(stop) if stop.limit => {
-                    self.world.resource_mut::<Health>().0 = None;
-                    self.evaluate();
-                    self.world.resource_mut::<Health>().0 = Some(stop);
+            let due = match self.scenario.outputs.checkpoint_every {
+                _ if self.failure().is_some_and(|f| f.system == "driver") => true,
+                Some(CheckpointEvery::Time(every)) => self.time().t >= checkpoint_t + every,
+                Some(CheckpointEvery::WallMinutes(m)) => {
+                    last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m
                 }
-                Some(_) => {}
+                None => false,
+            };
+            if let Some(dir) = out
+                && due
+                && self.time().t < end
+            {
+                book.wall_before += wall.elapsed().as_secs_f64();
+                self.checkpoint(dir, &book)?;
+                book.wall_before -= wall.elapsed().as_secs_f64();
+                last_checkpoint = Instant::now();
+                checkpoint_t = self.time().t;
             }
-            let time = self.time().clone();
-            let landed = time.t == stops[next];
-            let failed = self.failure().is_some();
-            last = Totals::of_world(&mut self.world, time.t, time.dt, time.step);
-            momentum_scale = momentum_scale.max(last.momentum_scale);
-            log.push(last.csv_row());
-            progress.update(time.t, time.step);
-            if landed || failed {
-                rows = self.rows();
-                let extras = self.extras();
-                self.snapshot(out, &rows, &extras, check, &mut snapshots)?;
-                self.measure(&rows, &mut measurements);
-                if let Some(dir) = out {
-                    write(
-                        &dir.join("diagnostics.csv"),
-                        (log.join("\n") + "\n").as_bytes(),
-                    )?;
-                }
-                if landed {
-                    next += 1;
-                }
-            }
+            rows = self.after_step(&mut book, &stops, out, check, &mut progress)?;
         }
         progress.finish();
 
@@ -208,13 +291,13 @@ impl<V: Vector> Simulation<V> {
             particles: rows.len(),
             steps: self.time().step,
             end_time: self.time().t,
-            wall_seconds: wall.elapsed().as_secs_f64(),
+            wall_seconds: book.wall_before + wall.elapsed().as_secs_f64(),
             systems: self.world.resource::<Timings>().systems.clone(),
-            drift: Drift::between(&first, &last, momentum_scale),
+            drift: Drift::between(&book.first, &self.totals(), book.momentum_scale),
             mean_neighbours: self.world.resource::<NeighbourList>().mean_count(),
             verify,
             failure: self.failure(),
-            snapshots,
+            snapshots: book.snapshots.clone(),
             bodies: self.world.query::<&PointMass>().iter(&self.world).count(),
             sinks: self
                 .world
@@ -225,17 +308,77 @@ impl<V: Vector> Simulation<V> {
                 let n = g.particles.max(1) as f64;
                 (g.last.nodes as f64 / n, g.last.pairs as f64 / n)
             }),
-            measurements,
+            measurements: book.measurements.clone(),
             kernel: self.scenario.hydro.kernel.name(),
             plugins: self.plugins.clone(),
             guards: self.world.resource::<GuardLog>().clone(),
         };
         if let Some(dir) = out {
-            self.final_outputs(dir, &log, &report, &rows, check)?;
+            self.final_outputs(dir, &book.log, &report, &rows, check)?;
         }
         if report.failure.as_ref().is_some_and(|f| !f.limit) {
             return Err(RunError::Unphysical(Box::new(report)));
         }
         Ok(report)
+    }
+
+    /// The totals of the current state (after an evaluation).
+    fn totals(&mut self) -> Totals<V> {
+        let time = self.time().clone();
+        Totals::of_world(&mut self.world, time.t, time.dt, time.step)
+    }
+
+    /// What follows a step: the derivatives at the new state, the diagnostics line, and the
+    /// snapshot when the step landed on an output time or the run stopped. Returns the rows
+    /// of the last snapshot taken.
+    fn after_step(
+        &mut self,
+        book: &mut Ledger<V>,
+        stops: &[f64],
+        out: Option<&std::path::Path>,
+        check: Option<Check>,
+        progress: &mut Progress,
+    ) -> Result<Vec<Row<V>>, RunError> {
+        match self.failure() {
+            None => self.evaluate(),
+            // A clean stop keeps a consistent final state: density, pressure and
+            // potential at the final positions, not the midpoint's.
+            Some(stop) if stop.limit => {
+                self.world.resource_mut::<Health>().0 = None;
+                self.evaluate();
+                self.world.resource_mut::<Health>().0 = Some(stop);
+            }
+            Some(_) => {}
+        }
+        let time = self.time().clone();
+        let landed = time.t == stops[book.next];
+        let failed = self.failure().is_some();
+        let last = self.totals();
+        book.momentum_scale = book.momentum_scale.max(last.momentum_scale);
+        book.log.push(last.csv_row());
+        progress.update(time.t, time.step);
+        if !(landed || failed) {
+            return Ok(Vec::new());
+        }
+        let rows = self.rows();
+        let extras = self.extras();
+        self.snapshot(out, &rows, &extras, check, &mut book.snapshots)?;
+        self.measure(&rows, &mut book.measurements);
+        if let Some(dir) = out {
+            write(
+                &dir.join("diagnostics.csv"),
+                (book.log.join("\n") + "\n").as_bytes(),
+            )?;
+        }
+        if landed {
+            book.next += 1;
+        }
+        Ok(rows)
+    }
+
+    /// Write the checkpoint of the state after a step (before its evaluation).
+    fn checkpoint(&mut self, dir: &std::path::Path, book: &Ledger<V>) -> Result<(), RunError> {
+        let c = Checkpoint::of(&mut self.world, self.scenario.to_ron(), book.clone());
+        write(&dir.join(checkpoint::FILE), &c.to_bytes())
     }
 }

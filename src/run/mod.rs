@@ -2,6 +2,7 @@
 //! what it writes ([`outputs`]), the report ([`report`]) and the progress display
 //! ([`progress`]).
 
+pub mod checkpoint;
 pub mod driver;
 pub mod outputs;
 pub mod progress;
@@ -24,6 +25,9 @@ pub struct RunOptions {
     pub progress: ProgressMode,
     /// Stop cleanly (final snapshot, summary) after this many steps.
     pub max_steps: Option<u64>,
+    /// Set to the number of a signal received (SIGINT, SIGTERM): the run finishes its step,
+    /// writes a checkpoint, a snapshot and the summary, and stops.
+    pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
 }
 
 #[derive(Debug)]
@@ -90,7 +94,8 @@ pub fn default_max_particles() -> usize {
 }
 
 /// What a run writes into its output folder: only these are cleared by `--overwrite`.
-pub const OUTPUT_ENTRIES: [&str; 7] = [
+pub const OUTPUT_ENTRIES: [&str; 8] = [
+    "checkpoint",
     "scenario.ron",
     "summary.json",
     "diagnostics.csv",
@@ -159,6 +164,23 @@ pub fn run_scenario(
         1 => go::<DVec1>(scenario, opts),
         2 => go::<DVec2>(scenario, opts),
         _ => go::<DVec3>(scenario, opts),
+    }
+}
+
+/// Go on with the run whose checkpoint is `file` (in its output folder, where the outputs
+/// continue), in the checkpoint's dimension.
+pub fn resume(file: &Path, opts: &RunOptions) -> Result<Report, RunError> {
+    let bytes = std::fs::read(file)
+        .map_err(|e| RunError::Input(format!("cannot read the checkpoint: {e}")))?;
+    fn go<V: Vector>(bytes: &[u8], opts: &RunOptions) -> Result<Report, RunError> {
+        let c = checkpoint::Checkpoint::<V>::from_bytes(bytes).map_err(RunError::Input)?;
+        let (mut sim, ledger) = Simulation::<V>::from_checkpoint(&c)?;
+        sim.resume(opts, ledger)
+    }
+    match checkpoint::dimension(&bytes).map_err(RunError::Input)? {
+        1 => go::<DVec1>(&bytes, opts),
+        2 => go::<DVec2>(&bytes, opts),
+        _ => go::<DVec3>(&bytes, opts),
     }
 }
 

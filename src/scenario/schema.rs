@@ -515,6 +515,20 @@ pub struct Outputs {
     /// 2D maps (with cuts, and the particles if asked) drawn at every snapshot into
     /// `maps/map_NNNN.png` and `maps/particles_NNNN.png`.
     pub maps: Vec<MapSpec>,
+    /// Write `checkpoint` ([`crate::run::checkpoint`]) this often, in simulation time or wall
+    /// minutes; `nebula resume DIR` goes on from it. A run stopped by SIGINT, SIGTERM or
+    /// `--max-steps` writes one whatever this says.
+    pub checkpoint_every: Option<CheckpointEvery>,
+}
+
+/// How often a run writes its checkpoint.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub enum CheckpointEvery {
+    /// Whenever the simulation time passes another multiple of this.
+    Time(f64),
+    /// Whenever this many minutes of wall time have passed since the last.
+    WallMinutes(f64),
 }
 
 impl Default for Outputs {
@@ -526,6 +540,7 @@ impl Default for Outputs {
             format: SnapshotFormat::Both,
             profile_plot: false,
             maps: Vec::new(),
+            checkpoint_every: None,
         }
     }
 }

@@ -442,6 +442,21 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             }
         }
     }
+    match s.outputs.checkpoint_every {
+        Some(CheckpointEvery::Time(dt)) => positive(
+            &mut out,
+            root.field("outputs").field("checkpoint_every"),
+            "checkpoint_every Time",
+            dt,
+        ),
+        Some(CheckpointEvery::WallMinutes(m)) => positive(
+            &mut out,
+            root.field("outputs").field("checkpoint_every"),
+            "checkpoint_every WallMinutes",
+            m,
+        ),
+        None => {}
+    }
     if let Some(u) = &s.units {
         for (field, message) in u.problems() {
             out.push(Problem {

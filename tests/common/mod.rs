@@ -11,6 +11,7 @@ pub fn quiet(out: Option<PathBuf>) -> RunOptions {
         out,
         progress: ProgressMode::Quiet,
         max_steps: None,
+        interrupt: None,
     }
 }
 

@@ -186,6 +186,7 @@ fn finish<V: Vector>(
         out: None,
         progress: ProgressMode::Quiet,
         max_steps: None,
+        interrupt: None,
     };
     let report = match sim.run(&opts) {
         Ok(r) => r,

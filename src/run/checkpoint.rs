@@ -1,0 +1,548 @@
+//! Checkpoints: everything a run needs to go on exactly as if it had not stopped.
+//!
+//! A checkpoint is taken between a step and the evaluation of the derivatives that follows it,
+//! and holds what that evaluation starts from and what the driver has written: the gas in
+//! table order (id, position, velocity, mass, `u`, `h`, `div v` and the gravitational
+//! acceleration, which warm-start the `h` iteration and the relative opening criterion), the
+//! point masses, the clock (`SimTime`, `DensityClock`), the ledgers (`GuardLog`, `SinkLog`,
+//! `EnergyLedger`), and the driver's record of its outputs (the next output time, the
+//! snapshots, the diagnostics lines, the measurements, the first totals). No random numbers
+//! are drawn after set-up, so there is no generator state to keep. The run goes on from it
+//! with the same operations in the same order, so its outputs are those of the run that was
+//! never stopped, to the bit, at any thread count (every parallel loop writes per particle in
+//! table order).
+//!
+//! Format: `NEBULA-CHECKPOINT\n`, the format number, then little-endian fields (numbers as
+//! their IEEE bits, strings and lists with their lengths), the nebula version and the resolved
+//! scenario first, and an FNV-1a checksum of everything before it at the end. A checkpoint of
+//! another version or format, cut short, or changed, is refused with what is wrong.
+
+use crate::components::{
+    GravityAcceleration, InternalEnergy, Mass, ParticleId, PointMass, Position, SmoothingLength,
+    Velocity, VelocityDivergence,
+};
+use crate::dim::Vector;
+use crate::io::diagnostics::Totals;
+use crate::measure::{Record, Ring};
+use crate::resources::{EnergyLedger, GuardEvent, GuardLog, SimTime};
+use crate::systems::density::DensityClock;
+use crate::systems::sinks::SinkLog;
+use bevy_ecs::prelude::World;
+use std::path::PathBuf;
+
+const MAGIC: &[u8] = b"NEBULA-CHECKPOINT\n";
+const FORMAT: u32 = 1;
+/// The checkpoint's name in a run's output folder.
+pub const FILE: &str = "checkpoint";
+
+/// One gas particle as the next evaluation needs it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GasState<V: Vector> {
+    pub id: u64,
+    pub x: V,
+    pub v: V,
+    pub m: f64,
+    pub u: f64,
+    pub h: f64,
+    pub div_v: f64,
+    pub gravity: V,
+}
+
+/// One point mass.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyState<V: Vector> {
+    pub body: PointMass,
+    pub x: V,
+    pub v: V,
+    pub m: f64,
+}
+
+/// What the driver has written so far.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ledger<V: Vector> {
+    /// Index of the next output time.
+    pub next: usize,
+    pub snapshots: Vec<PathBuf>,
+    /// `diagnostics.csv`, line by line.
+    pub log: Vec<String>,
+    pub measurements: Vec<Record>,
+    pub first: Totals<V>,
+    pub momentum_scale: f64,
+    /// Wall time of the run's earlier parts.
+    pub wall_before: f64,
+}
+
+/// A checkpoint, read or to be written.
+#[derive(Clone, Debug)]
+pub struct Checkpoint<V: Vector> {
+    /// The resolved scenario, as RON.
+    pub scenario: String,
+    pub gas: Vec<GasState<V>>,
+    pub bodies: Vec<BodyState<V>>,
+    pub time: SimTime,
+    pub density_clock: f64,
+    pub guards: GuardLog,
+    pub sinks: Option<SinkLog>,
+    pub radiated: Option<f64>,
+    pub ledger: Ledger<V>,
+}
+
+impl<V: Vector> Checkpoint<V> {
+    /// The state of `world` and the driver's `ledger`.
+    pub fn of(world: &mut World, scenario: String, ledger: Ledger<V>) -> Self {
+        let mut q = world.query::<(
+            &ParticleId,
+            &Position<V>,
+            &Velocity<V>,
+            &Mass,
+            &InternalEnergy,
+            &SmoothingLength,
+            &VelocityDivergence,
+            &GravityAcceleration<V>,
+        )>();
+        let gas = q
+            .iter(world)
+            .map(|(id, x, v, m, u, h, d, g)| GasState {
+                id: id.0,
+                x: x.0,
+                v: v.0,
+                m: m.0,
+                u: u.0,
+                h: h.0,
+                div_v: d.0,
+                gravity: g.0,
+            })
+            .collect();
+        let mut b = world.query::<(&PointMass, &Position<V>, &Velocity<V>, &Mass)>();
+        let bodies = b
+            .iter(world)
+            .map(|(body, x, v, m)| BodyState {
+                body: *body,
+                x: x.0,
+                v: v.0,
+                m: m.0,
+            })
+            .collect();
+        Checkpoint {
+            scenario,
+            gas,
+            bodies,
+            time: world.resource::<SimTime>().clone(),
+            density_clock: world.resource::<DensityClock>().evaluated_at,
+            guards: world.resource::<GuardLog>().clone(),
+            sinks: world.get_resource::<SinkLog>().cloned(),
+            radiated: world.get_resource::<EnergyLedger>().map(|e| e.radiated),
+            ledger,
+        }
+    }
+
+    /// Put the clock and the ledgers back into `world` (whose particles came from `gas`).
+    pub fn restore_resources(&self, world: &mut World) {
+        *world.resource_mut::<SimTime>() = self.time.clone();
+        world.resource_mut::<DensityClock>().evaluated_at = self.density_clock;
+        *world.resource_mut::<GuardLog>() = self.guards.clone();
+        if let (Some(s), Some(mut log)) = (&self.sinks, world.get_resource_mut::<SinkLog>()) {
+            *log = s.clone();
+        }
+        if let (Some(r), Some(mut e)) = (self.radiated, world.get_resource_mut::<EnergyLedger>()) {
+            e.radiated = r;
+        }
+    }
+
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut w = Writer(MAGIC.to_vec());
+        w.u32(FORMAT);
+        w.str(env!("CARGO_PKG_VERSION"));
+        w.u64(V::D as u64);
+        w.str(&self.scenario);
+        let t = &self.time;
+        for x in [t.t, t.dt, t.next_stop, t.step_start, t.stable_dt] {
+            w.f64(x);
+        }
+        w.u64(t.step);
+        w.u64(t.limiting);
+        w.u64(u64::from(t.lands));
+        w.f64(self.density_clock);
+        let g = &self.guards;
+        for n in [g.h_unconverged, g.h_limited, g.u_floored, g.rho_floored] {
+            w.u64(n);
+        }
+        w.f64(g.u_floor_energy);
+        w.opt(&g.worst_h, |w, e| {
+            w.u64(e.particle);
+            w.f64(e.time);
+            w.str(&e.what);
+            w.f64(e.miss);
+        });
+        w.opt(&self.sinks, |w, s| {
+            w.list(&s.formed, |w, (t, id)| {
+                w.f64(*t);
+                w.u64(*id);
+            });
+            w.u64(s.accreted_particles);
+            w.f64(s.accreted_mass);
+            w.f64(s.accreted_energy);
+        });
+        w.opt(&self.radiated, |w, r| w.f64(*r));
+        let l = &self.ledger;
+        w.u64(l.next as u64);
+        w.list(&l.snapshots, |w, p| w.str(&p.to_string_lossy()));
+        w.list(&l.log, |w, s| w.str(s));
+        w.list(&l.measurements, |w, r| {
+            w.f64(r.t);
+            w.list(&r.values, |w, (k, v)| {
+                w.str(k);
+                w.f64(*v);
+            });
+            w.list(&r.rings, |w, g| {
+                for x in [g.r_in, g.r_out, g.mean, g.spread, g.rms] {
+                    w.f64(x);
+                }
+            });
+        });
+        w.totals(&l.first);
+        w.f64(l.momentum_scale);
+        w.f64(l.wall_before);
+        w.list(&self.bodies, |w, b| {
+            w.u64(b.body.id);
+            w.f64(b.body.softening);
+            w.u64(u64::from(b.body.live));
+            w.opt(&b.body.accretion_radius, |w, r| w.f64(*r));
+            for a in b.body.spin.to_array() {
+                w.f64(a);
+            }
+            w.vector(b.x);
+            w.vector(b.v);
+            w.f64(b.m);
+        });
+        w.list(&self.gas, |w, p| {
+            w.u64(p.id);
+            w.vector(p.x);
+            w.vector(p.v);
+            for x in [p.m, p.u, p.h, p.div_v] {
+                w.f64(x);
+            }
+            w.vector(p.gravity);
+        });
+        let sum = fnv1a(&w.0);
+        w.u64(sum);
+        w.0
+    }
+
+    /// Read a checkpoint, or say why it cannot be used.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
+        let (pos, dim) = open(bytes)?;
+        if dim != V::D {
+            return Err(format!("a {dim}D checkpoint read as {}D", V::D));
+        }
+        let r = &mut Reader {
+            bytes: &bytes[..bytes.len() - 8],
+            pos,
+        };
+        let scenario = r.str()?;
+        let mut time = SimTime {
+            t: r.f64()?,
+            dt: r.f64()?,
+            next_stop: r.f64()?,
+            step_start: r.f64()?,
+            stable_dt: r.f64()?,
+            ..SimTime::default()
+        };
+        time.step = r.u64()?;
+        time.limiting = r.u64()?;
+        time.lands = r.u64()? != 0;
+        let density_clock = r.f64()?;
+        let mut guards = GuardLog {
+            h_unconverged: r.u64()?,
+            h_limited: r.u64()?,
+            u_floored: r.u64()?,
+            rho_floored: r.u64()?,
+            ..GuardLog::default()
+        };
+        guards.u_floor_energy = r.f64()?;
+        guards.worst_h = r.opt(|r| {
+            Ok(GuardEvent {
+                particle: r.u64()?,
+                time: r.f64()?,
+                what: r.str()?,
+                miss: r.f64()?,
+            })
+        })?;
+        let sinks = r.opt(|r| {
+            Ok(SinkLog {
+                formed: r.list(|r| Ok((r.f64()?, r.u64()?)))?,
+                accreted_particles: r.u64()?,
+                accreted_mass: r.f64()?,
+                accreted_energy: r.f64()?,
+            })
+        })?;
+        let radiated = r.opt(|r| r.f64())?;
+        let next = r.u64()? as usize;
+        let snapshots = r.list(|r| r.str().map(PathBuf::from))?;
+        let log = r.list(|r| r.str())?;
+        let measurements = r.list(|r| {
+            Ok(Record {
+                t: r.f64()?,
+                values: r.list(|r| Ok((r.str()?, r.f64()?)))?,
+                rings: r.list(|r| {
+                    Ok(Ring {
+                        r_in: r.f64()?,
+                        r_out: r.f64()?,
+                        mean: r.f64()?,
+                        spread: r.f64()?,
+                        rms: r.f64()?,
+                    })
+                })?,
+            })
+        })?;
+        let first = r.totals()?;
+        let ledger = Ledger {
+            next,
+            snapshots,
+            log,
+            measurements,
+            first,
+            momentum_scale: r.f64()?,
+            wall_before: r.f64()?,
+        };
+        let bodies = r.list(|r| {
+            let body = PointMass {
+                id: r.u64()?,
+                softening: r.f64()?,
+                live: r.u64()? != 0,
+                accretion_radius: r.opt(|r| r.f64())?,
+                spin: glam::DVec3::new(r.f64()?, r.f64()?, r.f64()?),
+            };
+            Ok(BodyState {
+                body,
+                x: r.vector()?,
+                v: r.vector()?,
+                m: r.f64()?,
+            })
+        })?;
+        let gas = r.list(|r| {
+            Ok(GasState {
+                id: r.u64()?,
+                x: r.vector()?,
+                v: r.vector()?,
+                m: r.f64()?,
+                u: r.f64()?,
+                h: r.f64()?,
+                div_v: r.f64()?,
+                gravity: r.vector()?,
+            })
+        })?;
+        if r.pos != r.bytes.len() {
+            return Err("damaged: bytes left after the last particle".into());
+        }
+        Ok(Checkpoint {
+            scenario,
+            gas,
+            bodies,
+            time,
+            density_clock,
+            guards,
+            sinks,
+            radiated,
+            ledger,
+        })
+    }
+}
+
+/// The dimension of a checkpoint (its header checked: format, version, checksum).
+pub fn dimension(bytes: &[u8]) -> Result<usize, String> {
+    open(bytes).map(|(_, d)| d)
+}
+
+/// Check the header and the checksum; the position after the dimension, and the dimension.
+fn open(bytes: &[u8]) -> Result<(usize, usize), String> {
+    if !bytes.starts_with(MAGIC) {
+        return Err("not a nebula checkpoint (no NEBULA-CHECKPOINT header)".into());
+    }
+    if bytes.len() < MAGIC.len() + 12 {
+        return Err("damaged: cut short".into());
+    }
+    let mut r = Reader {
+        bytes,
+        pos: MAGIC.len(),
+    };
+    let format = r.u32()?;
+    if format != FORMAT {
+        return Err(format!(
+            "checkpoint format {format}, this nebula reads format {FORMAT}"
+        ));
+    }
+    let version = r.str()?;
+    if version != env!("CARGO_PKG_VERSION") {
+        return Err(format!(
+            "written by nebula {version}, this is nebula {}: a checkpoint resumes only with \
+             the version that wrote it",
+            env!("CARGO_PKG_VERSION")
+        ));
+    }
+    let body = bytes.len() - 8;
+    let stored = u64::from_le_bytes(bytes[body..].try_into().expect("8 bytes"));
+    if fnv1a(&bytes[..body]) != stored {
+        return Err("damaged: the checksum does not match (changed or cut short)".into());
+    }
+    let mut r = Reader {
+        bytes: &bytes[..body],
+        pos: r.pos,
+    };
+    let dim = r.u64()?;
+    if !(1..=3).contains(&dim) {
+        return Err(format!("damaged: dimension {dim}"));
+    }
+    Ok((r.pos, dim as usize))
+}
+
+/// FNV-1a, 64 bits: detects a changed or truncated file (not a security check).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+struct Writer(Vec<u8>);
+
+impl Writer {
+    fn u32(&mut self, v: u32) {
+        self.0.extend(v.to_le_bytes());
+    }
+    fn u64(&mut self, v: u64) {
+        self.0.extend(v.to_le_bytes());
+    }
+    fn f64(&mut self, v: f64) {
+        self.u64(v.to_bits());
+    }
+    fn str(&mut self, s: &str) {
+        self.u64(s.len() as u64);
+        self.0.extend(s.as_bytes());
+    }
+    fn vector<V: Vector>(&mut self, v: V) {
+        for a in 0..V::D {
+            self.f64(v.get(a));
+        }
+    }
+    fn list<T>(&mut self, items: &[T], mut each: impl FnMut(&mut Self, &T)) {
+        self.u64(items.len() as u64);
+        for x in items {
+            each(self, x);
+        }
+    }
+    fn opt<T>(&mut self, v: &Option<T>, each: impl FnOnce(&mut Self, &T)) {
+        match v {
+            None => self.u64(0),
+            Some(x) => {
+                self.u64(1);
+                each(self, x);
+            }
+        }
+    }
+    fn totals<V: Vector>(&mut self, t: &Totals<V>) {
+        for x in [
+            t.t,
+            t.dt,
+            t.mass,
+            t.e_kin,
+            t.e_int,
+            t.e_pot,
+            t.e_acc,
+            t.e_rad,
+            t.momentum_scale,
+            t.lz,
+            t.lz_scale,
+            t.rho_min,
+            t.rho_max,
+        ] {
+            self.f64(x);
+        }
+        self.u64(t.step);
+        self.vector(t.momentum);
+    }
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl Reader<'_> {
+    fn take(&mut self, n: usize) -> Result<&[u8], String> {
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|&e| e <= self.bytes.len())
+            .ok_or("damaged: cut short")?;
+        let out = &self.bytes[self.pos..end];
+        self.pos = end;
+        Ok(out)
+    }
+    fn u32(&mut self) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4")))
+    }
+    fn u64(&mut self) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8")))
+    }
+    fn f64(&mut self) -> Result<f64, String> {
+        self.u64().map(f64::from_bits)
+    }
+    fn len(&mut self) -> Result<usize, String> {
+        let n = self.u64()?;
+        // Every item takes at least one byte: a longer list is damage, not a huge allocation.
+        usize::try_from(n)
+            .ok()
+            .filter(|&n| n <= self.bytes.len() - self.pos)
+            .ok_or_else(|| "damaged: a length runs past the end".to_string())
+    }
+    fn str(&mut self) -> Result<String, String> {
+        let n = self.len()?;
+        String::from_utf8(self.take(n)?.to_vec()).map_err(|_| "damaged: text is not UTF-8".into())
+    }
+    fn vector<V: Vector>(&mut self) -> Result<V, String> {
+        let mut v = V::ZERO;
+        for a in 0..V::D {
+            v.set(a, self.f64()?);
+        }
+        Ok(v)
+    }
+    fn list<T>(
+        &mut self,
+        mut each: impl FnMut(&mut Self) -> Result<T, String>,
+    ) -> Result<Vec<T>, String> {
+        let n = self.len()?;
+        (0..n).map(|_| each(self)).collect()
+    }
+    fn opt<T>(
+        &mut self,
+        each: impl FnOnce(&mut Self) -> Result<T, String>,
+    ) -> Result<Option<T>, String> {
+        match self.u64()? {
+            0 => Ok(None),
+            1 => each(self).map(Some),
+            _ => Err("damaged: a flag is neither 0 nor 1".into()),
+        }
+    }
+    fn totals<V: Vector>(&mut self) -> Result<Totals<V>, String> {
+        let mut t = Totals {
+            t: self.f64()?,
+            dt: self.f64()?,
+            step: 0,
+            mass: self.f64()?,
+            e_kin: self.f64()?,
+            e_int: self.f64()?,
+            e_pot: self.f64()?,
+            e_acc: self.f64()?,
+            e_rad: self.f64()?,
+            momentum: V::ZERO,
+            momentum_scale: self.f64()?,
+            lz: self.f64()?,
+            lz_scale: self.f64()?,
+            rho_min: self.f64()?,
+            rho_max: self.f64()?,
+        };
+        t.step = self.u64()?;
+        t.momentum = self.vector()?;
+        Ok(t)
+    }
+}

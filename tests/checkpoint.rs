@@ -1,0 +1,261 @@
+//! Checkpoints: a run stopped (by SIGINT, SIGTERM or --max-steps) and resumed, at another
+//! thread count, ends with the same bytes as a run never stopped; a damaged or foreign
+//! checkpoint is refused.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn nebula(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nebula"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn scenario() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios/noh.ron")
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// Noh's implosion at `spacing`, to t = 0.3 with snapshots every 0.1.
+fn run_args(spacing: f64, out: &Path) -> Vec<String> {
+    [
+        "run",
+        &scenario(),
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        &format!("regions.0.spacing={spacing}"),
+        "--set",
+        "end_time=0.3",
+        "--set",
+        "outputs.every=Some(0.1)",
+        "--set",
+        "outputs.maps=[]",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+/// The files every run writes whose bytes must agree (summary.json holds wall times).
+fn same_outputs(a: &Path, b: &Path) {
+    for f in [
+        "snapshots/snap_0003.csv",
+        "snapshots/snap_0003.hdf5",
+        "snapshots/snap_0002.csv",
+        "diagnostics.csv",
+        "measurements.csv",
+    ] {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(x == y, "{f} differs between {a:?} and {b:?}");
+    }
+}
+
+fn resume(dir: &Path, threads: &str) -> Output {
+    nebula(&[
+        "resume",
+        dir.to_str().unwrap(),
+        "--quiet",
+        "--threads",
+        threads,
+    ])
+}
+
+#[test]
+fn a_run_stopped_at_any_step_and_resumed_ends_with_the_same_bytes() {
+    let dir = common::scratch("checkpoint_steps");
+    let full = dir.join("full");
+    let out = nebula(&strs(&run_args(0.04, &full)));
+    assert_eq!(out.status.code(), Some(0));
+    for (steps, threads) in [(1, "1"), (37, "2"), (140, "1")] {
+        let part = dir.join(format!("stopped_{steps}"));
+        let mut args = run_args(0.04, &part);
+        args.extend([
+            "--threads".into(),
+            "2".into(),
+            "--max-steps".into(),
+            steps.to_string(),
+        ]);
+        let first = nebula(&strs(&args));
+        assert_eq!(
+            first.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&first.stderr)
+        );
+        assert!(part.join("checkpoint").exists());
+        let text = std::fs::read_to_string(part.join("summary.json")).unwrap();
+        assert!(text.contains("step limit reached"), "{text}");
+        let second = resume(&part, threads);
+        assert_eq!(
+            second.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&second.stderr)
+        );
+        assert!(String::from_utf8_lossy(&second.stdout).contains("noh: completed"));
+        same_outputs(&full, &part);
+    }
+}
+
+/// Start a run, send `signal` once `delay` has passed, and wait for it.
+fn interrupted(args: &[String], signal: &str, delay: Duration) -> Output {
+    let child = Command::new(env!("CARGO_BIN_EXE_nebula"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while start.elapsed() < delay {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let pid = child.id().to_string();
+    Command::new("kill").args([signal, &pid]).status().unwrap();
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn sigint_and_sigterm_stop_with_a_checkpoint_that_resumes_to_the_same_bytes() {
+    let dir = common::scratch("checkpoint_signals");
+    let full = dir.join("full");
+    assert_eq!(nebula(&strs(&run_args(0.02, &full))).status.code(), Some(0));
+    let mut stopped = 0;
+    for (k, (signal, code, ms)) in [
+        ("-INT", 130, 400),
+        ("-TERM", 143, 1200),
+        ("-INT", 130, 2500),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let part: PathBuf = dir.join(format!("signal_{k}"));
+        let out = interrupted(&run_args(0.02, &part), signal, Duration::from_millis(ms));
+        if out.status.code() == Some(0) {
+            // The run finished before the signal came: nothing to resume.
+            continue;
+        }
+        stopped += 1;
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(out.status.code(), Some(code), "{text}");
+        assert!(
+            text.contains("interrupted by SIG") && text.contains("nebula resume"),
+            "{text}"
+        );
+        let summary = std::fs::read_to_string(part.join("summary.json")).unwrap();
+        assert!(summary.contains("interrupted by SIG"), "{summary}");
+        let again = resume(&part, if k % 2 == 0 { "1" } else { "2" });
+        assert_eq!(
+            again.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&again.stderr)
+        );
+        same_outputs(&full, &part);
+    }
+    assert!(
+        stopped >= 2,
+        "only {stopped} runs were still going when signalled"
+    );
+}
+
+#[test]
+fn a_damaged_or_foreign_checkpoint_is_refused() {
+    let dir = common::scratch("checkpoint_damaged");
+    let part = dir.join("part");
+    let mut args = run_args(0.04, &part);
+    args.extend(["--max-steps".into(), "5".into()]);
+    assert_eq!(nebula(&strs(&args)).status.code(), Some(0));
+    let file = part.join("checkpoint");
+    let good = std::fs::read(&file).unwrap();
+    let refused = |bytes: &[u8], expect: &str| {
+        std::fs::write(&file, bytes).unwrap();
+        let out = resume(&part, "1");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("checkpoint: ") && err.contains(expect),
+            "`{expect}` not in {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    };
+    let mut flipped = good.clone();
+    let middle = flipped.len() / 2;
+    flipped[middle] ^= 1;
+    refused(&flipped, "damaged: the checksum does not match");
+    refused(&good[..good.len() - 100], "damaged");
+    refused(&good[..10], "not a nebula checkpoint");
+    refused(b"a text file\n", "not a nebula checkpoint");
+    let version = env!("CARGO_PKG_VERSION").as_bytes();
+    let at = good
+        .windows(version.len())
+        .position(|w| w == version)
+        .unwrap();
+    let mut other = good.clone();
+    other[at] = b'9';
+    refused(&other, "written by nebula 9");
+    std::fs::remove_file(&file).unwrap();
+    let out = resume(&part, "1");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read the checkpoint"));
+    // The good one still resumes.
+    std::fs::write(&file, &good).unwrap();
+    assert_eq!(resume(&part, "2").status.code(), Some(0));
+}
+
+#[test]
+fn a_gravitating_disk_with_a_point_mass_resumes_to_the_same_bytes() {
+    let dir = common::scratch("checkpoint_gravity");
+    let spirals = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/spirals.ron");
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "run",
+            spirals.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "regions.0.spacing=0.08",
+            "--set",
+            "end_time=0.1",
+            "--set",
+            "outputs.every=Some(0.05)",
+            "--set",
+            "outputs.maps=[]",
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let (full, part) = (dir.join("full"), dir.join("part"));
+    assert_eq!(nebula(&strs(&args(&full))).status.code(), Some(0));
+    let mut stop = args(&part);
+    stop.extend(["--max-steps".into(), "23".into()]);
+    assert_eq!(nebula(&strs(&stop)).status.code(), Some(0));
+    assert_eq!(resume(&part, "1").status.code(), Some(0));
+    for f in [
+        "snapshots/snap_0002.csv",
+        "snapshots/snap_0002_bodies.csv",
+        "snapshots/snap_0002.hdf5",
+        "diagnostics.csv",
+        "measurements.csv",
+    ] {
+        let (x, y) = (
+            std::fs::read(full.join(f)).unwrap(),
+            std::fs::read(part.join(f)).unwrap(),
+        );
+        assert!(x == y, "{f} differs");
+    }
+}
