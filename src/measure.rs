@@ -93,7 +93,10 @@ pub fn radial_exact(text: &str) -> Result<Expression, String> {
         "t" => Some(1),
         _ => None,
     })
-    .map_err(|e| format!("cannot read the expression \"{text}\" (of r and t): {e}"))
+    .map_err(|e| {
+        let shown = crate::scenario::profile::clipped(text);
+        format!("cannot read the expression \"{shown}\" (of r and t): {e}")
+    })
 }
 
 /// The L1 error of a radial profile and, with `front`, the outer edge where it reaches it.

@@ -156,11 +156,19 @@ pub struct Expression {
 impl Expression {
     /// Parse `text`; `slot` gives the slot of a variable name, `None` for an unknown one.
     pub fn parse(text: &str, slot: &dyn Fn(&str) -> Option<usize>) -> Result<Self, ParseError> {
+        // A bound on the tree's size and depth (a chain of 2000 sums is 2000 levels deep).
+        if text.len() > MAX_LENGTH {
+            return Err(ParseError {
+                at: 0,
+                message: format!("longer than {MAX_LENGTH} characters"),
+            });
+        }
         let mut p = Parser {
             text,
             pos: 0,
             slot,
             uses: Vec::new(),
+            depth: 0,
         };
         let root = p.or()?;
         p.skip_space();
@@ -183,7 +191,14 @@ struct Parser<'a> {
     pos: usize,
     slot: &'a dyn Fn(&str) -> Option<usize>,
     uses: Vec<usize>,
+    /// Open brackets, calls and unary operators: bounded, so that no input overflows the stack.
+    depth: usize,
 }
+
+/// Deepest nesting an expression may have.
+const MAX_DEPTH: usize = 200;
+/// Longest expression.
+const MAX_LENGTH: usize = 4000;
 
 impl Parser<'_> {
     fn error(&self, message: String) -> ParseError {
@@ -227,7 +242,23 @@ impl Parser<'_> {
         }
     }
 
+    /// Go one level deeper, or refuse.
+    fn deeper(&mut self) -> Result<(), ParseError> {
+        self.depth += 1;
+        if self.depth > MAX_DEPTH {
+            return Err(self.error(format!("nested more than {MAX_DEPTH} levels deep")));
+        }
+        Ok(())
+    }
+
     fn or(&mut self) -> Result<Node, ParseError> {
+        self.deeper()?;
+        let node = self.or_inner();
+        self.depth -= 1;
+        node
+    }
+
+    fn or_inner(&mut self) -> Result<Node, ParseError> {
         let mut a = self.and()?;
         while self.eat("||") {
             a = Node::Binary(Binary::Or, Box::new(a), Box::new(self.and()?));
@@ -289,6 +320,13 @@ impl Parser<'_> {
     }
 
     fn unary(&mut self) -> Result<Node, ParseError> {
+        self.deeper()?;
+        let node = self.unary_inner();
+        self.depth -= 1;
+        node
+    }
+
+    fn unary_inner(&mut self) -> Result<Node, ParseError> {
         if self.eat("-") {
             return Ok(Node::Negate(Box::new(self.unary()?)));
         }
@@ -505,6 +543,16 @@ mod tests {
             "at character 1: atan2 takes 2 arguments, got 1"
         );
         assert_eq!(error("r # 2"), "at character 3: unexpected `# 2`");
+        assert!(error(&"r+".repeat(3000)).contains("longer than 4000 characters"));
+        let chain = format!("{}r", "r+".repeat(1999));
+        assert_eq!(eval(&chain, 1.0), 2000.0);
+        let deep = format!("{}r{}", "(".repeat(1000), ")".repeat(1000));
+        assert!(error(&deep).contains("nested more than 200 levels deep"));
+        assert!(error(&"-".repeat(1000)).contains("nested more than 200 levels deep"));
+        assert_eq!(
+            eval(&format!("{}r{}", "(".repeat(50), ")".repeat(50)), 2.0),
+            2.0
+        );
     }
 
     #[test]

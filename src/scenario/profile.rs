@@ -226,7 +226,16 @@ fn slot(names: &[String], n: &str) -> Option<usize> {
 }
 
 fn describe(text: &str, e: &ParseError) -> String {
-    format!("cannot read the expression \"{text}\": {e}")
+    format!("cannot read the expression \"{}\": {e}", clipped(text))
+}
+
+/// An expression as a message quotes it: at most 60 characters.
+pub fn clipped(text: &str) -> String {
+    if text.chars().count() <= 60 {
+        return text.to_string();
+    }
+    let head: String = text.chars().take(57).collect();
+    format!("{head}...")
 }
 
 /// What a lattice site receives: density, specific internal energy, velocity (three axes).
