@@ -84,13 +84,23 @@ const BAD_INPUT: u8 = 2;
 /// Most worker threads a run may ask for.
 const MAX_THREADS: usize = 1024;
 
+/// Where `path` is in the scenario file, as `:line:col` (empty when it cannot be found).
+fn place(file: &std::path::Path, path: &scenario::locate::Path) -> String {
+    std::fs::read_to_string(file)
+        .ok()
+        .and_then(|src| scenario::locate::locate(&src, path))
+        .map_or(String::new(), |(line, col)| format!(":{line}:{col}"))
+}
+
 /// Load a scenario and refuse it, before any particle is made, when its regions would make
-/// more than `max_particles`.
+/// more than `max_particles`; then make its particles (reading its files, evaluating its
+/// profiles), refusing it with the place of a region that cannot. Returns the scenario, its
+/// particle count and its plug-ins.
 fn load(
     file: &std::path::Path,
     sets: &[String],
     max_particles: Option<usize>,
-) -> Result<scenario::Scenario, String> {
+) -> Result<(scenario::Scenario, usize, Vec<&'static str>), String> {
     let s = scenario::load(file, sets).map_err(|e| e.to_string())?;
     let (limit, why) = match max_particles {
         Some(n) => (n, "--max-particles"),
@@ -101,24 +111,26 @@ fn load(
     };
     let estimate = scenario::validate::estimated_total(&s);
     if estimate > limit as f64 {
-        let place = std::fs::read_to_string(file)
-            .ok()
-            .and_then(|src| {
-                scenario::locate::locate(&src, &scenario::locate::Path::default().field("regions"))
-            })
-            .map_or(String::new(), |(line, col)| format!(":{line}:{col}"));
+        let at = place(file, &scenario::locate::Path::default().field("regions"));
         return Err(format!(
-            "{}{place}: regions: the regions would make about {estimate:.3e} particles, above {limit} ({why})",
+            "{}{at}: regions: the regions would make about {estimate:.3e} particles, above {limit} ({why})",
             file.display()
         ));
     }
-    Ok(s)
+    let made = match s.dimension {
+        1 => described::<nebula::dim::DVec1>(&s),
+        2 => described::<glam::DVec2>(&s),
+        _ => described::<glam::DVec3>(&s),
+    };
+    let (n, plugins) =
+        made.map_err(|e| format!("{}{}: {e}", file.display(), place(file, &e.path)))?;
+    Ok((s, n, plugins))
 }
 
 /// The particle count and the plug-ins of a scenario, without running it.
 fn described<V: nebula::dim::Vector>(
     s: &scenario::Scenario,
-) -> Result<(usize, Vec<&'static str>), String> {
+) -> Result<(usize, Vec<&'static str>), init::InitError> {
     let plugins = nebula::run::registry::plugins::<V>(s);
     Ok((
         init::particles::<V>(s)?.len(),
@@ -229,19 +241,7 @@ fn main() -> ExitCode {
             sets,
             max_particles,
         } => match load(&scenario, &sets, max_particles) {
-            Ok(s) => {
-                let made = match s.dimension {
-                    1 => described::<nebula::dim::DVec1>(&s),
-                    2 => described::<glam::DVec2>(&s),
-                    _ => described::<glam::DVec3>(&s),
-                };
-                let (n, plugins) = match made {
-                    Ok(m) => m,
-                    Err(e) => {
-                        eprintln!("error: {}: {e}", scenario.display());
-                        return ExitCode::from(BAD_INPUT);
-                    }
-                };
+            Ok((s, n, plugins)) => {
                 println!(
                     "{}: ok: {} particles in {}D, t = 0 to {}, {} output times, kernel {}, plug-ins: {}",
                     scenario.display(),
@@ -274,7 +274,7 @@ fn main() -> ExitCode {
             overwrite,
         } => {
             let s = match load(&scenario, &sets, max_particles) {
-                Ok(s) => s,
+                Ok((s, _, _)) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
                     return ExitCode::from(BAD_INPUT);

@@ -727,7 +727,7 @@ fn file_regions_are_refused_with_the_file_and_the_problem() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2));
     assert!(
-        err.contains("regions[0].shape: ")
+        err.contains("regions[0].shape.path: ")
             && err.contains(
                 "text.csv: particle 0 (row 0 of the file): internal energy must be >= 0, got -2"
             ),

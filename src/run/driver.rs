@@ -48,7 +48,8 @@ pub struct Simulation<V: Vector> {
 impl<V: Vector> Simulation<V> {
     /// The world of `scenario` with the plug-ins it asks for, and `extra` plug-ins after them.
     pub fn new(scenario: Scenario, extra: Vec<Box<dyn Plugin<V>>>) -> Result<Self, RunError> {
-        let particles = init::particles::<V>(&scenario).map_err(RunError::Input)?;
+        let particles =
+            init::particles::<V>(&scenario).map_err(|e| RunError::Input(e.to_string()))?;
         Self::with_particles(scenario, &particles, extra)
     }
 

@@ -1,7 +1,9 @@
 //! Initial conditions: particles from a scenario's regions.
 
+use super::locate::Path;
 use super::profile::{Definitions, Profile, ProfileError};
 use super::schema::{Boundary, Lattice, Region, Scenario, Shape};
+use super::validate::state_field;
 use crate::components::ParticleInit;
 use crate::dim::Vector;
 use rand::{RngExt, SeedableRng};
@@ -200,19 +202,43 @@ pub fn file_particles<V: Vector>(
         .collect())
 }
 
+/// Why a region cannot make its particles: where in the scenario, and what.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InitError {
+    pub path: Path,
+    pub message: String,
+}
+
+impl std::fmt::Display for InitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.path, self.message)
+    }
+}
+
 /// Every particle of a (validated) scenario, or the region and the problem that stops one
 /// being made.
-pub fn particles<V: Vector>(s: &Scenario) -> Result<Vec<ParticleInit<V>>, String> {
-    let defs =
-        Definitions::new(&s.definitions).map_err(|e| format!("{}: {}", e.field, e.message))?;
+pub fn particles<V: Vector>(s: &Scenario) -> Result<Vec<ParticleInit<V>>, InitError> {
+    let root = Path::default();
+    let defs = Definitions::new(&s.definitions).map_err(|e| InitError {
+        path: root.field("definitions"),
+        message: e.message,
+    })?;
     let mut out = Vec::new();
     for (k, r) in s.regions.iter().enumerate() {
         let next = out.len() as u64;
+        let at = root.field("regions").index(k);
         let made = match &r.shape {
             Shape::FromFile { path } => file_particles::<V>(std::path::Path::new(path), s, next)
-                .map_err(|e| format!("regions[{k}].shape: {path}: {e}"))?,
-            _ => region_particles::<V>(r, &defs, s.gamma, s.hydro.kernel_eta(), next)
-                .map_err(|e| format!("regions[{k}].state.{}: {}", e.field, e.message))?,
+                .map_err(|e| InitError {
+                    path: at.field("shape").field("path"),
+                    message: format!("{path}: {e}"),
+                })?,
+            _ => region_particles::<V>(r, &defs, s.gamma, s.hydro.kernel_eta(), next).map_err(
+                |e| InitError {
+                    path: state_field(&at.field("state"), &e.field),
+                    message: e.message,
+                },
+            )?,
         };
         out.extend(made);
     }

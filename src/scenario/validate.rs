@@ -499,7 +499,7 @@ fn ordered(out: &mut Vec<Problem>, path: Path, what: &str, (lo, hi): (f64, f64))
 }
 
 /// A path to a profile's field (`density`, `velocity[1]`) under `state`.
-fn state_field(st: &Path, field: &str) -> Path {
+pub(crate) fn state_field(st: &Path, field: &str) -> Path {
     match field.strip_suffix(']').and_then(|f| f.split_once('[')) {
         Some((_, k)) => st.field("velocity").index(k.parse().unwrap_or(0)),
         None => match field {
