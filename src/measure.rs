@@ -94,7 +94,7 @@ pub fn radial_exact(text: &str) -> Result<Expression, String> {
         _ => None,
     })
     .map_err(|e| {
-        let shown = crate::scenario::profile::clipped(text);
+        let shown = crate::scenario::expression::clipped(text);
         format!("cannot read the expression \"{shown}\" (of r and t): {e}")
     })
 }

@@ -15,6 +15,15 @@
 
 use std::fmt;
 
+/// An expression as a message quotes it: at most 60 characters.
+pub fn clipped(text: &str) -> String {
+    if text.chars().count() <= 60 {
+        return text.to_string();
+    }
+    let head: String = text.chars().take(57).collect();
+    format!("{head}...")
+}
+
 /// A parse error: what was expected, and where (a character offset into the text).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParseError {

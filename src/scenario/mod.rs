@@ -5,6 +5,7 @@ pub mod init;
 pub mod locate;
 pub mod overrides;
 pub mod profile;
+pub mod quantity;
 pub mod ron_value;
 pub mod schema;
 pub mod units;

@@ -6,7 +6,7 @@ use bevy_ecs::prelude::Resource;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-pub use super::profile::Quantity;
+pub use super::quantity::Quantity;
 pub use crate::gravity::settings::{Collapse, Gravity, PointMassSpec, Sinks};
 pub use crate::kernel::KernelKind;
 pub use crate::plugins::physics::Physics;
