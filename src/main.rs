@@ -93,14 +93,12 @@ fn place(file: &std::path::Path, path: &scenario::locate::Path) -> String {
 }
 
 /// Load a scenario and refuse it, before any particle is made, when its regions would make
-/// more than `max_particles`; then make its particles (reading its files, evaluating its
-/// profiles), refusing it with the place of a region that cannot. Returns the scenario, its
-/// particle count and its plug-ins.
+/// more than `max_particles`.
 fn load(
     file: &std::path::Path,
     sets: &[String],
     max_particles: Option<usize>,
-) -> Result<(scenario::Scenario, usize, Vec<&'static str>), String> {
+) -> Result<scenario::Scenario, String> {
     let s = scenario::load(file, sets).map_err(|e| e.to_string())?;
     let (limit, why) = match max_particles {
         Some(n) => (n, "--max-particles"),
@@ -117,14 +115,12 @@ fn load(
             file.display()
         ));
     }
-    let made = match s.dimension {
-        1 => described::<nebula::dim::DVec1>(&s),
-        2 => described::<glam::DVec2>(&s),
-        _ => described::<glam::DVec3>(&s),
-    };
-    let (n, plugins) =
-        made.map_err(|e| format!("{}{}: {e}", file.display(), place(file, &e.path)))?;
-    Ok((s, n, plugins))
+    Ok(s)
+}
+
+/// A region that cannot make its particles, with its place in the scenario file.
+fn region_error(file: &std::path::Path, e: &init::InitError) -> String {
+    format!("{}{}: {e}", file.display(), place(file, &e.path))
 }
 
 /// The particle count and the plug-ins of a scenario, without running it.
@@ -212,6 +208,10 @@ fn finish(
             eprintln!("error: {}", RunError::Unphysical(report));
             ExitCode::FAILURE
         }
+        Err(RunError::Region(e)) => {
+            eprintln!("error: {}", region_error(input, &e));
+            ExitCode::from(BAD_INPUT)
+        }
         Err(RunError::Input(e)) => {
             eprintln!("error: {}: {e}", input.display());
             ExitCode::from(BAD_INPUT)
@@ -241,7 +241,20 @@ fn main() -> ExitCode {
             sets,
             max_particles,
         } => match load(&scenario, &sets, max_particles) {
-            Ok((s, n, plugins)) => {
+            Ok(s) => {
+                // Making the particles reads the files and evaluates the profiles.
+                let made = match s.dimension {
+                    1 => described::<nebula::dim::DVec1>(&s),
+                    2 => described::<glam::DVec2>(&s),
+                    _ => described::<glam::DVec3>(&s),
+                };
+                let (n, plugins) = match made {
+                    Ok(m) => m,
+                    Err(e) => {
+                        eprintln!("error: {}", region_error(&scenario, &e));
+                        return ExitCode::from(BAD_INPUT);
+                    }
+                };
                 println!(
                     "{}: ok: {} particles in {}D, t = 0 to {}, {} output times, kernel {}, plug-ins: {}",
                     scenario.display(),
@@ -274,7 +287,7 @@ fn main() -> ExitCode {
             overwrite,
         } => {
             let s = match load(&scenario, &sets, max_particles) {
-                Ok((s, _, _)) => s,
+                Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
                     return ExitCode::from(BAD_INPUT);

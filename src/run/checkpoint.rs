@@ -18,8 +18,8 @@
 //! another version or format, cut short, or changed, is refused with what is wrong.
 
 use crate::components::{
-    GravityAcceleration, InternalEnergy, Mass, ParticleId, PointMass, Position, SmoothingLength,
-    Velocity, VelocityDivergence,
+    GravityAcceleration, InternalEnergy, Mass, ParticleId, ParticleInit, PointMass, Position,
+    SmoothingLength, Velocity, VelocityDivergence,
 };
 use crate::dim::Vector;
 use crate::io::diagnostics::Totals;
@@ -35,15 +35,11 @@ const FORMAT: u32 = 1;
 /// The checkpoint's name in a run's output folder.
 pub const FILE: &str = "checkpoint";
 
-/// One gas particle as the next evaluation needs it.
-#[derive(Clone, Debug, PartialEq)]
+/// One gas particle as the next evaluation needs it: its state of record, and what warm-starts
+/// the `h` iteration and the relative opening criterion.
+#[derive(Clone, Debug)]
 pub struct GasState<V: Vector> {
-    pub id: u64,
-    pub x: V,
-    pub v: V,
-    pub m: f64,
-    pub u: f64,
-    pub h: f64,
+    pub init: ParticleInit<V>,
     pub div_v: f64,
     pub gravity: V,
 }
@@ -103,12 +99,14 @@ impl<V: Vector> Checkpoint<V> {
         let gas = q
             .iter(world)
             .map(|(id, x, v, m, u, h, d, g)| GasState {
-                id: id.0,
-                x: x.0,
-                v: v.0,
-                m: m.0,
-                u: u.0,
-                h: h.0,
+                init: ParticleInit {
+                    id: id.0,
+                    x: x.0,
+                    v: v.0,
+                    m: m.0,
+                    u: u.0,
+                    h: h.0,
+                },
                 div_v: d.0,
                 gravity: g.0,
             })
@@ -215,14 +213,15 @@ impl<V: Vector> Checkpoint<V> {
             w.vector(b.v);
             w.f64(b.m);
         });
-        w.list(&self.gas, |w, p| {
+        w.list(&self.gas, |w, g| {
+            let p = &g.init;
             w.u64(p.id);
             w.vector(p.x);
             w.vector(p.v);
-            for x in [p.m, p.u, p.h, p.div_v] {
+            for x in [p.m, p.u, p.h, g.div_v] {
                 w.f64(x);
             }
-            w.vector(p.gravity);
+            w.vector(g.gravity);
         });
         let sum = fnv1a(&w.0);
         w.u64(sum);
@@ -322,12 +321,14 @@ impl<V: Vector> Checkpoint<V> {
         })?;
         let gas = r.list(|r| {
             Ok(GasState {
-                id: r.u64()?,
-                x: r.vector()?,
-                v: r.vector()?,
-                m: r.f64()?,
-                u: r.f64()?,
-                h: r.f64()?,
+                init: ParticleInit {
+                    id: r.u64()?,
+                    x: r.vector()?,
+                    v: r.vector()?,
+                    m: r.f64()?,
+                    u: r.f64()?,
+                    h: r.f64()?,
+                },
                 div_v: r.f64()?,
                 gravity: r.vector()?,
             })

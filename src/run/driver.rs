@@ -48,8 +48,7 @@ pub struct Simulation<V: Vector> {
 impl<V: Vector> Simulation<V> {
     /// The world of `scenario` with the plug-ins it asks for, and `extra` plug-ins after them.
     pub fn new(scenario: Scenario, extra: Vec<Box<dyn Plugin<V>>>) -> Result<Self, RunError> {
-        let particles =
-            init::particles::<V>(&scenario).map_err(|e| RunError::Input(e.to_string()))?;
+        let particles = init::particles::<V>(&scenario).map_err(RunError::Region)?;
         Self::with_particles(scenario, &particles, extra)
     }
 
@@ -133,18 +132,7 @@ impl<V: Vector> Simulation<V> {
     pub fn from_checkpoint(c: &Checkpoint<V>) -> Result<(Self, Ledger<V>), RunError> {
         let scenario: Scenario = ron::from_str(&c.scenario)
             .map_err(|e| RunError::Input(format!("the checkpoint's scenario: {e}")))?;
-        let particles: Vec<ParticleInit<V>> = c
-            .gas
-            .iter()
-            .map(|p| ParticleInit {
-                id: p.id,
-                x: p.x,
-                v: p.v,
-                m: p.m,
-                u: p.u,
-                h: p.h,
-            })
-            .collect();
+        let particles: Vec<ParticleInit<V>> = c.gas.iter().map(|p| p.init).collect();
         let mut sim = Self::with_particles(scenario, &particles, Vec::new())?;
         let world = &mut sim.world;
         let mut q = world.query::<(
@@ -153,7 +141,7 @@ impl<V: Vector> Simulation<V> {
             &mut GravityAcceleration<V>,
         )>();
         for ((id, mut d, mut g), p) in q.iter_mut(world).zip(&c.gas) {
-            if id.0 != p.id {
+            if id.0 != p.init.id {
                 return Err(RunError::Input(
                     "the checkpoint's particles are not in table order".into(),
                 ));
@@ -197,8 +185,7 @@ impl<V: Vector> Simulation<V> {
         let mut progress = Progress::new(opts.progress, end);
         let (mut book, mut rows) = match resumed {
             // The checkpoint was taken after a step, before its evaluation: finish that step.
-            Some(book) => {
-                let mut book = book;
+            Some(mut book) => {
                 let rows = self.after_step(&mut book, &stops, out, check, &mut progress)?;
                 (book, rows)
             }
@@ -275,9 +262,7 @@ impl<V: Vector> Simulation<V> {
                 && due
                 && self.time().t < end
             {
-                book.wall_before += wall.elapsed().as_secs_f64();
-                self.checkpoint(dir, &book)?;
-                book.wall_before -= wall.elapsed().as_secs_f64();
+                self.checkpoint(dir, &book, wall.elapsed().as_secs_f64())?;
                 last_checkpoint = Instant::now();
                 checkpoint_t = self.time().t;
             }
@@ -377,9 +362,19 @@ impl<V: Vector> Simulation<V> {
         Ok(rows)
     }
 
-    /// Write the checkpoint of the state after a step (before its evaluation).
-    fn checkpoint(&mut self, dir: &std::path::Path, book: &Ledger<V>) -> Result<(), RunError> {
-        let c = Checkpoint::of(&mut self.world, self.scenario.to_ron(), book.clone());
+    /// Write the checkpoint of the state after a step (before its evaluation), `wall` seconds
+    /// into this part of the run.
+    fn checkpoint(
+        &mut self,
+        dir: &std::path::Path,
+        book: &Ledger<V>,
+        wall: f64,
+    ) -> Result<(), RunError> {
+        let ledger = Ledger {
+            wall_before: book.wall_before + wall,
+            ..book.clone()
+        };
+        let c = Checkpoint::of(&mut self.world, self.scenario.to_ron(), ledger);
         write(&dir.join(checkpoint::FILE), &c.to_bytes())
     }
 }

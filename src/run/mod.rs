@@ -40,7 +40,9 @@ pub enum RunError {
     },
     Setup(String),
     /// The scenario's regions cannot make their particles (a profile's value, a file's
-    /// content): bad input, as a validation problem is.
+    /// content): bad input, as a validation problem is, with its place in the scenario.
+    Region(crate::scenario::init::InitError),
+    /// A checkpoint that cannot be resumed: bad input.
     Input(String),
 }
 
@@ -57,6 +59,7 @@ impl std::fmt::Display for RunError {
             }
             RunError::Output { path, error } => write!(f, "{}: {error}", path.display()),
             RunError::Setup(m) | RunError::Input(m) => write!(f, "{m}"),
+            RunError::Region(e) => write!(f, "{e}"),
         }
     }
 }

@@ -174,7 +174,7 @@ pub fn file_particles<V: Vector>(
             }
         }
     }
-    let guess = {
+    let guess = (!gas.has_h).then(|| {
         let span = |a: usize| {
             let (lo, hi) = gas
                 .rows
@@ -186,7 +186,7 @@ pub fn file_particles<V: Vector>(
         };
         let volume: f64 = (0..V::D).map(span).product();
         s.hydro.kernel_eta() * (volume / n as f64).powf(1.0 / V::D as f64)
-    };
+    });
     Ok(gas
         .rows
         .iter()
@@ -197,7 +197,7 @@ pub fn file_particles<V: Vector>(
             v: r.v,
             m: r.m,
             u: r.u,
-            h: if gas.has_h { r.h } else { guess },
+            h: guess.unwrap_or(r.h),
         })
         .collect())
 }

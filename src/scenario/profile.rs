@@ -8,7 +8,7 @@
 
 use super::expression::{Expression, ParseError, clipped};
 use super::quantity::Quantity;
-use super::schema::State;
+use super::schema::{Rotation, State};
 use std::collections::BTreeMap;
 
 /// The position variables, in slot order; the definitions follow them.
@@ -181,7 +181,7 @@ pub struct Profile {
     centre: [f64; 3],
     dim: usize,
     gamma: f64,
-    state: State,
+    rotation: Option<Rotation>,
 }
 
 impl Profile {
@@ -226,7 +226,7 @@ impl Profile {
             centre,
             dim,
             gamma,
-            state: state.clone(),
+            rotation: state.rotation.clone(),
         })
     }
 
@@ -268,7 +268,7 @@ impl Profile {
                 });
             }
         }
-        if let Some(rot) = &self.state.rotation
+        if let Some(rot) = &self.rotation
             && self.dim >= 2
         {
             let w = rot.velocity_at([x[0], x[1]]);
