@@ -81,6 +81,17 @@ pub struct VelocityCurl(pub f64);
 #[repr(transparent)]
 pub struct SwitchFactor(pub f64);
 
+/// `alpha_i` of a time-dependent viscosity switch (Morris-Monaghan, Cullen-Dehnen): state,
+/// integrated from evaluation to evaluation; `SwitchFactor` is `alpha_i / alpha`.
+#[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
+pub struct ViscosityAlpha(pub f64);
+
+/// `d(div v)/dt` following the particle, from the last two density passes (Cullen-Dehnen).
+#[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
+pub struct DivergenceRate(pub f64);
+
 /// Fastest signal speed seen by the particle, for the Courant condition.
 #[derive(Component, Copy, Clone, Debug)]
 #[repr(transparent)]
@@ -173,6 +184,8 @@ columns! {
     VelocityDivergence => f64,
     VelocityCurl => f64,
     SwitchFactor => f64,
+    ViscosityAlpha => f64,
+    DivergenceRate => f64,
     SignalSpeed => f64,
     Potential => f64,
 }
@@ -194,8 +207,13 @@ unsafe impl<V: Vector> Column for GravityAcceleration<V> {
     type Value = V;
 }
 
-/// Spawn one particle with every component (one archetype for all).
-pub fn spawn_particles<V: Vector>(world: &mut bevy_ecs::world::World, init: &[ParticleInit<V>]) {
+/// Spawn one particle with every component (one archetype for all), each starting with the
+/// viscosity `alpha` (a time-dependent switch's `alpha_i` starts at full strength).
+pub fn spawn_particles<V: Vector>(
+    world: &mut bevy_ecs::world::World,
+    init: &[ParticleInit<V>],
+    alpha: f64,
+) {
     world.spawn_batch(init.iter().map(|p| {
         (
             (
@@ -216,6 +234,8 @@ pub fn spawn_particles<V: Vector>(world: &mut bevy_ecs::world::World, init: &[Pa
                 Acceleration(V::ZERO),
                 EnergyRate(0.0),
                 SwitchFactor(1.0),
+                ViscosityAlpha(alpha),
+                DivergenceRate(0.0),
                 SignalSpeed(0.0),
                 GravityAcceleration(V::ZERO),
                 Potential(0.0),

@@ -9,9 +9,10 @@
 //! The kernel is a type parameter of the pair-loop systems; [`install`] instantiates them for
 //! the scenario's kernel once.
 
+use crate::components::ViscosityAlpha;
 use crate::dim::Vector;
 use crate::domain::Domain;
-use crate::io::fields::OutputFields;
+use crate::io::fields::{FieldInfo, OutputField, OutputFields, scalars};
 use crate::kernel::{Kernel, KernelKind};
 use crate::plugins::{Plugin, Schedules};
 use crate::resources::{GuardLog, Health, NeighbourList, SimTime, StepLimit, Timings, healthy};
@@ -36,6 +37,14 @@ fn balsara(viscosity: Res<Viscosity>) -> bool {
     viscosity.switch == SwitchKind::Balsara
 }
 
+fn morris_monaghan(viscosity: Res<Viscosity>) -> bool {
+    matches!(viscosity.switch, SwitchKind::MorrisMonaghan { .. })
+}
+
+fn cullen_dehnen(viscosity: Res<Viscosity>) -> bool {
+    matches!(viscosity.switch, SwitchKind::CullenDehnen { .. })
+}
+
 /// The core `Derivatives` schedule for dimension `V` and kernel `K`.
 pub fn derivatives<V: Vector, K: Kernel>() -> Schedule {
     let mut s = Schedule::new(Derivatives);
@@ -56,6 +65,12 @@ pub fn derivatives<V: Vector, K: Kernel>() -> Schedule {
         viscosity_switch::viscosity_switch
             .in_set(Phase::ViscositySwitch)
             .run_if(balsara),
+        morris_monaghan::morris_monaghan
+            .in_set(Phase::ViscositySwitch)
+            .run_if(morris_monaghan),
+        cullen_dehnen::cullen_dehnen::<V, K>
+            .in_set(Phase::ViscositySwitch)
+            .run_if(cullen_dehnen),
         hydro_forces::hydro_forces::<V, K>.in_set(Phase::HydroForces),
     ));
     s
@@ -81,13 +96,15 @@ pub fn step<V: Vector>() -> Schedule {
 }
 
 /// Names of the core systems in schedule order, so the log lists skipped ones too.
-pub const CORE_SYSTEMS: [&str; 11] = [
+pub const CORE_SYSTEMS: [&str; 13] = [
     boundaries::NAME,
     tree_rebuild::NAME,
     neighbours::NAME,
     density::NAME,
     eos::NAME,
     viscosity_switch::NAME,
+    morris_monaghan::NAME,
+    cullen_dehnen::NAME,
     hydro_forces::NAME,
     timestep::NAME,
     save_state::NAME,
@@ -117,7 +134,18 @@ pub fn insert_core_resources<V: Vector>(
     world.insert_resource(Timings::default());
     world.insert_resource(Health::default());
     world.insert_resource(GuardLog::default());
-    world.insert_resource(OutputFields::default());
+    let mut fields = OutputFields::default();
+    if hydro.viscosity.switch.time_dependent().is_some() {
+        fields.add(OutputField {
+            info: FieldInfo {
+                name: "ViscosityParameters",
+                description: "The time-dependent switch's viscosity alpha_i of the particles",
+                units: (0.0, 0.0, 0.0),
+            },
+            read: scalars::<ViscosityAlpha>,
+        });
+    }
+    world.insert_resource(fields);
 }
 
 /// Set up the plug-ins, add both schedules with their systems to `world`, and register every

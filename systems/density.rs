@@ -7,10 +7,12 @@
 //! tolerance `h_tolerance`, starting from the previous `h`, with the pair terms of
 //! [`crate::hydro::density`]. The density is the sum at the returned `h`, and with it the
 //! grad-h factor `Omega_i = 1 + h_i / (D rho_i) sum_j m_j dW_ij/dh_i` (Springel & Hernquist 2002)
-//! that the force loop needs. With the Balsara switch on, the same neighbour pass also gives
+//! that the force loop needs. With a viscosity switch on, the same neighbour pass also gives
 //! the velocity derivatives at the returned `h` (as SWIFT's density loop does),
 //! `div v_i = -1/rho_i sum_j m_j v_ij . grad_i W(r_ij, h_i)` and
-//! `curl v_i = -1/rho_i sum_j m_j v_ij x grad_i W(r_ij, h_i)` (zero in 1D). `h` may change by at
+//! `curl v_i = -1/rho_i sum_j m_j v_ij x grad_i W(r_ij, h_i)` (zero in 1D), and for the
+//! Cullen-Dehnen switch `d(div v_i)/dt = (div v_i - div v_i,last) / (t - t_last)` following the
+//! particle (zero at the first evaluation). `h` may change by at
 //! most a factor 2 per evaluation; a particle held at that bound, or not converged after
 //! `MAX_ITERATIONS`, is counted in `GuardLog` (and stops the run under `hydro.h_strict`). With
 //! `hydro.rho_min` set, a smaller density is raised to it and counted. A particle whose `h` outgrows its neighbour list gathers
@@ -20,7 +22,8 @@
 //! Reads: `ParticleId, Position, Velocity, Mass`, `SmoothingLength` and `VelocityDivergence`
 //! (the last evaluation's, the starting guess), `NeighbourList`, `Tree`, `Domain`, `Hydro`,
 //! `Viscosity` (`switch`), `SimTime`, `DensityClock`.
-//! Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl`, `DensityClock`,
+//! Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl, DivergenceRate`,
+//! `DensityClock`,
 //! `GuardLog`, `NeighbourList` and `Tree` (`hmax`) when a list was outgrown, `Health` on a
 //! non-finite or non-positive density (or a flagged `h` under `h_strict`).
 
@@ -43,10 +46,12 @@ pub const NAME: &str = "density";
 
 const MAX_ITERATIONS: usize = 50;
 
-/// Time of the last density evaluation, from which the `h` guess is advanced.
+/// Time of the last density evaluation, from which the `h` guess is advanced, and the time
+/// between it and the one before (over which the viscosity switches integrate).
 #[derive(Resource, Clone, Copy, Debug, Default)]
 pub struct DensityClock {
     pub evaluated_at: f64,
+    pub interval: f64,
 }
 
 /// The outcome of the `h`-`rho` iteration of one particle.
@@ -82,6 +87,7 @@ type Row<'a, V> = (
     &'a mut GradH,
     &'a mut VelocityDivergence,
     &'a mut VelocityCurl,
+    &'a mut DivergenceRate,
 );
 
 /// What the iteration of one particle reads.
@@ -111,13 +117,15 @@ pub fn density<V: Vector, K: Kernel>(
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let Some((id, x, v, m, h, rho, omega, div_v, curl_v)) = one_table(gas.contiguous_iter_mut())
+    let Some((id, x, v, m, h, rho, omega, div_v, curl_v, div_rate)) =
+        one_table(gas.contiguous_iter_mut())
     else {
         return;
     };
     let (x, v, m) = (values(x), values(v), values(m));
     let (h, rho, omega) = (column(h), column(rho), column(omega));
-    let (div_v, curl_v) = (column(div_v), column(curl_v));
+    let (div_v, curl_v, div_rate) = (column(div_v), column(curl_v), column(div_rate));
+    let since = time.t - clock.evaluated_at;
     let solved: Vec<Solved> = {
         let inputs = Inputs {
             ctx: PairContext {
@@ -131,14 +139,18 @@ pub fn density<V: Vector, K: Kernel>(
             div_v,
             tree: &tree,
             hydro: &hydro,
-            velocity_derivatives: viscosity.switch == SwitchKind::Balsara,
-            since: time.t - clock.evaluated_at,
+            velocity_derivatives: viscosity.switch.needs_velocity_derivatives(),
+            since,
         };
         par_map_with(x.len(), Vec::new, |pairs, i| {
             solve::<V, K>(i, &inputs, pairs)
         })
     };
-    clock.evaluated_at = time.t;
+    *clock = DensityClock {
+        evaluated_at: time.t,
+        interval: since,
+    };
+    let rate_wanted = matches!(viscosity.switch, SwitchKind::CullenDehnen { .. });
     for (i, s) in solved.iter().enumerate() {
         h[i] = s.h;
         rho[i] = match hydro.rho_min {
@@ -176,6 +188,13 @@ pub fn density<V: Vector, K: Kernel>(
             guards.note_h(event);
         }
         omega[i] = s.omega;
+        if rate_wanted {
+            div_rate[i] = if since > 0.0 {
+                (s.div_v - div_v[i]) / since
+            } else {
+                0.0
+            };
+        }
         div_v[i] = s.div_v;
         curl_v[i] = s.curl_v;
         if !(s.rho.is_finite() && s.rho > 0.0 && s.h.is_finite()) {

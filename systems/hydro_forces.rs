@@ -1,18 +1,20 @@
-//! SPH momentum and energy equations with the Monaghan viscosity: the pair terms of
-//! [`crate::hydro::force`] (grad-h or the paper's kernel-averaged form, chosen once per
-//! evaluation) and [`crate::hydro::viscosity`], summed over each particle's neighbours.
+//! SPH momentum and energy equations with the Monaghan viscosity and, when the scenario asks,
+//! the artificial conductivity: the pair terms of [`crate::hydro::force`] (grad-h or the
+//! paper's kernel-averaged form, chosen once per evaluation), [`crate::hydro::viscosity`] and
+//! [`crate::hydro::conductivity`], summed over each particle's neighbours.
 //!
 //! The signal speed for the Courant condition is
 //! `v_sig,i = c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)` (Monaghan 1992).
 //!
-//! Reads: `ParticleId, Position, Velocity, Mass, SmoothingLength, Density, GradH, Pressure,
-//! SoundSpeed, SwitchFactor`, `NeighbourList`, `Domain`, `Hydro` (`grad_h`), `Viscosity`,
-//! `SimTime`. Writes: `Acceleration`, `EnergyRate`, `SignalSpeed` (the first force system:
+//! Reads: `ParticleId, Position, Velocity, Mass, InternalEnergy, SmoothingLength, Density,
+//! GradH, Pressure, SoundSpeed, SwitchFactor`, `NeighbourList`, `Domain`, `Hydro` (`grad_h`,
+//! `conductivity`), `Viscosity`, `EquationOfState`, `SimTime`. Writes: `Acceleration`, `EnergyRate`, `SignalSpeed` (the first force system:
 //! later ones add to the first two), `Health` on a non-finite result.
 
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
+use crate::hydro::conductivity::{Conduction, EnergyDiffusion, NoConduction};
 use crate::hydro::force::{
     ForceTerms, GradH as GradHForm, KernelAverage, PressureForm, force_pair,
 };
@@ -20,7 +22,7 @@ use crate::hydro::viscosity::Monaghan;
 use crate::kernel::Kernel;
 use crate::pairs::{PairContext, par_fill3};
 use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
-use crate::scenario::{Hydro, Viscosity};
+use crate::scenario::{EquationOfState, Hydro, Viscosity};
 use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -33,6 +35,7 @@ type Row<'a, V> = (
         &'a Position<V>,
         &'a Velocity<V>,
         &'a Mass,
+        &'a InternalEnergy,
         &'a SmoothingLength,
         &'a Density,
         &'a GradH,
@@ -50,6 +53,7 @@ type Row<'a, V> = (
 /// The columns the per-particle factors come from.
 struct Columns<'a> {
     m: &'a [f64],
+    u: &'a [f64],
     h: &'a [f64],
     rho: &'a [f64],
     omega: &'a [f64],
@@ -62,6 +66,7 @@ struct Columns<'a> {
 fn terms<P: PressureForm>(cols: &Columns) -> Vec<ForceTerms> {
     let Columns {
         m,
+        u,
         h,
         rho,
         omega,
@@ -80,6 +85,7 @@ fn terms<P: PressureForm>(cols: &Columns) -> Vec<ForceTerms> {
                 rho: rho[i],
                 f: f[i],
                 m: m[i],
+                u: u[i],
             }
         })
         .collect()
@@ -87,10 +93,10 @@ fn terms<P: PressureForm>(cols: &Columns) -> Vec<ForceTerms> {
 
 /// `(dv/dt, du/dt, v_sig)` of slot `i`: its pair terms summed over its neighbours.
 #[inline(always)]
-pub fn sum_forces<V: Vector, K: Kernel, P: PressureForm>(
+pub fn sum_forces<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion>(
     ctx: &PairContext<V>,
     terms: &[ForceTerms],
-    visc: &Monaghan,
+    (visc, conduction): (&Monaghan, &C),
     i: usize,
 ) -> (V, f64, f64) {
     let ti = &terms[i];
@@ -98,7 +104,7 @@ pub fn sum_forces<V: Vector, K: Kernel, P: PressureForm>(
     let mut du = 0.0;
     let mut mu_max: f64 = 0.0;
     ctx.for_each_pair(i, |pair| {
-        let f = force_pair::<K, V, P>(ti, &terms[pair.j], &pair, visc);
+        let f = force_pair::<K, V, P, C>(ti, &terms[pair.j], &pair, visc, conduction);
         acc += f.acc;
         du += f.du;
         mu_max = mu_max.max(-f.mu);
@@ -107,16 +113,36 @@ pub fn sum_forces<V: Vector, K: Kernel, P: PressureForm>(
 }
 
 /// Every slot's forces, written into its columns.
-fn fill<V: Vector, K: Kernel, P: PressureForm>(
+fn fill<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion>(
     ctx: &PairContext<V>,
     cols: &Columns,
-    visc: &Monaghan,
+    physics: (&Monaghan, &C),
     (acc, du, vsig): (&mut [V], &mut [f64], &mut [f64]),
 ) {
     let terms = terms::<P>(cols);
     par_fill3(acc, du, vsig, |i, a, d, s| {
-        (*a, *d, *s) = sum_forces::<V, K, P>(ctx, &terms, visc, i)
+        (*a, *d, *s) = sum_forces::<V, K, P, C>(ctx, &terms, physics, i)
     });
+}
+
+/// `fill` with the pressure form and the conduction the scenario chose.
+fn fill_chosen<V: Vector, K: Kernel>(
+    ctx: &PairContext<V>,
+    cols: &Columns,
+    visc: &Monaghan,
+    (hydro, gamma): (&Hydro, f64),
+    out: (&mut [V], &mut [f64], &mut [f64]),
+) {
+    match (hydro.grad_h, hydro.conductivity) {
+        (true, None) => fill::<V, K, GradHForm, _>(ctx, cols, (visc, &NoConduction), out),
+        (false, None) => fill::<V, K, KernelAverage, _>(ctx, cols, (visc, &NoConduction), out),
+        (true, Some(c)) => {
+            fill::<V, K, GradHForm, _>(ctx, cols, (visc, &Conduction::new(&c, gamma)), out)
+        }
+        (false, Some(c)) => {
+            fill::<V, K, KernelAverage, _>(ctx, cols, (visc, &Conduction::new(&c, gamma)), out)
+        }
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -126,12 +152,13 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     domain: Res<Domain<V>>,
     hydro: Res<Hydro>,
     viscosity: Res<Viscosity>,
+    eos: Res<EquationOfState>,
     time: Res<SimTime>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let Some(((id, x, v, m, h, rho, omega, p, c, f), (acc, du, vsig))) =
+    let Some(((id, x, v, m, u, h, rho, omega, p, c, f), (acc, du, vsig))) =
         one_table(gas.contiguous_iter_mut())
     else {
         return;
@@ -146,6 +173,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     let (acc, du, vsig) = (column(acc), column(du), column(vsig));
     let cols = Columns {
         m: values(m),
+        u: values(u),
         h: values(h),
         rho: values(rho),
         omega: values(omega),
@@ -154,11 +182,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
         f: values(f),
     };
     let out = (&mut *acc, &mut *du, &mut *vsig);
-    if hydro.grad_h {
-        fill::<V, K, GradHForm>(&ctx, &cols, &visc, out);
-    } else {
-        fill::<V, K, KernelAverage>(&ctx, &cols, &visc, out);
-    }
+    fill_chosen::<V, K>(&ctx, &cols, &visc, (&hydro, eos.gamma), out);
     if let Some(i) = (0..acc.len()).find(|&i| !(acc[i].norm2().is_finite() && du[i].is_finite())) {
         health.fail(Unphysical {
             system: NAME,

@@ -3,10 +3,12 @@
 
 pub mod boundaries;
 pub mod collapse_guard;
+pub mod cullen_dehnen;
 pub mod density;
 pub mod eos;
 pub mod gravity;
 pub mod hydro_forces;
+pub mod morris_monaghan;
 pub mod neighbours;
 pub mod point_mass_step;
 pub mod point_masses;

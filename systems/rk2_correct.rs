@@ -64,6 +64,7 @@ mod tests {
                 u: 1.0,
                 h: 1.0,
             }],
+            1.0,
         );
         let dt = 1.0 / steps as f64;
         world.insert_resource(SimTime {

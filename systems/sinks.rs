@@ -211,7 +211,7 @@ mod tests {
                 h: 0.05,
             })
             .collect();
-        spawn_particles(&mut world, &init);
+        spawn_particles(&mut world, &init, 1.0);
         let mut q = world.query::<(&ParticleId, &mut Density)>();
         for (id, mut rho) in q.iter_mut(&mut world) {
             rho.0 = gas[id.0 as usize].2;

@@ -12,7 +12,7 @@ use glam::DVec2;
 /// A world holding `init` and every resource the systems need, with default settings.
 pub fn world_with<V: Vector>(init: &[ParticleInit<V>], domain: Domain<V>) -> World {
     let mut world = World::new();
-    spawn_particles(&mut world, init);
+    spawn_particles(&mut world, init, 1.0);
     let columns = ParticleColumns::core::<V>(&mut world);
     world.insert_resource(columns);
     insert_core_resources(

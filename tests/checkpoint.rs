@@ -75,6 +75,36 @@ fn resume(dir: &Path, threads: &str) -> Output {
 }
 
 #[test]
+fn a_run_with_a_viscosity_switch_and_conduction_resumes_to_the_same_bytes() {
+    // The switch's alpha_i and d(div v)/dt carry over the stop.
+    let dir = common::scratch("checkpoint_switch");
+    let options = [
+        "--set",
+        "hydro.viscosity.switch=CullenDehnen(alpha_min: 0.02)",
+        "--set",
+        "hydro.conductivity=Some((alpha_u: 1.0, signal: Velocity))",
+    ]
+    .map(String::from);
+    let full = dir.join("full");
+    let mut args = run_args(0.04, &full);
+    args.extend(options.clone());
+    assert_eq!(nebula(&strs(&args)).status.code(), Some(0));
+    let part = dir.join("stopped");
+    let mut args = run_args(0.04, &part);
+    args.extend(options);
+    args.extend(["--max-steps".into(), "53".into()]);
+    assert_eq!(nebula(&strs(&args)).status.code(), Some(0));
+    let second = resume(&part, "2");
+    assert_eq!(
+        second.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&second.stderr)
+    );
+    same_outputs(&full, &part);
+}
+
+#[test]
 fn a_run_stopped_at_any_step_and_resumed_ends_with_the_same_bytes() {
     let dir = common::scratch("checkpoint_steps");
     let full = dir.join("full");

@@ -4,6 +4,7 @@ mod common;
 
 use common::quiet;
 use nebula::run::run_scenario;
+use nebula::scenario::{ConductionSignal, Conductivity};
 
 #[test]
 fn toro5_converges_and_conserves_momentum() {
@@ -83,4 +84,42 @@ fn outputs_follow_the_contract() {
         .filter(|n| n.starts_with('.'))
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+/// The highest pressure near Toro 5's contact (x = 0.80 at t = 0.035) in a run's last snapshot.
+fn contact_peak(dir: &std::path::Path) -> f64 {
+    let rows: Vec<nebula::io::snapshot::Row<nebula::dim::DVec1>> =
+        nebula::io::snapshot::read_csv(&dir.join("snapshots/snap_0001.csv")).unwrap();
+    rows.iter()
+        .filter(|r| (0.7..0.9).contains(&r.x.0))
+        .map(|r| r.p)
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn conduction_removes_the_contact_pressure_blip_and_conserves_energy() {
+    let mut peaks = Vec::new();
+    let mut l1 = Vec::new();
+    let velocity = Conductivity {
+        alpha_u: 1.0,
+        signal: ConductionSignal::Velocity,
+    };
+    for (name, conduction) in [("paper", None), ("conduction", Some(velocity))] {
+        let dir = common::scratch(&format!("toro5_{name}"));
+        let mut s = common::toro5(400, 0.035);
+        s.hydro.conductivity = conduction;
+        let r = run_scenario(s, &quiet(Some(dir.clone()))).unwrap();
+        assert!(
+            r.drift.momentum < 1e-12 && r.drift.energy < 1e-3,
+            "{:?}",
+            r.drift
+        );
+        peaks.push(contact_peak(&dir));
+        l1.push(r.verify.unwrap().l1);
+    }
+    // p* = 1691.64; measured at 400 per unit length: peaks 2312 and 1877, L1 p 5.51 and 5.02,
+    // energy drift 6.2e-5 and 4.8e-5.
+    assert!(peaks[0] > 1.25 * 1691.64, "{peaks:?}");
+    assert!(peaks[1] < 1.15 * 1691.64, "{peaks:?}");
+    assert!(l1[1].p < 0.95 * l1[0].p, "{l1:?}");
 }

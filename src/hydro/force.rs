@@ -21,6 +21,7 @@
 //! kinetic energy.
 
 use crate::dim::Vector;
+use crate::hydro::conductivity::EnergyDiffusion;
 use crate::hydro::viscosity::{Monaghan, ViscositySide};
 use crate::kernel::Kernel;
 use crate::pairs::Pair;
@@ -38,6 +39,8 @@ pub struct ForceTerms {
     /// Viscosity switch factor.
     pub f: f64,
     pub m: f64,
+    /// `u`, for the conduction.
+    pub u: f64,
 }
 
 impl ForceTerms {
@@ -92,13 +95,15 @@ pub struct ForcePair<V: Vector> {
     pub mu: f64,
 }
 
-/// The pressure and viscous pair term of `j` on `i`; zero for coincident particles.
+/// The pressure, viscous and conduction pair term of `j` on `i`; zero for coincident
+/// particles.
 #[inline(always)]
-pub fn force_pair<K: Kernel, V: Vector, P: PressureForm>(
+pub fn force_pair<K: Kernel, V: Vector, P: PressureForm, C: EnergyDiffusion>(
     ti: &ForceTerms,
     tj: &ForceTerms,
     pair: &Pair<V>,
     visc: &Monaghan,
+    conduction: &C,
 ) -> ForcePair<V> {
     if pair.r == 0.0 {
         return ForcePair {
@@ -115,9 +120,10 @@ pub fn force_pair<K: Kernel, V: Vector, P: PressureForm>(
     let (pi, mu) = visc.pair(vr, pair.r, &ti.viscosity(), &tj.viscosity());
     let (w_i, w_j) = P::weights(dw_i, dw_j, dw_bar);
     let m = tj.m;
+    let du = m * (ti.pressure * w_i + 0.5 * pi * dw_bar) * pair.dv.dot(e);
     ForcePair {
         acc: -(e * (m * (ti.pressure * w_i + tj.pressure * w_j + pi * dw_bar))),
-        du: m * (ti.pressure * w_i + 0.5 * pi * dw_bar) * pair.dv.dot(e),
+        du: conduction.add(du, (ti.u, ti.rho), (tj.u, tj.rho), m, vr / pair.r, dw_bar),
         mu,
     }
 }
@@ -125,7 +131,9 @@ pub fn force_pair<K: Kernel, V: Vector, P: PressureForm>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::hydro::conductivity::{Conduction, NoConduction};
     use crate::kernel::{CubicSpline, QuinticSpline};
+    use crate::scenario::{ConductionSignal, Conductivity};
     use approx::assert_relative_eq;
     use glam::DVec2;
 
@@ -140,14 +148,16 @@ mod tests {
             rho,
             f: 0.7,
             m,
+            u: 1.0 + p,
         }
     }
 
-    fn both<P: PressureForm>(
+    fn both<P: PressureForm, C: EnergyDiffusion>(
         ti: &ForceTerms,
         tj: &ForceTerms,
         x: DVec2,
         v: DVec2,
+        cond: &C,
     ) -> (ForcePair<DVec2>, ForcePair<DVec2>) {
         let pair = |dx: DVec2, dv: DVec2| Pair {
             j: 0,
@@ -156,16 +166,16 @@ mod tests {
             dv,
         };
         (
-            force_pair::<CubicSpline, DVec2, P>(ti, tj, &pair(x, v), &VISC),
-            force_pair::<CubicSpline, DVec2, P>(tj, ti, &pair(-x, -v), &VISC),
+            force_pair::<CubicSpline, DVec2, P, C>(ti, tj, &pair(x, v), &VISC, cond),
+            force_pair::<CubicSpline, DVec2, P, C>(tj, ti, &pair(-x, -v), &VISC, cond),
         )
     }
 
-    fn check_exchange<P: PressureForm>() {
+    fn check_exchange<P: PressureForm, C: EnergyDiffusion>(cond: &C) {
         let ti = terms(0.1, 2.0, 1.0, 0.01);
         let tj = terms(0.13, 0.5, 1.5, 0.02);
         let (x, v) = (DVec2::new(0.08, -0.05), DVec2::new(-0.7, 0.3));
-        let (a, b) = both::<P>(&ti, &tj, x, v);
+        let (a, b) = both::<P, C>(&ti, &tj, x, v, cond);
         // Momentum: m_i a_i = -m_j a_j.
         let net = a.acc * ti.m + b.acc * tj.m;
         assert!(net.length() < 1e-15 * (a.acc * ti.m).length(), "{net:?}");
@@ -178,8 +188,39 @@ mod tests {
 
     #[test]
     fn pair_forces_are_antisymmetric_and_conserve_energy() {
-        check_exchange::<GradH>();
-        check_exchange::<KernelAverage>();
+        check_exchange::<GradH, _>(&NoConduction);
+        check_exchange::<KernelAverage, _>(&NoConduction);
+        // The conduction moves energy between the two and adds none.
+        for signal in [ConductionSignal::Velocity, ConductionSignal::Pressure] {
+            let cond = Conduction::new(
+                &Conductivity {
+                    alpha_u: 1.0,
+                    signal,
+                },
+                5.0 / 3.0,
+            );
+            check_exchange::<GradH, _>(&cond);
+            check_exchange::<KernelAverage, _>(&cond);
+        }
+    }
+
+    #[test]
+    fn conduction_changes_only_the_energy_rate() {
+        let ti = terms(0.1, 2.0, 1.0, 0.01);
+        let tj = terms(0.13, 0.5, 1.5, 0.02);
+        let (x, v) = (DVec2::new(0.08, -0.05), DVec2::new(-0.7, 0.3));
+        let cond = Conduction::new(
+            &Conductivity {
+                alpha_u: 1.0,
+                signal: ConductionSignal::Velocity,
+            },
+            5.0 / 3.0,
+        );
+        let (a, _) = both::<GradH, _>(&ti, &tj, x, v, &NoConduction);
+        let (b, _) = both::<GradH, _>(&ti, &tj, x, v, &cond);
+        assert_eq!((a.acc, a.mu), (b.acc, b.mu));
+        // u_i = 3 > u_j = 1.5: i loses energy to j.
+        assert!(b.du < a.du);
     }
 
     #[test]
@@ -194,7 +235,7 @@ mod tests {
             r: 0.1,
             dv: DVec2::ZERO,
         };
-        let f = force_pair::<QuinticSpline, DVec2, GradH>(&ti, &tj, &pair, &VISC);
+        let f = force_pair::<QuinticSpline, DVec2, GradH, _>(&ti, &tj, &pair, &VISC, &NoConduction);
         let dw = QuinticSpline::dr::<DVec2>(0.1, 10.0);
         assert!(dw < 0.0);
         assert_relative_eq!(f.acc.x, -(2.5 * dw), max_relative = 1e-15);
@@ -202,7 +243,7 @@ mod tests {
         assert_eq!((f.du, f.mu), (0.0, 0.0));
         let zero = Pair { r: 0.0, ..pair };
         assert_eq!(
-            force_pair::<QuinticSpline, DVec2, GradH>(&ti, &tj, &zero, &VISC).acc,
+            force_pair::<QuinticSpline, DVec2, GradH, _>(&ti, &tj, &zero, &VISC, &NoConduction).acc,
             DVec2::ZERO
         );
     }
@@ -212,11 +253,12 @@ mod tests {
         let ti = terms(0.1, 2.0, 1.0, 1.0);
         let x = DVec2::new(0.07, 0.02);
         let v = DVec2::new(-0.1, 0.0);
-        let (a, _) = both::<GradH>(&ti, &terms(0.1, 1.0, 1.0, 1.0), x, v);
-        let (b, _) = both::<KernelAverage>(&ti, &terms(0.1, 1.0, 1.0, 1.0), x, v);
+        let (a, _) = both::<GradH, _>(&ti, &terms(0.1, 1.0, 1.0, 1.0), x, v, &NoConduction);
+        let (b, _) = both::<KernelAverage, _>(&ti, &terms(0.1, 1.0, 1.0, 1.0), x, v, &NoConduction);
         assert_eq!(a, b);
-        let (a, _) = both::<GradH>(&ti, &terms(0.15, 1.0, 1.0, 1.0), x, v);
-        let (b, _) = both::<KernelAverage>(&ti, &terms(0.15, 1.0, 1.0, 1.0), x, v);
+        let (a, _) = both::<GradH, _>(&ti, &terms(0.15, 1.0, 1.0, 1.0), x, v, &NoConduction);
+        let (b, _) =
+            both::<KernelAverage, _>(&ti, &terms(0.15, 1.0, 1.0, 1.0), x, v, &NoConduction);
         assert_ne!(a.acc, b.acc);
     }
 }

@@ -2,8 +2,9 @@
 //!
 //! A checkpoint is taken between a step and the evaluation of the derivatives that follows it,
 //! and holds what that evaluation starts from and what the driver has written: the gas in
-//! table order (id, position, velocity, mass, `u`, `h`, `div v` and the gravitational
-//! acceleration, which warm-start the `h` iteration and the relative opening criterion), the
+//! table order (id, position, velocity, mass, `u`, `h`, the viscosity switch's `alpha_i`,
+//! `div v` and the gravitational acceleration, which warm-start the `h` iteration, the
+//! switch's `d(div v)/dt` and the relative opening criterion), the
 //! point masses, the clock (`SimTime`, `DensityClock`), the ledgers (`GuardLog`, `SinkLog`,
 //! `EnergyLedger`), and the driver's record of its outputs (the next output time, the
 //! snapshots, the diagnostics lines, the measurements, the first totals). No random numbers
@@ -19,7 +20,7 @@
 
 use crate::components::{
     GravityAcceleration, InternalEnergy, Mass, ParticleId, ParticleInit, PointMass, Position,
-    SmoothingLength, Velocity, VelocityDivergence,
+    SmoothingLength, Velocity, VelocityDivergence, ViscosityAlpha,
 };
 use crate::dim::Vector;
 use crate::io::diagnostics::Totals;
@@ -31,7 +32,7 @@ use bevy_ecs::prelude::World;
 use std::path::PathBuf;
 
 const MAGIC: &[u8] = b"NEBULA-CHECKPOINT\n";
-const FORMAT: u32 = 1;
+const FORMAT: u32 = 2;
 /// The checkpoint's name in a run's output folder.
 pub const FILE: &str = "checkpoint";
 
@@ -40,6 +41,8 @@ pub const FILE: &str = "checkpoint";
 #[derive(Clone, Debug)]
 pub struct GasState<V: Vector> {
     pub init: ParticleInit<V>,
+    /// `alpha_i` of a time-dependent viscosity switch.
+    pub alpha: f64,
     pub div_v: f64,
     pub gravity: V,
 }
@@ -93,12 +96,13 @@ impl<V: Vector> Checkpoint<V> {
             &Mass,
             &InternalEnergy,
             &SmoothingLength,
+            &ViscosityAlpha,
             &VelocityDivergence,
             &GravityAcceleration<V>,
         )>();
         let gas = q
             .iter(world)
-            .map(|(id, x, v, m, u, h, d, g)| GasState {
+            .map(|(id, x, v, m, u, h, a, d, g)| GasState {
                 init: ParticleInit {
                     id: id.0,
                     x: x.0,
@@ -107,6 +111,7 @@ impl<V: Vector> Checkpoint<V> {
                     u: u.0,
                     h: h.0,
                 },
+                alpha: a.0,
                 div_v: d.0,
                 gravity: g.0,
             })
@@ -218,7 +223,7 @@ impl<V: Vector> Checkpoint<V> {
             w.u64(p.id);
             w.vector(p.x);
             w.vector(p.v);
-            for x in [p.m, p.u, p.h, g.div_v] {
+            for x in [p.m, p.u, p.h, g.alpha, g.div_v] {
                 w.f64(x);
             }
             w.vector(g.gravity);
@@ -329,6 +334,7 @@ impl<V: Vector> Checkpoint<V> {
                     u: r.f64()?,
                     h: r.f64()?,
                 },
+                alpha: r.f64()?,
                 div_v: r.f64()?,
                 gravity: r.vector()?,
             })

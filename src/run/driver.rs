@@ -8,8 +8,8 @@ use super::registry;
 use super::report::Report;
 use super::{RunError, RunOptions, write};
 use crate::components::{
-    GravityAcceleration, ParticleId, ParticleInit, PointMass, VelocityDivergence, spawn_particles,
-    spawn_point_mass,
+    GravityAcceleration, ParticleId, ParticleInit, PointMass, VelocityDivergence, ViscosityAlpha,
+    spawn_particles, spawn_point_mass,
 };
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
@@ -67,7 +67,7 @@ impl<V: Vector> Simulation<V> {
             )));
         }
         let mut world = World::new();
-        spawn_particles(&mut world, particles);
+        spawn_particles(&mut world, particles, scenario.hydro.viscosity.alpha);
         let b = &scenario.boundaries;
         schedule::insert_core_resources(
             &mut world,
@@ -137,15 +137,17 @@ impl<V: Vector> Simulation<V> {
         let world = &mut sim.world;
         let mut q = world.query::<(
             &ParticleId,
+            &mut ViscosityAlpha,
             &mut VelocityDivergence,
             &mut GravityAcceleration<V>,
         )>();
-        for ((id, mut d, mut g), p) in q.iter_mut(world).zip(&c.gas) {
+        for ((id, mut a, mut d, mut g), p) in q.iter_mut(world).zip(&c.gas) {
             if id.0 != p.init.id {
                 return Err(RunError::Input(
                     "the checkpoint's particles are not in table order".into(),
                 ));
             }
+            a.0 = p.alpha;
             d.0 = p.div_v;
             g.0 = p.gravity;
         }

@@ -370,6 +370,8 @@ pub struct Hydro {
     /// Gadget-2, Phantom and SWIFT do; `false` gives the paper's equations literally.
     pub grad_h: bool,
     pub viscosity: Viscosity,
+    /// Artificial conductivity in the energy equation (Price 2008); off unless given.
+    pub conductivity: Option<Conductivity>,
     /// Stop the run when a smoothing length does not converge or is held at the 0.5-2x bound
     /// of one evaluation (otherwise counted and reported).
     pub h_strict: bool,
@@ -395,6 +397,7 @@ impl Default for Hydro {
             neighbour_margin: 0.1,
             grad_h: true,
             viscosity: Viscosity::default(),
+            conductivity: None,
             h_strict: false,
             u_min: None,
             rho_min: None,
@@ -423,13 +426,90 @@ impl Default for Viscosity {
     }
 }
 
+/// Which per-particle factor scales the viscosity ([`crate::hydro::switches`]): `alpha` and
+/// `beta` of [`Viscosity`] are its full strength, each particle carries the fraction `f_i` of it.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
 pub enum SwitchKind {
     /// `f_i` of Balsara (1995).
     #[default]
     Balsara,
     /// Constant viscosity, `f_i = 1`.
     None,
+    /// Morris & Monaghan (1997): `alpha_i` decays to `alpha_min` over `h / (decay c)` and is
+    /// driven up by compression, `f_i = alpha_i / alpha`.
+    MorrisMonaghan {
+        #[serde(default = "default_mm_alpha_min")]
+        alpha_min: f64,
+        #[serde(default = "default_decay")]
+        decay: f64,
+    },
+    /// Cullen & Dehnen (2010): `alpha_i` jumps to the value the growth of compression
+    /// (`-d(div v)/dt`, limited by their `R` and a Balsara-like shear factor) asks for and decays
+    /// to it over `h / (decay c)`, `f_i = alpha_i / alpha` (times Balsara's factor with
+    /// `balsara: true`).
+    CullenDehnen {
+        #[serde(default)]
+        alpha_min: f64,
+        #[serde(default = "default_decay")]
+        decay: f64,
+        /// Multiply `f_i` by Balsara's factor as well (as SPHENIX does).
+        #[serde(default)]
+        balsara: bool,
+    },
+}
+
+fn default_mm_alpha_min() -> f64 {
+    0.1
+}
+
+fn default_decay() -> f64 {
+    0.1
+}
+
+impl SwitchKind {
+    /// Whether the switch needs `div v` and `|curl v|` from the density pass.
+    pub fn needs_velocity_derivatives(self) -> bool {
+        self != SwitchKind::None
+    }
+
+    /// `(alpha_min, decay)` of a time-dependent switch.
+    pub fn time_dependent(self) -> Option<(f64, f64)> {
+        match self {
+            SwitchKind::MorrisMonaghan { alpha_min, decay }
+            | SwitchKind::CullenDehnen {
+                alpha_min, decay, ..
+            } => Some((alpha_min, decay)),
+            SwitchKind::Balsara | SwitchKind::None => None,
+        }
+    }
+}
+
+/// Artificial conductivity ([`crate::hydro::conductivity`]):
+/// `hydro.conductivity: Some((alpha_u: 1.0, signal: Velocity))`.
+#[derive(Resource, Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Conductivity {
+    #[serde(default = "default_alpha_u")]
+    pub alpha_u: f64,
+    #[serde(default)]
+    pub signal: ConductionSignal,
+}
+
+fn default_alpha_u() -> f64 {
+    1.0
+}
+
+/// The signal speed of the conduction between two particles.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub enum ConductionSignal {
+    /// `|v_ij . x_ij| / r_ij` (Wadsley et al. 2008; Price et al. 2018 for self-gravitating gas:
+    /// no conduction in hydrostatic equilibrium).
+    #[default]
+    Velocity,
+    /// `sqrt(|p_i - p_j| / rhobar_ij)` (Price 2008).
+    Pressure,
 }
 
 #[derive(Resource, Serialize, Deserialize, Clone, Debug, PartialEq)]

@@ -239,6 +239,38 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         "epsilon",
         s.hydro.viscosity.epsilon,
     );
+    if let Some((alpha_min, decay)) = s.hydro.viscosity.switch.time_dependent() {
+        let alpha = s.hydro.viscosity.alpha;
+        if alpha.is_nan() || alpha <= 0.0 {
+            out.push(Problem {
+                path: v.field("alpha"),
+                message: format!(
+                    "a time-dependent switch needs alpha > 0 (its full strength), got {}",
+                    num(alpha)
+                ),
+            });
+        }
+        let sw = v.field("switch");
+        if !(alpha_min >= 0.0 && alpha_min <= alpha) {
+            out.push(Problem {
+                path: sw.field("alpha_min"),
+                message: format!(
+                    "alpha_min must be in [0, alpha = {}], got {}",
+                    num(alpha),
+                    num(alpha_min)
+                ),
+            });
+        }
+        positive(&mut out, sw.field("decay"), "decay", decay);
+    }
+    if let Some(c) = s.hydro.conductivity {
+        non_negative(
+            &mut out,
+            h.field("conductivity").field("alpha_u"),
+            "alpha_u",
+            c.alpha_u,
+        );
+    }
     let Integrator::Rk2 {
         courant,
         acceleration,

@@ -1,0 +1,207 @@
+//! Cullen & Dehnen (2010) viscosity switch, [`crate::hydro::switches`]: the limiter
+//! `R_i = 1/rho_i sum_j sign(div v_j) m_j W(r_ij, h_i)` (self term included) over the
+//! neighbours, `xi_i` from `R_i`, `div v_i` and `|curl v_i|`, the local value
+//! `alpha_loc = alpha A_i / (A_i + c_i^2 / H_i^2)` with `A_i = xi_i max(-d(div v_i)/dt, 0)` and
+//! `H_i` the kernel's support radius, then `alpha_i` raised to it or decayed towards it over
+//! `h_i / (decay c_i)` for the time since the last evaluation, never below `alpha_min`;
+//! `f_i = alpha_i / alpha`, times Balsara's factor with `balsara: true` (SPHENIX's choice).
+//! Runs only with `switch: CullenDehnen(...)`.
+//!
+//! Reads: `Position, Velocity, Mass, SmoothingLength, Density, VelocityDivergence,
+//! VelocityCurl, DivergenceRate, SoundSpeed`, `NeighbourList`, `Domain`, `Viscosity`,
+//! `DensityClock` (`interval`). Writes: `ViscosityAlpha, SwitchFactor`.
+
+use crate::components::*;
+use crate::dim::Vector;
+use crate::domain::Domain;
+use crate::hydro::switches;
+use crate::kernel::Kernel;
+use crate::pairs::{PairContext, par_fill2};
+use crate::resources::{NeighbourList, Timings};
+use crate::scenario::{SwitchKind, Viscosity};
+use crate::systems::density::DensityClock;
+use crate::systems::viscosity_switch;
+use crate::table::{Gas, column, one_table};
+use bevy_ecs::prelude::*;
+use std::time::Instant;
+
+pub const NAME: &str = "cullen_dehnen";
+
+type Row<'a, V> = (
+    (
+        &'a Position<V>,
+        &'a Velocity<V>,
+        &'a Mass,
+        &'a SmoothingLength,
+        &'a Density,
+        &'a VelocityDivergence,
+        &'a VelocityCurl,
+        &'a DivergenceRate,
+        &'a SoundSpeed,
+    ),
+    (&'a mut ViscosityAlpha, &'a mut SwitchFactor),
+);
+
+/// `sign(x)` with `sign(0) = 0`: a particle at rest counts for neither side.
+fn sign(x: f64) -> f64 {
+    if x == 0.0 { 0.0 } else { x.signum() }
+}
+
+/// `R_i` of slot `i`.
+fn divergence_sign_mean<V: Vector, K: Kernel>(
+    ctx: &PairContext<V>,
+    (m, h, rho, div): (&[f64], &[f64], &[f64], &[f64]),
+    i: usize,
+) -> f64 {
+    let inv_h = 1.0 / h[i];
+    let mut sum = sign(div[i]) * m[i] * K::value::<V>(0.0, inv_h);
+    ctx.for_each_pair(i, |pair| {
+        sum += sign(div[pair.j]) * m[pair.j] * K::value::<V>(pair.r, inv_h);
+    });
+    sum / rho[i]
+}
+
+pub fn cullen_dehnen<V: Vector, K: Kernel>(
+    mut gas: Query<Row<V>, Gas>,
+    list: Res<NeighbourList>,
+    domain: Res<Domain<V>>,
+    viscosity: Res<Viscosity>,
+    clock: Res<DensityClock>,
+    mut timings: ResMut<Timings>,
+) {
+    let start = Instant::now();
+    let SwitchKind::CullenDehnen {
+        alpha_min,
+        decay,
+        balsara,
+    } = viscosity.switch
+    else {
+        return;
+    };
+    let alpha_max = viscosity.alpha;
+    let dt = clock.interval;
+    let Some(((x, v, m, h, rho, div, curl, rate, c), (alpha, f))) =
+        one_table(gas.contiguous_iter_mut())
+    else {
+        return;
+    };
+    let ctx = PairContext {
+        x: values(x),
+        v: values(v),
+        neighbours: &list,
+        domain: &domain,
+    };
+    let (m, h, rho, div) = (values(m), values(h), values(rho), values(div));
+    let (curl, rate, c) = (values(curl), values(rate), values(c));
+    let support = K::support(V::D);
+    par_fill2(column(alpha), column(f), |i, a, f| {
+        if dt > 0.0 {
+            let r = divergence_sign_mean::<V, K>(&ctx, (m, h, rho, div), i);
+            let xi = switches::limiter(r, div[i], curl[i]);
+            let local = switches::local_alpha(alpha_max, xi, rate[i], c[i], support * h[i]);
+            *a = switches::cullen_dehnen(*a, local, alpha_min, decay, (c[i], h[i]), dt);
+        }
+        *f = *a / alpha_max;
+        if balsara {
+            *f *= viscosity_switch::balsara(div[i], curl[i], c[i], h[i]);
+        }
+    });
+    timings.record(NAME, start);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::AxisBoundary;
+    use crate::kernel::CubicSpline;
+    use crate::sets::Derivatives;
+    use crate::systems::testing::{lattice_2d, world_with};
+    use crate::systems::{
+        density::density, eos::eos, neighbours::neighbours, tree_rebuild::tree_rebuild,
+    };
+    use crate::table::ParticleColumns;
+    use glam::DVec2;
+
+    /// A periodic 24 x 24 lattice moving with `vel`, with the Cullen-Dehnen switch, evaluated
+    /// at t = 0 and then `steps` times `dt` apart with the velocities reset each time to
+    /// `vel(x) * (1 + growth t)`: `(alpha_i, h_i / (decay c_i))` of every particle at the end.
+    fn alphas(vel: impl Fn(DVec2) -> DVec2, growth: f64, steps: usize, dt: f64) -> Vec<(f64, f64)> {
+        let n = 24;
+        let init = lattice_2d(n, 1.0 / n as f64, 1.0, 1.0, &vel);
+        let periodic = AxisBoundary::Periodic { min: 0.0, max: 1.0 };
+        let mut world = world_with(&init, Domain::new([periodic, periodic, AxisBoundary::Open]));
+        world.resource_mut::<Viscosity>().switch = SwitchKind::CullenDehnen {
+            alpha_min: 0.02,
+            decay: 0.1,
+            balsara: false,
+        };
+        // Now alpha_i is state that moves with its particle.
+        let columns = ParticleColumns::core::<DVec2>(&mut world);
+        world.insert_resource(columns);
+        let mut schedule = Schedule::new(Derivatives);
+        schedule.add_systems(
+            (
+                tree_rebuild::<DVec2>,
+                neighbours::<DVec2, CubicSpline>,
+                density::<DVec2, CubicSpline>,
+                eos,
+                cullen_dehnen::<DVec2, CubicSpline>,
+            )
+                .chain(),
+        );
+        schedule.run(&mut world);
+        for k in 1..=steps {
+            let t = k as f64 * dt;
+            world.resource_mut::<crate::resources::SimTime>().t = t;
+            for (x, mut v) in world
+                .query::<(&Position<DVec2>, &mut Velocity<DVec2>)>()
+                .iter_mut(&mut world)
+            {
+                v.0 = vel(x.0) * (1.0 + growth * t);
+            }
+            schedule.run(&mut world);
+        }
+        world
+            .query::<(&ViscosityAlpha, &SmoothingLength, &SoundSpeed)>()
+            .iter(&world)
+            .map(|(a, h, c)| (a.0, h.0 / (0.1 * c.0)))
+            .collect()
+    }
+
+    /// About the decay time of the lattice: `h ~ 1.2 dx`, `c = sqrt(gamma (gamma - 1) u)`, `u = 1`.
+    const TAU: f64 = 1.2 / 24.0 / (0.1 * 0.816496580927726);
+
+    /// A periodic sine wave along x: compressing where `sin` decreases.
+    fn wave(x: DVec2) -> DVec2 {
+        DVec2::new(0.1 * (2.0 * std::f64::consts::PI * x.x).sin(), 0.0)
+    }
+
+    #[test]
+    fn alpha_decays_to_alpha_min_in_a_steady_flow() {
+        // A uniform, steady state: no compression grows, alpha decays from 1 as
+        // exp(-t / tau), tau = h / (decay c), four evaluations a quarter of TAU apart.
+        let got = alphas(|_| DVec2::ZERO, 0.0, 4, 0.25 * TAU);
+        for (a, tau) in got {
+            assert!((tau / TAU - 1.0).abs() < 0.15, "tau {tau}");
+            let expect = 0.02 + 0.98 * (-TAU / tau).exp();
+            assert!((a - expect).abs() < 1e-12, "{a} against {expect}");
+        }
+    }
+
+    #[test]
+    fn alpha_rises_where_compression_grows() {
+        // The wave's amplitude grows: in the compressing half d(div v)/dt ~ -630 cos, against
+        // c^2/H^2 ~ 67, so alpha_loc = A / (A + 67) holds alpha above one half in most of it
+        // (where it decayed alone, 0.41 would be left); in the expanding half alpha only decays
+        // (to 1e-5: h, and so tau, moves within its tolerance between the evaluations).
+        let got = alphas(wave, 1000.0, 4, 0.25 * TAU);
+        let high = got.iter().filter(|&&(a, _)| a > 0.5).count();
+        let decayed = got
+            .iter()
+            .filter(|&&(a, tau)| (a - (0.02 + 0.98 * (-TAU / tau).exp())).abs() < 1e-5)
+            .count();
+        assert!(high >= 24 * 9, "{high} particles with alpha > 0.5");
+        assert!(decayed >= 24 * 9, "{decayed} particles only decayed");
+        assert!(high + decayed <= 24 * 24);
+    }
+}
