@@ -12,20 +12,19 @@
 //! `div v_i = -1/rho_i sum_j m_j v_ij . grad_i W(r_ij, h_i)` and
 //! `curl v_i = -1/rho_i sum_j m_j v_ij x grad_i W(r_ij, h_i)` (zero in 1D), and for the
 //! Cullen-Dehnen switch `d(div v_i)/dt = (div v_i - div v_i,last) / (t - t_last)` following the
-//! particle (zero at the first evaluation). `h` may change by at
-//! most a factor 2 per evaluation; a particle held at that bound, or not converged after
-//! `MAX_ITERATIONS`, is counted in `GuardLog` (and stops the run under `hydro.h_strict`). With
-//! `hydro.rho_min` set, a smaller density is raised to it and counted. A particle whose `h` outgrows its neighbour list gathers
-//! afresh from the tree, and the lists are then rebuilt for everyone so that the force loop
-//! sees every pair.
+//! particle (zero at the first evaluation). `h` may change by at most a factor 2 per
+//! evaluation; a particle held at that bound, or not converged after `MAX_ITERATIONS`, is
+//! counted in `GuardLog` (and stops the run under `hydro.h_strict`). With `hydro.rho_min` set, a
+//! smaller density is raised to it and counted. A particle whose `h` outgrows its neighbour
+//! list gathers afresh from the tree, and the lists are then rebuilt for everyone so that the
+//! force loop sees every pair.
 //!
 //! Reads: `ParticleId, Position, Velocity, Mass`, `SmoothingLength` and `VelocityDivergence`
 //! (the last evaluation's, the starting guess), `NeighbourList`, `Tree`, `Domain`, `Hydro`,
 //! `Viscosity` (`switch`), `SimTime`, `DensityClock`.
 //! Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl, DivergenceRate`,
-//! `DensityClock`,
-//! `GuardLog`, `NeighbourList` and `Tree` (`hmax`) when a list was outgrown, `Health` on a
-//! non-finite or non-positive density (or a flagged `h` under `h_strict`).
+//! `DensityClock`, `GuardLog`, `NeighbourList` and `Tree` (`hmax`) when a list was outgrown,
+//! `Health` on a non-finite or non-positive density (or a flagged `h` under `h_strict`).
 
 use crate::components::*;
 use crate::dim::Vector;

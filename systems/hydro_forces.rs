@@ -8,8 +8,9 @@
 //!
 //! Reads: `ParticleId, Position, Velocity, Mass, InternalEnergy, SmoothingLength, Density,
 //! GradH, Pressure, SoundSpeed, SwitchFactor`, `NeighbourList`, `Domain`, `Hydro` (`grad_h`,
-//! `conductivity`), `Viscosity`, `EquationOfState`, `SimTime`. Writes: `Acceleration`, `EnergyRate`, `SignalSpeed` (the first force system:
-//! later ones add to the first two), `Health` on a non-finite result.
+//! `conductivity`), `Viscosity`, `EquationOfState`, `SimTime`. Writes: `Acceleration`,
+//! `EnergyRate`, `SignalSpeed` (the first force system: later ones add to the first two),
+//! `Health` on a non-finite result.
 
 use crate::components::*;
 use crate::dim::Vector;
