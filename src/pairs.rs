@@ -32,7 +32,21 @@ pub struct PairContext<'a, V: Vector> {
     pub domain: &'a Domain<V>,
 }
 
-impl<V: Vector> PairContext<'_, V> {
+impl<'a, V: Vector> PairContext<'a, V> {
+    pub fn new(
+        x: &'a [V],
+        v: &'a [V],
+        neighbours: &'a NeighbourList,
+        domain: &'a Domain<V>,
+    ) -> Self {
+        PairContext {
+            x,
+            v,
+            neighbours,
+            domain,
+        }
+    }
+
     /// Call `f` for every neighbour of slot `i` (itself excluded).
     #[inline(always)]
     pub fn for_each_pair(&self, i: usize, mut f: impl FnMut(Pair<V>)) {

@@ -23,7 +23,6 @@
 
 use crate::components::*;
 use crate::dim::Vector;
-use crate::scenario::Viscosity;
 use bevy_ecs::change_detection::ContiguousMut;
 use bevy_ecs::component::{Component, ComponentId, Mutable};
 use bevy_ecs::prelude::*;
@@ -90,16 +89,7 @@ impl ParticleColumns {
         c.register::<SmoothingLength>(world);
         c.register::<SavedState<V>>(world);
         c.register::<VelocityDivergence>(world);
-        // A time-dependent switch's alpha_i is state; without one every particle holds the
-        // same value, which no reorder need move.
-        let evolving = world
-            .get_resource::<Viscosity>()
-            .is_some_and(|v| v.switch.time_dependent().is_some());
-        if evolving {
-            c.register::<ViscosityAlpha>(world);
-        } else {
-            c.register_derived::<ViscosityAlpha>(world);
-        }
+        c.register::<ViscosityAlpha>(world);
         c.register::<GravityAcceleration<V>>(world);
         // Set by the density, eos, switch, force and gravity systems of every evaluation.
         c.register_derived::<Density>(world);

@@ -85,12 +85,7 @@ pub fn cullen_dehnen<V: Vector, K: Kernel>(
     else {
         return;
     };
-    let ctx = PairContext {
-        x: values(x),
-        v: values(v),
-        neighbours: &list,
-        domain: &domain,
-    };
+    let ctx = PairContext::new(values(x), values(v), &list, &domain);
     let (m, h, rho, div) = (values(m), values(h), values(rho), values(div));
     let (curl, rate, c) = (values(curl), values(rate), values(c));
     let support = K::support(V::D);
@@ -119,7 +114,6 @@ mod tests {
     use crate::systems::{
         density::density, eos::eos, neighbours::neighbours, tree_rebuild::tree_rebuild,
     };
-    use crate::table::ParticleColumns;
     use glam::DVec2;
 
     /// A periodic 24 x 24 lattice moving with `vel`, with the Cullen-Dehnen switch, evaluated
@@ -135,9 +129,6 @@ mod tests {
             decay: 0.1,
             balsara: false,
         };
-        // Now alpha_i is state that moves with its particle.
-        let columns = ParticleColumns::core::<DVec2>(&mut world);
-        world.insert_resource(columns);
         let mut schedule = Schedule::new(Derivatives);
         schedule.add_systems(
             (

@@ -127,12 +127,7 @@ pub fn density<V: Vector, K: Kernel>(
     let since = time.t - clock.evaluated_at;
     let solved: Vec<Solved> = {
         let inputs = Inputs {
-            ctx: PairContext {
-                x,
-                v,
-                neighbours: &list,
-                domain: &domain,
-            },
+            ctx: PairContext::new(x, v, &list, &domain),
             m,
             h,
             div_v,

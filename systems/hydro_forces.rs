@@ -164,12 +164,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     else {
         return;
     };
-    let ctx = PairContext {
-        x: values(x),
-        v: values(v),
-        neighbours: &list,
-        domain: &domain,
-    };
+    let ctx = PairContext::new(values(x), values(v), &list, &domain);
     let visc = Monaghan::from(&*viscosity);
     let (acc, du, vsig) = (column(acc), column(du), column(vsig));
     let cols = Columns {
