@@ -109,8 +109,8 @@ pub struct GravityAcceleration<V: Vector>(pub V);
 pub struct Potential(pub f64);
 
 /// A point mass (an external body or a sink): an entity with `PointMass, Position, Velocity,
-/// Mass, InternalEnergy (0), EnergyRate (0), Acceleration, SavedState`, so the RK2 systems move
-/// it with the gas, and no `SmoothingLength`, so no gas system sees it.
+/// Mass, InternalEnergy (0), EnergyRate (0), Acceleration, SavedState, OpeningRates`, so the
+/// integrator's systems move it with the gas, and no `SmoothingLength`, so no gas system sees it.
 #[derive(Component, Copy, Clone, Debug, PartialEq)]
 pub struct PointMass {
     pub id: u64,
@@ -131,6 +131,23 @@ pub struct SavedState<V: Vector> {
     pub x: V,
     pub v: V,
     pub u: f64,
+}
+
+/// The derivatives a leapfrog step opened with, `a_n` and `(du/dt)_n`: the closing kick adds
+/// `(a_n+1 - a_n) dt/2` to the velocity predicted with them.
+#[derive(Component, Copy, Clone, Debug, PartialEq)]
+pub struct OpeningRates<V: Vector> {
+    pub a: V,
+    pub du: f64,
+}
+
+impl<V: Vector> Default for OpeningRates<V> {
+    fn default() -> Self {
+        OpeningRates {
+            a: V::ZERO,
+            du: 0.0,
+        }
+    }
 }
 
 /// The initial values of one particle, from which all components are spawned.
@@ -244,6 +261,7 @@ pub fn spawn_particles<V: Vector>(
                     v: p.v,
                     u: p.u,
                 },
+                OpeningRates::<V>::default(),
             ),
         )
     }));
@@ -276,5 +294,6 @@ pub fn point_mass_bundle<V: Vector>(
         EnergyRate(0.0),
         Acceleration(V::ZERO),
         SavedState { x, v, u: 0.0 },
+        OpeningRates::<V>::default(),
     )
 }

@@ -1,7 +1,8 @@
 //! The two schedules with the core systems in their sets ([`crate::sets`]), and the plug-ins'.
 //!
-//! The driver runs `Derivatives` once at the start of every step (and writes outputs from that
-//! consistent state), then `Step`: two evaluations per step. Systems run in order on one
+//! The driver runs `Derivatives` once at the start, then for every step `Step`, `Derivatives`
+//! at the step's end (outputs are written from that consistent state) and `Finish`: two
+//! evaluations per RK2 step, one per leapfrog step. Systems run in order on one
 //! thread; each parallelises inside itself on rayon's pool. Every set stops running once
 //! [`Health`](crate::resources::Health) records an unphysical state, and a system the scenario
 //! does not need is not added, or has a run condition that keeps it from running.
@@ -17,7 +18,7 @@ use crate::kernel::{Kernel, KernelKind};
 use crate::plugins::{Plugin, Schedules};
 use crate::resources::{GuardLog, Health, NeighbourList, SimTime, StepLimit, Timings, healthy};
 use crate::scenario::{EquationOfState, Hydro, Integrator, SwitchKind, Viscosity};
-use crate::sets::{Derivatives, Phase, Step, StepPhase};
+use crate::sets::{Derivatives, Finish, Phase, Step, StepPhase};
 use crate::systems::density::DensityClock;
 use crate::systems::*;
 use crate::table::ParticleColumns;
@@ -43,6 +44,14 @@ fn morris_monaghan(viscosity: Res<Viscosity>) -> bool {
 
 fn cullen_dehnen(viscosity: Res<Viscosity>) -> bool {
     matches!(viscosity.switch, SwitchKind::CullenDehnen { .. })
+}
+
+fn leapfrog(integrator: Res<Integrator>) -> bool {
+    integrator.is_leapfrog()
+}
+
+fn rk2(integrator: Res<Integrator>) -> bool {
+    !integrator.is_leapfrog()
 }
 
 /// The core `Derivatives` schedule for dimension `V` and kernel `K`.
@@ -87,16 +96,36 @@ pub fn step<V: Vector>() -> Schedule {
     }
     s.add_systems((
         timestep::timestep::<V>.in_set(StepPhase::Timestep),
-        save_state::save_state::<V>.in_set(StepPhase::SaveState),
-        rk2_predict::rk2_predict::<V>.in_set(StepPhase::Predict),
-        evaluate.in_set(StepPhase::Evaluate),
-        rk2_correct::rk2_correct::<V>.in_set(StepPhase::Correct),
+        save_state::save_state::<V>
+            .in_set(StepPhase::SaveState)
+            .run_if(rk2),
+        rk2_predict::rk2_predict::<V>
+            .in_set(StepPhase::Predict)
+            .run_if(rk2),
+        leapfrog_drift::leapfrog_drift::<V>
+            .in_set(StepPhase::Predict)
+            .run_if(leapfrog),
+        evaluate.in_set(StepPhase::Evaluate).run_if(rk2),
+        rk2_correct::rk2_correct::<V>
+            .in_set(StepPhase::Correct)
+            .run_if(rk2),
     ));
     s
 }
 
+/// The core `Finish` schedule for dimension `V`.
+pub fn finish<V: Vector>() -> Schedule {
+    let mut s = Schedule::new(Finish);
+    s.add_systems(
+        leapfrog_kick::leapfrog_kick::<V>
+            .run_if(healthy)
+            .run_if(leapfrog),
+    );
+    s
+}
+
 /// Names of the core systems in schedule order, so the log lists skipped ones too.
-pub const CORE_SYSTEMS: [&str; 13] = [
+pub const CORE_SYSTEMS: [&str; 15] = [
     boundaries::NAME,
     tree_rebuild::NAME,
     neighbours::NAME,
@@ -110,6 +139,8 @@ pub const CORE_SYSTEMS: [&str; 13] = [
     save_state::NAME,
     rk2_predict::NAME,
     rk2_correct::NAME,
+    leapfrog_drift::NAME,
+    leapfrog_kick::NAME,
 ];
 
 /// Insert the resources the core systems need: the settings of the scenario's sections and
@@ -175,6 +206,7 @@ pub fn install<V: Vector>(world: &mut World, kernel: KernelKind, plugins: &[Box<
     }
     world.add_schedule(derivatives);
     world.add_schedule(step);
+    world.add_schedule(finish::<V>());
     let mut timings = world.resource_mut::<Timings>();
     for name in CORE_SYSTEMS {
         timings.register(name);

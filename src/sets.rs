@@ -7,11 +7,16 @@
 //! state being differentiated is inside the domain; `Gravity`, `External` and `Sources` are
 //! the plug-ins' (self-gravity, point masses, source terms that are rates).
 //!
-//! `Step` advances one RK2 step: `Limit -> Timestep -> SaveState -> Predict -> Evaluate ->
-//! Correct -> Sources -> Accretion -> Collapse`. `Limit` is where plug-ins lower the step ([`StepLimit`]);
-//! `Evaluate` runs `Derivatives` at the midpoint; `Sources` applies operator-split source terms
-//! to the completed step (cooling, integrated exactly over `dt`); `Accretion` (sinks) and
+//! `Step` advances one step: `Limit -> Timestep -> SaveState -> Predict -> Evaluate ->
+//! Correct -> Sources -> Accretion -> Collapse`. `Limit` is where plug-ins lower the step
+//! ([`StepLimit`]). The RK2 step saves the state, predicts it to the midpoint, evaluates
+//! `Derivatives` there (`Evaluate`) and corrects; the leapfrog step kicks and drifts in
+//! `Predict` (its `Evaluate` and `Correct` are empty). `Sources` applies operator-split source
+//! terms to the completed step (cooling, integrated exactly over `dt`); `Accretion` (sinks) and
 //! `Collapse` (the collapse guard) act on the result.
+//!
+//! `Finish` completes a step after the driver's evaluation at its end: the leapfrog's closing
+//! kick (empty for RK2).
 //!
 //! [`StepLimit`]: crate::resources::StepLimit
 
@@ -23,6 +28,9 @@ pub struct Derivatives;
 
 #[derive(ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]
 pub struct Step;
+
+#[derive(ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]
+pub struct Finish;
 
 /// The ordered sets of the `Derivatives` schedule.
 #[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]

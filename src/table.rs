@@ -88,6 +88,7 @@ impl ParticleColumns {
         c.register::<InternalEnergy>(world);
         c.register::<SmoothingLength>(world);
         c.register::<SavedState<V>>(world);
+        c.register::<OpeningRates<V>>(world);
         c.register::<VelocityDivergence>(world);
         c.register::<ViscosityAlpha>(world);
         c.register::<GravityAcceleration<V>>(world);

@@ -3,12 +3,14 @@
 //! paper's kernel-averaged form, chosen once per evaluation), [`crate::hydro::viscosity`] and
 //! [`crate::hydro::conductivity`], summed over each particle's neighbours.
 //!
-//! The signal speed for the Courant condition is
-//! `v_sig,i = c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)` (Monaghan 1992).
+//! The signal speed for the Courant condition is the integrator's choice
+//! ([`crate::scenario::CourantSignal`]): `v_sig,i = c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)`
+//! (Monaghan 1992) or `max_j (c_i + c_j - 3 min(0, w_ij))` (Monaghan 1997).
 //!
 //! Reads: `ParticleId, Position, Velocity, Mass, InternalEnergy, SmoothingLength, Density,
 //! GradH, Pressure, SoundSpeed, SwitchFactor`, `NeighbourList`, `Domain`, `Hydro` (`grad_h`,
-//! `conductivity`), `Viscosity`, `EquationOfState`, `SimTime`. Writes: `Acceleration`,
+//! `conductivity`), `Viscosity`, `EquationOfState`, `Integrator` (`signal`), `SimTime`.
+//! Writes: `Acceleration`,
 //! `EnergyRate`, `SignalSpeed` (the first force system: later ones add to the first two),
 //! `Health` on a non-finite result.
 
@@ -19,11 +21,11 @@ use crate::hydro::conductivity::{Conduction, EnergyDiffusion, NoConduction};
 use crate::hydro::force::{
     ForceTerms, GradH as GradHForm, KernelAverage, PressureForm, force_pair,
 };
-use crate::hydro::viscosity::Monaghan;
+use crate::hydro::viscosity::{Monaghan, pair_signal_speed};
 use crate::kernel::Kernel;
 use crate::pairs::{PairContext, par_fill3};
 use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
-use crate::scenario::{EquationOfState, Hydro, Viscosity};
+use crate::scenario::{CourantSignal, EquationOfState, Hydro, Integrator, Viscosity};
 use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -92,9 +94,11 @@ fn terms<P: PressureForm>(cols: &Columns) -> Vec<ForceTerms> {
         .collect()
 }
 
-/// `(dv/dt, du/dt, v_sig)` of slot `i`: its pair terms summed over its neighbours.
+/// `(dv/dt, du/dt, v_sig)` of slot `i`: its pair terms summed over its neighbours, with the
+/// pairwise signal speed if `PAIRWISE`, else the paper's (a constant, so that the loop carries
+/// only the one it needs).
 #[inline(always)]
-pub fn sum_forces<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion>(
+fn sum_forces<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion, const PAIRWISE: bool>(
     ctx: &PairContext<V>,
     terms: &[ForceTerms],
     (visc, conduction): (&Monaghan, &C),
@@ -104,44 +108,65 @@ pub fn sum_forces<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion>(
     let mut acc = V::ZERO;
     let mut du = 0.0;
     let mut mu_max: f64 = 0.0;
+    let mut pair_max = ti.c;
     ctx.for_each_pair(i, |pair| {
-        let f = force_pair::<K, V, P, C>(ti, &terms[pair.j], &pair, visc, conduction);
+        let tj = &terms[pair.j];
+        let f = force_pair::<K, V, P, C>(ti, tj, &pair, visc, conduction);
         acc += f.acc;
         du += f.du;
-        mu_max = mu_max.max(-f.mu);
+        if PAIRWISE {
+            pair_max = pair_max.max(pair_signal_speed(ti.c, tj.c, f.w));
+        } else {
+            mu_max = mu_max.max(-f.mu);
+        }
     });
-    (acc, du, visc.signal_speed(ti.c, mu_max))
+    let vsig = if PAIRWISE {
+        pair_max
+    } else {
+        visc.signal_speed(ti.c, mu_max)
+    };
+    (acc, du, vsig)
 }
 
 /// Every slot's forces, written into its columns.
 fn fill<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion>(
     ctx: &PairContext<V>,
     cols: &Columns,
-    physics: (&Monaghan, &C),
+    (visc, conduction, signal): (&Monaghan, &C, CourantSignal),
     (acc, du, vsig): (&mut [V], &mut [f64], &mut [f64]),
 ) {
     let terms = terms::<P>(cols);
-    par_fill3(acc, du, vsig, |i, a, d, s| {
-        (*a, *d, *s) = sum_forces::<V, K, P, C>(ctx, &terms, physics, i)
-    });
+    let physics = (visc, conduction);
+    match signal {
+        CourantSignal::Pairwise => par_fill3(acc, du, vsig, |i, a, d, s| {
+            (*a, *d, *s) = sum_forces::<V, K, P, C, true>(ctx, &terms, physics, i)
+        }),
+        CourantSignal::Viscous => par_fill3(acc, du, vsig, |i, a, d, s| {
+            (*a, *d, *s) = sum_forces::<V, K, P, C, false>(ctx, &terms, physics, i)
+        }),
+    }
 }
 
 /// `fill` with the pressure form and the conduction the scenario chose.
 fn fill_chosen<V: Vector, K: Kernel>(
     ctx: &PairContext<V>,
     cols: &Columns,
-    visc: &Monaghan,
+    (visc, signal): (&Monaghan, CourantSignal),
     (hydro, gamma): (&Hydro, f64),
     out: (&mut [V], &mut [f64], &mut [f64]),
 ) {
     match (hydro.grad_h, hydro.conductivity) {
-        (true, None) => fill::<V, K, GradHForm, _>(ctx, cols, (visc, &NoConduction), out),
-        (false, None) => fill::<V, K, KernelAverage, _>(ctx, cols, (visc, &NoConduction), out),
+        (true, None) => fill::<V, K, GradHForm, _>(ctx, cols, (visc, &NoConduction, signal), out),
+        (false, None) => {
+            fill::<V, K, KernelAverage, _>(ctx, cols, (visc, &NoConduction, signal), out)
+        }
         (true, Some(c)) => {
-            fill::<V, K, GradHForm, _>(ctx, cols, (visc, &Conduction::new(&c, gamma)), out)
+            let cond = Conduction::new(&c, gamma);
+            fill::<V, K, GradHForm, _>(ctx, cols, (visc, &cond, signal), out)
         }
         (false, Some(c)) => {
-            fill::<V, K, KernelAverage, _>(ctx, cols, (visc, &Conduction::new(&c, gamma)), out)
+            let cond = Conduction::new(&c, gamma);
+            fill::<V, K, KernelAverage, _>(ctx, cols, (visc, &cond, signal), out)
         }
     }
 }
@@ -154,6 +179,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     hydro: Res<Hydro>,
     viscosity: Res<Viscosity>,
     eos: Res<EquationOfState>,
+    integrator: Res<Integrator>,
     time: Res<SimTime>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
@@ -178,7 +204,8 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
         f: values(f),
     };
     let out = (&mut *acc, &mut *du, &mut *vsig);
-    fill_chosen::<V, K>(&ctx, &cols, &visc, (&hydro, eos.gamma), out);
+    let signal = integrator.signal();
+    fill_chosen::<V, K>(&ctx, &cols, (&visc, signal), (&hydro, eos.gamma), out);
     if let Some(i) = (0..acc.len()).find(|&i| !(acc[i].norm2().is_finite() && du[i].is_finite())) {
         health.fail(Unphysical {
             system: NAME,
@@ -262,6 +289,46 @@ mod tests {
         assert!(scale > 1.0);
         assert!(total.abs() < 1e-13 * scale, "net force {total} of {scale}");
         assert!(power.abs() < 1e-12 * power_scale, "net power {power}");
+    }
+
+    #[test]
+    fn signal_speeds_of_both_criteria() {
+        // A converging flow v = -x: every pair approaches at w_ij = -r_ij.
+        let mut init = lattice_1d(60, 0.01, 1.0, 1.0);
+        for p in init.iter_mut() {
+            p.v.0 = -p.x.0;
+        }
+        let speeds = |signal: CourantSignal| {
+            let mut world = world_with(&init, Domain::<DVec1>::open());
+            world.insert_resource(Integrator::Leapfrog {
+                courant: 0.4,
+                acceleration: 0.25,
+                energy: 0.3,
+                min_dt: 1e-12,
+                signal,
+            });
+            derivatives::<DVec1>(&mut world);
+            let vsig: Vec<f64> = world
+                .query::<&SignalSpeed>()
+                .iter(&world)
+                .map(|s| s.0)
+                .collect();
+            (Table::<DVec1>::of(&mut world), vsig)
+        };
+        let (p, pairwise) = speeds(CourantSignal::Pairwise);
+        let reach = 2.0 * (1.0 + Hydro::default().neighbour_margin);
+        for (i, got) in pairwise.iter().enumerate() {
+            let brute = (0..p.len())
+                .filter(|&j| (p.x[i].0 - p.x[j].0).abs() < reach * p.h[i].max(p.h[j]))
+                .map(|j| p.c[i] + p.c[j] + 3.0 * (p.x[i].0 - p.x[j].0).abs())
+                .fold(0.0, f64::max);
+            assert!((got - brute).abs() < 1e-12 * brute, "{i}: {got} {brute}");
+        }
+        // The paper's: c + 1.2 (alpha c + beta mu_max), mu_max > 0 in a converging flow.
+        let (p, viscous) = speeds(CourantSignal::Viscous);
+        for (got, c) in viscous.iter().zip(&p.c) {
+            assert!(*got > 2.2 * c, "{got} {c}");
+        }
     }
 
     #[test]

@@ -8,6 +8,8 @@ pub mod density;
 pub mod eos;
 pub mod gravity;
 pub mod hydro_forces;
+pub mod leapfrog_drift;
+pub mod leapfrog_kick;
 pub mod morris_monaghan;
 pub mod neighbours;
 pub mod point_mass_step;

@@ -46,59 +46,26 @@ pub fn rk2_correct<V: Vector>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::components::{Mass, ParticleInit, spawn_particles};
     use crate::dim::DVec1;
     use crate::systems::rk2_predict::rk2_predict;
     use crate::systems::save_state::save_state;
+    use crate::systems::testing::{oscillator, oscillator_force, run_oscillator};
 
     /// Harmonic oscillator `a = -x` through the real RK2 systems; returns the error at t = 1.
     fn oscillator_error(steps: u32) -> f64 {
-        let mut world = World::new();
-        spawn_particles(
-            &mut world,
-            &[ParticleInit {
-                id: 0,
-                x: DVec1(1.0),
-                v: DVec1(0.0),
-                m: 1.0,
-                u: 1.0,
-                h: 1.0,
-            }],
-            1.0,
-        );
-        let dt = 1.0 / steps as f64;
-        world.insert_resource(SimTime {
-            dt,
-            next_stop: 1.0,
-            ..Default::default()
-        });
-        world.insert_resource(Timings::default());
-        fn force(mut q: Query<(&Position<DVec1>, &mut Acceleration<DVec1>, &Mass)>) {
-            for (x, mut a, m) in q.iter_mut() {
-                a.0 = -x.0 * (1.0 / m.0);
-            }
-        }
+        let mut world = oscillator(steps);
         let mut schedule = Schedule::default();
         schedule.add_systems(
             (
-                force,
+                oscillator_force,
                 save_state::<DVec1>,
                 rk2_predict::<DVec1>,
-                force,
+                oscillator_force,
                 rk2_correct::<DVec1>,
             )
                 .chain(),
         );
-        for _ in 0..steps {
-            schedule.run(&mut world);
-        }
-        assert!((world.resource::<SimTime>().t - 1.0).abs() < 1e-12);
-        let x = world
-            .query::<&Position<DVec1>>()
-            .single(&world)
-            .unwrap()
-            .0
-            .0;
+        let (x, _) = run_oscillator(&mut world, &mut schedule, steps);
         (x - 1f64.cos()).abs()
     }
 

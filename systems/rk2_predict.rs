@@ -42,18 +42,15 @@ pub fn rk2_predict<V: Vector>(
 mod tests {
     use super::*;
     use crate::dim::DVec1;
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::systems::testing::{lattice_1d, set_rates, world_with};
 
     #[test]
     fn moves_half_a_step_from_the_saved_state() {
         let init = lattice_1d(3, 0.1, 1.0, 2.0);
         let mut world = world_with(&init, crate::domain::Domain::open());
-        for (k, (mut s, mut a, mut du)) in world
-            .query::<(
-                &mut SavedState<DVec1>,
-                &mut Acceleration<DVec1>,
-                &mut EnergyRate,
-            )>()
+        set_rates(&mut world, DVec1(-4.0), 6.0);
+        for (k, mut s) in world
+            .query::<&mut SavedState<DVec1>>()
             .iter_mut(&mut world)
             .enumerate()
         {
@@ -62,8 +59,6 @@ mod tests {
                 v: DVec1(2.0),
                 u: 3.0,
             };
-            a.0 = DVec1(-4.0);
-            du.0 = 6.0;
         }
         world.insert_resource(SimTime {
             t: 1.0,

@@ -3,6 +3,7 @@
 use crate::components::*;
 use crate::dim::{DVec1, Vector};
 use crate::domain::Domain;
+use crate::resources::{SimTime, Timings};
 use crate::scenario::{EquationOfState, Hydro, Integrator};
 use crate::schedule::insert_core_resources;
 use crate::table::ParticleColumns;
@@ -131,4 +132,60 @@ pub fn lattice_2d(
         }
     }
     out
+}
+
+/// The harmonic oscillator `a = -x` of the integrators' tests: one particle at rest at
+/// `x = 1`, the clock taking steps of `1/steps` towards `t = 1`.
+pub fn oscillator(steps: u32) -> World {
+    let mut world = World::new();
+    spawn_particles(
+        &mut world,
+        &[ParticleInit {
+            id: 0,
+            x: DVec1(1.0),
+            v: DVec1(0.0),
+            m: 1.0,
+            u: 1.0,
+            h: 1.0,
+        }],
+        1.0,
+    );
+    world.insert_resource(SimTime {
+        dt: 1.0 / steps as f64,
+        next_stop: 1.0,
+        ..Default::default()
+    });
+    world.insert_resource(Timings::default());
+    world
+}
+
+/// The oscillator's force `a = -x / m`.
+pub fn oscillator_force(mut q: Query<(&Position<DVec1>, &mut Acceleration<DVec1>, &Mass)>) {
+    for (x, mut a, m) in q.iter_mut() {
+        a.0 = -x.0 * (1.0 / m.0);
+    }
+}
+
+/// Run `schedule` `steps` times on the oscillator; its `(x, v)` then, which must be at t = 1.
+pub fn run_oscillator(world: &mut World, schedule: &mut Schedule, steps: u32) -> (f64, f64) {
+    for _ in 0..steps {
+        schedule.run(world);
+    }
+    assert!((world.resource::<SimTime>().t - 1.0).abs() < 1e-12);
+    world
+        .query::<(&Position<DVec1>, &Velocity<DVec1>)>()
+        .single(world)
+        .map(|(x, v)| (x.0.0, v.0.0))
+        .expect("one particle")
+}
+
+/// Set every particle's `dv/dt` and `du/dt`.
+pub fn set_rates<V: Vector>(world: &mut World, a: V, du: f64) {
+    for (mut acc, mut rate) in world
+        .query::<(&mut Acceleration<V>, &mut EnergyRate)>()
+        .iter_mut(world)
+    {
+        acc.0 = a;
+        rate.0 = du;
+    }
 }

@@ -74,17 +74,14 @@ fn resume(dir: &Path, threads: &str) -> Output {
     ])
 }
 
-#[test]
-fn a_run_with_a_viscosity_switch_and_conduction_resumes_to_the_same_bytes() {
-    // The switch's alpha_i and d(div v)/dt carry over the stop.
-    let dir = common::scratch("checkpoint_switch");
-    let options = [
-        "--set",
-        "hydro.viscosity.switch=CullenDehnen(alpha_min: 0.02)",
-        "--set",
-        "hydro.conductivity=Some((alpha_u: 1.0, signal: Velocity))",
-    ]
-    .map(String::from);
+/// Noh's implosion with `options`, once through and once stopped after `steps` steps and
+/// resumed on `threads` threads: the same bytes.
+fn stopped_and_resumed(name: &str, options: &[&str], steps: u32, threads: &str) {
+    let dir = common::scratch(name);
+    let options: Vec<String> = options
+        .iter()
+        .flat_map(|o| ["--set".to_string(), o.to_string()])
+        .collect();
     let full = dir.join("full");
     let mut args = run_args(0.04, &full);
     args.extend(options.clone());
@@ -92,9 +89,9 @@ fn a_run_with_a_viscosity_switch_and_conduction_resumes_to_the_same_bytes() {
     let part = dir.join("stopped");
     let mut args = run_args(0.04, &part);
     args.extend(options);
-    args.extend(["--max-steps".into(), "53".into()]);
+    args.extend(["--max-steps".into(), steps.to_string()]);
     assert_eq!(nebula(&strs(&args)).status.code(), Some(0));
-    let second = resume(&part, "2");
+    let second = resume(&part, threads);
     assert_eq!(
         second.status.code(),
         Some(0),
@@ -102,6 +99,34 @@ fn a_run_with_a_viscosity_switch_and_conduction_resumes_to_the_same_bytes() {
         String::from_utf8_lossy(&second.stderr)
     );
     same_outputs(&full, &part);
+}
+
+#[test]
+fn a_run_with_a_viscosity_switch_and_conduction_resumes_to_the_same_bytes() {
+    // The switch's alpha_i and d(div v)/dt carry over the stop.
+    stopped_and_resumed(
+        "checkpoint_switch",
+        &[
+            "hydro.viscosity.switch=CullenDehnen(alpha_min: 0.02)",
+            "hydro.conductivity=Some((alpha_u: 1.0, signal: Velocity))",
+        ],
+        53,
+        "2",
+    );
+}
+
+#[test]
+fn a_leapfrog_run_resumes_to_the_same_bytes() {
+    // The derivatives the interrupted step opened with carry over the stop.
+    stopped_and_resumed(
+        "checkpoint_leapfrog",
+        &[
+            "integrator=Leapfrog(courant: 0.6)",
+            "hydro.viscosity.switch=MorrisMonaghan(alpha_min: 0.1)",
+        ],
+        41,
+        "1",
+    );
 }
 
 #[test]
@@ -248,8 +273,15 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
 
 #[test]
 fn a_gravitating_disk_with_a_point_mass_resumes_to_the_same_bytes() {
-    let dir = common::scratch("checkpoint_gravity");
+    gravitating_disk_resumes("checkpoint_gravity", "Rk2(courant: 0.3)");
+    gravitating_disk_resumes("checkpoint_gravity_leapfrog", "Leapfrog(courant: 0.6)");
+}
+
+/// The spirals' disk and its point mass with `integrator`, stopped and resumed.
+fn gravitating_disk_resumes(name: &str, integrator: &str) {
+    let dir = common::scratch(name);
     let spirals = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/spirals.ron");
+    let integrator = format!("integrator={integrator}");
     let args = |out: &Path| -> Vec<String> {
         [
             "run",
@@ -265,6 +297,8 @@ fn a_gravitating_disk_with_a_point_mass_resumes_to_the_same_bytes() {
             "outputs.every=Some(0.05)",
             "--set",
             "outputs.maps=[]",
+            "--set",
+            &integrator,
         ]
         .map(String::from)
         .to_vec()

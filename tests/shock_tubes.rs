@@ -4,7 +4,7 @@ mod common;
 
 use common::quiet;
 use nebula::run::run_scenario;
-use nebula::scenario::{ConductionSignal, Conductivity};
+use nebula::scenario::{ConductionSignal, Conductivity, CourantSignal, Integrator};
 
 #[test]
 fn toro5_converges_and_conserves_momentum() {
@@ -34,6 +34,80 @@ fn toro5_converges_and_conserves_momentum() {
         );
         assert!(r.drift.energy < 1e-3, "energy drift {}", r.drift.energy);
         assert_eq!(r.drift.mass, 0.0);
+    }
+}
+
+#[test]
+fn the_leapfrog_matches_rk2_on_toro5_with_half_the_evaluations() {
+    let rk2 = run_scenario(common::toro5(400, 0.035), &quiet(None)).unwrap();
+    let mut s = common::toro5(400, 0.035);
+    s.integrator = Integrator::Leapfrog {
+        courant: 0.6,
+        acceleration: 0.25,
+        energy: 0.3,
+        min_dt: 1e-12,
+        signal: CourantSignal::Pairwise,
+    };
+    let lf = run_scenario(s, &quiet(None)).unwrap();
+    let (a, b) = (
+        rk2.verify.as_ref().unwrap().l1,
+        lf.verify.as_ref().unwrap().l1,
+    );
+    // Measured at 400: L1 rho 0.0764 against 0.0769, p 5.45 against 5.49 (6539 and 5273 steps).
+    assert!(
+        b.rho < 1.05 * a.rho && b.p < 1.05 * a.p && b.u < 1.05 * a.u && b.v < 1.05 * a.v,
+        "{a:?} -> {b:?}"
+    );
+    let calls = |r: &nebula::run::Report| {
+        r.systems
+            .iter()
+            .find(|s| s.name == "density")
+            .unwrap()
+            .calls
+    };
+    // One evaluation per step (and the first) against two.
+    assert_eq!(calls(&lf), lf.steps + 1);
+    assert_eq!(calls(&rk2), 2 * rk2.steps + 1);
+    assert!(
+        lf.drift.momentum < 1e-12,
+        "momentum drift {}",
+        lf.drift.momentum
+    );
+    assert!(lf.drift.energy < 1e-3, "energy drift {}", lf.drift.energy);
+}
+
+#[test]
+fn the_2d_sod_tube_converges_with_the_leapfrog() {
+    // The shipped 2D tube (leapfrog) at 4 and 2 times its spacing.
+    let run = |k: f64| {
+        let s = common::shipped(
+            "sod_2d.ron",
+            &[
+                &format!("regions.0.spacing={}", k / 396.0),
+                &format!("regions.1.spacing={}", k / 140.0),
+                "outputs.every=null",
+            ],
+        );
+        run_scenario(s, &quiet(None)).unwrap()
+    };
+    let (coarse, fine) = (run(4.0), run(2.0));
+    let (c, f) = (
+        coarse.verify.as_ref().unwrap().l1,
+        fine.verify.as_ref().unwrap().l1,
+    );
+    // Measured: rho 0.0191 -> 0.0142, p 0.0197 -> 0.0153 (2790 and 10 892 particles).
+    assert!(c.rho < 0.021 && c.p < 0.022, "{c:?}");
+    assert!(
+        f.rho < 0.8 * c.rho && f.p < 0.85 * c.p && f.u < c.u,
+        "{c:?} -> {f:?}"
+    );
+    for r in [&coarse, &fine] {
+        assert!(
+            r.drift.momentum < 1e-12,
+            "momentum drift {}",
+            r.drift.momentum
+        );
+        assert!(r.drift.energy < 1e-4, "energy drift {}", r.drift.energy);
     }
 }
 

@@ -93,6 +93,8 @@ pub struct ForcePair<V: Vector> {
     pub du: f64,
     /// `mu_ij` of the viscosity (`<= 0`), for the signal speed.
     pub mu: f64,
+    /// `w_ij = v_ij . x_ij / r_ij`, for the pairwise signal speed.
+    pub w: f64,
 }
 
 /// The pressure, viscous and conduction pair term of `j` on `i`; zero for coincident
@@ -110,9 +112,11 @@ pub fn force_pair<K: Kernel, V: Vector, P: PressureForm, C: EnergyDiffusion>(
             acc: V::ZERO,
             du: 0.0,
             mu: 0.0,
+            w: 0.0,
         };
     }
-    let e = pair.dx * (1.0 / pair.r);
+    let inv_r = 1.0 / pair.r;
+    let e = pair.dx * inv_r;
     let dw_i = K::dr::<V>(pair.r, ti.inv_h);
     let dw_j = K::dr::<V>(pair.r, tj.inv_h);
     let dw_bar = 0.5 * (dw_i + dw_j);
@@ -125,6 +129,7 @@ pub fn force_pair<K: Kernel, V: Vector, P: PressureForm, C: EnergyDiffusion>(
         acc: -(e * (m * (ti.pressure * w_i + tj.pressure * w_j + pi * dw_bar))),
         du: conduction.add(du, (ti.u, ti.rho), (tj.u, tj.rho), m, vr / pair.r, dw_bar),
         mu,
+        w: vr * inv_r,
     }
 }
 

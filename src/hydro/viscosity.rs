@@ -4,8 +4,10 @@
 //! (`v_ij . x_ij < 0`), zero otherwise, with `mu_ij = h_ij (v_ij . x_ij) / (r_ij^2 + eps h_ij^2)`,
 //! `h_ij = (h_i + h_j)/2`, bars the pair means, and `fbar_ij = (f_i + f_j)/2` the mean of the
 //! per-particle switch factors (Balsara's `f` today; a time-dependent switch supplies its own
-//! per-particle factor the same way). The signal speed of the Courant condition is
-//! `v_sig,i = c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)`.
+//! per-particle factor the same way). The signal speed of the Courant condition is the
+//! paper's `v_sig,i = c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)` (Monaghan 1992), or the
+//! fastest pairwise signal `max_j (c_i + c_j - 3 min(0, w_ij))`, `w_ij = v_ij . x_ij / r_ij`
+//! (Monaghan 1997; SWIFT's `beta = 3`).
 
 use crate::scenario::Viscosity;
 
@@ -60,6 +62,13 @@ impl Monaghan {
     }
 }
 
+/// The signal speed between two particles, `c_i + c_j - 3 min(0, w_ij)` (Monaghan 1997), with
+/// `w_ij = v_ij . x_ij / r_ij` (negative when they approach).
+#[inline(always)]
+pub fn pair_signal_speed(c_i: f64, c_j: f64, w: f64) -> f64 {
+    c_i + c_j - 3.0 * w.min(0.0)
+}
+
 /// The parameters the pair-term tests use.
 #[cfg(test)]
 pub const TEST_VISCOSITY: Monaghan = Monaghan {
@@ -108,5 +117,11 @@ mod tests {
     #[test]
     fn signal_speed() {
         assert_relative_eq!(VISC.signal_speed(2.0, 0.5), 2.0 + 1.2 * (2.0 + 1.0));
+    }
+
+    #[test]
+    fn pair_signal_speed_adds_only_approach() {
+        assert_eq!(pair_signal_speed(1.0, 2.0, 0.5), 3.0);
+        assert_eq!(pair_signal_speed(1.0, 2.0, -0.5), 4.5);
     }
 }

@@ -4,8 +4,8 @@
 //! and holds what that evaluation starts from and what the driver has written: the gas in
 //! table order (id, position, velocity, mass, `u`, `h`, the viscosity switch's `alpha_i`,
 //! `div v` and the gravitational acceleration, which warm-start the `h` iteration, the
-//! switch's `d(div v)/dt` and the relative opening criterion), the
-//! point masses, the clock (`SimTime`, `DensityClock`), the ledgers (`GuardLog`, `SinkLog`,
+//! switch's `d(div v)/dt` and the relative opening criterion, and the derivatives a leapfrog
+//! step opened with, which its closing kick needs), the point masses, the clock (`SimTime`, `DensityClock`), the ledgers (`GuardLog`, `SinkLog`,
 //! `EnergyLedger`), and the driver's record of its outputs (the next output time, the
 //! snapshots, the diagnostics lines, the measurements, the first totals). No random numbers
 //! are drawn after set-up, so there is no generator state to keep. The run goes on from it
@@ -19,8 +19,8 @@
 //! another version or format, cut short, or changed, is refused with what is wrong.
 
 use crate::components::{
-    GravityAcceleration, InternalEnergy, Mass, ParticleId, ParticleInit, PointMass, Position,
-    SmoothingLength, Velocity, VelocityDivergence, ViscosityAlpha,
+    GravityAcceleration, InternalEnergy, Mass, OpeningRates, ParticleId, ParticleInit, PointMass,
+    Position, SmoothingLength, Velocity, VelocityDivergence, ViscosityAlpha,
 };
 use crate::dim::Vector;
 use crate::io::diagnostics::Totals;
@@ -32,7 +32,7 @@ use bevy_ecs::prelude::World;
 use std::path::PathBuf;
 
 const MAGIC: &[u8] = b"NEBULA-CHECKPOINT\n";
-const FORMAT: u32 = 2;
+const FORMAT: u32 = 3;
 /// The checkpoint's name in a run's output folder.
 pub const FILE: &str = "checkpoint";
 
@@ -45,6 +45,7 @@ pub struct GasState<V: Vector> {
     pub alpha: f64,
     pub div_v: f64,
     pub gravity: V,
+    pub opening: OpeningRates<V>,
 }
 
 /// One point mass.
@@ -54,6 +55,7 @@ pub struct BodyState<V: Vector> {
     pub x: V,
     pub v: V,
     pub m: f64,
+    pub opening: OpeningRates<V>,
 }
 
 /// What the driver has written so far.
@@ -99,10 +101,11 @@ impl<V: Vector> Checkpoint<V> {
             &ViscosityAlpha,
             &VelocityDivergence,
             &GravityAcceleration<V>,
+            &OpeningRates<V>,
         )>();
         let gas = q
             .iter(world)
-            .map(|(id, x, v, m, u, h, a, d, g)| GasState {
+            .map(|(id, x, v, m, u, h, a, d, g, o)| GasState {
                 init: ParticleInit {
                     id: id.0,
                     x: x.0,
@@ -114,16 +117,24 @@ impl<V: Vector> Checkpoint<V> {
                 alpha: a.0,
                 div_v: d.0,
                 gravity: g.0,
+                opening: *o,
             })
             .collect();
-        let mut b = world.query::<(&PointMass, &Position<V>, &Velocity<V>, &Mass)>();
+        let mut b = world.query::<(
+            &PointMass,
+            &Position<V>,
+            &Velocity<V>,
+            &Mass,
+            &OpeningRates<V>,
+        )>();
         let bodies = b
             .iter(world)
-            .map(|(body, x, v, m)| BodyState {
+            .map(|(body, x, v, m, o)| BodyState {
                 body: *body,
                 x: x.0,
                 v: v.0,
                 m: m.0,
+                opening: *o,
             })
             .collect();
         Checkpoint {
@@ -217,6 +228,8 @@ impl<V: Vector> Checkpoint<V> {
             w.vector(b.x);
             w.vector(b.v);
             w.f64(b.m);
+            w.vector(b.opening.a);
+            w.f64(b.opening.du);
         });
         w.list(&self.gas, |w, g| {
             let p = &g.init;
@@ -227,6 +240,8 @@ impl<V: Vector> Checkpoint<V> {
                 w.f64(x);
             }
             w.vector(g.gravity);
+            w.vector(g.opening.a);
+            w.f64(g.opening.du);
         });
         let sum = fnv1a(&w.0);
         w.u64(sum);
@@ -322,6 +337,7 @@ impl<V: Vector> Checkpoint<V> {
                 x: r.vector()?,
                 v: r.vector()?,
                 m: r.f64()?,
+                opening: opening(r)?,
             })
         })?;
         let gas = r.list(|r| {
@@ -337,6 +353,7 @@ impl<V: Vector> Checkpoint<V> {
                 alpha: r.f64()?,
                 div_v: r.f64()?,
                 gravity: r.vector()?,
+                opening: opening(r)?,
             })
         })?;
         if r.pos != r.bytes.len() {
@@ -354,6 +371,13 @@ impl<V: Vector> Checkpoint<V> {
             ledger,
         })
     }
+}
+
+fn opening<V: Vector>(r: &mut Reader) -> Result<OpeningRates<V>, String> {
+    Ok(OpeningRates {
+        a: r.vector()?,
+        du: r.f64()?,
+    })
 }
 
 /// The dimension of a checkpoint (its header checked: format, version, checksum).

@@ -8,8 +8,8 @@ use super::registry;
 use super::report::Report;
 use super::{RunError, RunOptions, write};
 use crate::components::{
-    GravityAcceleration, ParticleId, ParticleInit, PointMass, VelocityDivergence, ViscosityAlpha,
-    spawn_particles, spawn_point_mass,
+    GravityAcceleration, OpeningRates, ParticleId, ParticleInit, PointMass, VelocityDivergence,
+    ViscosityAlpha, spawn_particles, spawn_point_mass,
 };
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
@@ -19,7 +19,7 @@ use crate::plugins::Plugin;
 use crate::resources::{GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{Boundary, CheckpointEvery, EquationOfState, Scenario, init};
 use crate::schedule;
-use crate::sets::{Derivatives, Step};
+use crate::sets::{Derivatives, Finish, Step};
 use crate::systems::gravity::GravityStats;
 use crate::systems::sinks::SinkLog;
 use crate::verify::Check;
@@ -94,7 +94,15 @@ impl<V: Vector> Simulation<V> {
         self.world.run_schedule(Derivatives);
     }
 
-    /// One RK2 step towards `next_stop` (the derivatives at `t` must be current).
+    /// The evaluation at the end of a step, and what completes the step after it (the
+    /// leapfrog's closing kick).
+    fn finish_step(&mut self) {
+        self.world.run_schedule(Derivatives);
+        self.world.run_schedule(Finish);
+    }
+
+    /// One step towards `next_stop` (the derivatives at `t` must be current), up to the
+    /// evaluation at its end.
     pub fn step(&mut self, next_stop: f64) {
         self.world.resource_mut::<SimTime>().next_stop = next_stop;
         self.world.run_schedule(Step);
@@ -140,8 +148,9 @@ impl<V: Vector> Simulation<V> {
             &mut ViscosityAlpha,
             &mut VelocityDivergence,
             &mut GravityAcceleration<V>,
+            &mut OpeningRates<V>,
         )>();
-        for ((id, mut a, mut d, mut g), p) in q.iter_mut(world).zip(&c.gas) {
+        for ((id, mut a, mut d, mut g, mut o), p) in q.iter_mut(world).zip(&c.gas) {
             if id.0 != p.init.id {
                 return Err(RunError::Input(
                     "the checkpoint's particles are not in table order".into(),
@@ -150,6 +159,7 @@ impl<V: Vector> Simulation<V> {
             a.0 = p.alpha;
             d.0 = p.div_v;
             g.0 = p.gravity;
+            *o = p.opening;
         }
         // The scenario's bodies were spawned by its plug-in; the checkpoint's replace them.
         let spawned: Vec<_> = world
@@ -160,7 +170,10 @@ impl<V: Vector> Simulation<V> {
             world.despawn(e);
         }
         for b in &c.bodies {
-            spawn_point_mass(world, b.body, b.x, b.v, b.m);
+            let e = spawn_point_mass(world, b.body, b.x, b.v, b.m);
+            *world
+                .get_mut::<OpeningRates<V>>(e)
+                .expect("a body has them") = b.opening;
         }
         c.restore_resources(world);
         Ok((sim, c.ledger.clone()))
@@ -328,12 +341,12 @@ impl<V: Vector> Simulation<V> {
         progress: &mut Progress,
     ) -> Result<Vec<Row<V>>, RunError> {
         match self.failure() {
-            None => self.evaluate(),
+            None => self.finish_step(),
             // A clean stop keeps a consistent final state: density, pressure and
             // potential at the final positions, not the midpoint's.
             Some(stop) if stop.limit => {
                 self.world.resource_mut::<Health>().0 = None;
-                self.evaluate();
+                self.finish_step();
                 self.world.resource_mut::<Health>().0 = Some(stop);
             }
             Some(_) => {}

@@ -512,10 +512,14 @@ pub enum ConductionSignal {
     Pressure,
 }
 
+/// The time integrator and its step control. Both take the step
+/// `dt = min_i min(courant h_i / v_sig,i, acceleration sqrt(h_i / |a_i|), energy u_i / |du_i/dt|)`
+/// ([`crate::systems::timestep`]), with the signal speed `v_sig,i` of [`CourantSignal`].
 #[derive(Resource, Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub enum Integrator {
-    /// Second-order Runge-Kutta (midpoint).
+    /// Second-order Runge-Kutta (midpoint), the paper's: two evaluations of the derivatives
+    /// per step.
     Rk2 {
         #[serde(default = "default_courant")]
         courant: f64,
@@ -526,11 +530,48 @@ pub enum Integrator {
         energy: f64,
         #[serde(default = "default_min_dt")]
         min_dt: f64,
+        #[serde(default)]
+        signal: CourantSignal,
     },
+    /// Kick-drift-kick leapfrog with a global step, as Gadget-2, SWIFT and Phantom: one
+    /// evaluation of the derivatives per step, at the drifted positions with the velocities and
+    /// energies predicted to the end of the step.
+    Leapfrog {
+        #[serde(default = "default_leapfrog_courant")]
+        courant: f64,
+        #[serde(default = "default_acceleration")]
+        acceleration: f64,
+        #[serde(default = "default_energy")]
+        energy: f64,
+        #[serde(default = "default_min_dt")]
+        min_dt: f64,
+        #[serde(default = "pairwise")]
+        signal: CourantSignal,
+    },
+}
+
+/// The signal speed of the Courant condition.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub enum CourantSignal {
+    /// The paper's (Monaghan 1992): `v_sig,i = c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)`.
+    #[default]
+    Viscous,
+    /// Monaghan (1997), as SWIFT and Phantom: the fastest signal between `i` and a neighbour,
+    /// `v_sig,i = max_j (c_i + c_j - 3 min(0, v_ij . x_ij / r_ij))`.
+    Pairwise,
 }
 
 fn default_courant() -> f64 {
     0.3
+}
+/// With the pairwise signal (`2c` at rest) this is Phantom's `C_cour = 0.3` on its `v_sig = c`
+/// at rest: `dt = 0.3 h / c`.
+fn default_leapfrog_courant() -> f64 {
+    0.6
+}
+fn pairwise() -> CourantSignal {
+    CourantSignal::Pairwise
 }
 fn default_acceleration() -> f64 {
     0.25
@@ -545,26 +586,43 @@ fn default_min_dt() -> f64 {
 impl Integrator {
     /// The Courant factor `C_cour`.
     pub fn courant(&self) -> f64 {
-        let Integrator::Rk2 { courant, .. } = self;
-        *courant
+        match self {
+            Integrator::Rk2 { courant, .. } | Integrator::Leapfrog { courant, .. } => *courant,
+        }
     }
 
     /// The acceleration factor `C_acc`.
     pub fn acceleration(&self) -> f64 {
-        let Integrator::Rk2 { acceleration, .. } = self;
-        *acceleration
+        match self {
+            Integrator::Rk2 { acceleration, .. } | Integrator::Leapfrog { acceleration, .. } => {
+                *acceleration
+            }
+        }
     }
 
     /// The energy factor `C_u`.
     pub fn energy(&self) -> f64 {
-        let Integrator::Rk2 { energy, .. } = self;
-        *energy
+        match self {
+            Integrator::Rk2 { energy, .. } | Integrator::Leapfrog { energy, .. } => *energy,
+        }
     }
 
     /// A step below this stops the run as collapsed.
     pub fn min_dt(&self) -> f64 {
-        let Integrator::Rk2 { min_dt, .. } = self;
-        *min_dt
+        match self {
+            Integrator::Rk2 { min_dt, .. } | Integrator::Leapfrog { min_dt, .. } => *min_dt,
+        }
+    }
+
+    /// The signal speed of the Courant condition.
+    pub fn signal(&self) -> CourantSignal {
+        match self {
+            Integrator::Rk2 { signal, .. } | Integrator::Leapfrog { signal, .. } => *signal,
+        }
+    }
+
+    pub fn is_leapfrog(&self) -> bool {
+        matches!(self, Integrator::Leapfrog { .. })
     }
 }
 
@@ -575,6 +633,7 @@ impl Default for Integrator {
             acceleration: default_acceleration(),
             energy: default_energy(),
             min_dt: default_min_dt(),
+            signal: CourantSignal::Viscous,
         }
     }
 }
@@ -637,7 +696,8 @@ pub enum SnapshotFormat {
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub enum Verify {
-    /// The Riemann problem of two uniform states meeting at `x0`, errors on `interval`.
+    /// The Riemann problem of two uniform states meeting at `x0` (a plane in 2D and 3D), errors
+    /// on `interval` in x over the particles there (`v` is `v_x`).
     Riemann {
         left: Primitive,
         right: Primitive,

@@ -271,13 +271,18 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             c.alpha_u,
         );
     }
-    let Integrator::Rk2 {
-        courant,
-        acceleration,
-        energy,
-        min_dt,
-    } = s.integrator;
+    let integrator = &s.integrator;
+    let (courant, acceleration) = (integrator.courant(), integrator.acceleration());
+    let (energy, min_dt) = (integrator.energy(), integrator.min_dt());
     let i = root.field("integrator");
+    if integrator.is_leapfrog() && s.collapse.sinks.is_some() {
+        out.push(Problem {
+            path: i.clone(),
+            message: "the leapfrog does not move sinks yet (their accreted momentum would be \
+                      kicked as gas): use Rk2 with collapse.sinks"
+                .into(),
+        });
+    }
     positive(&mut out, i.field("courant"), "courant", courant);
     if courant > 1.0 {
         out.push(Problem {
@@ -332,12 +337,6 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             interval,
             ..
         }) => {
-            if dim != 1 {
-                out.push(Problem {
-                    path: vpath.clone(),
-                    message: "a Riemann verification needs dimension 1".into(),
-                });
-            }
             for (side, st) in [("left", left), ("right", right)] {
                 positive(
                     &mut out,
