@@ -17,12 +17,13 @@ sweep goes on where it stopped).
 import argparse
 import concurrent.futures as cf
 import json
+import math
 import os
 import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from accuracy import NEBULA, ROOT, last_snapshot, radial_bins  # noqa: E402
+from accuracy import NEBULA, ROOT, last_snapshot  # noqa: E402
 
 LEAPFROG = "integrator=Leapfrog(courant: 0.6)"
 RK2_PAIRWISE = "integrator=Rk2(courant: 0.3, signal: Pairwise)"
@@ -44,20 +45,30 @@ def toro5_sets(n):
     return [f"regions.0.spacing={dl}", f"regions.1.spacing={dr}"]
 
 
+def sedov_sets(n):
+    # The blast's energy E = 1 in the four particles nearest the centre, at every resolution.
+    s = 1 / n
+    blast = f"if(abs(x) < {s} && abs(y) < {s}, {n * n / 4}, 2.5e-6)"
+    return [f"regions.0.spacing={s}", f'regions.0.state.internal_energy="{blast}"']
+
+
 def l1_rho(run, summary):
     return summary["verify"]["L1"]["rho"]
 
 
 def sedov_error(run, summary):
-    # The shock radius (the peak of the binned density) against the exact R = 0.3.
-    prof = radial_bins(last_snapshot(run), "rho", (0.0, 0.0), 0.5, 64)
-    r, _ = max(prof, key=lambda p: p[1])
+    # The shock radius, as the mean radius of the densest 1% of the particles (the shell
+    # behind the shock), against the exact R = 0.3.
+    rows = sorted(last_snapshot(run), key=lambda r: -r["rho"])
+    shell = rows[: max(10, len(rows) // 100)]
+    r = sum(math.hypot(p["x"], p["y"]) for p in shell) / len(shell)
     return abs(r / 0.3 - 1)
 
 
 def ring_spread(run, summary):
     vals = dict(summary["measurements"][-1]["values"])
-    return vals["worst_spread"]
+    # Too coarse a disk has no ring with enough particles to measure.
+    return vals["worst_spread"] if vals["rings_measured"] > 0 else None
 
 
 # name -> (title, error label, scenario, options of every run, [(resolution label, options)],
@@ -70,9 +81,9 @@ PROBLEMS = {
                ["outputs.every=null", "outputs.maps=[]"],
                [(f"{round(1 / s)}^2", [f"regions.0.spacing={s}"]) for s in (0.02, 0.01, 0.005)],
                l1_rho, ["rk2", "rk2+pairwise", "leapfrog", "leapfrog+C4"]),
-    "sedov": ("Sedov 2D, t = 0.08928", "|R_shock / 0.3 - 1|", "sedov_2d.ron",
+    "sedov": ("Sedov 2D, t = 0.08928", "|R_shell / 0.3 - 1|", "sedov_2d.ron",
               ["outputs.every=null", "outputs.maps=[]"],
-              [(f"{n}^2", [f"regions.0.spacing={1 / n}"]) for n in (32, 64, 128)], sedov_error,
+              [(f"{n}^2", sedov_sets(n)) for n in (32, 64, 128)], sedov_error,
               ["rk2", "leapfrog", "leapfrog+C4"]),
     "disk": ("Fig. 4 disk, t = 0.5", "worst ring spread of rho", "disk_collapse.ron",
              ["outputs.maps=[]"],
@@ -116,15 +127,20 @@ def plot(results, path):
     import matplotlib.pyplot as plt
 
     names = list(results)
-    fig, axes = plt.subplots(1, len(names), figsize=(5 * len(names), 4.2), squeeze=False)
-    for ax, name in zip(axes[0], names):
+    cols = min(2, len(names))
+    rows = (len(names) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(6 * cols, 4.5 * rows), squeeze=False)
+    colour = {c: f"C{k}" for k, c in enumerate(CHOICES)}
+    for ax in axes.flat[len(names):]:
+        ax.axis("off")
+    for ax, name in zip(axes.flat, names):
         title, label = PROBLEMS[name][0], PROBLEMS[name][1]
         everything = []
         for choice, rows in results[name].items():
             pts = [(cpu, err) for _, cpu, err, _ in rows if err is not None]
             everything += pts
             if pts:
-                ax.plot(*zip(*pts), "o-", label=choice)
+                ax.plot(*zip(*pts), "o-", color=colour[choice], label=choice)
                 for (res, cpu, err, _) in rows:
                     if err is not None:
                         ax.annotate(res, (cpu, err), fontsize=7, xytext=(3, 3),
@@ -168,8 +184,9 @@ def main():
         try:
             with open(os.path.join(run, "summary.json")) as f:
                 summary = json.load(f)
-            err = PROBLEMS[q][5](run, summary) if summary["status"] == "completed" else None
-            note = "" if err is not None else summary["status"]
+            completed = summary["status"] == "completed"
+            err = PROBLEMS[q][5](run, summary) if completed else None
+            note = "" if err is not None else ("no measure" if completed else summary["status"])
             size = (summary["particles"], summary["steps"])
         except (OSError, KeyError, ValueError, IndexError) as e:
             err, note, size = None, f"failed ({e})", ("", "")
