@@ -1,4 +1,4 @@
-//! The two schedules with the core systems in their sets ([`crate::sets`]), and the plug-ins'.
+//! The three schedules with the core systems in their sets ([`crate::sets`]), and the plug-ins'.
 //!
 //! The driver runs `Derivatives` once at the start, then for every step `Step`, `Derivatives`
 //! at the step's end (outputs are written from that consistent state) and `Finish`: two

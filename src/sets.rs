@@ -1,4 +1,4 @@
-//! The ordered system sets of the two schedules, where core systems and plug-ins place their
+//! The schedules and the ordered system sets of the two main ones, where core systems and plug-ins place their
 //! systems.
 //!
 //! `Derivatives` evaluates `dv/dt` and `du/dt` for the current state:
