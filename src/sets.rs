@@ -1,5 +1,5 @@
-//! The schedules and the ordered system sets of the two main ones, where core systems and plug-ins place their
-//! systems.
+//! The schedules, and the ordered system sets of `Derivatives` and `Step`, where core systems
+//! and plug-ins place their systems.
 //!
 //! `Derivatives` evaluates `dv/dt` and `du/dt` for the current state:
 //! `Boundaries -> TreeRebuild -> Neighbours -> Density -> Eos -> ViscositySwitch ->
