@@ -25,6 +25,19 @@ pub struct SimTime {
     pub limiting: u64,
 }
 
+impl SimTime {
+    /// End the step that began at `step_start`: the clock on `step_start + dt`, or exactly on
+    /// the next stop when the step was cut to reach it.
+    pub fn complete_step(&mut self) {
+        self.t = if self.lands {
+            self.next_stop
+        } else {
+            self.step_start + self.dt
+        };
+        self.step += 1;
+    }
+}
+
 /// The smallest step the plug-ins allow this step, and the particle that sets it: their
 /// limit systems lower it before the time-step system runs, which then resets it.
 #[derive(Resource, Clone, Copy, Debug, PartialEq)]

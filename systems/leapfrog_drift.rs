@@ -43,12 +43,7 @@ pub fn leapfrog_drift<V: Vector>(
         *open = OpeningRates { a: a.0, du: du.0 };
     }
     time.step_start = time.t;
-    time.t = if time.lands {
-        time.next_stop
-    } else {
-        time.t + dt
-    };
-    time.step += 1;
+    time.complete_step();
     timings.record(NAME, start);
 }
 

@@ -34,12 +34,7 @@ pub fn rk2_correct<V: Vector>(
         v.0 = s.v + a.0 * dt;
         u.0 = s.u + du.0 * dt;
     }
-    time.t = if time.lands {
-        time.next_stop
-    } else {
-        time.step_start + dt
-    };
-    time.step += 1;
+    time.complete_step();
     timings.record(NAME, start);
 }
 

@@ -74,6 +74,18 @@ fn resume(dir: &Path, threads: &str) -> Output {
     ])
 }
 
+/// `resume`, which must finish the run.
+fn resumed(dir: &Path, threads: &str) -> Output {
+    let out = resume(dir, threads);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// Noh's implosion with `options`, once through and once stopped after `steps` steps and
 /// resumed on `threads` threads: the same bytes.
 fn stopped_and_resumed(name: &str, options: &[&str], steps: u32, threads: &str) {
@@ -91,13 +103,7 @@ fn stopped_and_resumed(name: &str, options: &[&str], steps: u32, threads: &str) 
     args.extend(options);
     args.extend(["--max-steps".into(), steps.to_string()]);
     assert_eq!(nebula(&strs(&args)).status.code(), Some(0));
-    let second = resume(&part, threads);
-    assert_eq!(
-        second.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&second.stderr)
-    );
+    resumed(&part, threads);
     same_outputs(&full, &part);
 }
 
@@ -154,13 +160,7 @@ fn a_run_stopped_at_any_step_and_resumed_ends_with_the_same_bytes() {
         assert!(part.join("checkpoint").exists());
         let text = std::fs::read_to_string(part.join("summary.json")).unwrap();
         assert!(text.contains("step limit reached"), "{text}");
-        let second = resume(&part, threads);
-        assert_eq!(
-            second.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&second.stderr)
-        );
+        let second = resumed(&part, threads);
         assert!(String::from_utf8_lossy(&second.stdout).contains("noh: completed"));
         same_outputs(&full, &part);
     }
@@ -212,13 +212,7 @@ fn sigint_and_sigterm_stop_with_a_checkpoint_that_resumes_to_the_same_bytes() {
         );
         let summary = std::fs::read_to_string(part.join("summary.json")).unwrap();
         assert!(summary.contains("interrupted by SIG"), "{summary}");
-        let again = resume(&part, if k % 2 == 0 { "1" } else { "2" });
-        assert_eq!(
-            again.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&again.stderr)
-        );
+        resumed(&part, if k % 2 == 0 { "1" } else { "2" });
         same_outputs(&full, &part);
     }
     assert!(
@@ -268,7 +262,7 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read the checkpoint"));
     // The good one still resumes.
     std::fs::write(&file, &good).unwrap();
-    assert_eq!(resume(&part, "2").status.code(), Some(0));
+    resumed(&part, "2");
 }
 
 #[test]
@@ -308,7 +302,7 @@ fn gravitating_disk_resumes(name: &str, integrator: &str) {
     let mut stop = args(&part);
     stop.extend(["--max-steps".into(), "23".into()]);
     assert_eq!(nebula(&strs(&stop)).status.code(), Some(0));
-    assert_eq!(resume(&part, "1").status.code(), Some(0));
+    resumed(&part, "1");
     for f in [
         "snapshots/snap_0002.csv",
         "snapshots/snap_0002_bodies.csv",

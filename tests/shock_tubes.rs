@@ -6,6 +6,16 @@ use common::quiet;
 use nebula::run::run_scenario;
 use nebula::scenario::{ConductionSignal, Conductivity, CourantSignal, Integrator};
 
+/// Momentum to round-off, and energy to `energy` of the total.
+fn conserves(r: &nebula::run::Report, energy: f64) {
+    assert!(
+        r.drift.momentum < 1e-12,
+        "momentum drift {}",
+        r.drift.momentum
+    );
+    assert!(r.drift.energy < energy, "energy drift {}", r.drift.energy);
+}
+
 #[test]
 fn toro5_converges_and_conserves_momentum() {
     let coarse = run_scenario(common::toro5(200, 0.035), &quiet(None)).unwrap();
@@ -27,12 +37,7 @@ fn toro5_converges_and_conserves_momentum() {
     );
     for r in [&coarse, &fine] {
         assert_eq!(r.end_time, 0.035);
-        assert!(
-            r.drift.momentum < 1e-12,
-            "momentum drift {}",
-            r.drift.momentum
-        );
-        assert!(r.drift.energy < 1e-3, "energy drift {}", r.drift.energy);
+        conserves(r, 1e-3);
         assert_eq!(r.drift.mass, 0.0);
     }
 }
@@ -68,12 +73,7 @@ fn the_leapfrog_matches_rk2_on_toro5_with_half_the_evaluations() {
     // One evaluation per step (and the first) against two.
     assert_eq!(calls(&lf), lf.steps + 1);
     assert_eq!(calls(&rk2), 2 * rk2.steps + 1);
-    assert!(
-        lf.drift.momentum < 1e-12,
-        "momentum drift {}",
-        lf.drift.momentum
-    );
-    assert!(lf.drift.energy < 1e-3, "energy drift {}", lf.drift.energy);
+    conserves(&lf, 1e-3);
 }
 
 #[test]
@@ -102,12 +102,7 @@ fn the_2d_sod_tube_converges_with_the_leapfrog() {
         "{c:?} -> {f:?}"
     );
     for r in [&coarse, &fine] {
-        assert!(
-            r.drift.momentum < 1e-12,
-            "momentum drift {}",
-            r.drift.momentum
-        );
-        assert!(r.drift.energy < 1e-4, "energy drift {}", r.drift.energy);
+        conserves(r, 1e-4);
     }
 }
 

@@ -5,10 +5,11 @@
 //! table order (id, position, velocity, mass, `u`, `h`, the viscosity switch's `alpha_i`,
 //! `div v` and the gravitational acceleration, which warm-start the `h` iteration, the
 //! switch's `d(div v)/dt` and the relative opening criterion, and the derivatives a leapfrog
-//! step opened with, which its closing kick needs), the point masses, the clock (`SimTime`, `DensityClock`), the ledgers (`GuardLog`, `SinkLog`,
-//! `EnergyLedger`), and the driver's record of its outputs (the next output time, the
-//! snapshots, the diagnostics lines, the measurements, the first totals). No random numbers
-//! are drawn after set-up, so there is no generator state to keep. The run goes on from it
+//! step opened with, which its closing kick needs), the point masses, the clock (`SimTime`,
+//! `DensityClock`), the ledgers (`GuardLog`, `SinkLog`, `EnergyLedger`), and the driver's
+//! record of its outputs (the next output time, the snapshots, the diagnostics lines, the
+//! measurements, the first totals). No random numbers are drawn after set-up, so there is no
+//! generator state to keep. The run goes on from it
 //! with the same operations in the same order, so its outputs are those of the run that was
 //! never stopped, to the bit, at any thread count (every parallel loop writes per particle in
 //! table order).
