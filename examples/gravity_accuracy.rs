@@ -3,8 +3,11 @@
 //! `cargo run --release --example gravity_accuracy` prints, for a uniform disk (2D thin
 //! sheet), a uniform sphere and a Plummer sphere of `--n` particles, the median and
 //! 99th-percentile relative force error of each opening criterion with and without
-//! quadrupoles, and the wall time of the walk; `--scaling 10000,100000,1000000` times one
-//! full evaluation (tree, moments, walk) of a uniform sphere at each N instead.
+//! quadrupoles, and the wall time of the walk; `--scenario FILE [--set K=V]...` does the same
+//! for a scenario's initial particles with its own softening (the Fig. 4 disk:
+//! `--scenario scenarios/disk_collapse.ron --set regions.0.spacing=0.01`);
+//! `--scaling 10000,100000,1000000` times one full evaluation (tree, moments, walk) of a
+//! uniform sphere at each N instead.
 
 use clap::Parser;
 use glam::{DVec2, DVec3};
@@ -13,6 +16,7 @@ use nebula::gravity::{self, Opening, Params, Softening, Sources, multipole};
 use nebula::tree::Tree;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use std::time::Instant;
 
 #[derive(Parser)]
@@ -23,6 +27,16 @@ struct Args {
     /// Time one evaluation of a uniform sphere at each of these N instead.
     #[arg(long, value_delimiter = ',')]
     scaling: Vec<usize>,
+    /// The opening criterion of `--scaling`, as in a scenario (`Relative(alpha: 0.005)`);
+    /// default: the scenario default.
+    #[arg(long)]
+    opening: Option<String>,
+    /// Measure a scenario's initial particles instead of the three models.
+    #[arg(long)]
+    scenario: Option<std::path::PathBuf>,
+    /// Overrides of the scenario's settings, as `nebula run --set`.
+    #[arg(long = "set")]
+    sets: Vec<String>,
     /// Threads (default: all).
     #[arg(long)]
     threads: Option<usize>,
@@ -75,14 +89,20 @@ struct Prepared<V: Vector> {
     moments: Vec<multipole::Moments<V>>,
 }
 
+/// Equal masses summing to 1, every `h = eps`.
 fn prepare<V: Vector>(raw: &[V], eps: f64) -> Prepared<V> {
+    let n = raw.len();
+    prepare_with(raw, &vec![1.0 / n as f64; n], &vec![eps; n])
+}
+
+fn prepare_with<V: Vector>(raw: &[V], m: &[f64], h: &[f64]) -> Prepared<V> {
     let (order, keys) = Tree::sort_order(raw, None);
     let x: Vec<V> = order.iter().map(|&i| raw[i as usize]).collect();
+    let m: Vec<f64> = order.iter().map(|&i| m[i as usize]).collect();
+    let h: Vec<f64> = order.iter().map(|&i| h[i as usize]).collect();
     let mut tree = Tree::default();
     tree.build(&x, &keys);
-    let h = vec![eps; x.len()];
     tree.update_hmax(&h);
-    let m = vec![1.0 / x.len() as f64; x.len()];
     let moments = multipole::moments(&tree, &x, &m);
     Prepared {
         x,
@@ -93,8 +113,7 @@ fn prepare<V: Vector>(raw: &[V], eps: f64) -> Prepared<V> {
     }
 }
 
-fn table<V: Vector>(name: &str, raw: &[V], eps: f64) {
-    let p = prepare(raw, eps);
+fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening) {
     let src = Sources {
         x: &p.x,
         m: &p.m,
@@ -104,14 +123,14 @@ fn table<V: Vector>(name: &str, raw: &[V], eps: f64) {
         g: 1.0,
         opening: Opening::Geometric { theta: 0.5 },
         quadrupole: true,
-        softening: Softening::Fixed(eps),
+        softening,
     };
     let t = Instant::now();
     let (exact, _) = gravity::direct(src, &base);
     let direct_time = t.elapsed().as_secs_f64();
     let a_old: Vec<f64> = exact.iter().map(|a| a.norm2().sqrt()).collect();
     println!(
-        "{name}: N = {}, softening {eps}, direct sum {direct_time:.3} s",
+        "{name}: N = {}, softening {softening:?}, direct sum {direct_time:.3} s",
         p.x.len()
     );
     println!("  opening             quad  median     p99        max        nodes/p  pairs/p  time");
@@ -121,7 +140,7 @@ fn table<V: Vector>(name: &str, raw: &[V], eps: f64) {
             cases.push((Opening::Geometric { theta }, quad));
         }
     }
-    for alpha in [0.001, 0.0025, 0.005] {
+    for alpha in [0.001, 0.0025, 0.005, 0.01, 0.02] {
         cases.push((Opening::Relative { alpha }, true));
     }
     for (opening, quadrupole) in cases {
@@ -157,23 +176,26 @@ fn table<V: Vector>(name: &str, raw: &[V], eps: f64) {
     }
 }
 
-fn scaling(ns: &[usize]) {
+fn scaling(ns: &[usize], opening: Opening) {
     println!(
-        "uniform sphere, theta = 0.5 with quadrupoles, one evaluation (tree + moments + walk)"
+        "uniform sphere, {opening:?} with quadrupoles, one evaluation (tree + moments + walk)"
     );
-    println!("  N          tree s    walk s    total s   per particle  / log2 N");
+    println!(
+        "  N          tree s    walk s    total s   per particle  / log2 N    p50 (sample)  p99 (sample)"
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     for &n in ns {
         let raw = uniform_sphere(n, &mut rng);
         let eps = 0.5 * (4.0 / 3.0 * std::f64::consts::PI / n as f64).cbrt();
         let params = Params {
             g: 1.0,
-            opening: Opening::Geometric { theta: 0.5 },
+            opening,
             quadrupole: true,
             softening: Softening::Fixed(eps),
         };
         let reps = if n <= 100_000 { 5 } else { 2 };
         let (mut t_tree, mut t_walk) = (0.0, 0.0);
+        let mut last = None;
         for _ in 0..reps {
             let t = Instant::now();
             let p = prepare(&raw, eps);
@@ -183,17 +205,37 @@ fn scaling(ns: &[usize]) {
                 m: &p.m,
                 h: &p.h,
             };
+            // A run's walk has the previous step's accelerations: the relative criterion
+            // is timed with them, from an untimed first walk.
+            let (a_first, _, _) = gravity::accelerations(&p.tree, &p.moments, src, &params, &[]);
+            let a_old: Vec<f64> = a_first.iter().map(|a| a.length()).collect();
             let t = Instant::now();
-            let out = gravity::accelerations(&p.tree, &p.moments, src, &params, &[]);
+            let out = gravity::accelerations(&p.tree, &p.moments, src, &params, &a_old);
             t_walk += t.elapsed().as_secs_f64();
-            std::hint::black_box(out);
+            last = Some((out.0, p));
         }
+        let (acc, p) = last.expect("ran");
+        // Errors on every k-th particle against its direct sum.
+        let src = Sources {
+            x: &p.x,
+            m: &p.m,
+            h: &p.h,
+        };
+        let step = (n / 2000).max(1);
+        let sample: Vec<usize> = (0..n).step_by(step).collect();
+        let (exact, tree): (Vec<DVec3>, Vec<DVec3>) = sample
+            .par_iter()
+            .map(|&i| (gravity::direct_on(src, &params, i).0, acc[i]))
+            .unzip();
+        let e = gravity::relative_errors(&tree, &exact);
         let (t_tree, t_walk) = (t_tree / reps as f64, t_walk / reps as f64);
         let total = t_tree + t_walk;
         let per = total / n as f64;
         println!(
-            "  {n:<10} {t_tree:<9.4} {t_walk:<9.4} {total:<9.4} {per:.3e}     {:.3e}",
-            per / (n as f64).log2()
+            "  {n:<10} {t_tree:<9.4} {t_walk:<9.4} {total:<9.4} {per:.3e}     {:.3e}   {:.3e}     {:.3e}",
+            per / (n as f64).log2(),
+            gravity::quantile(&e, 0.5),
+            gravity::quantile(&e, 0.99),
         );
     }
 }
@@ -207,12 +249,57 @@ fn main() {
             .expect("the pool is built once");
     }
     if !args.scaling.is_empty() {
-        scaling(&args.scaling);
+        let opening = match &args.opening {
+            Some(text) => match ron::from_str(text) {
+                Ok(o) => o,
+                Err(e) => {
+                    eprintln!("error: --opening {text}: {e}");
+                    std::process::exit(2);
+                }
+            },
+            None => nebula::gravity::settings::Gravity::default().opening,
+        };
+        scaling(&args.scaling, opening);
+        return;
+    }
+    if let Some(file) = &args.scenario {
+        if let Err(e) = scenario_table(file, &args.sets) {
+            eprintln!("error: {e}");
+            std::process::exit(2);
+        }
         return;
     }
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let n = args.n;
-    table("uniform disk (2D sheet)", &uniform_disk(n, &mut rng), 0.01);
-    table("uniform sphere", &uniform_sphere(n, &mut rng), 0.01);
-    table("Plummer sphere", &plummer(n, &mut rng), 0.01);
+    let eps = Softening::Fixed(0.01);
+    let disk = prepare(&uniform_disk(n, &mut rng), 0.01);
+    let sphere = prepare(&uniform_sphere(n, &mut rng), 0.01);
+    let plummer = prepare(&plummer(n, &mut rng), 0.01);
+    table("uniform disk (2D sheet)", &disk, eps);
+    table("uniform sphere", &sphere, eps);
+    table("Plummer sphere", &plummer, eps);
+}
+
+/// The table for a scenario's initial particles, with its gravity softening.
+fn scenario_table(file: &std::path::Path, sets: &[String]) -> Result<(), String> {
+    let s = nebula::scenario::load(file, sets).map_err(|e| e.to_string())?;
+    let gravity = s.gravity.clone().unwrap_or_default();
+    let name = format!("{} (initial particles)", s.name);
+    fn run<V: Vector>(
+        s: &nebula::scenario::Scenario,
+        name: &str,
+        soft: Softening,
+    ) -> Result<(), String> {
+        let ps = nebula::scenario::init::particles::<V>(s).map_err(|e| e.to_string())?;
+        let x: Vec<V> = ps.iter().map(|p| p.x).collect();
+        let m: Vec<f64> = ps.iter().map(|p| p.m).collect();
+        let h: Vec<f64> = ps.iter().map(|p| p.h).collect();
+        table(name, &prepare_with(&x, &m, &h), soft);
+        Ok(())
+    }
+    match s.dimension {
+        2 => run::<DVec2>(&s, &name, gravity.softening),
+        3 => run::<DVec3>(&s, &name, gravity.softening),
+        d => Err(format!("gravity is measured in 2D and 3D, not {d}D")),
+    }
 }

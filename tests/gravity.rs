@@ -41,7 +41,7 @@ fn drift(sets: &[&str]) -> (f64, f64, f64) {
 #[test]
 fn an_isolated_cloud_keeps_its_momentum() {
     // theta = 0 sums every pair directly: the pair forces cancel to round-off.
-    let (p_direct, l_direct, e_direct) = drift(&["gravity.opening.Geometric.theta=0.0"]);
+    let (p_direct, l_direct, e_direct) = drift(&["gravity.opening=Geometric(theta: 0.0)"]);
     assert!(
         p_direct < 1e-13,
         "momentum drift {p_direct:e} with direct sums"

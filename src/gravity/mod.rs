@@ -11,15 +11,20 @@
 //!   distance from the centre of mass to the node's farthest corner;
 //! * relative (Gadget-2): `G M l^2 / d^4 <= alpha |a_old|`, `l` the node's longest side and
 //!   `|a_old|` the smallest previous gravitational acceleration in the group, also requiring
-//!   `b_max < d`; the first evaluation (no `a_old`) uses the geometric test with `theta = 0.5`.
+//!   `b_max < d`. The default, `alpha = 0.0025`: a 99th-percentile force error below 1e-3 in
+//!   thin disks and 3D spheres alike (BENCHMARKS.md). A first evaluation (no `a_old`) takes
+//!   `a_old` from a geometric walk with `theta = 0.5` first.
 //!
 //! and, with either, a node is accepted only if no particle of it is within softening reach
 //! of any particle of the group, so multipoles are always exactly Newtonian.
 //! Softening is adaptive by default (`eps = h`, the mean of the two particles' kernels, as
 //! Phantom does; Price & Monaghan 2007, whose energy-conserving correction term the gravity
-//! system adds over the neighbour lists) or a fixed length. Cost: `O(N log N)`; the walk runs in parallel over the groups and each
-//! group's result is independent of the thread count.
+//! system adds over the neighbour lists) or a fixed length. Cost: `O(N log N)`; the walk runs
+//! in parallel over the groups and each group's result is independent of the thread count.
+//! The field of a group is summed [`lanes::LANES`] targets at a time in vector registers
+//! ([`lanes`]).
 
+pub mod lanes;
 pub mod multipole;
 pub mod settings;
 pub mod softening;
@@ -29,6 +34,10 @@ use crate::tree::{Tree, box_dist2};
 use multipole::Moments;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+/// The geometric opening angle that stands in for the relative criterion where no previous
+/// acceleration is known.
+const FIRST_THETA: f64 = 0.5;
 
 /// Target groups hold at most this many particles.
 pub const GROUP_SIZE: usize = 32;
@@ -161,6 +170,19 @@ pub fn accelerations<V: Vector>(
     params: &Params,
     a_old: &[f64],
 ) -> (Vec<V>, Vec<f64>, WalkStats) {
+    if matches!(params.opening, Opening::Relative { .. }) && a_old.iter().all(|&a| a == 0.0) {
+        // No previous accelerations (a first evaluation): the relative test is given those
+        // of a geometric walk, so it holds its tolerance from the first step on.
+        let first = Params {
+            opening: Opening::Geometric { theta: FIRST_THETA },
+            ..*params
+        };
+        let (a, _, _) = accelerations(tree, moments, src, &first, &[]);
+        let a: Vec<f64> = a.iter().map(|a| a.norm2().sqrt()).collect();
+        if a.iter().any(|&a| a > 0.0) {
+            return accelerations(tree, moments, src, params, &a);
+        }
+    }
     let groups = groups(tree);
     let per_group: Vec<(Vec<(V, f64)>, WalkStats)> = groups
         .par_iter()
@@ -208,7 +230,7 @@ fn accept<V: Vector>(
             mom.bmax * mom.bmax < d2
                 && params.g * mom.mass * mom.size * mom.size <= alpha * a_min * d2 * d2
         }
-        Opening::Relative { .. } => geometric(0.5),
+        Opening::Relative { .. } => geometric(FIRST_THETA),
     }
 }
 
@@ -254,34 +276,20 @@ fn group_field<V: Vector>(
         nodes: lists.nodes.len() as u64 * targets.len() as u64,
         pairs: pairs * targets.len() as u64,
     };
-    let field = targets
-        .map(|i| {
-            let xi = src.x[i];
-            let mut acc = V::ZERO;
-            let mut phi = 0.0;
-            for mom in &lists.nodes {
-                let (a, p) = mom.field(xi - mom.com, params.quadrupole);
-                acc += a;
-                phi += p;
-            }
-            for &(s, e, soft) in &lists.ranges {
-                let (s, e) = (s as usize, e as usize);
-                if !soft {
-                    // Every pair Newtonian, and `i` is not in this leaf.
-                    for (xj, mj) in src.x[s..e].iter().zip(&src.m[s..e]) {
-                        let dx = xi - *xj;
-                        let inv_r = 1.0 / dx.norm2().sqrt();
-                        let m_inv_r = mj * inv_r;
-                        acc -= dx * (m_inv_r * inv_r * inv_r);
-                        phi -= m_inv_r;
-                    }
-                    continue;
-                }
-                src.add_pairs(params.softening, i, s..e, &mut acc, &mut phi);
-            }
-            (acc * params.g, phi * params.g)
-        })
-        .collect();
+    let mut field = Vec::with_capacity(targets.len());
+    let group = lanes::Group {
+        nodes: &lists.nodes,
+        ranges: &lists.ranges,
+        src,
+        softening: params.softening,
+        quadrupole: params.quadrupole,
+        targets,
+    };
+    lanes::group_field(&group, &mut field);
+    for (a, p) in &mut field {
+        *a = *a * params.g;
+        *p *= params.g;
+    }
     (field, stats)
 }
 
@@ -289,13 +297,16 @@ fn group_field<V: Vector>(
 pub fn direct<V: Vector>(src: Sources<V>, params: &Params) -> (Vec<V>, Vec<f64>) {
     (0..src.x.len())
         .into_par_iter()
-        .map(|i| {
-            let mut acc = V::ZERO;
-            let mut phi = 0.0;
-            src.add_pairs(params.softening, i, 0..src.x.len(), &mut acc, &mut phi);
-            (acc * params.g, phi * params.g)
-        })
+        .map(|i| direct_on(src, params, i))
         .unzip()
+}
+
+/// The direct sum on particle `i` alone, `O(N)`: a reference for a sample of a large set.
+pub fn direct_on<V: Vector>(src: Sources<V>, params: &Params, i: usize) -> (V, f64) {
+    let mut acc = V::ZERO;
+    let mut phi = 0.0;
+    src.add_pairs(params.softening, i, 0..src.x.len(), &mut acc, &mut phi);
+    (acc * params.g, phi * params.g)
 }
 
 /// Relative error `|a - a_ref| / |a_ref|` of each particle.
@@ -319,7 +330,7 @@ mod tests {
     use approx::assert_relative_eq;
     use glam::{DVec2, DVec3};
 
-    fn lcg(s: &mut u64) -> f64 {
+    pub(super) fn lcg(s: &mut u64) -> f64 {
         *s = s
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
@@ -476,6 +487,59 @@ mod tests {
         let (acc, _, _) = accelerations(&set.tree, &set.moments, set.src(), &rel, &a_old);
         let p99 = quantile(&relative_errors(&acc, &exact), 0.99);
         assert!(p99 < 2e-3, "99th percentile {p99}");
+    }
+
+    /// The default opening, on a first evaluation (no previous accelerations), against the
+    /// direct sum: the 99th-percentile error below 1e-3, and the same field as when the
+    /// geometric walk's accelerations are handed in.
+    fn default_opening_holds_its_tolerance<V: Vector>(raw: &[V], h: f64) {
+        let set = setup(raw, 1.0 / raw.len() as f64, h);
+        let params = Params {
+            g: 1.0,
+            opening: settings::Gravity::default().opening,
+            quadrupole: true,
+            softening: Softening::Adaptive,
+        };
+        let (exact, _) = direct(set.src(), &params);
+        let (acc, _, _) = accelerations(&set.tree, &set.moments, set.src(), &params, &[]);
+        let p99 = quantile(&relative_errors(&acc, &exact), 0.99);
+        assert!(p99 < 1e-3, "99th percentile {p99}");
+        let geometric = params_with(Opening::Geometric { theta: 0.5 });
+        let (a0, _, _) = accelerations(&set.tree, &set.moments, set.src(), &geometric, &[]);
+        let a_old: Vec<f64> = a0.iter().map(|a| a.norm2().sqrt()).collect();
+        let (again, _, _) = accelerations(&set.tree, &set.moments, set.src(), &params, &a_old);
+        assert_eq!(acc, again);
+    }
+
+    fn params_with(opening: Opening) -> Params {
+        Params {
+            opening,
+            ..params(0.5, true)
+        }
+    }
+
+    #[test]
+    fn default_opening_holds_its_tolerance_in_a_disk_and_a_plummer_sphere() {
+        let mut s = 17;
+        let mut disk = Vec::new();
+        while disk.len() < 4000 {
+            let p = DVec2::new(lcg(&mut s), lcg(&mut s)) * 2.0 - DVec2::ONE;
+            if p.length() < 1.0 {
+                disk.push(p);
+            }
+        }
+        default_opening_holds_its_tolerance(&disk, 0.03);
+        let mut plummer = Vec::new();
+        while plummer.len() < 4000 {
+            let r = 1.0 / (lcg(&mut s).max(1e-9).powf(-2.0 / 3.0) - 1.0).sqrt();
+            let z = 2.0 * lcg(&mut s) - 1.0;
+            let phi = std::f64::consts::TAU * lcg(&mut s);
+            let c = (1.0 - z * z).sqrt();
+            if r < 10.0 {
+                plummer.push(DVec3::new(c * phi.cos(), c * phi.sin(), z) * r);
+            }
+        }
+        default_opening_holds_its_tolerance(&plummer, 0.05);
     }
 
     #[test]

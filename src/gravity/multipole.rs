@@ -15,7 +15,7 @@ use crate::dim::Vector;
 use crate::tree::Tree;
 
 /// Index of `Q_ab` in the packed `[xx, yy, zz, xy, xz, yz]`.
-const fn slot(a: usize, b: usize) -> usize {
+pub const fn slot(a: usize, b: usize) -> usize {
     match (a, b) {
         (0, 0) => 0,
         (1, 1) => 1,

@@ -14,12 +14,9 @@
 #[inline(always)]
 pub fn force_factor(q: f64) -> f64 {
     if q < 1.0 {
-        let q2 = q * q;
-        4.0 / 3.0 - 1.2 * q2 + 0.5 * q2 * q
+        force_inner(q)
     } else if q < 2.0 {
-        let q2 = q * q;
-        let q3 = q2 * q;
-        8.0 / 3.0 - 3.0 * q + 1.2 * q2 - q3 / 6.0 - 1.0 / (15.0 * q3)
+        force_outer(q)
     } else {
         1.0 / (q * q * q)
     }
@@ -29,13 +26,75 @@ pub fn force_factor(q: f64) -> f64 {
 #[inline(always)]
 pub fn potential_factor(q: f64) -> f64 {
     if q < 1.0 {
-        let q2 = q * q;
-        2.0 / 3.0 * q2 - 0.3 * q2 * q2 + 0.1 * q2 * q2 * q - 1.4
+        potential_inner(q)
     } else if q < 2.0 {
-        let q2 = q * q;
-        4.0 / 3.0 * q2 - q2 * q + 0.3 * q2 * q2 - q2 * q2 * q / 30.0 - 1.6 + 1.0 / (15.0 * q)
+        potential_outer(q)
     } else {
         -1.0 / q
+    }
+}
+
+#[inline(always)]
+fn force_inner(q: f64) -> f64 {
+    let q2 = q * q;
+    4.0 / 3.0 - 1.2 * q2 + 0.5 * q2 * q
+}
+
+/// The polynomial part of `k_s` on `1 <= q < 2`; the whole is this minus `1 / (15 q^3)`.
+#[inline(always)]
+fn force_outer_poly(q: f64) -> f64 {
+    let q2 = q * q;
+    let q3 = q2 * q;
+    8.0 / 3.0 - 3.0 * q + 1.2 * q2 - q3 * (1.0 / 6.0)
+}
+
+#[inline(always)]
+fn force_outer(q: f64) -> f64 {
+    force_outer_poly(q) - 1.0 / (15.0 * (q * q * q))
+}
+
+#[inline(always)]
+fn potential_inner(q: f64) -> f64 {
+    let q2 = q * q;
+    2.0 / 3.0 * q2 - 0.3 * q2 * q2 + 0.1 * q2 * q2 * q - 1.4
+}
+
+/// The polynomial part of `phi_s` on `1 <= q < 2`; the whole is this plus `1 / (15 q)`.
+#[inline(always)]
+fn potential_outer_poly(q: f64) -> f64 {
+    let q2 = q * q;
+    4.0 / 3.0 * q2 - q2 * q + 0.3 * q2 * q2 - q2 * q2 * q * (1.0 / 30.0) - 1.6
+}
+
+#[inline(always)]
+fn potential_outer(q: f64) -> f64 {
+    potential_outer_poly(q) + 1.0 / (15.0 * q)
+}
+
+/// [`softened`] without branches and with no division, for vector instructions: every piece
+/// is evaluated and the right one picked, and `1/q = eps / r` comes from `inv_r = 1 / r`
+/// (`inv = 1 / eps`). Equal to [`softened`] to round-off, not to the bit.
+#[inline(always)]
+pub fn softened_select(r: f64, inv_r: f64, eps: f64, inv: f64) -> (f64, f64) {
+    let q = r * inv;
+    let s = eps * inv_r;
+    let s3 = s * s * s;
+    let inv3 = inv * inv * inv;
+    let (fi, fo) = (
+        force_inner(q) * inv3,
+        (force_outer_poly(q) - s3 * (1.0 / 15.0)) * inv3,
+    );
+    let (pi, po) = (
+        potential_inner(q) * inv,
+        (potential_outer_poly(q) + s * (1.0 / 15.0)) * inv,
+    );
+    let far = (inv_r * inv_r * inv_r, -inv_r);
+    if q < 1.0 {
+        (fi, pi)
+    } else if q < 2.0 {
+        (fo, po)
+    } else {
+        far
     }
 }
 
@@ -124,5 +183,21 @@ mod tests {
         assert_eq!(potential_factor(0.0), -1.4);
         assert_eq!(force_factor(0.0), 4.0 / 3.0);
         assert_eq!(softened(3.0, 1.0), (1.0 / 27.0, -1.0 / 3.0));
+    }
+
+    #[test]
+    fn branch_free_kernel_is_the_kernel_to_round_off() {
+        let eps = 0.37;
+        for k in 1..3000 {
+            let r = k as f64 * 1e-3 * eps;
+            let (k0, p0) = softened(r, eps);
+            let (k1, p1) = softened_select(r, 1.0 / r, eps, 1.0 / eps);
+            assert_relative_eq!(k0, k1, max_relative = 1e-13);
+            assert_relative_eq!(p0, p1, max_relative = 1e-13);
+        }
+        // At r = 0 the inner piece is picked, whatever the others give.
+        let (k, p) = softened_select(0.0, f64::INFINITY, eps, 1.0 / eps);
+        assert_relative_eq!(k, softened(0.0, eps).0, max_relative = 1e-15);
+        assert_relative_eq!(p, softened(0.0, eps).1, max_relative = 1e-15);
     }
 }

@@ -1,0 +1,339 @@
+//! The field of one target group from its interaction lists, [`LANES`] targets at a time.
+//!
+//! Each source (an accepted node's multipole or an opened leaf's particle) is loaded once and
+//! applied to `LANES` targets held side by side in registers, so the compiler turns the lane
+//! loops into vector instructions (`sqrt` and `div` included). Every target still adds its
+//! terms in the list order with the scalar arithmetic of [`Moments::field`] and the Newtonian
+//! pair, so the result is the same to the last bit with and without vector instructions (on
+//! x86-64 the same code is compiled a second time for AVX and chosen at run time). Only pairs
+//! within softening reach differ from the scalar sum, by round-off: their kernel is evaluated
+//! without branches or divisions ([`softening::softened_select`]).
+
+// Lane and axis loops index several arrays by the same counter: the form the vectoriser takes.
+#![allow(clippy::needless_range_loop)]
+
+use super::multipole::{Moments, slot};
+use super::{Softening, Sources, softening};
+use crate::dim::Vector;
+
+/// Targets handled together: one AVX register of `f64`.
+pub const LANES: usize = 4;
+
+/// One target group's walk: the accepted nodes' moments and the opened leaves' particle
+/// ranges (flagged when some pair may be within softening reach), in walk order, with the
+/// particles and the targets (tree indices).
+pub struct Group<'a, V: Vector> {
+    pub nodes: &'a [Moments<V>],
+    pub ranges: &'a [(u32, u32, bool)],
+    pub src: Sources<'a, V>,
+    pub softening: Softening,
+    pub quadrupole: bool,
+    pub targets: std::ops::Range<usize>,
+}
+
+/// Append `(a_i, phi_i) / G` of the group's targets to `out`.
+pub fn group_field<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, checked just above.
+        unsafe { group_field_avx(g, out) };
+        return;
+    }
+    group_field_lanes(g, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn group_field_avx<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
+    group_field_lanes(g, out);
+}
+
+/// Per-lane target index, position, softening length, acceleration and potential of up to
+/// [`LANES`] targets.
+struct Block {
+    target: [usize; LANES],
+    x: [[f64; LANES]; 3],
+    eps: [f64; LANES],
+    inv_eps: [f64; LANES],
+    acc: [[f64; LANES]; 3],
+    phi: [f64; LANES],
+}
+
+#[inline(always)]
+fn group_field_lanes<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
+    let (src, softening, targets) = (g.src, g.softening, g.targets.clone());
+    let mut start = targets.start;
+    while start < targets.end {
+        let n = LANES.min(targets.end - start);
+        // Short blocks repeat their last target in the spare lanes, whose results are dropped.
+        let lane_target = |l: usize| start + l.min(n - 1);
+        let mut b = Block {
+            target: std::array::from_fn(lane_target),
+            x: [[0.0; LANES]; 3],
+            eps: [0.0; LANES],
+            inv_eps: [0.0; LANES],
+            acc: [[0.0; LANES]; 3],
+            phi: [0.0; LANES],
+        };
+        for l in 0..LANES {
+            b.eps[l] = softening.length(src.h[lane_target(l)]);
+            b.inv_eps[l] = 1.0 / b.eps[l];
+            let xi = src.x[lane_target(l)];
+            for a in 0..V::D {
+                b.x[a][l] = xi.get(a);
+            }
+        }
+        if g.quadrupole {
+            for mom in g.nodes {
+                node::<V, true>(mom, &mut b);
+            }
+        } else {
+            for mom in g.nodes {
+                node::<V, false>(mom, &mut b);
+            }
+        }
+        for &(s, e, soft) in g.ranges {
+            let (s, e) = (s as usize, e as usize);
+            if !soft {
+                // Every pair Newtonian, and no target is in this leaf.
+                for j in s..e {
+                    newtonian::<V>(src.x[j], src.m[j], &mut b);
+                }
+                continue;
+            }
+            for j in s..e {
+                softened::<V>(j, src.x[j], src.m[j], softening.length(src.h[j]), &mut b);
+            }
+        }
+        out.extend((0..n).map(|l| (V::from_fn(|a| b.acc[a][l]), b.phi[l])));
+        start += n;
+    }
+}
+
+/// The components of `v`, zero beyond its dimension.
+#[inline(always)]
+fn padded<V: Vector>(v: V) -> [f64; 3] {
+    [0, 1, 2].map(|a| if a < V::D { v.get(a) } else { 0.0 })
+}
+
+/// `r = x_l - c` of lane `l` and `|r|^2`, summed as `Vector::norm2` does.
+#[inline(always)]
+fn separation<V: Vector>(b: &Block, l: usize, c: &[f64; 3]) -> ([f64; 3], f64) {
+    let mut r = [0.0; 3];
+    for a in 0..V::D {
+        r[a] = b.x[a][l] - c[a];
+    }
+    let mut r2 = r[0] * r[0];
+    for a in 1..V::D {
+        r2 += r[a] * r[a];
+    }
+    (r, r2)
+}
+
+/// The node's field on every lane, as [`Moments::field`] computes it.
+#[inline(always)]
+fn node<V: Vector, const QUADRUPOLE: bool>(mom: &Moments<V>, b: &mut Block) {
+    let d = V::D;
+    let c = padded(mom.com);
+    for l in 0..LANES {
+        let (r, r2) = separation::<V>(b, l, &c);
+        let inv_r = 1.0 / r2.sqrt();
+        let inv_r2 = inv_r * inv_r;
+        let inv_r3 = inv_r * inv_r2;
+        let mut acc = [0.0; 3];
+        for a in 0..d {
+            acc[a] = r[a] * (-mom.mass * inv_r3);
+        }
+        let mut phi = -mom.mass * inv_r;
+        if QUADRUPOLE {
+            let mut qr = [0.0; 3];
+            for a in 0..d {
+                qr[a] = mom.quad[slot(a, 0)] * r[0];
+                for bb in 1..d {
+                    qr[a] += mom.quad[slot(a, bb)] * r[bb];
+                }
+            }
+            let mut rqr = r[0] * qr[0];
+            for a in 1..d {
+                rqr += r[a] * qr[a];
+            }
+            let inv_r5 = inv_r3 * inv_r2;
+            for a in 0..d {
+                acc[a] += qr[a] * inv_r5 - r[a] * (2.5 * rqr * inv_r5 * inv_r2);
+            }
+            phi -= 0.5 * rqr * inv_r5;
+        }
+        for a in 0..d {
+            b.acc[a][l] += acc[a];
+        }
+        b.phi[l] += phi;
+    }
+}
+
+/// The Newtonian pull of a particle `(xj, mj)` on every lane.
+#[inline(always)]
+fn newtonian<V: Vector>(xj: V, mj: f64, b: &mut Block) {
+    let d = V::D;
+    let c = padded(xj);
+    for l in 0..LANES {
+        let (dx, r2) = separation::<V>(b, l, &c);
+        let inv_r = 1.0 / r2.sqrt();
+        let m_inv_r = mj * inv_r;
+        for a in 0..d {
+            b.acc[a][l] -= dx[a] * (m_inv_r * inv_r * inv_r);
+        }
+        b.phi[l] -= m_inv_r;
+    }
+}
+
+/// The pull of particle `j` (at `xj`, mass `mj`, softening length `ej`) on every lane, as
+/// `Sources::add_pairs` computes it: softened within reach of either kernel, Newtonian beyond,
+/// nothing on itself.
+#[inline(always)]
+fn softened<V: Vector>(j: usize, xj: V, mj: f64, ej: f64, b: &mut Block) {
+    let d = V::D;
+    let c = padded(xj);
+    let inv_ej = 1.0 / ej;
+    for l in 0..LANES {
+        let (dx, r2) = separation::<V>(b, l, &c);
+        let ei = b.eps[l];
+        let reach = 2.0 * ei.max(ej);
+        let r = r2.sqrt();
+        let inv_r = 1.0 / r;
+        let (ki, pi) = softening::softened_select(r, inv_r, ei, b.inv_eps[l]);
+        let (kj, pj) = softening::softened_select(r, inv_r, ej, inv_ej);
+        let (k, p) = if r2 >= reach * reach {
+            (inv_r * inv_r * inv_r, -inv_r)
+        } else {
+            (0.5 * (ki + kj), 0.5 * (pi + pj))
+        };
+        for a in 0..d {
+            b.acc[a][l] -= dx[a] * (mj * k);
+        }
+        b.phi[l] += if j == b.target[l] { 0.0 } else { mj * p };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gravity::tests::lcg;
+    use glam::{DVec2, DVec3};
+
+    /// Seven targets (a full block and a short one) near the origin, with the particles of
+    /// `far` ranges and nodes far away and `near` particles among the targets.
+    struct Case<V: Vector> {
+        x: Vec<V>,
+        m: Vec<f64>,
+        h: Vec<f64>,
+        nodes: Vec<Moments<V>>,
+    }
+
+    fn case<V: Vector>(seed: u64) -> Case<V> {
+        let mut s = seed;
+        let mut x = Vec::new();
+        for k in 0..40 {
+            let scale = if k < 20 { 0.1 } else { 3.0 };
+            x.push(V::from_fn(|_| {
+                scale * (lcg(&mut s) - 0.5) + if k < 20 { 0.0 } else { 5.0 }
+            }));
+        }
+        let m = (0..40).map(|_| 0.5 + lcg(&mut s)).collect();
+        let h = (0..40).map(|_| 0.02 + 0.05 * lcg(&mut s)).collect();
+        let nodes = (0..9)
+            .map(|_| Moments {
+                mass: 1.0 + lcg(&mut s),
+                com: V::from_fn(|_| 4.0 * lcg(&mut s) - 8.0),
+                quad: std::array::from_fn(|_| lcg(&mut s) - 0.5),
+                bmax: 0.0,
+                size: 0.0,
+            })
+            .collect();
+        Case { x, m, h, nodes }
+    }
+
+    /// The scalar sum in list order: each node's `Moments::field`, then the Newtonian pairs.
+    fn scalar<V: Vector>(c: &Case<V>, i: usize, quadrupole: bool) -> (V, f64) {
+        let (mut acc, mut phi) = (V::ZERO, 0.0);
+        for mom in &c.nodes {
+            let (a, p) = mom.field(c.x[i] - mom.com, quadrupole);
+            acc += a;
+            phi += p;
+        }
+        for j in 20..40 {
+            let dx = c.x[i] - c.x[j];
+            let inv_r = 1.0 / dx.norm2().sqrt();
+            let m_inv_r = c.m[j] * inv_r;
+            acc -= dx * (m_inv_r * inv_r * inv_r);
+            phi -= m_inv_r;
+        }
+        (acc, phi)
+    }
+
+    fn far_field_is_the_scalar_sum_to_the_bit<V: Vector>() {
+        let c = case::<V>(5);
+        let src = Sources {
+            x: &c.x,
+            m: &c.m,
+            h: &c.h,
+        };
+        let ranges = [(20, 31, false), (31, 40, false)];
+        for quadrupole in [false, true] {
+            let g = Group {
+                nodes: &c.nodes,
+                ranges: &ranges,
+                src,
+                softening: Softening::Adaptive,
+                quadrupole,
+                targets: 3..10,
+            };
+            let (mut dispatched, mut plain) = (Vec::new(), Vec::new());
+            group_field(&g, &mut dispatched);
+            group_field_lanes(&g, &mut plain);
+            assert_eq!(dispatched.len(), 7);
+            for (k, i) in (3..10).enumerate() {
+                assert_eq!(dispatched[k], scalar(&c, i, quadrupole), "target {i}");
+                assert_eq!(plain[k], dispatched[k]);
+            }
+        }
+    }
+
+    #[test]
+    fn far_field_is_the_scalar_sum_to_the_bit_in_2d_and_3d() {
+        far_field_is_the_scalar_sum_to_the_bit::<DVec2>();
+        far_field_is_the_scalar_sum_to_the_bit::<DVec3>();
+    }
+
+    #[test]
+    fn softened_pairs_match_the_scalar_pairs_and_skip_the_target_itself() {
+        let c = case::<DVec3>(8);
+        let src = Sources {
+            x: &c.x,
+            m: &c.m,
+            h: &c.h,
+        };
+        // The targets' own leaf, within softening reach, and a far leaf flagged as near.
+        let ranges = [(0, 20, true), (20, 40, true)];
+        for soft in [Softening::Adaptive, Softening::Fixed(0.04)] {
+            let g = Group {
+                nodes: &[],
+                ranges: &ranges,
+                src,
+                softening: soft,
+                quadrupole: true,
+                targets: 2..13,
+            };
+            let mut out = Vec::new();
+            group_field(&g, &mut out);
+            for (k, i) in (2..13).enumerate() {
+                let (mut acc, mut phi) = (DVec3::ZERO, 0.0);
+                src.add_pairs(soft, i, 0..40, &mut acc, &mut phi);
+                assert!(
+                    (out[k].0 - acc).length() <= 1e-13 * acc.length(),
+                    "target {i}"
+                );
+                assert!((out[k].1 - phi).abs() <= 1e-13 * phi.abs(), "target {i}");
+            }
+        }
+    }
+}
