@@ -28,7 +28,7 @@ from accuracy import NEBULA, ROOT, last_snapshot  # noqa: E402
 LEAPFROG = "integrator=Leapfrog(courant: 0.6)"
 RK2_PAIRWISE = "integrator=Rk2(courant: 0.3, signal: Pairwise)"
 C4 = "hydro.kernel=WendlandC4"
-RELATIVE = "gravity.opening=Relative(alpha: 0.0025)"
+GEOMETRIC = "gravity.opening=Geometric(theta: 0.5)"
 
 # name -> the --set options of the choice (empty: the scenario as shipped, the paper's RK2).
 CHOICES = {
@@ -36,7 +36,7 @@ CHOICES = {
     "rk2+pairwise": [RK2_PAIRWISE],
     "leapfrog": [LEAPFROG],
     "leapfrog+C4": [LEAPFROG, C4],
-    "leapfrog+relative": [LEAPFROG, RELATIVE],
+    "leapfrog+geometric": [LEAPFROG, GEOMETRIC],
 }
 
 
@@ -88,7 +88,7 @@ PROBLEMS = {
     "disk": ("Fig. 4 disk, t = 0.5", "worst ring spread of rho", "disk_collapse.ron",
              ["outputs.maps=[]"],
              [(f"{round(2 / s)}", [f"regions.0.spacing={s}"]) for s in (0.04, 0.02, 0.01)],
-             ring_spread, ["rk2", "leapfrog", "leapfrog+relative"]),
+             ring_spread, ["rk2", "leapfrog", "leapfrog+geometric"]),
 }
 
 

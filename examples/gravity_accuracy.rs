@@ -6,8 +6,9 @@
 //! quadrupoles, and the wall time of the walk; `--scenario FILE [--set K=V]...` does the same
 //! for a scenario's initial particles with its own softening (the Fig. 4 disk:
 //! `--scenario scenarios/disk_collapse.ron --set regions.0.spacing=0.01`);
-//! `--scaling 10000,100000,1000000` times one full evaluation (tree, moments, walk) of a
-//! uniform sphere at each N instead.
+//! `--scaling 10000,100000,1000000 [--opening 'Geometric(theta: 0.5)']` times one full
+//! evaluation (tree, moments, walk; default opening unless given) of a uniform sphere at each
+//! N instead, with the median and 99th-percentile error on a sample of about 2000 particles.
 
 use clap::Parser;
 use glam::{DVec2, DVec3};
