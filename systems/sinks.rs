@@ -12,12 +12,16 @@
 //! momentum.
 //!
 //! Gas is merged in id order, so the result does not depend on the table's row order. Runs
-//! once per step, after the corrector. Reads: `ParticleId, Position, Velocity, Mass,
-//! Density` of the gas, `Gravity` (`constant`), `Collapse` (`sinks`). Writes: the bodies' `PointMass,
-//! Position, Velocity, Mass`, `SinkLog`; despawns accreted gas and spawns sinks (commands).
+//! once per step, after the corrector (RK2) or the drift (leapfrog, whose velocities are then
+//! the predicted ones): a merged body's `OpeningRates` become the members' mass-weighted mean
+//! acceleration, so the closing kick `(a_n+1 - a_n) dt/2` corrects the momentum they brought.
+//! Reads: `ParticleId, Position, Velocity, Mass, Density, OpeningRates` of the gas, `Gravity`
+//! (`constant`), `Collapse` (`sinks`). Writes: the bodies' `PointMass, Position, Velocity, Mass,
+//! OpeningRates`, `SinkLog`; despawns accreted gas and spawns sinks (commands).
 
 use crate::components::{
-    Density, InternalEnergy, Mass, ParticleId, PointMass, Position, Velocity, point_mass_bundle,
+    Density, InternalEnergy, Mass, OpeningRates, ParticleId, PointMass, Position, Velocity,
+    point_mass_bundle,
 };
 use crate::dim::Vector;
 use crate::gravity::softening::potential_factor;
@@ -48,6 +52,7 @@ type GasRow<'a, V> = (
     &'a Mass,
     &'a Density,
     &'a InternalEnergy,
+    &'a OpeningRates<V>,
 );
 
 type BodyRow<'a, V> = (
@@ -55,18 +60,30 @@ type BodyRow<'a, V> = (
     &'a mut Position<V>,
     &'a mut Velocity<V>,
     &'a mut Mass,
+    &'a mut OpeningRates<V>,
 );
 
 /// Bodies `(m, x, v)` merging into one: their total mass and momentum, and the angular
-/// momentum about their centre of mass.
+/// momentum about their centre of mass; and the pull `sum m a_n` their leapfrog step opened
+/// with, so the merged body's closing kick corrects the momentum it carries.
 #[derive(Default)]
 struct Merge<V: Vector> {
     joined: Vec<(f64, V, V)>,
+    pull: V,
 }
 
 impl<V: Vector> Merge<V> {
-    fn add(&mut self, m: f64, x: V, v: V) {
+    fn add(&mut self, m: f64, x: V, v: V, opening: &OpeningRates<V>) {
         self.joined.push((m, x, v));
+        self.pull += opening.a * m;
+    }
+
+    /// The merged body's opening rates: the mass-weighted mean acceleration (no `u`).
+    fn opening(&self, mass: f64) -> OpeningRates<V> {
+        OpeningRates {
+            a: self.pull * (1.0 / mass),
+            du: 0.0,
+        }
     }
 
     /// `(mass, centre of mass, velocity, spin)`.
@@ -103,19 +120,19 @@ pub fn sinks<V: Vector>(
     let start = Instant::now();
     let g = gravity.constant;
     let mut taken = std::collections::HashSet::new();
-    for (mut body, mut x, mut v, mut m) in bodies.iter_mut() {
+    for (mut body, mut x, mut v, mut m, mut open) in bodies.iter_mut() {
         let Some(r_acc) = body.accretion_radius else {
             continue;
         };
         let mut merge = Merge::default();
-        merge.add(m.0, x.0, v.0);
+        merge.add(m.0, x.0, v.0, &open);
         // In id order, so the result does not depend on the table's row order.
         let mut near: Vec<_> = gas
             .iter()
             .filter(|row| (row.2.0 - x.0).norm2() < r_acc * r_acc)
             .collect();
         near.sort_by_key(|row| row.1.0);
-        for (e, _, xi, vi, mi, _, ui) in near {
+        for (e, _, xi, vi, mi, _, ui, oi) in near {
             let r = (xi.0 - x.0).norm2().sqrt();
             if r >= r_acc || taken.contains(&e) {
                 continue;
@@ -123,7 +140,7 @@ pub fn sinks<V: Vector>(
             let phi = g * m.0 * potential_factor(r / body.softening) / body.softening;
             if 0.5 * (vi.0 - v.0).norm2() + phi < 0.0 {
                 taken.insert(e);
-                merge.add(mi.0, xi.0, vi.0);
+                merge.add(mi.0, xi.0, vi.0, oi);
                 let reduced = mi.0 * m.0 / (mi.0 + m.0);
                 log.accreted_energy +=
                     mi.0 * ui.0 + 0.5 * reduced * (vi.0 - v.0).norm2() + mi.0 * phi;
@@ -133,6 +150,7 @@ pub fn sinks<V: Vector>(
         }
         let spin;
         (m.0, x.0, v.0, spin) = merge.finish();
+        *open = merge.opening(m.0);
         body.spin += spin;
     }
     if let Some(rule) = collapse.sinks {
@@ -140,9 +158,9 @@ pub fn sinks<V: Vector>(
             .iter()
             .filter(|row| !taken.contains(&row.0))
             .max_by(|a, b| a.5.0.total_cmp(&b.5.0).then(b.1.cmp(a.1)));
-        if let Some((_, _, xc, _, _, rho, _)) = densest
+        if let Some((_, _, xc, _, _, rho, _, _)) = densest
             && rho.0 > rule.density
-            && !bodies.iter().any(|(b, xb, _, _)| {
+            && !bodies.iter().any(|(b, xb, _, _, _)| {
                 b.accretion_radius
                     .is_some_and(|r| (xb.0 - xc.0).norm2() < r * r)
             })
@@ -154,9 +172,9 @@ pub fn sinks<V: Vector>(
                 .filter(|row| (row.2.0 - centre).norm2() < rule.radius * rule.radius)
                 .collect();
             near.sort_by_key(|row| row.1.0);
-            for (e, _, xi, vi, mi, _, ui) in near {
+            for (e, _, xi, vi, mi, _, ui, oi) in near {
                 if taken.insert(e) {
-                    merge.add(mi.0, xi.0, vi.0);
+                    merge.add(mi.0, xi.0, vi.0, oi);
                     log.accreted_energy += mi.0 * ui.0;
                     log.accreted_mass += mi.0;
                     log.accreted_particles += 1;
@@ -169,18 +187,20 @@ pub fn sinks<V: Vector>(
                 .iter()
                 .map(|&(m, _, vi)| 0.5 * m * (vi - v).norm2())
                 .sum::<f64>();
-            commands.spawn(point_mass_bundle(
-                PointMass {
-                    id,
-                    softening: rule.radius,
-                    live: true,
-                    accretion_radius: Some(rule.radius),
-                    spin,
-                },
-                x,
-                v,
-                mass,
-            ));
+            commands
+                .spawn(point_mass_bundle(
+                    PointMass {
+                        id,
+                        softening: rule.radius,
+                        live: true,
+                        accretion_radius: Some(rule.radius),
+                        spin,
+                    },
+                    x,
+                    v,
+                    mass,
+                ))
+                .insert(merge.opening(mass));
             log.formed.push((time.t, id));
         }
     }
@@ -227,6 +247,18 @@ mod tests {
         world
     }
 
+    /// Gas particle `k` opened its step with `a = (k, -1 - k)` and `du = 3`.
+    fn set_openings(world: &mut World) {
+        let mut q = world.query::<(&ParticleId, &mut OpeningRates<DVec2>)>();
+        for (id, mut open) in q.iter_mut(world) {
+            let k = id.0 as f64;
+            *open = OpeningRates {
+                a: DVec2::new(k, -1.0 - k),
+                du: 3.0,
+            };
+        }
+    }
+
     fn run(world: &mut World) {
         let mut schedule = Schedule::default();
         schedule.add_systems(sinks::<DVec2>);
@@ -268,9 +300,19 @@ mod tests {
             accretion_radius: Some(0.1),
             spin: DVec3::ZERO,
         };
-        spawn_point_mass(&mut w, body, DVec2::ZERO, DVec2::new(0.1, 0.0), 1.0);
+        let b = spawn_point_mass(&mut w, body, DVec2::ZERO, DVec2::new(0.1, 0.0), 1.0);
+        w.get_mut::<OpeningRates<DVec2>>(b).unwrap().a = DVec2::new(2.0, 0.0);
+        set_openings(&mut w);
         let before = totals(&mut w);
         run(&mut w);
+        // The body's opening pull: (1 (2, 0) + 0.1 (0, -1) + 0.1 (1, -2)) / 1.2.
+        let open = *w.get::<OpeningRates<DVec2>>(b).unwrap();
+        assert!(
+            (open.a - DVec2::new(2.1, -0.3) / 1.2).length() < 1e-14,
+            "{:?}",
+            open.a
+        );
+        assert_eq!(open.du, 0.0);
         let after = totals(&mut w);
         let log = w.resource::<SinkLog>().clone();
         assert_eq!(log.accreted_particles, 2);
@@ -310,8 +352,16 @@ mod tests {
             radius: 0.05,
         };
         let mut w = world(&gas, Some(rule));
+        set_openings(&mut w);
         let before = totals(&mut w);
         run(&mut w);
+        let mut q = w.query::<(&PointMass, &OpeningRates<DVec2>)>();
+        let (_, open) = q.single(&w).unwrap();
+        assert!(
+            (open.a - DVec2::new(0.5, -1.5)).length() < 1e-14,
+            "{:?}",
+            open.a
+        );
         let after = totals(&mut w);
         let mut q = w.query::<(&PointMass, &Mass, &Position<DVec2>)>();
         let (b, m, x) = q.single(&w).unwrap();

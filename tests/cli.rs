@@ -118,16 +118,9 @@ fn empty_region() {
 fn integrator_settings_are_checked() {
     let with = |rest: &str| GOOD.replace("    ],\n)", &format!("    ],\n{rest}\n)"));
     refused(
-        "leapfrog_sinks",
-        &with(
-            "    gravity: Some(()),\n    collapse: (sinks: Some((density: 10.0, radius: 0.1))),\n    \
-             integrator: Leapfrog(courant: 1.5, energy: 1.0),",
-        ),
-        &[
-            "the leapfrog does not move sinks yet",
-            "courant must be <= 1",
-            "energy must be < 1",
-        ],
+        "leapfrog_bounds",
+        &with("    integrator: Leapfrog(courant: 1.5, energy: 1.0),"),
+        &["courant must be <= 1", "energy must be < 1"],
     );
     refused(
         "leapfrog_signal",

@@ -161,6 +161,15 @@ fn a_density_bound_stops_the_run_cleanly_with_a_final_snapshot() {
 
 #[test]
 fn a_sink_takes_the_collapsing_peak_and_the_run_goes_on() {
+    for integrator in [
+        "integrator=Rk2(courant: 0.3)",
+        "integrator=Leapfrog(courant: 0.6)",
+    ] {
+        sink_run(integrator);
+    }
+}
+
+fn sink_run(integrator: &str) {
     let scenario = common::shipped(
         "disk_collapse.ron",
         &[
@@ -170,17 +179,18 @@ fn a_sink_takes_the_collapsing_peak_and_the_run_goes_on() {
             "collapse.sinks={\"density\": 30.0, \"radius\": 0.05}",
             "outputs.maps=[]",
             "outputs.snapshots=false",
+            integrator,
         ],
     );
     let mut sim = Simulation::<DVec2>::new(scenario, Vec::new()).unwrap();
     let gas_mass: f64 = sim.rows().iter().map(|r| r.m).sum();
     let report = sim.run(&quiet(None)).unwrap();
-    assert!(report.failure.is_none());
+    assert!(report.failure.is_none(), "{integrator}");
     assert_eq!(report.end_time, 0.6);
     assert_eq!(
         report.sinks.formed.len(),
         1,
-        "one central sink: {:?}",
+        "{integrator}: one central sink: {:?}",
         report.sinks
     );
     assert!(report.sinks.accreted_particles > 0);
@@ -189,11 +199,16 @@ fn a_sink_takes_the_collapsing_peak_and_the_run_goes_on() {
     let left: f64 = sim.rows().iter().map(|r| r.m).sum();
     assert!((left + sink_mass - gas_mass).abs() < 1e-12 * gas_mass);
     assert!((sink_mass - report.sinks.accreted_mass).abs() < 1e-12 * gas_mass);
-    assert!(report.drift.momentum < 3e-4, "{:e}", report.drift.momentum);
+    let drift = report.drift;
+    assert!(drift.momentum < 3e-4, "{integrator}: {:e}", drift.momentum);
     assert!(
-        report.drift.angular_momentum < 1e-3,
-        "{:e}",
-        report.drift.angular_momentum
+        drift.angular_momentum < 1e-3,
+        "{integrator}: {:e}",
+        drift.angular_momentum
+    );
+    println!(
+        "{integrator}: {} steps, momentum drift {:e}, angular momentum {:e}, accreted {}",
+        report.steps, drift.momentum, drift.angular_momentum, report.sinks.accreted_particles
     );
 }
 

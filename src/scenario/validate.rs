@@ -275,14 +275,6 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
     let (courant, acceleration) = (integrator.courant(), integrator.acceleration());
     let (energy, min_dt) = (integrator.energy(), integrator.min_dt());
     let i = root.field("integrator");
-    if integrator.is_leapfrog() && s.collapse.sinks.is_some() {
-        out.push(Problem {
-            path: i.clone(),
-            message: "the leapfrog does not move sinks yet (their accreted momentum would be \
-                      kicked as gas): use Rk2 with collapse.sinks"
-                .into(),
-        });
-    }
     positive(&mut out, i.field("courant"), "courant", courant);
     if courant > 1.0 {
         out.push(Problem {
