@@ -494,12 +494,7 @@ mod tests {
     /// geometric walk's accelerations are handed in.
     fn default_opening_holds_its_tolerance<V: Vector>(raw: &[V], h: f64) {
         let set = setup(raw, 1.0 / raw.len() as f64, h);
-        let params = Params {
-            g: 1.0,
-            opening: settings::Gravity::default().opening,
-            quadrupole: true,
-            softening: Softening::Adaptive,
-        };
+        let params = params_with(settings::Gravity::default().opening);
         let (exact, _) = direct(set.src(), &params);
         let (acc, _, _) = accelerations(&set.tree, &set.moments, set.src(), &params, &[]);
         let p99 = quantile(&relative_errors(&acc, &exact), 0.99);
