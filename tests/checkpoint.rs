@@ -2,7 +2,7 @@
 //! thread count, ends with the same bytes as a run never stopped; a damaged or foreign
 //! checkpoint is refused.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};

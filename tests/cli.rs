@@ -1,7 +1,7 @@
 //! The `nebula` command on good and bad input: bad input gets a clear message naming the
 //! file, the place and the problem, and a non-zero exit, never a panic.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -1,7 +1,7 @@
 //! The cooling plug-in on its shipped scenario: exponential cooling of gas at rest follows
 //! `u0 exp(-t / tau)` at every output, and the energy it radiates closes the budget.
 
-mod common;
+use crate::common;
 
 use nebula::io::snapshot::read_csv;
 use nebula::run::run_scenario;

@@ -1,6 +1,6 @@
 //! The engine as a whole: run conditions, plug-ins, determinism, boundaries and clean stops.
 
-mod common;
+use crate::common;
 
 use bevy_ecs::prelude::*;
 use glam::DVec2;

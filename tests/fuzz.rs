@@ -8,7 +8,7 @@
 //! `NEBULA_FUZZ_MUTANTS` (default 240) and `NEBULA_FUZZ_SEED` (default 1) choose the run; the
 //! files under `tests/fuzz_regressions/` (inputs that once failed) are checked every time.
 
-mod common;
+use crate::common;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -1,7 +1,7 @@
 //! Gravity through the whole engine: conservation, point masses, sinks, clean stops, the
 //! gravity fields in the snapshots, and the paper's Figs. 4 and 5 at small particle counts.
 
-mod common;
+use crate::common;
 
 use glam::DVec2;
 use nebula::components::{Acceleration, Mass, PointMass, Position, Velocity};

@@ -1,6 +1,6 @@
 //! The shock-tube scenarios end to end at small particle counts.
 
-mod common;
+use crate::common;
 
 use common::quiet;
 use nebula::run::run_scenario;

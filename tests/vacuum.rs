@@ -1,7 +1,7 @@
 //! The paper's Figs. 2 and 3 at 50 x 50 particles: expansion into vacuum, the three initial
 //! arrangements, HDF5 snapshots and maps.
 
-mod common;
+use crate::common;
 
 use nebula::run::{ProgressMode, RunOptions, run_scenario};
 

@@ -1,5 +1,5 @@
-//! The numerical-stability stress cases, shared by `tests/stress.rs` (at CI sizes) and the
-//! `stress` example behind `benches/stress.sh` (at full size).
+//! The numerical-stability stress cases, run by `tests/stress.rs` at CI sizes and at full
+//! size (its ignored `full_size` test, behind `benches/stress.sh`).
 //!
 //! Every case runs to its end (or to a clean, named stop where the physics ends), and returns
 //! what it measured with the bound each figure must meet. Energy is measured by the run's own
@@ -21,8 +21,7 @@ use std::path::Path;
 pub enum Size {
     /// Seconds each, for the test suite.
     Ci,
-    /// The resolution a paper would show (run by the example only).
-    #[cfg_attr(test, allow(dead_code))]
+    /// The resolution a paper would show.
     Full,
 }
 
