@@ -5,7 +5,7 @@ For Toro's test 5, the vacuum fan (the paper's Figs. 1-3), Sedov 2D and the Fig.
 choice (integrator and time-step signal, kernel, gravity opening) runs at every resolution, one
 thread per run, `--jobs` runs at a time. The CPU time of a run is its process's user + system
 time (from `wait4`, so runs side by side do not count each other); the error is read back from
-`summary.json` and the last snapshot. Prints a markdown table, and writes `pareto.png` into the
+`summary.json`. Prints a markdown table, and writes `pareto.png` into the
 output folder: error against CPU seconds per problem, one line per choice through its
 resolutions, the best front (no other run both cheaper and more accurate) in black.
 
@@ -17,13 +17,12 @@ sweep goes on where it stopped).
 import argparse
 import concurrent.futures as cf
 import json
-import math
 import os
 import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from accuracy import NEBULA, ROOT, last_snapshot  # noqa: E402
+from accuracy import NEBULA, ROOT  # noqa: E402
 
 LEAPFROG = "integrator=Leapfrog(courant: 0.6)"
 RK2_PAIRWISE = "integrator=Rk2(courant: 0.3, signal: Pairwise)"
@@ -56,15 +55,6 @@ def l1_rho(run, summary):
     return summary["verify"]["L1"]["rho"]
 
 
-def sedov_error(run, summary):
-    # The shock radius, as the mean radius of the densest 1% of the particles (the shell
-    # behind the shock), against the exact R = 0.3.
-    rows = sorted(last_snapshot(run), key=lambda r: -r["rho"])
-    shell = rows[: max(10, len(rows) // 100)]
-    r = sum(math.hypot(p["x"], p["y"]) for p in shell) / len(shell)
-    return abs(r / 0.3 - 1)
-
-
 def ring_spread(run, summary):
     vals = dict(summary["measurements"][-1]["values"])
     # Too coarse a disk has no ring with enough particles to measure.
@@ -81,9 +71,9 @@ PROBLEMS = {
                ["outputs.every=null", "outputs.maps=[]"],
                [(f"{round(1 / s)}^2", [f"regions.0.spacing={s}"]) for s in (0.02, 0.01, 0.005)],
                l1_rho, ["rk2", "rk2+pairwise", "leapfrog", "leapfrog+C4"]),
-    "sedov": ("Sedov 2D, t = 0.08928", "|R_shell / 0.3 - 1|", "sedov_2d.ron",
+    "sedov": ("Sedov 2D, t = 0.08928", "L1 rho (r < 0.45)", "sedov_2d.ron",
               ["outputs.every=null", "outputs.maps=[]"],
-              [(f"{n}^2", sedov_sets(n)) for n in (32, 64, 128)], sedov_error,
+              [(f"{n}^2", sedov_sets(n)) for n in (32, 64, 128)], l1_rho,
               ["rk2", "leapfrog", "leapfrog+C4"]),
     "disk": ("Fig. 4 disk, t = 0.5", "worst ring spread of rho", "disk_collapse.ron",
              ["outputs.maps=[]"],

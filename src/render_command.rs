@@ -153,7 +153,8 @@ pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
     let time = file_time.or(time);
     let check = scenario
         .as_ref()
-        .and_then(|s| nebula::verify::Check::of(s).ok().flatten());
+        .and_then(|s| nebula::verify::Check::of(s).ok().flatten())
+        .filter(|c| c.along_x());
     let exact = match (check, time) {
         (Some(c), Some(t)) if field == FieldKind::Density => {
             Some(move |x: f64| c.exact.at(x, t).density)

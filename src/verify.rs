@@ -1,7 +1,7 @@
 //! Measuring a run against the exact solution its scenario names.
 
 use crate::dim::Vector;
-use crate::exact::{Riemann, VacuumFan};
+use crate::exact::{Riemann, Sedov, VacuumFan};
 use crate::io::snapshot::Row;
 use crate::scenario::{Primitive, Scenario, Verify};
 
@@ -40,13 +40,30 @@ pub struct VerifyReport {
     /// flatness band: how one-dimensional the flow stayed.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub y_spread: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shock: Option<Shock>,
 }
 
-/// An exact solution in `x` and `t`.
-#[derive(Copy, Clone, Debug)]
+/// Where a blast's shock is: the radius of the peak of the density averaged in shells, and
+/// the exact radius.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Shock {
+    pub measured: f64,
+    pub exact: f64,
+}
+
+/// An exact solution in one coordinate (`x`, or the distance from a blast's centre) and `t`.
+#[derive(Clone, Debug)]
 pub enum Exact {
-    Riemann { solution: Riemann, x0: f64 },
+    Riemann {
+        solution: Riemann,
+        x0: f64,
+    },
     VacuumFan(VacuumFan),
+    Sedov {
+        solution: Box<Sedov>,
+        centre: [f64; 3],
+    },
 }
 
 impl Exact {
@@ -54,18 +71,35 @@ impl Exact {
         match self {
             Exact::Riemann { solution, x0 } => solution.at(x, *x0, t),
             Exact::VacuumFan(f) => f.at(x, t),
+            Exact::Sedov { solution, .. } => solution.at(x, t),
+        }
+    }
+
+    /// The coordinate the solution is in and the velocity along it, of a particle at `x`
+    /// moving at `v`: `(x, v_x)`, or the distance from the centre and the radial velocity.
+    pub fn coordinate<V: Vector>(&self, x: V, v: V) -> (f64, f64) {
+        match self {
+            Exact::Sedov { centre, .. } => {
+                let d: Vec<f64> = (0..V::D).map(|a| x.get(a) - centre[a]).collect();
+                let r = d.iter().map(|c| c * c).sum::<f64>().sqrt();
+                let vr = (0..V::D).map(|a| d[a] * v.get(a)).sum::<f64>();
+                (r, if r > 0.0 { vr / r } else { 0.0 })
+            }
+            _ => (x.get(0), v.get(0)),
         }
     }
 }
 
 /// What to measure and how.
-#[derive(Copy, Clone, Debug)]
+#[derive(Clone, Debug)]
 pub struct Check {
     pub exact: Exact,
     pub interval: (f64, f64),
     pub gamma: f64,
     /// Bins of the y-averaged profile (`None`: compare particle by particle).
     pub bins: Option<usize>,
+    /// Shells in which a blast's density is averaged to find its shock.
+    pub shells: Option<usize>,
     pub flat: Option<(f64, f64)>,
 }
 
@@ -87,6 +121,7 @@ impl Check {
                 interval: *interval,
                 gamma: s.gamma,
                 bins: None,
+                shells: None,
                 flat: None,
             },
             Verify::VacuumFan {
@@ -106,8 +141,37 @@ impl Check {
                 interval: *interval,
                 gamma: s.gamma,
                 bins: Some(*bins),
+                shells: None,
                 flat: *flat,
             },
+            Verify::Sedov {
+                energy,
+                density,
+                centre,
+                interval,
+                bins,
+            } => {
+                let mut c = [0.0; 3];
+                for (a, x) in centre.iter().take(3).enumerate() {
+                    c[a] = *x;
+                }
+                Check {
+                    exact: Exact::Sedov {
+                        solution: Box::new(Sedov::new(
+                            s.gamma,
+                            s.dimension as usize,
+                            *energy,
+                            *density,
+                        )?),
+                        centre: c,
+                    },
+                    interval: *interval,
+                    gamma: s.gamma,
+                    bins: None,
+                    shells: Some(*bins),
+                    flat: None,
+                }
+            }
         }))
     }
 
@@ -115,6 +179,16 @@ impl Check {
         match self.exact {
             Exact::Riemann { .. } => "exact Riemann solution",
             Exact::VacuumFan(_) => "exact vacuum fan (y-averaged)",
+            Exact::Sedov { .. } => "Sedov-Taylor similarity solution",
+        }
+    }
+
+    /// Whether `u` is compared where the exact state is `e`: not in a blast's hot core, where
+    /// the exact density falls to 0 at finite pressure (below 1% of the ambient density).
+    fn finite_u(&self, e: &Primitive) -> bool {
+        match &self.exact {
+            Exact::Sedov { solution, .. } => e.density >= 0.01 * solution.rho0,
+            _ => true,
         }
     }
 
@@ -130,46 +204,100 @@ impl Check {
     pub fn measure<V: Vector>(&self, rows: &[Row<V>], t: f64) -> VerifyReport {
         let inside: Vec<&Row<V>> = rows
             .iter()
-            .filter(|r| (self.interval.0..=self.interval.1).contains(&r.x.get(0)))
+            .filter(|r| (self.interval.0..=self.interval.1).contains(&self.coordinate(r).0))
             .collect();
         let samples: Vec<(f64, [f64; 4])> = match self.bins {
             None => inside
                 .iter()
-                .map(|r| (r.x.get(0), [r.rho, r.v.get(0), r.p, r.u]))
+                .map(|r| {
+                    let (x, v) = self.coordinate(r);
+                    (x, [r.rho, v, r.p, r.u])
+                })
                 .collect(),
             Some(n) => self.profile(&inside, n),
         };
-        let mut sum = [0.0; 4];
-        for (x, q) in &samples {
-            let e = self.exact.at(*x, t);
-            let exact = [e.density, e.velocity, e.pressure, self.specific_energy(&e)];
-            for k in 0..4 {
-                sum[k] += (q[k] - exact[k]).abs();
-            }
-        }
-        let n = samples.len().max(1) as f64;
-        let (head, y_spread) = match self.exact {
+        let l1 = self.sample_l1(&samples, t);
+        let shock = match (&self.exact, self.shells) {
+            (Exact::Sedov { solution, .. }, Some(n)) => Some(Shock {
+                measured: self.peak(&samples, n),
+                exact: solution.radius(t),
+            }),
+            _ => None,
+        };
+        let (head, y_spread) = match &self.exact {
             Exact::VacuumFan(fan) => (
-                head(&fan, &samples, t),
+                head(fan, &samples, t),
                 self.flat
                     .filter(|_| V::D > 1)
                     .map(|band| spread(&inside, &samples, band)),
             ),
-            Exact::Riemann { .. } => (None, None),
+            Exact::Riemann { .. } | Exact::Sedov { .. } => (None, None),
         };
         VerifyReport {
             solution: self.name(),
             interval: self.interval,
             particles: inside.len(),
-            l1: L1 {
-                rho: sum[0] / n,
-                v: sum[1] / n,
-                p: sum[2] / n,
-                u: sum[3] / n,
-            },
+            l1,
             head,
             y_spread,
+            shock,
         }
+    }
+
+    /// Whether the solution's coordinate is `x` (a map's cut along x can show it).
+    pub fn along_x(&self) -> bool {
+        !matches!(self.exact, Exact::Sedov { .. })
+    }
+
+    /// The coordinate and the velocity along it of a row ([`Exact::coordinate`]).
+    pub fn coordinate<V: Vector>(&self, r: &Row<V>) -> (f64, f64) {
+        self.exact.coordinate(r.x, r.v)
+    }
+
+    /// `mean |q - exact|` over the samples, the exact solution at each sample's coordinate
+    /// (`u` over those where it is finite).
+    fn sample_l1(&self, samples: &[(f64, [f64; 4])], t: f64) -> L1 {
+        let mut sum = [0.0; 4];
+        let mut with_u = 0usize;
+        for (x, q) in samples {
+            let e = self.exact.at(*x, t);
+            let exact = [e.density, e.velocity, e.pressure, self.specific_energy(&e)];
+            let terms = if self.finite_u(&e) {
+                with_u += 1;
+                4
+            } else {
+                3
+            };
+            for k in 0..terms {
+                sum[k] += (q[k] - exact[k]).abs();
+            }
+        }
+        let n = samples.len().max(1) as f64;
+        L1 {
+            rho: sum[0] / n,
+            v: sum[1] / n,
+            p: sum[2] / n,
+            u: sum[3] / with_u.max(1) as f64,
+        }
+    }
+
+    /// The centre of the shell, of `n` over the interval, where the samples' mean density
+    /// peaks.
+    fn peak(&self, samples: &[(f64, [f64; 4])], n: usize) -> f64 {
+        let (lo, hi) = self.interval;
+        let width = (hi - lo) / n as f64;
+        let mut shells = vec![(0.0, 0usize); n];
+        for (x, q) in samples {
+            let shell = &mut shells[(((x - lo) / width) as usize).min(n - 1)];
+            shell.0 += q[0];
+            shell.1 += 1;
+        }
+        let mean = |b: usize| shells[b].0 / shells[b].1 as f64;
+        let best = (0..n)
+            .filter(|&b| shells[b].1 > 0)
+            .max_by(|&a, &b| mean(a).total_cmp(&mean(b)))
+            .unwrap_or(0);
+        lo + (best as f64 + 0.5) * width
     }
 
     /// Means of `(rho, v_x, p, u)` over the particles in each of `n` bins in x (empty bins
@@ -179,8 +307,9 @@ impl Check {
         let width = (hi - lo) / n as f64;
         let mut acc = vec![([0.0; 4], 0usize); n];
         for r in rows {
-            let b = (((r.x.get(0) - lo) / width) as usize).min(n - 1);
-            let q = [r.rho, r.v.get(0), r.p, r.u];
+            let (x, v) = self.coordinate(r);
+            let b = (((x - lo) / width) as usize).min(n - 1);
+            let q = [r.rho, v, r.p, r.u];
             for (sum, value) in acc[b].0.iter_mut().zip(q) {
                 *sum += value;
             }
@@ -271,6 +400,7 @@ mod tests {
             interval: (0.2, 1.5),
             gamma: 1.4,
             bins: Some(130),
+            shells: None,
             flat: Some((0.6, 0.8)),
         }
     }
@@ -308,6 +438,54 @@ mod tests {
         assert!((head.measured - head.exact).abs() < 2e-3, "{head:?}");
         assert!((head.exact_kink - 0.408).abs() < 1e-3);
         assert!(r.y_spread.unwrap() < 1e-4);
+    }
+
+    #[test]
+    fn a_blast_carrying_the_exact_solution_measures_as_exact() {
+        let sedov = Sedov::new(1.4, 2, 1.0, 1.0).unwrap();
+        let centre = [0.1, -0.2];
+        let check = Check {
+            exact: Exact::Sedov {
+                solution: Box::new(sedov.clone()),
+                centre: [centre[0], centre[1], 0.0],
+            },
+            interval: (0.0, 0.45),
+            gamma: 1.4,
+            bins: None,
+            shells: Some(90),
+            flat: None,
+        };
+        let t = 0.08928;
+        let mut rows = Vec::new();
+        for i in 0..500 {
+            for k in 0..64 {
+                let r = (i as f64 + 0.5) * 0.001;
+                let phi = k as f64 * std::f64::consts::TAU / 64.0;
+                let e = sedov.at(r, t);
+                let dir = DVec2::new(phi.cos(), phi.sin());
+                rows.push(Row {
+                    id: rows.len() as u64,
+                    x: DVec2::new(centre[0], centre[1]) + dir * r,
+                    v: dir * e.velocity,
+                    m: 1.0,
+                    h: 0.01,
+                    rho: e.density,
+                    p: e.pressure,
+                    u: 0.0,
+                });
+            }
+        }
+        let report = check.measure(&rows, t);
+        assert_eq!(report.particles, 450 * 64);
+        assert!(
+            report.l1.rho < 1e-12 && report.l1.v < 1e-12,
+            "{:?}",
+            report.l1
+        );
+        let shock = report.shock.unwrap();
+        assert!((shock.exact - 0.3).abs() < 1e-4, "{shock:?}");
+        // The peak is in the shell just inside the shock (width 0.005).
+        assert!(shock.measured < shock.exact && shock.exact - shock.measured < 0.005);
     }
 
     #[test]

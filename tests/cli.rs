@@ -221,7 +221,7 @@ fn bad_override() {
 
 #[test]
 fn sizes_and_counts_are_bounded_before_any_work() {
-    let cases: [(&str, &[&str], &str); 16] = [
+    let cases: [(&str, &[&str], &str); 18] = [
         (
             "vacuum_rows.ron",
             &["regions.0.shape.Box.max=[1e308,1]"],
@@ -246,6 +246,16 @@ fn sizes_and_counts_are_bounded_before_any_work() {
             "vacuum_staggered_random.ron",
             &["verify.VacuumFan.bins=100000000000"],
             "verify.bins: bins must be in 1..=1000000",
+        ),
+        (
+            "sedov_2d.ron",
+            &["verify.Sedov.bins=0"],
+            "verify.bins: bins must be in 1..=1000000",
+        ),
+        (
+            "sedov_2d.ron",
+            &["verify.Sedov.centre=[0.0]"],
+            "verify.centre: centre must be 2 finite coordinates, got 1",
         ),
         (
             "disk_collapse.ron",

@@ -1,7 +1,9 @@
 //! Exact solutions used to verify runs.
 
 pub mod riemann;
+pub mod sedov;
 pub mod vacuum;
 
 pub use riemann::Riemann;
+pub use sedov::Sedov;
 pub use vacuum::VacuumFan;

@@ -193,8 +193,9 @@ impl<V: Vector> Simulation<V> {
     ) -> Result<Report, RunError> {
         let wall = Instant::now();
         let out = opts.out.as_deref();
-        let check = Check::of(&self.scenario)
+        let check_owned = Check::of(&self.scenario)
             .map_err(|e| RunError::Setup(format!("{}: {e}", self.scenario.name)))?;
+        let check = check_owned.as_ref();
         let stops = self.scenario.output_times();
         let end = self.scenario.end_time;
         let mut progress = Progress::new(opts.progress, end);
@@ -337,7 +338,7 @@ impl<V: Vector> Simulation<V> {
         book: &mut Ledger<V>,
         stops: &[f64],
         out: Option<&std::path::Path>,
-        check: Option<Check>,
+        check: Option<&Check>,
         progress: &mut Progress,
     ) -> Result<Vec<Row<V>>, RunError> {
         match self.failure() {

@@ -25,7 +25,7 @@ impl<V: Vector> Simulation<V> {
         log: &[String],
         report: &Report,
         rows: &[Row<V>],
-        check: Option<Check>,
+        check: Option<&Check>,
     ) -> Result<(), RunError> {
         write(
             &dir.join("diagnostics.csv"),
@@ -65,7 +65,7 @@ impl<V: Vector> Simulation<V> {
         out: Option<&Path>,
         rows: &[Row<V>],
         extras: &snapshot::Extras<V>,
-        check: Option<Check>,
+        check: Option<&Check>,
         written: &mut Vec<PathBuf>,
     ) -> Result<(), RunError> {
         let Some(dir) = out else { return Ok(()) };
@@ -114,7 +114,7 @@ impl<V: Vector> Simulation<V> {
         dir: &Path,
         index: usize,
         rows: &[Row<V>],
-        check: Option<Check>,
+        check: Option<&Check>,
     ) -> Result<(), RunError> {
         let specs = &self.scenario.outputs.maps;
         if specs.is_empty() {
@@ -125,7 +125,9 @@ impl<V: Vector> Simulation<V> {
         let mut plane: Vec<Row<DVec2>> = rows.iter().map(to_plane).collect();
         mirror_walls(&mut plane, domain, self.scenario.hydro.kernel.support(V::D));
         let periods = [0, 1].map(|a| domain.period(a).unwrap_or(0.0));
-        let exact = check.map(|c| move |x: f64| c.exact.at(x, t).density);
+        let exact = check
+            .filter(|c| c.along_x())
+            .map(|c| move |x: f64| c.exact.at(x, t).density);
         let title = format!("{}: t = {t}", self.scenario.name);
         for (k, spec) in specs.iter().enumerate() {
             let suffix = if specs.len() > 1 {
@@ -164,10 +166,11 @@ impl<V: Vector> Simulation<V> {
         &self,
         path: &Path,
         rows: &[Row<V>],
-        check: Option<Check>,
+        check: Option<&Check>,
     ) -> Result<(), RunError> {
         let t = self.time().t;
-        let xs = rows.iter().map(|r| r.x.get(0));
+        let coordinate = |r: &Row<V>| check.map_or((r.x.get(0), r.v.get(0)), |c| c.coordinate(r));
+        let xs = rows.iter().map(|r| coordinate(r).0);
         let (lo, hi) = match check {
             Some(c) => c.interval,
             None => xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
@@ -197,8 +200,8 @@ impl<V: Vector> Simulation<V> {
                 points: rows
                     .iter()
                     .map(|r| {
-                        let y = [r.rho, r.u, r.p, r.v.get(0)][k];
-                        (r.x.get(0), y)
+                        let (x, v) = coordinate(r);
+                        (x, [r.rho, r.u, r.p, v][k])
                     })
                     .collect(),
                 exact: exact.iter().map(|(x, q)| (*x, q[k])).collect(),

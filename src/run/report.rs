@@ -206,6 +206,14 @@ impl Report {
                 )
                 .unwrap();
             }
+            if let Some(shock) = &v.shock {
+                writeln!(
+                    s,
+                    "  shock (peak of the shell-averaged density) at r = {:.4}, exact {:.4}",
+                    shock.measured, shock.exact
+                )
+                .unwrap();
+            }
             if let Some(spread) = v.y_spread {
                 writeln!(
                     s,

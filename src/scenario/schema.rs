@@ -717,6 +717,23 @@ pub enum Verify {
         #[serde(default)]
         flat: Option<(f64, f64)>,
     },
+    /// A point explosion of `energy` at `centre` in cold gas of `density` at rest
+    /// (Sedov-Taylor, [`crate::exact::Sedov`]): errors particle by particle at distances
+    /// `interval` from the centre (`v` is the radial velocity; `u` outside the hot core, where
+    /// the exact density is above 1% of `density`), and the shock radius (the peak of the
+    /// density averaged in `bins` shells over the interval) against the exact one.
+    Sedov {
+        energy: f64,
+        density: f64,
+        centre: Vec<f64>,
+        interval: (f64, f64),
+        #[serde(default = "default_shells")]
+        bins: usize,
+    },
+}
+
+fn default_shells() -> usize {
+    100
 }
 
 fn default_bins() -> usize {

@@ -381,10 +381,40 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             if let Some(band) = flat {
                 ordered(&mut out, vpath.field("flat"), "flat", *band);
             }
-            if !(1..=MAX_BINS).contains(bins) {
+            bins_in_range(&mut out, vpath.field("bins"), *bins);
+        }
+        Some(Verify::Sedov {
+            energy,
+            density,
+            centre,
+            interval,
+            bins,
+        }) => {
+            positive(&mut out, vpath.field("energy"), "energy", *energy);
+            positive(&mut out, vpath.field("density"), "density", *density);
+            if centre.len() != dim || !centre.iter().all(|c| c.is_finite()) {
                 out.push(Problem {
-                    path: vpath.field("bins"),
-                    message: format!("bins must be in 1..={MAX_BINS}, got {bins}"),
+                    path: vpath.field("centre"),
+                    message: format!(
+                        "centre must be {dim} finite coordinates, got {}",
+                        centre.len()
+                    ),
+                });
+            }
+            ordered(&mut out, vpath.field("interval"), "interval", *interval);
+            if interval.0 < 0.0 {
+                out.push(Problem {
+                    path: vpath.field("interval"),
+                    message: format!("a distance from the centre cannot be {}", interval.0),
+                });
+            }
+            bins_in_range(&mut out, vpath.field("bins"), *bins);
+            if out.is_empty()
+                && let Err(e) = crate::exact::Sedov::new(s.gamma, dim, *energy, *density)
+            {
+                out.push(Problem {
+                    path: vpath.clone(),
+                    message: e,
                 });
             }
         }
@@ -510,6 +540,15 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         });
     }
     out
+}
+
+fn bins_in_range(out: &mut Vec<Problem>, path: Path, bins: usize) {
+    if !(1..=MAX_BINS).contains(&bins) {
+        out.push(Problem {
+            path,
+            message: format!("bins must be in 1..={MAX_BINS}, got {bins}"),
+        });
+    }
 }
 
 fn ordered(out: &mut Vec<Problem>, path: Path, what: &str, (lo, hi): (f64, f64)) {

@@ -608,11 +608,12 @@ fn radial_profile<V: Vector>(rows: &[Row<V>], dr: f64, r_max: f64) -> Vec<(f64, 
         .collect()
 }
 
-/// A point explosion of energy `e` in cold uniform gas (rho = 1, gamma 1.4): the shock
-/// radius against Sedov-Taylor's `R = (E / (alpha rho))^(1/(D+2)) t^(2/(D+2))`, alpha =
-/// 0.9840 (cylindrical) and 0.8510 (spherical) for gamma 1.4 (Kamm & Timmes 2007), measured
-/// as the radius of the peak of the radial density profile.
-fn sedov<V: Vector>(name: &'static str, e: f64, size: Size, bound: f64) -> Outcome {
+/// A point explosion of energy `e` in cold uniform gas (rho = 1, gamma 1.4), measured against
+/// the Sedov-Taylor solution (`verify: Sedov`): the shock radius (the peak of the density
+/// averaged in shells one particle spacing wide) within `bound` of the exact
+/// `R = (E / (alpha rho))^(1/(D+2)) t^(2/(D+2))` (alpha = 0.9840 cylindrical, 0.8510 spherical,
+/// Kamm & Timmes 2007), and the L1 of the density inside r = 0.45 within `l1`.
+fn sedov<V: Vector>(name: &'static str, e: f64, size: Size, (bound, l1): (f64, f64)) -> Outcome {
     let d = V::D as f64;
     let dx = if V::D == 2 {
         size.pick(1.0 / 50.0, 1.0 / 200.0)
@@ -627,8 +628,11 @@ fn sedov<V: Vector>(name: &'static str, e: f64, size: Size, bound: f64) -> Outco
             "Scenario(name: \"{name}\", dimension: {}, gamma: 1.4, end_time: {t_end:e},
              regions: [(shape: Box(min: [{lo}], max: [{hi}]), spacing: {dx}, state: (density: 1.0,
                         velocity: [{zero}], pressure: 1e-6))],
-             outputs: (snapshots: false))",
+             outputs: (snapshots: false),
+             verify: Some(Sedov(energy: {e:e}, density: 1.0, centre: [{zero}],
+                                interval: (0.0, 0.45), bins: {shells})))",
             V::D,
+            shells = (0.45_f64 / dx).round(),
             lo = vec!["-0.5"; V::D].join(", "),
             hi = vec!["0.5"; V::D].join(", "),
             zero = vec!["0.0"; V::D].join(", "),
@@ -644,32 +648,38 @@ fn sedov<V: Vector>(name: &'static str, e: f64, size: Size, bound: f64) -> Outco
         ps[k].u += e / (near.len() as f64 * ps[k].m);
     }
     let sim = Simulation::<V>::with_particles(s, &ps, Vec::new()).unwrap();
-    let (mut out, report, rows) = finish(name, sim, None);
-    let profile = radial_profile(&rows, dx, 0.5);
-    let peak = profile
-        .iter()
-        .copied()
-        .fold((0.0, 0.0), |best, p| if p.1 > best.1 { p } else { best });
+    let (mut out, report, _) = finish(name, sim, None);
+    let verify = report.verify.as_ref().expect("a Sedov check");
+    let shock = verify.shock.expect("a shock radius");
+    assert!(
+        (shock.exact / r_end - 1.0).abs() < 1e-3,
+        "{name}: {shock:?}"
+    );
     out.figures.push(Figure {
         what: "R_peak vs Sedov (rel.)",
-        value: (peak.0 / r_end - 1.0).abs(),
+        value: (shock.measured / shock.exact - 1.0).abs(),
         bound,
+    });
+    out.figures.push(Figure {
+        what: "L1 rho (r < 0.45)",
+        value: verify.l1.rho,
+        bound: l1,
     });
     out.figures.extend(drift_figures(&report, 1e-2, 1e-10));
     out
 }
 
 fn sedov_2d(size: Size) -> Outcome {
-    sedov::<DVec2>("sedov_2d", 1.0, size, 0.1)
+    sedov::<DVec2>("sedov_2d", 1.0, size, (0.1, 0.8))
 }
 
 fn sedov_2d_e1000(size: Size) -> Outcome {
     // Same radius at the end, 1000 times the energy: the similarity scaling t ~ E^(-1/2).
-    sedov::<DVec2>("sedov_2d_e1000", 1e3, size, 0.1)
+    sedov::<DVec2>("sedov_2d_e1000", 1e3, size, (0.1, 0.8))
 }
 
 fn sedov_3d(size: Size) -> Outcome {
-    sedov::<DVec3>("sedov_3d", 1.0, size, 0.15)
+    sedov::<DVec3>("sedov_3d", 1.0, size, (0.15, 0.6))
 }
 
 fn noh_2d(size: Size) -> Outcome {
