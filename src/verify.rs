@@ -80,9 +80,9 @@ impl Exact {
     pub fn coordinate<V: Vector>(&self, x: V, v: V) -> (f64, f64) {
         match self {
             Exact::Sedov { centre, .. } => {
-                let d: Vec<f64> = (0..V::D).map(|a| x.get(a) - centre[a]).collect();
-                let r = d.iter().map(|c| c * c).sum::<f64>().sqrt();
-                let vr = (0..V::D).map(|a| d[a] * v.get(a)).sum::<f64>();
+                let d = |a: usize| x.get(a) - centre[a];
+                let r = (0..V::D).map(|a| d(a) * d(a)).sum::<f64>().sqrt();
+                let vr = (0..V::D).map(|a| d(a) * v.get(a)).sum::<f64>();
                 (r, if r > 0.0 { vr / r } else { 0.0 })
             }
             _ => (x.get(0), v.get(0)),

@@ -261,6 +261,16 @@ mod tests {
     }
 
     #[test]
+    fn solves_the_usual_gammas_in_every_dimension() {
+        for dim in 1..=3 {
+            for gamma in [1.3, 1.4, 5.0 / 3.0, 2.0, 3.0] {
+                let s = Sedov::new(gamma, dim, 1.0, 1.0);
+                assert!(s.is_ok(), "gamma {gamma} in {dim}D: {:?}", s.err());
+            }
+        }
+    }
+
+    #[test]
     fn no_solution_is_refused() {
         assert!(Sedov::new(1.4, 4, 1.0, 1.0).is_err());
         assert!(Sedov::new(1.0, 3, 1.0, 1.0).is_err());
