@@ -219,7 +219,7 @@ impl Check {
         let l1 = self.sample_l1(&samples, t);
         let shock = match (&self.exact, self.shells) {
             (Exact::Sedov { solution, .. }, Some(n)) => Some(Shock {
-                measured: self.peak(&samples, n),
+                measured: self.peak(&inside, n),
                 exact: solution.radius(t),
             }),
             _ => None,
@@ -281,27 +281,16 @@ impl Check {
         }
     }
 
-    /// The centre of the shell, of `n` over the interval, where the samples' mean density
-    /// peaks.
-    fn peak(&self, samples: &[(f64, [f64; 4])], n: usize) -> f64 {
-        let (lo, hi) = self.interval;
-        let width = (hi - lo) / n as f64;
-        let mut shells = vec![(0.0, 0usize); n];
-        for (x, q) in samples {
-            let shell = &mut shells[(((x - lo) / width) as usize).min(n - 1)];
-            shell.0 += q[0];
-            shell.1 += 1;
-        }
-        let mean = |b: usize| shells[b].0 / shells[b].1 as f64;
-        let best = (0..n)
-            .filter(|&b| shells[b].1 > 0)
-            .max_by(|&a, &b| mean(a).total_cmp(&mean(b)))
-            .unwrap_or(0);
-        lo + (best as f64 + 0.5) * width
+    /// The centre of the shell, of `n` over the interval, where the mean density peaks.
+    fn peak<V: Vector>(&self, rows: &[&Row<V>], n: usize) -> f64 {
+        self.profile(rows, n)
+            .into_iter()
+            .max_by(|a, b| a.1[0].total_cmp(&b.1[0]))
+            .map_or(self.interval.0, |(x, _)| x)
     }
 
-    /// Means of `(rho, v_x, p, u)` over the particles in each of `n` bins in x (empty bins
-    /// left out), at the bins' centres.
+    /// Means of `(rho, v, p, u)` over the particles in each of `n` bins of the coordinate
+    /// (empty bins left out), at the bins' centres.
     fn profile<V: Vector>(&self, rows: &[&Row<V>], n: usize) -> Vec<(f64, [f64; 4])> {
         let (lo, hi) = self.interval;
         let width = (hi - lo) / n as f64;

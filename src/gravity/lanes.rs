@@ -252,6 +252,16 @@ mod tests {
         Case { x, m, h, nodes }
     }
 
+    impl<V: Vector> Case<V> {
+        fn sources(&self) -> Sources<'_, V> {
+            Sources {
+                x: &self.x,
+                m: &self.m,
+                h: &self.h,
+            }
+        }
+    }
+
     /// The scalar sum in list order: each node's `Moments::field`, then the Newtonian pairs.
     fn scalar<V: Vector>(c: &Case<V>, i: usize, quadrupole: bool) -> (V, f64) {
         let (mut acc, mut phi) = (V::ZERO, 0.0);
@@ -272,11 +282,7 @@ mod tests {
 
     fn far_field_is_the_scalar_sum_to_the_bit<V: Vector>() {
         let c = case::<V>(5);
-        let src = Sources {
-            x: &c.x,
-            m: &c.m,
-            h: &c.h,
-        };
+        let src = c.sources();
         let ranges = [(20, 31, false), (31, 40, false)];
         for quadrupole in [false, true] {
             let g = Group {
@@ -307,11 +313,7 @@ mod tests {
     #[test]
     fn softened_pairs_match_the_scalar_pairs_and_skip_the_target_itself() {
         let c = case::<DVec3>(8);
-        let src = Sources {
-            x: &c.x,
-            m: &c.m,
-            h: &c.h,
-        };
+        let src = c.sources();
         // The targets' own leaf, within softening reach, and a far leaf flagged as near.
         let ranges = [(0, 20, true), (20, 40, true)];
         for soft in [Softening::Adaptive, Softening::Fixed(0.04)] {

@@ -169,8 +169,11 @@ impl<V: Vector> Simulation<V> {
         check: Option<&Check>,
     ) -> Result<(), RunError> {
         let t = self.time().t;
-        let coordinate = |r: &Row<V>| check.map_or((r.x.get(0), r.v.get(0)), |c| c.coordinate(r));
-        let xs = rows.iter().map(|r| coordinate(r).0);
+        let located: Vec<(f64, f64)> = rows
+            .iter()
+            .map(|r| check.map_or((r.x.get(0), r.v.get(0)), |c| c.coordinate(r)))
+            .collect();
+        let xs = located.iter().map(|l| l.0);
         let (lo, hi) = match check {
             Some(c) => c.interval,
             None => xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
@@ -199,10 +202,8 @@ impl<V: Vector> Simulation<V> {
                 name: names[k],
                 points: rows
                     .iter()
-                    .map(|r| {
-                        let (x, v) = coordinate(r);
-                        (x, [r.rho, r.u, r.p, v][k])
-                    })
+                    .zip(&located)
+                    .map(|(r, &(x, v))| (x, [r.rho, r.u, r.p, v][k]))
                     .collect(),
                 exact: exact.iter().map(|(x, q)| (*x, q[k])).collect(),
             })
