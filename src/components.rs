@@ -262,6 +262,7 @@ pub fn spawn_particles<V: Vector>(
                     u: p.u,
                 },
                 OpeningRates::<V>::default(),
+                crate::blocks::BlockStep::default(),
             ),
         )
     }));

@@ -13,6 +13,7 @@
 //! * the particles' components are their only state, in one table kept in tree order
 //!   ([`table`]).
 
+pub mod blocks;
 pub mod components;
 pub mod dim;
 pub mod domain;

@@ -10,6 +10,7 @@
 //! The kernel is a type parameter of the pair-loop systems; [`install`] instantiates them for
 //! the scenario's kernel once.
 
+use crate::blocks::BlockClock;
 use crate::components::ViscosityAlpha;
 use crate::dim::Vector;
 use crate::domain::Domain;
@@ -47,7 +48,11 @@ fn cullen_dehnen(viscosity: Res<Viscosity>) -> bool {
 }
 
 fn leapfrog(integrator: Res<Integrator>) -> bool {
-    integrator.is_leapfrog()
+    integrator.is_leapfrog() && !integrator.is_block()
+}
+
+fn block(integrator: Res<Integrator>) -> bool {
+    integrator.is_block()
 }
 
 fn rk2(integrator: Res<Integrator>) -> bool {
@@ -95,7 +100,15 @@ pub fn step<V: Vector>() -> Schedule {
         s.configure_sets(phase.run_if(healthy));
     }
     s.add_systems((
-        timestep::timestep::<V>.in_set(StepPhase::Timestep),
+        timestep::timestep::<V>
+            .in_set(StepPhase::Timestep)
+            .run_if(not(block)),
+        block_timestep::block_timestep::<V>
+            .in_set(StepPhase::Timestep)
+            .run_if(block),
+        block_drift::block_drift::<V>
+            .in_set(StepPhase::Predict)
+            .run_if(block),
         save_state::save_state::<V>
             .in_set(StepPhase::SaveState)
             .run_if(rk2),
@@ -116,16 +129,17 @@ pub fn step<V: Vector>() -> Schedule {
 /// The core `Finish` schedule for dimension `V`.
 pub fn finish<V: Vector>() -> Schedule {
     let mut s = Schedule::new(Finish);
-    s.add_systems(
+    s.add_systems((
         leapfrog_kick::leapfrog_kick::<V>
             .run_if(healthy)
             .run_if(leapfrog),
-    );
+        block_kick::block_kick::<V>.run_if(healthy).run_if(block),
+    ));
     s
 }
 
 /// Names of the core systems in schedule order, so the log lists skipped ones too.
-pub const CORE_SYSTEMS: [&str; 15] = [
+pub const CORE_SYSTEMS: [&str; 18] = [
     boundaries::NAME,
     tree_rebuild::NAME,
     neighbours::NAME,
@@ -141,6 +155,9 @@ pub const CORE_SYSTEMS: [&str; 15] = [
     rk2_correct::NAME,
     leapfrog_drift::NAME,
     leapfrog_kick::NAME,
+    block_timestep::NAME,
+    block_drift::NAME,
+    block_kick::NAME,
 ];
 
 /// Insert the resources the core systems need: the settings of the scenario's sections and
@@ -157,6 +174,7 @@ pub fn insert_core_resources<V: Vector>(
     world.insert_resource(hydro.clone());
     world.insert_resource(hydro.viscosity.clone());
     world.insert_resource(integrator.clone());
+    world.insert_resource(BlockClock::new(integrator.is_block()));
     world.insert_resource(SimTime::default());
     world.insert_resource(StepLimit::default());
     world.insert_resource(Tree::<V>::default());
@@ -189,6 +207,9 @@ pub fn install<V: Vector>(world: &mut World, kernel: KernelKind, plugins: &[Box<
     world.insert_resource(columns);
     for plugin in plugins {
         plugin.setup(world);
+    }
+    if world.resource::<Integrator>().is_block() {
+        world.resource_mut::<ParticleColumns>().move_all();
     }
     let unregistered = world.resource::<ParticleColumns>().clone().check(world);
     assert!(

@@ -89,6 +89,7 @@ impl ParticleColumns {
         c.register::<SmoothingLength>(world);
         c.register::<SavedState<V>>(world);
         c.register::<OpeningRates<V>>(world);
+        c.register::<crate::blocks::BlockStep>(world);
         c.register::<VelocityDivergence>(world);
         c.register::<ViscosityAlpha>(world);
         c.register::<GravityAcceleration<V>>(world);
@@ -105,6 +106,14 @@ impl ParticleColumns {
         c.register_derived::<SignalSpeed>(world);
         c.register_derived::<Potential>(world);
         c
+    }
+
+    /// Make every column move with its particle: with individual time steps an evaluation
+    /// sets the derived columns of the active particles only, and the others' values are state.
+    pub fn move_all(&mut self) {
+        for c in &mut self.columns {
+            c.derived = false;
+        }
     }
 
     /// Make `C` a column that moves with its particle.

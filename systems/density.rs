@@ -19,13 +19,18 @@
 //! list gathers afresh from the tree, and the lists are then rebuilt for everyone so that the
 //! force loop sees every pair.
 //!
-//! Reads: `ParticleId, Position, Velocity, Mass`, `SmoothingLength` and `VelocityDivergence`
-//! (the last evaluation's, the starting guess), `NeighbourList`, `Tree`, `Domain`, `Hydro`,
-//! `Viscosity` (`switch`), `SimTime`, `DensityClock`.
+//! With individual time steps ([`crate::blocks`]) only the active particles are solved, from
+//! the `h` their drift predicted, and the velocity derivatives are always computed (the drift
+//! predicts the inactive particles' `h` with `div v`).
+//!
+//! Reads: `ParticleId, Position, Velocity, Mass, BlockStep`, `SmoothingLength` and
+//! `VelocityDivergence` (the last evaluation's, the starting guess), `NeighbourList`, `Tree`,
+//! `Domain`, `Hydro`, `Viscosity` (`switch`), `SimTime`, `DensityClock`, `BlockClock`.
 //! Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl, DivergenceRate`,
 //! `DensityClock`, `GuardLog`, `NeighbourList` and `Tree` (`hmax`) when a list was outgrown,
 //! `Health` on a non-finite or non-positive density (or a flagged `h` under `h_strict`).
 
+use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
@@ -87,6 +92,7 @@ type Row<'a, V> = (
     &'a mut VelocityDivergence,
     &'a mut VelocityCurl,
     &'a mut DivergenceRate,
+    &'a BlockStep,
 );
 
 /// What the iteration of one particle reads.
@@ -111,21 +117,23 @@ pub fn density<V: Vector, K: Kernel>(
     viscosity: Res<Viscosity>,
     time: Res<SimTime>,
     mut clock: ResMut<DensityClock>,
+    blocks: Res<BlockClock>,
     mut guards: ResMut<GuardLog>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let Some((id, x, v, m, h, rho, omega, div_v, curl_v, div_rate)) =
+    let Some((id, x, v, m, h, rho, omega, div_v, curl_v, div_rate, steps)) =
         one_table(gas.contiguous_iter_mut())
     else {
         return;
     };
+    let active = blocks.active_rows(steps);
     let (x, v, m) = (values(x), values(v), values(m));
     let (h, rho, omega) = (column(h), column(rho), column(omega));
     let (div_v, curl_v, div_rate) = (column(div_v), column(curl_v), column(div_rate));
     let since = time.t - clock.evaluated_at;
-    let solved: Vec<Solved> = {
+    let solved: Vec<Option<Solved>> = {
         let inputs = Inputs {
             ctx: PairContext::new(x, v, &list, &domain),
             m,
@@ -133,11 +141,12 @@ pub fn density<V: Vector, K: Kernel>(
             div_v,
             tree: &tree,
             hydro: &hydro,
-            velocity_derivatives: viscosity.switch.needs_velocity_derivatives(),
-            since,
+            velocity_derivatives: viscosity.switch.needs_velocity_derivatives() || blocks.on,
+            since: if blocks.on { 0.0 } else { since },
         };
         par_map_with(x.len(), Vec::new, |pairs, i| {
-            solve::<V, K>(i, &inputs, pairs)
+            let wanted = active.as_ref().is_none_or(|a| a[i]);
+            wanted.then(|| solve::<V, K>(i, &inputs, pairs))
         })
     };
     *clock = DensityClock {
@@ -146,6 +155,7 @@ pub fn density<V: Vector, K: Kernel>(
     };
     let rate_wanted = matches!(viscosity.switch, SwitchKind::CullenDehnen { .. });
     for (i, s) in solved.iter().enumerate() {
+        let Some(s) = s else { continue };
         h[i] = s.h;
         rho[i] = match hydro.rho_min {
             Some(floor) if s.rho < floor => {
@@ -201,9 +211,10 @@ pub fn density<V: Vector, K: Kernel>(
             });
         }
     }
-    if solved.iter().any(|s| s.outgrew_list) {
+    if solved.iter().flatten().any(|s| s.outgrew_list) {
         tree.update_hmax(h);
-        neighbours::build::<V, K>(x, h, &tree, &domain, hydro.neighbour_margin, &mut list);
+        let margin = hydro.neighbour_margin;
+        neighbours::build::<V, K>((x, h), &tree, &domain, margin, active.as_deref(), &mut list);
     }
     timings.record(NAME, start);
 }

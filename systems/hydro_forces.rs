@@ -7,13 +7,18 @@
 //! ([`crate::scenario::CourantSignal`]): `v_sig,i = c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)`
 //! (Monaghan 1992) or `max_j (c_i + c_j - 3 min(0, w_ij))` (Monaghan 1997).
 //!
+//! With individual time steps ([`crate::blocks`]) only the active particles' sums are taken
+//! (their neighbours, active or not, as they stand); the others keep theirs.
+//!
 //! Reads: `ParticleId, Position, Velocity, Mass, InternalEnergy, SmoothingLength, Density,
-//! GradH, Pressure, SoundSpeed, SwitchFactor`, `NeighbourList`, `Domain`, `Hydro` (`grad_h`,
-//! `conductivity`), `Viscosity`, `EquationOfState`, `Integrator` (`signal`), `SimTime`.
+//! GradH, Pressure, SoundSpeed, SwitchFactor, BlockStep`, `NeighbourList`, `Domain`, `Hydro`
+//! (`grad_h`, `conductivity`), `Viscosity`, `EquationOfState`, `Integrator` (`signal`),
+//! `SimTime`, `BlockClock`.
 //! Writes: `Acceleration`,
 //! `EnergyRate`, `SignalSpeed` (the first force system: later ones add to the first two),
 //! `Health` on a non-finite result.
 
+use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
@@ -45,6 +50,7 @@ type Row<'a, V> = (
         &'a Pressure,
         &'a SoundSpeed,
         &'a SwitchFactor,
+        &'a BlockStep,
     ),
     (
         &'a mut Acceleration<V>,
@@ -63,6 +69,8 @@ struct Columns<'a> {
     p: &'a [f64],
     c: &'a [f64],
     f: &'a [f64],
+    /// The rows to compute (all when `None`).
+    active: Option<&'a [bool]>,
 }
 
 /// The per-particle factors of the pair terms.
@@ -76,6 +84,7 @@ fn terms<P: PressureForm>(cols: &Columns) -> Vec<ForceTerms> {
         p,
         c,
         f,
+        ..
     } = cols;
     (0..m.len())
         .map(|i| {
@@ -137,12 +146,17 @@ fn fill<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion>(
 ) {
     let terms = terms::<P>(cols);
     let physics = (visc, conduction);
+    let skip = |i: usize| cols.active.is_some_and(|a| !a[i]);
     match signal {
         CourantSignal::Pairwise => par_fill3(acc, du, vsig, |i, a, d, s| {
-            (*a, *d, *s) = sum_forces::<V, K, P, C, true>(ctx, &terms, physics, i)
+            if !skip(i) {
+                (*a, *d, *s) = sum_forces::<V, K, P, C, true>(ctx, &terms, physics, i)
+            }
         }),
         CourantSignal::Viscous => par_fill3(acc, du, vsig, |i, a, d, s| {
-            (*a, *d, *s) = sum_forces::<V, K, P, C, false>(ctx, &terms, physics, i)
+            if !skip(i) {
+                (*a, *d, *s) = sum_forces::<V, K, P, C, false>(ctx, &terms, physics, i)
+            }
         }),
     }
 }
@@ -181,15 +195,17 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     eos: Res<EquationOfState>,
     integrator: Res<Integrator>,
     time: Res<SimTime>,
+    clock: Res<BlockClock>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let Some(((id, x, v, m, u, h, rho, omega, p, c, f), (acc, du, vsig))) =
+    let Some(((id, x, v, m, u, h, rho, omega, p, c, f, steps), (acc, du, vsig))) =
         one_table(gas.contiguous_iter_mut())
     else {
         return;
     };
+    let active = clock.active_rows(steps);
     let ctx = PairContext::new(values(x), values(v), &list, &domain);
     let visc = Monaghan::from(&*viscosity);
     let (acc, du, vsig) = (column(acc), column(du), column(vsig));
@@ -202,6 +218,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
         p: values(p),
         c: values(c),
         f: values(f),
+        active: active.as_deref(),
     };
     let out = (&mut *acc, &mut *du, &mut *vsig);
     let signal = integrator.signal();
@@ -246,6 +263,52 @@ mod tests {
                 .chain(),
         );
         schedule.run(world);
+    }
+
+    #[test]
+    fn with_individual_steps_only_the_active_particles_are_evaluated() {
+        use crate::blocks::{BlockClock, BlockStep};
+        // A converging flow, evaluated for everyone and then for every third particle only.
+        let init = lattice_2d(24, 1.0 / 24.0, 1.0, 2.5, |x| -x);
+        let mut world = world_with(&init, Domain::<DVec2>::open());
+        derivatives::<DVec2>(&mut world);
+        let full = Table::<DVec2>::of(&mut world);
+        for (id, mut s, mut rho, mut a) in world
+            .query::<(
+                &ParticleId,
+                &mut BlockStep,
+                &mut Density,
+                &mut Acceleration<DVec2>,
+            )>()
+            .iter_mut(&mut world)
+        {
+            s.end = if id.0.is_multiple_of(3) { 8 } else { 16 };
+            rho.0 = -1.0;
+            a.0 = DVec2::splat(7.0);
+        }
+        *world.resource_mut::<BlockClock>() = BlockClock {
+            tick: 8,
+            synchronised: false,
+            ..BlockClock::new(true)
+        };
+        derivatives::<DVec2>(&mut world);
+        let part = Table::<DVec2>::of(&mut world);
+        let mut active = 0;
+        for (k, id) in part.id.iter().enumerate() {
+            let f = full.id.iter().position(|i| i == id).unwrap();
+            if id.is_multiple_of(3) {
+                // The same sums: the inactive neighbours hold the state of the first evaluation
+                // except their density, which the active particles' sums do not read.
+                assert!(
+                    (part.rho[k] / full.rho[f] - 1.0).abs() < 1e-12,
+                    "particle {id}"
+                );
+                active += 1;
+            } else {
+                assert_eq!((part.rho[k], part.acc[k]), (-1.0, DVec2::splat(7.0)));
+            }
+        }
+        assert_eq!(active, 192);
     }
 
     #[test]
@@ -306,6 +369,7 @@ mod tests {
                 energy: 0.3,
                 min_dt: 1e-12,
                 signal,
+                block: false,
             });
             derivatives::<DVec1>(&mut world);
             let vsig: Vec<f64> = world

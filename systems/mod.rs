@@ -1,6 +1,9 @@
 //! The ECS systems, one per file. Each doc comment names the equation the system implements
 //! and the components and resources it reads and writes.
 
+pub mod block_drift;
+pub mod block_kick;
+pub mod block_timestep;
 pub mod boundaries;
 pub mod collapse_guard;
 pub mod cullen_dehnen;

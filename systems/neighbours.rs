@@ -9,6 +9,7 @@
 //! Reads: `Position`, `SmoothingLength`, `Tree`, `Domain`, `Hydro` (`neighbour_margin`).
 //! Writes: `NeighbourList`.
 
+use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{Position, SmoothingLength, values};
 use crate::dim::Vector;
 use crate::domain::{Domain, MAX_PARTICLES, decode, encode};
@@ -27,28 +28,32 @@ pub const NAME: &str = "neighbours";
 /// not depend on the thread count.
 const LEAVES_PER_TASK: usize = 32;
 
+#[allow(clippy::too_many_arguments)]
 pub fn neighbours<V: Vector, K: Kernel>(
-    gas: Query<(&Position<V>, &SmoothingLength), Gas>,
+    gas: Query<(&Position<V>, &SmoothingLength, &BlockStep), Gas>,
     tree: Res<Tree<V>>,
     domain: Res<Domain<V>>,
     hydro: Res<Hydro>,
+    clock: Res<BlockClock>,
     mut list: ResMut<NeighbourList>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let (x, h) = one_table(gas.contiguous_iter()).unwrap_or((&[], &[]));
+    let (x, h, steps) = one_table(gas.contiguous_iter()).unwrap_or((&[], &[], &[]));
+    let active = clock.active_rows(steps);
     build::<V, K>(
-        values(x),
-        values(h),
+        (values(x), values(h)),
         &tree,
         &domain,
         hydro.neighbour_margin,
+        active.as_deref(),
         &mut list,
     );
     timings.record(NAME, start);
 }
 
-/// Build the lists for the current `h` (the tree's `hmax` must be up to date).
+/// Build the lists for the current `h` (the tree's `hmax` must be up to date), of the
+/// `active` rows only when given.
 ///
 /// One walk per tree leaf collects the candidates of all its particles (everything within
 /// the leaf's half-diagonal plus the reach), each resolved once to the image position nearest
@@ -56,13 +61,14 @@ pub fn neighbours<V: Vector, K: Kernel>(
 /// edge of the reach may round differently from its two ends; that cannot matter, since the
 /// kernel vanishes there (`s_K (1 + margin) h >= s_K h`).
 pub fn build<V: Vector, K: Kernel>(
-    x: &[V],
-    h: &[f64],
+    (x, h): (&[V], &[f64]),
     tree: &Tree<V>,
     domain: &Domain<V>,
     margin: f64,
+    active: Option<&[bool]>,
     list: &mut NeighbourList,
 ) {
+    let wanted = |i: usize| active.is_none_or(|a| a[i]);
     let n = x.len();
     assert!(n <= MAX_PARTICLES, "more than {MAX_PARTICLES} particles");
     let scale = K::support(V::D) * (1.0 + margin);
@@ -78,6 +84,11 @@ pub fn build<V: Vector, K: Kernel>(
             let mut resolved: Vec<(u32, V, f64)> = Vec::new();
             for &leaf in chunk {
                 let node = &tree.nodes[leaf];
+                let rows = node.start as usize..node.end as usize;
+                if !rows.clone().any(wanted) {
+                    counts.extend(rows.map(|_| 0));
+                    continue;
+                }
                 let centre = (node.lo + node.hi) * 0.5;
                 let half = (node.hi - node.lo) * 0.5;
                 // Rounding slack, so the candidates are a superset of what the test keeps.
@@ -101,7 +112,11 @@ pub fn build<V: Vector, K: Kernel>(
                     let xj = centre - domain.separation(centre, x[j], image);
                     (c, xj, scale * h[j])
                 }));
-                for i in node.start as usize..node.end as usize {
+                for i in rows {
+                    if !wanted(i) {
+                        counts.push(0);
+                        continue;
+                    }
                     let before = entries.len();
                     let (xi, ri) = (x[i], scale * h[i]);
                     let own = encode(i, 0);
@@ -230,6 +245,45 @@ mod tests {
             assert_eq!(&got, expect_i, "particle {}", p.id[i]);
         }
         assert!(list.mean_count() > 5.0);
+    }
+
+    #[test]
+    fn with_individual_steps_only_the_active_particles_get_lists() {
+        use crate::blocks::{BlockClock, BlockStep};
+        let init = random_set(1500, 4);
+        let domain = Domain::open();
+        let mut world = world_with(&init, domain.clone());
+        *world.resource_mut::<BlockClock>() = BlockClock {
+            tick: 8,
+            synchronised: false,
+            ..BlockClock::new(true)
+        };
+        for (id, mut s) in world
+            .query::<(&ParticleId, &mut BlockStep)>()
+            .iter_mut(&mut world)
+        {
+            s.end = if id.0.is_multiple_of(3) { 8 } else { 16 };
+        }
+        let mut schedule = Schedule::default();
+        schedule.add_systems((tree_rebuild::<DVec2>, neighbours::<DVec2, CubicSpline>).chain());
+        schedule.run(&mut world);
+        let p = rows(&mut world);
+        let list = world.resource::<NeighbourList>();
+        let expect = brute(&p, &domain, world.resource::<Hydro>().neighbour_margin);
+        for (i, expect_i) in expect.iter().enumerate() {
+            let mut got: Vec<(u64, u32)> = list
+                .of(i)
+                .iter()
+                .map(|&e| (p.id[decode(e).0], decode(e).1))
+                .collect();
+            got.sort();
+            if p.id[i].is_multiple_of(3) {
+                assert!(!got.is_empty());
+                assert_eq!(&got, expect_i, "particle {}", p.id[i]);
+            } else {
+                assert!(got.is_empty(), "particle {}", p.id[i]);
+            }
+        }
     }
 
     #[test]

@@ -33,6 +33,23 @@ pub fn energy_dt(u: f64, dudt: f64, integrator: &Integrator) -> f64 {
     }
 }
 
+/// The failure of a step `dt` below `min_dt` (or not a number) set by `particle` at `t`.
+pub fn below_min_dt(
+    system: &'static str,
+    particle: u64,
+    t: f64,
+    dt: f64,
+    min_dt: f64,
+) -> Option<Unphysical> {
+    (dt < min_dt || dt.is_nan()).then(|| Unphysical {
+        system,
+        particle,
+        time: t,
+        what: format!("time step {dt:e} below min_dt {min_dt:e}"),
+        limit: false,
+    })
+}
+
 /// Largest stable step of one particle from its motion.
 pub fn particle_dt(h: f64, vsig: f64, acc: f64, integrator: &Integrator) -> f64 {
     let courant = if vsig > 0.0 {
@@ -80,14 +97,8 @@ pub fn timestep<V: Vector>(
     }
     *limit = StepLimit::default();
     let min_dt = integrator.min_dt();
-    if dt < min_dt || dt.is_nan() {
-        health.fail(Unphysical {
-            system: NAME,
-            particle: limiting,
-            time: time.t,
-            what: format!("time step {dt:e} below min_dt {min_dt:e}"),
-            limit: false,
-        });
+    if let Some(failure) = below_min_dt(NAME, limiting, time.t, dt, min_dt) {
+        health.fail(failure);
     }
     time.stable_dt = dt;
     time.limiting = limiting;

@@ -136,6 +136,17 @@ fn a_leapfrog_run_resumes_to_the_same_bytes() {
 }
 
 #[test]
+fn a_run_with_individual_time_steps_resumes_to_the_same_bytes() {
+    // The stop waits for the end of a cycle; the bins and the block clock carry over.
+    stopped_and_resumed(
+        "checkpoint_block",
+        &["integrator=Leapfrog(courant: 0.6, block: true)"],
+        37,
+        "2",
+    );
+}
+
+#[test]
 fn a_run_stopped_at_any_step_and_resumed_ends_with_the_same_bytes() {
     let dir = common::scratch("checkpoint_steps");
     let full = dir.join("full");

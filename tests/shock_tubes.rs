@@ -52,6 +52,7 @@ fn the_leapfrog_matches_rk2_on_toro5_with_half_the_evaluations() {
         energy: 0.3,
         min_dt: 1e-12,
         signal: CourantSignal::Pairwise,
+        block: false,
     };
     let lf = run_scenario(s, &quiet(None)).unwrap();
     let (a, b) = (
@@ -191,4 +192,40 @@ fn conduction_removes_the_contact_pressure_blip_and_conserves_energy() {
     assert!(peaks[0] > 1.25 * 1691.64, "{peaks:?}");
     assert!(peaks[1] < 1.15 * 1691.64, "{peaks:?}");
     assert!(l1[1].p < 0.95 * l1[0].p, "{l1:?}");
+}
+
+#[test]
+fn individual_time_steps_solve_toro5_near_the_global_steps_error() {
+    let leapfrog = |block| Integrator::Leapfrog {
+        courant: 0.3,
+        acceleration: 0.25,
+        energy: 0.3,
+        min_dt: 1e-12,
+        signal: CourantSignal::Pairwise,
+        block,
+    };
+    let mut s = common::toro5(400, 0.035);
+    s.integrator = leapfrog(false);
+    let global = run_scenario(s.clone(), &quiet(None)).unwrap();
+    s.integrator = leapfrog(true);
+    let block = run_scenario(s, &quiet(None)).unwrap();
+    let (a, b) = (
+        global.verify.as_ref().unwrap().l1,
+        block.verify.as_ref().unwrap().l1,
+    );
+    assert_eq!(block.end_time, 0.035);
+    assert!(
+        block.drift.energy < 1e-3,
+        "energy drift {}",
+        block.drift.energy
+    );
+    assert!(
+        block.drift.momentum < 1e-3,
+        "momentum drift {}",
+        block.drift.momentum
+    );
+    // Measured at 400: L1 rho 0.0904 against 0.0731, p 6.45 against 5.43 (18186 steps of the
+    // deepest bin against 13080 global ones): the shocked particles step at their own limit,
+    // where the global step is the smallest particle's.
+    assert!(b.rho < 1.35 * a.rho && b.p < 1.35 * a.p, "{a:?} -> {b:?}");
 }

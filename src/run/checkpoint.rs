@@ -1,12 +1,13 @@
 //! Checkpoints: everything a run needs to go on exactly as if it had not stopped.
 //!
-//! A checkpoint is taken between a step and the evaluation of the derivatives that follows it,
-//! and holds what that evaluation starts from and what the driver has written: the gas in
+//! A checkpoint is taken between a step and the evaluation of the derivatives that follows it
+//! (with individual time steps, one that ends every particle's step, a cycle's end, so that the
+//! evaluation is of all of them), and holds what that evaluation starts from and what the driver has written: the gas in
 //! table order (id, position, velocity, mass, `u`, `h`, the viscosity switch's `alpha_i`,
 //! `div v` and the gravitational acceleration, which warm-start the `h` iteration, the
 //! switch's `d(div v)/dt` and the relative opening criterion, and the derivatives a leapfrog
-//! step opened with, which its closing kick needs), the point masses, the clock (`SimTime`,
-//! `DensityClock`), the ledgers (`GuardLog`, `SinkLog`, `EnergyLedger`), and the driver's
+//! step opened with, which its closing kick needs, and the individual step it is on), the point
+//! masses, the clocks (`SimTime`, `DensityClock`, `BlockClock`), the ledgers (`GuardLog`, `SinkLog`, `EnergyLedger`), and the driver's
 //! record of its outputs (the next output time, the snapshots, the diagnostics lines, the
 //! measurements, the first totals). No random numbers are drawn after set-up, so there is no
 //! generator state to keep. The run goes on from it
@@ -19,6 +20,7 @@
 //! scenario first, and an FNV-1a checksum of everything before it at the end. A checkpoint of
 //! another version or format, cut short, or changed, is refused with what is wrong.
 
+use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{
     GravityAcceleration, InternalEnergy, Mass, OpeningRates, ParticleId, ParticleInit, PointMass,
     Position, SmoothingLength, Velocity, VelocityDivergence, ViscosityAlpha,
@@ -33,7 +35,7 @@ use bevy_ecs::prelude::World;
 use std::path::PathBuf;
 
 const MAGIC: &[u8] = b"NEBULA-CHECKPOINT\n";
-const FORMAT: u32 = 3;
+const FORMAT: u32 = 4;
 /// The checkpoint's name in a run's output folder.
 pub const FILE: &str = "checkpoint";
 
@@ -47,6 +49,8 @@ pub struct GasState<V: Vector> {
     pub div_v: f64,
     pub gravity: V,
     pub opening: OpeningRates<V>,
+    /// The step it is on (individual time steps).
+    pub step: BlockStep,
 }
 
 /// One point mass.
@@ -83,6 +87,7 @@ pub struct Checkpoint<V: Vector> {
     pub bodies: Vec<BodyState<V>>,
     pub time: SimTime,
     pub density_clock: f64,
+    pub block_clock: BlockClock,
     pub guards: GuardLog,
     pub sinks: Option<SinkLog>,
     pub radiated: Option<f64>,
@@ -103,10 +108,11 @@ impl<V: Vector> Checkpoint<V> {
             &VelocityDivergence,
             &GravityAcceleration<V>,
             &OpeningRates<V>,
+            &BlockStep,
         )>();
         let gas = q
             .iter(world)
-            .map(|(id, x, v, m, u, h, a, d, g, o)| GasState {
+            .map(|(id, x, v, m, u, h, a, d, g, o, s)| GasState {
                 init: ParticleInit {
                     id: id.0,
                     x: x.0,
@@ -119,6 +125,7 @@ impl<V: Vector> Checkpoint<V> {
                 div_v: d.0,
                 gravity: g.0,
                 opening: *o,
+                step: *s,
             })
             .collect();
         let mut b = world.query::<(
@@ -144,6 +151,7 @@ impl<V: Vector> Checkpoint<V> {
             bodies,
             time: world.resource::<SimTime>().clone(),
             density_clock: world.resource::<DensityClock>().evaluated_at,
+            block_clock: *world.resource::<BlockClock>(),
             guards: world.resource::<GuardLog>().clone(),
             sinks: world.get_resource::<SinkLog>().cloned(),
             radiated: world.get_resource::<EnergyLedger>().map(|e| e.radiated),
@@ -155,6 +163,7 @@ impl<V: Vector> Checkpoint<V> {
     pub fn restore_resources(&self, world: &mut World) {
         *world.resource_mut::<SimTime>() = self.time.clone();
         world.resource_mut::<DensityClock>().evaluated_at = self.density_clock;
+        *world.resource_mut::<BlockClock>() = self.block_clock;
         *world.resource_mut::<GuardLog>() = self.guards.clone();
         if let (Some(s), Some(mut log)) = (&self.sinks, world.get_resource_mut::<SinkLog>()) {
             *log = s.clone();
@@ -178,6 +187,13 @@ impl<V: Vector> Checkpoint<V> {
         w.u64(t.limiting);
         w.u64(u64::from(t.lands));
         w.f64(self.density_clock);
+        let c = &self.block_clock;
+        w.u64(u64::from(c.on));
+        w.f64(c.cycle_start);
+        w.f64(c.cycle_end);
+        w.u64(c.tick);
+        w.u64(c.next);
+        w.u64(u64::from(c.synchronised));
         let g = &self.guards;
         for n in [g.h_unconverged, g.h_limited, g.u_floored, g.rho_floored] {
             w.u64(n);
@@ -243,6 +259,9 @@ impl<V: Vector> Checkpoint<V> {
             w.vector(g.gravity);
             w.vector(g.opening.a);
             w.f64(g.opening.du);
+            w.u64(g.step.start);
+            w.u64(g.step.end);
+            w.u64(u64::from(g.step.bin));
         });
         let sum = fnv1a(&w.0);
         w.u64(sum);
@@ -272,6 +291,14 @@ impl<V: Vector> Checkpoint<V> {
         time.limiting = r.u64()?;
         time.lands = r.u64()? != 0;
         let density_clock = r.f64()?;
+        let block_clock = BlockClock {
+            on: r.u64()? != 0,
+            cycle_start: r.f64()?,
+            cycle_end: r.f64()?,
+            tick: r.u64()?,
+            next: r.u64()?,
+            synchronised: r.u64()? != 0,
+        };
         let mut guards = GuardLog {
             h_unconverged: r.u64()?,
             h_limited: r.u64()?,
@@ -355,6 +382,11 @@ impl<V: Vector> Checkpoint<V> {
                 div_v: r.f64()?,
                 gravity: r.vector()?,
                 opening: opening(r)?,
+                step: BlockStep {
+                    start: r.u64()?,
+                    end: r.u64()?,
+                    bin: r.u64()? as u32,
+                },
             })
         })?;
         if r.pos != r.bytes.len() {
@@ -366,6 +398,7 @@ impl<V: Vector> Checkpoint<V> {
             bodies,
             time,
             density_clock,
+            block_clock,
             guards,
             sinks,
             radiated,

@@ -7,6 +7,7 @@ use super::progress::Progress;
 use super::registry;
 use super::report::Report;
 use super::{RunError, RunOptions, write};
+use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{
     GravityAcceleration, OpeningRates, ParticleId, ParticleInit, PointMass, VelocityDivergence,
     ViscosityAlpha, spawn_particles, spawn_point_mass,
@@ -149,8 +150,9 @@ impl<V: Vector> Simulation<V> {
             &mut VelocityDivergence,
             &mut GravityAcceleration<V>,
             &mut OpeningRates<V>,
+            &mut BlockStep,
         )>();
-        for ((id, mut a, mut d, mut g, mut o), p) in q.iter_mut(world).zip(&c.gas) {
+        for ((id, mut a, mut d, mut g, mut o, mut s), p) in q.iter_mut(world).zip(&c.gas) {
             if id.0 != p.init.id {
                 return Err(RunError::Input(
                     "the checkpoint's particles are not in table order".into(),
@@ -160,6 +162,7 @@ impl<V: Vector> Simulation<V> {
             d.0 = p.div_v;
             g.0 = p.gravity;
             *o = p.opening;
+            *s = p.step;
         }
         // The scenario's bodies were spawned by its plug-in; the checkpoint's replace them.
         let spawned: Vec<_> = world
@@ -255,6 +258,20 @@ impl<V: Vector> Simulation<V> {
             } else {
                 None
             };
+            let due = match self.scenario.outputs.checkpoint_every {
+                Some(CheckpointEvery::Time(every)) => self.time().t >= checkpoint_t + every,
+                Some(CheckpointEvery::WallMinutes(m)) => {
+                    last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m
+                }
+                None => false,
+            };
+            // With individual time steps a checkpoint or a stop waits for the end of the cycle
+            // (a step that ends every particle's), so that the run goes on as if it had not.
+            let clock = self.world.resource::<BlockClock>();
+            if clock.on && !clock.synchronised && (stop.is_some() || (due && out.is_some())) {
+                rows = self.after_step(&mut book, &stops, out, check, &mut progress)?;
+                continue;
+            }
             if let Some(what) = stop.filter(|_| self.failure().is_none() && self.time().t < end) {
                 let time = self.time();
                 let stop = Unphysical {
@@ -266,14 +283,7 @@ impl<V: Vector> Simulation<V> {
                 };
                 self.world.resource_mut::<Health>().fail(stop);
             }
-            let due = match self.scenario.outputs.checkpoint_every {
-                _ if self.failure().is_some_and(|f| f.system == "driver") => true,
-                Some(CheckpointEvery::Time(every)) => self.time().t >= checkpoint_t + every,
-                Some(CheckpointEvery::WallMinutes(m)) => {
-                    last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m
-                }
-                None => false,
-            };
+            let due = due || self.failure().is_some_and(|f| f.system == "driver");
             if let Some(dir) = out
                 && due
                 && self.time().t < end

@@ -533,9 +533,9 @@ pub enum Integrator {
         #[serde(default)]
         signal: CourantSignal,
     },
-    /// Kick-drift-kick leapfrog with a global step, as Gadget-2, SWIFT and Phantom: one
-    /// evaluation of the derivatives per step, at the drifted positions with the velocities and
-    /// energies predicted to the end of the step.
+    /// Kick-drift-kick leapfrog with a global step (or individual ones, `block: true`), as
+    /// Gadget-2, SWIFT and Phantom: one evaluation of the derivatives per step, at the drifted
+    /// positions with the velocities and energies predicted to the end of the step.
     Leapfrog {
         #[serde(default = "default_leapfrog_courant")]
         courant: f64,
@@ -547,6 +547,10 @@ pub enum Integrator {
         min_dt: f64,
         #[serde(default = "pairwise")]
         signal: CourantSignal,
+        /// Individual time steps in power-of-two bins ([`crate::blocks`]): each particle takes
+        /// its own step, and an evaluation computes only the particles whose step ends.
+        #[serde(default)]
+        block: bool,
     },
 }
 
@@ -623,6 +627,11 @@ impl Integrator {
 
     pub fn is_leapfrog(&self) -> bool {
         matches!(self, Integrator::Leapfrog { .. })
+    }
+
+    /// Individual (block) time steps.
+    pub fn is_block(&self) -> bool {
+        matches!(self, Integrator::Leapfrog { block: true, .. })
     }
 }
 

@@ -299,6 +299,25 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         });
     }
     positive(&mut out, i.field("min_dt"), "min_dt", min_dt);
+    if integrator.is_block() {
+        let unsupported = [
+            (s.gravity.is_some(), "gravity"),
+            (s.collapse.sinks.is_some(), "collapse.sinks"),
+            (!s.physics.is_empty(), "physics"),
+            (
+                s.hydro.viscosity.switch.time_dependent().is_some(),
+                "a time-dependent viscosity switch",
+            ),
+        ];
+        for (_, what) in unsupported.iter().filter(|(on, _)| *on) {
+            out.push(Problem {
+                path: i.field("block"),
+                message: format!(
+                    "individual time steps (block: true) do not support {what} yet: use block: false"
+                ),
+            });
+        }
+    }
     let o = root.field("outputs");
     if let Some(every) = s.outputs.every {
         positive(&mut out, o.field("every"), "outputs.every", every);
