@@ -130,6 +130,16 @@ fn integrator_settings_are_checked() {
             "`Viscous` or `Pairwise`",
         ],
     );
+    refused(
+        "block_switch",
+        &with(
+            "    integrator: Leapfrog(block: true),\n    hydro: (viscosity: (switch: MorrisMonaghan(alpha_min: 0.1))),",
+        ),
+        &[
+            "integrator.block",
+            "do not support a time-dependent viscosity switch",
+        ],
+    );
 }
 
 #[test]
