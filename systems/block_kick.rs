@@ -11,6 +11,7 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::resources::Timings;
+use crate::systems::leapfrog_kick::kick;
 use crate::table::Gas;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -36,8 +37,7 @@ pub fn block_kick<V: Vector>(
     for (mut v, mut u, open, a, du, step) in gas.iter_mut() {
         if clock.active(step) {
             let half = 0.5 * clock.span(step.start, step.end);
-            v.0 += (a.0 - open.a) * half;
-            u.0 += (du.0 - open.du) * half;
+            kick(&mut v.0, &mut u.0, open, (a.0, du.0), half);
         }
     }
     timings.record(NAME, start);

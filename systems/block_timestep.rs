@@ -13,8 +13,8 @@
 //! run as collapsed.
 //!
 //! Reads: `ParticleId, SmoothingLength, SignalSpeed, Acceleration, InternalEnergy,
-//! EnergyRate`, `NeighbourList` (the lists of the last evaluation's active particles),
-//! `Integrator`, `StepLimit`. Writes: `BlockStep, OpeningRates`, `Position` (a woken
+//! EnergyRate, Velocity, SoundSpeed`, `NeighbourList` (the lists of the last evaluation's
+//! active particles), `Domain`, `Integrator`, `StepLimit`. Writes: `BlockStep, OpeningRates`, `Position` (a woken
 //! particle's drift correction), `BlockClock` (cycle, `next`), `SimTime` (`dt`,
 //! `stable_dt`, `limiting`, `lands`), `StepLimit` (reset), `Health` when the step collapses.
 
@@ -26,7 +26,7 @@ use crate::hydro::viscosity::pair_signal_speed;
 use crate::pairs::{PairContext, par_map};
 use crate::resources::{Health, NeighbourList, SimTime, StepLimit, Timings, Unphysical};
 use crate::scenario::Integrator;
-use crate::systems::timestep::{below_min_dt, energy_dt, particle_dt};
+use crate::systems::timestep::{below_min_dt, own_dt, particle_dt};
 use crate::table::{Gas, column, one_table, raw};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -95,9 +95,7 @@ pub fn block_timestep<V: Vector>(
     // Each starter's own limit.
     let own: Vec<f64> = par_map(starters.len(), |k| {
         let i = starters[k];
-        particle_dt(h[i], vsig[i], a[i].norm2().sqrt(), integrator)
-            .min(energy_dt(u[i], du[i], integrator))
-            .min(cap)
+        own_dt(h[i], vsig[i], a[i], (u[i], du[i]), integrator).min(cap)
     });
     if fresh {
         let range = own.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &d| {

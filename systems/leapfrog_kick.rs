@@ -34,10 +34,23 @@ pub fn leapfrog_kick<V: Vector>(
     let start = Instant::now();
     let half = 0.5 * time.dt;
     for (mut v, mut u, open, a, du) in query.iter_mut() {
-        v.0 += (a.0 - open.a) * half;
-        u.0 += (du.0 - open.du) * half;
+        kick(&mut v.0, &mut u.0, open, (a.0, du.0), half);
     }
     timings.record(NAME, start);
+}
+
+/// The closing half-kick of a step of length `2 half`: `v += (a1 - a0) half`,
+/// `u += ((du/dt)1 - (du/dt)0) half`.
+#[inline(always)]
+pub fn kick<V: Vector>(
+    v: &mut V,
+    u: &mut f64,
+    open: &OpeningRates<V>,
+    (a, du): (V, f64),
+    half: f64,
+) {
+    *v += (a - open.a) * half;
+    *u += (du - open.du) * half;
 }
 
 #[cfg(test)]

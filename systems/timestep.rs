@@ -33,6 +33,17 @@ pub fn energy_dt(u: f64, dudt: f64, integrator: &Integrator) -> f64 {
     }
 }
 
+/// A particle's own limit: its motion's ([`particle_dt`]) and its energy's ([`energy_dt`]).
+pub fn own_dt<V: Vector>(
+    h: f64,
+    vsig: f64,
+    a: V,
+    (u, dudt): (f64, f64),
+    integrator: &Integrator,
+) -> f64 {
+    particle_dt(h, vsig, a.norm2().sqrt(), integrator).min(energy_dt(u, dudt, integrator))
+}
+
 /// The failure of a step `dt` below `min_dt` (or not a number) set by `particle` at `t`.
 pub fn below_min_dt(
     system: &'static str,
@@ -85,11 +96,7 @@ pub fn timestep<V: Vector>(
     let start = Instant::now();
     let (mut dt, mut limiting) = (limit.dt, limit.particle);
     for (id, h, vsig, a, u, dudt) in gas.iter() {
-        let dti = particle_dt(h.0, vsig.0, a.0.norm2().sqrt(), &integrator).min(energy_dt(
-            u.0,
-            dudt.0,
-            &integrator,
-        ));
+        let dti = own_dt(h.0, vsig.0, a.0, (u.0, dudt.0), &integrator);
         if dti < dt {
             dt = dti;
             limiting = id.0;
