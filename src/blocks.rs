@@ -27,6 +27,12 @@
 //! the neighbour's step is cut to end at the next tick its allowed step length divides, so a
 //! shock reaching gas at rest is felt within a few of the shocked particles' steps.
 //!
+//! Self-gravity walks the tree (built on every particle's drifted position) for the groups
+//! holding an active particle and sums the field on those only. Point masses take every step
+//! of the run, the global leapfrog's; their limit on a gas particle's step is that
+//! particle's own, and their limit on themselves bounds the run's step
+//! ([`crate::resources::StepLimit`]). Sinks accrete and form on the drifted state.
+//!
 //! Momentum is not conserved to round-off (an active particle feels an inactive neighbour
 //! that does not feel it back in the same step); energy and momentum are conserved to the
 //! accuracy of the integration, as in the codes above.

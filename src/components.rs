@@ -108,6 +108,12 @@ pub struct GravityAcceleration<V: Vector>(pub V);
 #[repr(transparent)]
 pub struct Potential(pub f64);
 
+/// `zeta_i / Omega_i` of the adaptive-softening term (see [`crate::systems::gravity`]), kept
+/// for the neighbours of active particles with individual time steps.
+#[derive(Component, Copy, Clone, Debug)]
+#[repr(transparent)]
+pub struct SofteningZeta(pub f64);
+
 /// A point mass (an external body or a sink): an entity with `PointMass, Position, Velocity,
 /// Mass, InternalEnergy (0), EnergyRate (0), Acceleration, SavedState, OpeningRates`, so the
 /// integrator's systems move it with the gas, and no `SmoothingLength`, so no gas system sees it.
@@ -205,6 +211,7 @@ columns! {
     DivergenceRate => f64,
     SignalSpeed => f64,
     Potential => f64,
+    SofteningZeta => f64,
 }
 
 // SAFETY: `repr(transparent)` over `V`.
@@ -256,6 +263,7 @@ pub fn spawn_particles<V: Vector>(
                 SignalSpeed(0.0),
                 GravityAcceleration(V::ZERO),
                 Potential(0.0),
+                SofteningZeta(0.0),
                 SavedState {
                     x: p.x,
                     v: p.v,

@@ -40,28 +40,69 @@ impl SimTime {
 
 /// The smallest step the plug-ins allow this step, and the particle that sets it: their
 /// limit systems lower it before the time-step system runs, which then resets it.
-#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+///
+/// With individual time steps (`individual`) a gas particle's limit stays its own (`rows`, by
+/// gas row, empty when no plug-in set one) and a limit that is no gas particle's, a point
+/// mass's, bounds the run's step (`run`): the bins of the others are not cut by them.
+#[derive(Resource, Clone, Debug, PartialEq)]
 pub struct StepLimit {
     pub dt: f64,
     pub particle: u64,
+    pub individual: bool,
+    pub rows: Vec<f64>,
+    pub run: f64,
 }
 
 impl Default for StepLimit {
     fn default() -> Self {
-        StepLimit {
-            dt: f64::INFINITY,
-            particle: 0,
-        }
+        StepLimit::new(false)
     }
 }
 
 impl StepLimit {
+    /// No limit yet, for global (`individual: false`) or individual time steps.
+    pub fn new(individual: bool) -> Self {
+        StepLimit {
+            dt: f64::INFINITY,
+            particle: 0,
+            individual,
+            rows: Vec::new(),
+            run: f64::INFINITY,
+        }
+    }
+
     /// Lower the limit to `dt` (set by `particle`) if that is smaller.
     pub fn lower(&mut self, dt: f64, particle: u64) {
         if dt < self.dt {
             self.dt = dt;
             self.particle = particle;
         }
+    }
+
+    /// Lower the limit of gas row `row` (of `rows`, particle `particle`) to `dt`: the run's
+    /// limit with global steps.
+    pub fn lower_row(&mut self, row: usize, rows: usize, dt: f64, particle: u64) {
+        if !self.individual {
+            return self.lower(dt, particle);
+        }
+        if self.rows.len() != rows {
+            self.rows = vec![f64::INFINITY; rows];
+        }
+        self.rows[row] = self.rows[row].min(dt);
+    }
+
+    /// Lower the limit that is no gas particle's (reported as particle 0 with global steps).
+    pub fn lower_run(&mut self, dt: f64) {
+        if self.individual {
+            self.run = self.run.min(dt);
+        } else {
+            self.lower(dt, 0);
+        }
+    }
+
+    /// Gas row `row`'s own limit from `rows`, besides `dt`.
+    pub fn of_row(&self, row: usize) -> f64 {
+        self.rows.get(row).copied().unwrap_or(f64::INFINITY)
     }
 }
 
@@ -113,7 +154,8 @@ impl NeighbourList {
     }
 }
 
-/// Calls and wall time of each system, in registration order.
+/// Calls and wall time of each system, in registration order, and the particles it
+/// evaluated (the systems that count them: the density's are the run's particle updates).
 #[derive(Resource, Clone, Debug, Default)]
 pub struct Timings {
     pub systems: Vec<SystemStat>,
@@ -124,6 +166,7 @@ pub struct SystemStat {
     pub name: &'static str,
     pub calls: u64,
     pub time: Duration,
+    pub particles: u64,
 }
 
 impl Timings {
@@ -134,6 +177,7 @@ impl Timings {
                 name,
                 calls: 0,
                 time: Duration::ZERO,
+                particles: 0,
             });
         }
     }
@@ -149,6 +193,14 @@ impl Timings {
             .expect("registered above");
         stat.calls += 1;
         stat.time += elapsed;
+    }
+
+    /// Count `n` particles evaluated by `name`.
+    pub fn count(&mut self, name: &'static str, n: u64) {
+        self.register(name);
+        if let Some(stat) = self.systems.iter_mut().find(|s| s.name == name) {
+            stat.particles += n;
+        }
     }
 
     pub fn calls(&self, name: &str) -> u64 {

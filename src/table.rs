@@ -105,6 +105,7 @@ impl ParticleColumns {
         c.register_derived::<DivergenceRate>(world);
         c.register_derived::<SignalSpeed>(world);
         c.register_derived::<Potential>(world);
+        c.register_derived::<SofteningZeta>(world);
         c
     }
 

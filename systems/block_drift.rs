@@ -9,14 +9,21 @@
 //! 5 at 800 it tripled the L1 of rho); an inactive particle keeps its last density, and its
 //! pressure follows its predicted `u`. The clock moves to the new tick.
 //!
-//! Reads: `OpeningRates, VelocityDivergence, BlockStep`, `BlockClock` (`next`). Writes:
-//! `Position, Velocity, InternalEnergy, SmoothingLength`, `BlockClock` (`tick`,
-//! `synchronised`), `SimTime` (`t`, `step_start`, `step`).
+//! Point masses take every step of the run, the global leapfrog's step
+//! ([`crate::systems::leapfrog_drift`]) of length `dt`: they feel every gas particle at its
+//! drifted position, and the gas near them is in the deepest bins anyway.
+//!
+//! Reads: `OpeningRates, VelocityDivergence, BlockStep` of the gas, `Acceleration,
+//! EnergyRate` of the point masses, `BlockClock` (`next`). Writes: `Position, Velocity,
+//! InternalEnergy, SmoothingLength` of the gas, `Position, Velocity, InternalEnergy,
+//! OpeningRates` of the point masses, `BlockClock` (`tick`, `synchronised`), `SimTime` (`t`,
+//! `step_start`, `step`).
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::resources::{SimTime, Timings};
+use crate::systems::leapfrog_drift::{self, open_and_drift};
 use crate::table::Gas;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -35,6 +42,7 @@ type State<'a, V> = (
 
 pub fn block_drift<V: Vector>(
     mut gas: Query<State<V>, Gas>,
+    mut bodies: Query<leapfrog_drift::State<V>, With<PointMass>>,
     mut clock: ResMut<BlockClock>,
     mut time: ResMut<SimTime>,
     mut timings: ResMut<Timings>,
@@ -54,6 +62,7 @@ pub fn block_drift<V: Vector>(
         h.0 *= (div_v.0 * dt / d).exp();
         synchronised &= step.end == next;
     }
+    open_and_drift(&mut bodies, dt);
     clock.tick = next;
     clock.synchronised = synchronised;
     time.step_start = time.t;

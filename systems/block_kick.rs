@@ -2,16 +2,17 @@
 //! tick ([`crate::blocks`]), after the evaluation there: `v += (a1 - a0) tau/2`,
 //! `u += ((du/dt)1 - (du/dt)0) tau/2` for the step's length `tau`, which makes the velocity
 //! predicted with `a0` the leapfrog's `v0 + (a0 + a1) tau/2`. Inactive particles are left as
-//! predicted.
+//! predicted. Point masses take every step of the run: their kick is the global leapfrog's
+//! ([`crate::systems::leapfrog_kick`]) over the run's step.
 //!
-//! Reads: `Acceleration, EnergyRate, OpeningRates, BlockStep`, `BlockClock`. Writes:
-//! `Velocity, InternalEnergy`.
+//! Reads: `Acceleration, EnergyRate, OpeningRates`, `BlockStep` of the gas, `BlockClock`,
+//! `SimTime` (the run's step). Writes: `Velocity, InternalEnergy`.
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
-use crate::resources::Timings;
-use crate::systems::leapfrog_kick::kick;
+use crate::resources::{SimTime, Timings};
+use crate::systems::leapfrog_kick::{self, kick};
 use crate::table::Gas;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -29,7 +30,9 @@ type State<'a, V> = (
 
 pub fn block_kick<V: Vector>(
     mut gas: Query<State<V>, Gas>,
+    mut bodies: Query<leapfrog_kick::State<V>, With<PointMass>>,
     clock: Res<BlockClock>,
+    time: Res<SimTime>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
@@ -39,6 +42,10 @@ pub fn block_kick<V: Vector>(
             let half = 0.5 * clock.span(step.start, step.end);
             kick(&mut v.0, &mut u.0, open, (a.0, du.0), half);
         }
+    }
+    let half = 0.5 * (time.t - time.step_start);
+    for (mut v, mut u, open, a, du) in bodies.iter_mut() {
+        kick(&mut v.0, &mut u.0, open, (a.0, du.0), half);
     }
     timings.record(NAME, start);
 }

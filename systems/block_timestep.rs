@@ -3,7 +3,8 @@
 //!
 //! A particle whose step ended on the current tick takes the bin of its own limit
 //! `dt_i = min(C_cour h_i / v_sig,i, C_acc sqrt(h_i / |a_i|), C_u u_i / |du_i/dt|)`
-//! ([`crate::systems::timestep`]) and the plug-ins' [`StepLimit`], raised to within
+//! ([`crate::systems::timestep`]) and the plug-ins' [`StepLimit`] (the run's and its own row's;
+//! the point masses' limit on themselves bounds the run's step instead), raised to within
 //! [`LIMITER`] bins of its deepest neighbour (Saitoh & Makino 2009) and to the first bin that
 //! may start on this tick (one pass over the starters' wanted bins: the limit spreads further
 //! as the neighbours start); it opens its step with its current derivatives. An inactive
@@ -95,12 +96,16 @@ pub fn block_timestep<V: Vector>(
     // Each starter's own limit.
     let own: Vec<f64> = par_map(starters.len(), |k| {
         let i = starters[k];
-        own_dt(h[i], vsig[i], a[i], (u[i], du[i]), integrator).min(cap)
+        own_dt(h[i], vsig[i], a[i], (u[i], du[i]), integrator)
+            .min(cap)
+            .min(limit.of_row(i))
     });
+    // The point masses' limit bounds the run's step (as if a particle of its bin).
+    let run = limit.run;
     if fresh {
-        let range = own.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &d| {
-            (lo.min(d), hi.max(d))
-        });
+        let range = own
+            .iter()
+            .fold((run, 0.0f64), |(lo, hi), &d| (lo.min(d), hi.max(d)));
         *clock = BlockClock {
             cycle_start: time.t,
             cycle_end: blocks::cycle_end(time.t, time.next_stop, range),
@@ -112,6 +117,18 @@ pub fn block_timestep<V: Vector>(
     let cycle = clock.cycle_end - clock.cycle_start;
     let (mut stable, mut limiting) = (f64::INFINITY, limit.particle);
     let mut collapsed = None;
+    let run_bin = if run.is_finite() {
+        blocks::bin_for(run, cycle)
+    } else {
+        Some(0)
+    };
+    if run < stable || run_bin.is_none() {
+        stable = run;
+        limiting = 0;
+        if run_bin.is_none() {
+            collapsed = Some((0, run));
+        }
+    }
     // Every particle's bin: the first within its limit for the starters, the current one else.
     let mut bin: Vec<u32> = steps.iter().map(|s| s.bin).collect();
     let mut starting = vec![false; steps.len()];
@@ -122,7 +139,7 @@ pub fn block_timestep<V: Vector>(
         }
         let wanted = blocks::bin_for(dt, cycle);
         if wanted.is_none() && collapsed.is_none() {
-            collapsed = Some((i, dt));
+            collapsed = Some((id[i], dt));
         }
         bin[i] = wanted.unwrap_or(blocks::MAX_BIN);
         starting[i] = true;
@@ -182,19 +199,21 @@ pub fn block_timestep<V: Vector>(
         }
         steps[j].bin = steps[j].bin.max(allowed);
     }
+    let run_len = blocks::length(run_bin.unwrap_or(blocks::MAX_BIN));
     let next = steps
         .iter()
         .map(|s| s.end)
         .min()
         .unwrap_or(TICKS)
-        .min(TICKS);
-    *limit = StepLimit::default();
+        .min(TICKS)
+        .min((now / run_len + 1) * run_len);
+    *limit = StepLimit::new(true);
     let dt = clock.time_of(next) - time.t;
     let min_dt = integrator.min_dt();
-    if let Some((i, dt)) = collapsed {
+    if let Some((particle, dt)) = collapsed {
         health.fail(Unphysical {
             system: NAME,
-            particle: id[i],
+            particle,
             time: time.t,
             what: format!(
                 "time step {dt:e} below the deepest bin (2^-{} of the cycle {cycle:e})",
@@ -299,6 +318,39 @@ mod tests {
             assert_eq!(s.bin, expect, "particle {k}");
             assert_eq!((s.start, s.end), (0, blocks::length(s.bin)));
         }
+    }
+
+    #[test]
+    fn a_plug_in_limit_deepens_its_own_row_and_a_bodys_limit_only_the_runs_step() {
+        let mut world = lattice(1.0);
+        let row = world
+            .query_filtered::<&ParticleId, Gas>()
+            .iter(&world)
+            .position(|id| id.0 == 5)
+            .unwrap();
+        // dt = 0.06 for all; particle 5's own limit 0.06 / 16, a point mass's 0.06 / 32.
+        let mut limit = StepLimit::new(true);
+        limit.lower_row(row, 40, 0.06 / 16.0, 5);
+        limit.lower_run(0.06 / 32.0);
+        world.insert_resource(limit);
+        run(&mut world);
+        let clock = *world.resource::<BlockClock>();
+        assert!((clock.cycle_end - 0.06).abs() < 1e-15);
+        let steps = bins(&mut world);
+        for (k, s) in steps.iter().enumerate() {
+            let expect = match k.abs_diff(5) {
+                0 => 4,
+                1 | 2 => 2,
+                _ => 0,
+            };
+            assert_eq!(s.bin, expect, "particle {k}");
+        }
+        // The run steps to the body's first tick, where no particle's step ends.
+        assert_eq!(clock.next, blocks::length(5));
+        let time = world.resource::<SimTime>().clone();
+        assert!((time.dt - 0.06 / 32.0).abs() < 1e-15);
+        assert_eq!(time.limiting, 0);
+        assert_eq!(*world.resource::<StepLimit>(), StepLimit::new(true));
     }
 
     #[test]

@@ -153,6 +153,7 @@ pub fn density<V: Vector, K: Kernel>(
         evaluated_at: time.t,
         interval: since,
     };
+    timings.count(NAME, solved.iter().filter(|s| s.is_some()).count() as u64);
     let rate_wanted = matches!(viscosity.switch, SwitchKind::CullenDehnen { .. });
     for (i, s) in solved.iter().enumerate() {
         let Some(s) = s else { continue };

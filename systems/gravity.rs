@@ -13,12 +13,20 @@
 //! pairwise. The potential includes the softened self term `G m_i phi_s(0) / eps_i`, which
 //! varies with `h`: `1/2 sum m phi` is then the energy the force conserves.
 //!
-//! Reads: `ParticleId, Position, Mass, SmoothingLength, Density, GradH`, `GravityAcceleration`
-//! (the last one, for the relative opening criterion), `Tree` (with the `hmax` of the solved
-//! `h`), `NeighbourList`, `gravity::Params`, `SimTime`.
-//! Writes: `Acceleration` (adds), `GravityAcceleration`, `Potential` (sets), `PotentialEnergy`
-//! (`self_gravity = 1/2 sum m phi`), `GravityStats`, `Health` on a non-finite result.
+//! With individual time steps ([`crate::blocks`]) only the active particles are evaluated: the
+//! tree (with every particle drifted to now) is walked for the groups holding one, and the
+//! softening term takes the inactive neighbours' `zeta_j / Omega_j` from their last
+//! evaluation, as Gadget-2 does. The others keep their rows; `PotentialEnergy` sums the
+//! potentials as they stand (every one fresh where the particles are synchronised).
+//!
+//! Reads: `ParticleId, Position, Mass, SmoothingLength, Density, GradH, BlockStep`,
+//! `GravityAcceleration` (the last one, for the relative opening criterion), `Tree` (with the
+//! `hmax` of the solved `h`), `NeighbourList`, `gravity::Params`, `BlockClock`, `SimTime`.
+//! Writes: `Acceleration` (adds), `GravityAcceleration`, `Potential`, `SofteningZeta` (sets),
+//! `PotentialEnergy` (`self_gravity = 1/2 sum m phi`), `GravityStats`, `Health` on a
+//! non-finite result.
 
+use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::decode;
@@ -48,11 +56,13 @@ type Row<'a, V> = (
         &'a SmoothingLength,
         &'a Density,
         &'a GradH,
+        &'a BlockStep,
     ),
     (
         &'a mut Acceleration<V>,
         &'a mut GravityAcceleration<V>,
         &'a mut Potential,
+        &'a mut SofteningZeta,
     ),
 );
 
@@ -64,6 +74,7 @@ struct Near<'a, V: Vector> {
     rho: &'a [f64],
     omega: &'a [f64],
     list: &'a NeighbourList,
+    active: Option<&'a [bool]>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -72,6 +83,7 @@ pub fn gravity<V: Vector, K: Kernel>(
     tree: Res<Tree<V>>,
     list: Res<NeighbourList>,
     params: Res<Params>,
+    clock: Res<BlockClock>,
     time: Res<SimTime>,
     mut energy: ResMut<PotentialEnergy>,
     mut stats: ResMut<GravityStats>,
@@ -80,12 +92,16 @@ pub fn gravity<V: Vector, K: Kernel>(
 ) {
     let start = Instant::now();
     let params = *params;
-    let Some(((id, x, m, h, rho, omega), (acc, grav, pot))) = one_table(gas.contiguous_iter_mut())
+    let Some(((id, x, m, h, rho, omega, steps), (acc, grav, pot, zeta))) =
+        one_table(gas.contiguous_iter_mut())
     else {
         return;
     };
+    let active = clock.active_rows(steps);
+    let active = active.as_deref();
+    let wanted = |i: usize| active.is_none_or(|a| a[i]);
     let (x, m, h) = (values(x), values(m), values(h));
-    let (acc, grav, pot) = (column(acc), column(grav), column(pot));
+    let (acc, grav, pot, zeta) = (column(acc), column(grav), column(pot), column(zeta));
     let a_old: Vec<f64> = if matches!(params.opening, Opening::Relative { .. }) {
         grav.iter().map(|g| g.norm2().sqrt()).collect()
     } else {
@@ -93,7 +109,8 @@ pub fn gravity<V: Vector, K: Kernel>(
     };
     let moments = multipole::moments(&tree, x, m);
     let src = Sources { x, m, h };
-    let (mut a, mut phi, walk) = gravity::accelerations(&tree, &moments, src, &params, &a_old);
+    let (mut a, mut phi, walk) =
+        gravity::accelerations_of(&tree, &moments, src, &params, &a_old, active);
     for ((f, m), h) in phi.iter_mut().zip(m).zip(h) {
         *f += params.g * m * softening::potential_factor(0.0) / params.softening.length(*h);
     }
@@ -105,20 +122,30 @@ pub fn gravity<V: Vector, K: Kernel>(
             rho: values(rho),
             omega: values(omega),
             list: &list,
+            active,
         };
         for (a, c) in a
             .iter_mut()
-            .zip(softening_correction::<V, K>(&near, params.g))
+            .zip(softening_correction::<V, K>(&near, zeta, params.g))
         {
             *a += c;
         }
     }
-    energy.self_gravity = 0.5 * phi.iter().zip(m).map(|(f, m)| f * m).sum::<f64>();
+    let rows: Vec<usize> = (0..a.len()).filter(|&i| wanted(i)).collect();
+    for &i in &rows {
+        acc[i] += a[i];
+        grav[i] = a[i];
+        pot[i] = phi[i];
+    }
+    energy.self_gravity = 0.5 * pot.iter().zip(m).map(|(f, m)| f * m).sum::<f64>();
     *stats = GravityStats {
         last: walk,
-        particles: x.len(),
+        particles: rows.len(),
     };
-    if let Some(i) = (0..a.len()).find(|&i| !(a[i].norm2().is_finite() && phi[i].is_finite())) {
+    if let Some(&i) = rows
+        .iter()
+        .find(|&&i| !(a[i].norm2().is_finite() && phi[i].is_finite()))
+    {
         health.fail(Unphysical {
             system: NAME,
             particle: id[i].0,
@@ -130,11 +157,6 @@ pub fn gravity<V: Vector, K: Kernel>(
             limit: false,
         });
     }
-    for i in 0..a.len() {
-        acc[i] += a[i];
-    }
-    grav.copy_from_slice(&a);
-    pot.copy_from_slice(&phi);
     timings.record(NAME, start);
 }
 
@@ -153,10 +175,15 @@ fn real_neighbours<'a, V: Vector>(
     })
 }
 
-/// The adaptive-softening term of the acceleration of every slot.
-fn softening_correction<V: Vector, K: Kernel>(p: &Near<V>, g: f64) -> Vec<V> {
+/// The adaptive-softening term of the acceleration of every active slot (zero for the others),
+/// setting their `zeta / Omega` in `zeta`.
+fn softening_correction<V: Vector, K: Kernel>(p: &Near<V>, zeta: &mut [f64], g: f64) -> Vec<V> {
     let d = V::D as f64;
-    let zeta_over_omega = par_map(p.x.len(), |i| {
+    let wanted = |i: usize| p.active.is_none_or(|a| a[i]);
+    let fresh = par_map(p.x.len(), |i| {
+        if !wanted(i) {
+            return zeta[i];
+        }
         let h = p.h[i];
         let mut sum = p.m[i] * softening::potential_deps(0.0, h);
         for (j, _, r) in real_neighbours(p.x, p.list, i) {
@@ -164,7 +191,12 @@ fn softening_correction<V: Vector, K: Kernel>(p: &Near<V>, g: f64) -> Vec<V> {
         }
         -h / (d * p.rho[i]) * sum / p.omega[i]
     });
+    zeta.copy_from_slice(&fresh);
+    let zeta_over_omega = &*zeta;
     par_map(p.x.len(), |i| {
+        if !wanted(i) {
+            return V::ZERO;
+        }
         let inv_hi = 1.0 / p.h[i];
         let mut a = V::ZERO;
         for (j, dx, r) in real_neighbours(p.x, p.list, i) {
@@ -187,7 +219,7 @@ mod tests {
     use crate::gravity::Params;
     use crate::systems::testing::world_with;
     use crate::systems::tree_rebuild::tree_rebuild;
-    use glam::DVec3;
+    use glam::{DVec2, DVec3};
 
     #[test]
     fn system_matches_direct_summation_and_sets_the_components() {
@@ -256,5 +288,100 @@ mod tests {
         let energy = world.resource::<PotentialEnergy>();
         assert!((energy.self_gravity - e_pot).abs() < 1e-4 * e_pot.abs());
         assert!(world.resource::<GravityStats>().last.nodes > 0);
+    }
+
+    /// `(a, g, phi, zeta)` of every particle by id.
+    fn gravity_rows(world: &mut World) -> Vec<(DVec2, DVec2, f64, f64)> {
+        let mut rows: Vec<_> = world
+            .query::<(
+                &ParticleId,
+                &Acceleration<DVec2>,
+                &GravityAcceleration<DVec2>,
+                &Potential,
+                &SofteningZeta,
+            )>()
+            .iter(world)
+            .map(|(id, a, g, p, z)| (id.0, (a.0, g.0, p.0, z.0)))
+            .collect();
+        rows.sort_by_key(|r| r.0);
+        rows.into_iter().map(|r| r.1).collect()
+    }
+
+    #[test]
+    fn with_individual_steps_only_the_active_particles_are_evaluated() {
+        use crate::blocks::{BlockClock, BlockStep};
+        use crate::kernel::CubicSpline;
+        use crate::systems::testing::lattice_2d;
+        use crate::systems::{density::density, neighbours::neighbours};
+        // A disk-like patch with adaptive softening: every particle, then every third one.
+        let init = lattice_2d(24, 1.0 / 24.0, 1.0, 2.5, |x| -x);
+        let mut world = world_with(&init, Domain::<DVec2>::open());
+        world.insert_resource(Params {
+            g: 1.0,
+            opening: Opening::Geometric { theta: 0.5 },
+            quadrupole: true,
+            softening: Softening::Adaptive,
+        });
+        world.insert_resource(PotentialEnergy::default());
+        world.insert_resource(GravityStats::default());
+        let mut schedule = Schedule::default();
+        schedule.add_systems(
+            (
+                tree_rebuild::<DVec2>,
+                neighbours::<DVec2, CubicSpline>,
+                density::<DVec2, CubicSpline>,
+                gravity::<DVec2, CubicSpline>,
+            )
+                .chain(),
+        );
+        schedule.run(&mut world);
+        let full = gravity_rows(&mut world);
+        assert!(
+            full.iter().all(|r| r.3 != 0.0),
+            "zeta set for every particle"
+        );
+        let stale = (DVec2::splat(7.0), DVec2::splat(-7.0), 9.0);
+        for (id, mut s, mut a, mut g, mut p) in world
+            .query::<(
+                &ParticleId,
+                &mut BlockStep,
+                &mut Acceleration<DVec2>,
+                &mut GravityAcceleration<DVec2>,
+                &mut Potential,
+            )>()
+            .iter_mut(&mut world)
+        {
+            s.end = if id.0.is_multiple_of(3) { 8 } else { 16 };
+            if id.0.is_multiple_of(3) {
+                a.0 = DVec2::ZERO;
+            } else {
+                (a.0, g.0, p.0) = stale;
+            }
+        }
+        *world.resource_mut::<BlockClock>() = BlockClock {
+            tick: 8,
+            synchronised: false,
+            ..BlockClock::new(true)
+        };
+        schedule.run(&mut world);
+        let part = gravity_rows(&mut world);
+        for (k, (now, before)) in part.iter().zip(&full).enumerate() {
+            if k % 3 == 0 {
+                // The same field: the inactive neighbours' zeta is the one they kept.
+                assert!(
+                    (now.1 - before.1).length() <= 1e-12 * before.1.length(),
+                    "{k}"
+                );
+                assert_eq!(now.0, now.1, "{k}");
+                assert!((now.2 / before.2 - 1.0).abs() < 1e-12, "{k}");
+                assert!((now.3 / before.3 - 1.0).abs() < 1e-12, "{k}");
+            } else {
+                assert_eq!(
+                    (now.0, now.1, now.2, now.3),
+                    (stale.0, stale.1, stale.2, before.3)
+                );
+            }
+        }
+        assert_eq!(world.resource::<GravityStats>().particles, 192);
     }
 }

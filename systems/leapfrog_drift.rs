@@ -15,11 +15,13 @@ use crate::components::{
 use crate::dim::Vector;
 use crate::resources::{SimTime, Timings};
 use bevy_ecs::prelude::*;
+use bevy_ecs::query::QueryFilter;
 use std::time::Instant;
 
 pub const NAME: &str = "leapfrog_drift";
 
-type State<'a, V> = (
+/// What the opening and drift of one particle or body reads and writes.
+pub type State<'a, V> = (
     &'a mut Position<V>,
     &'a mut Velocity<V>,
     &'a mut InternalEnergy,
@@ -34,7 +36,16 @@ pub fn leapfrog_drift<V: Vector>(
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let dt = time.dt;
+    open_and_drift(&mut query, time.dt);
+    time.step_start = time.t;
+    time.complete_step();
+    timings.record(NAME, start);
+}
+
+/// The opening of a step of length `dt` for every particle (or body) of `query`: the drift
+/// with the half-kicked velocity, `v` and `u` predicted to the step's end, and the opening
+/// derivatives kept for the closing kick.
+pub fn open_and_drift<V: Vector, F: QueryFilter>(query: &mut Query<State<V>, F>, dt: f64) {
     let half = 0.5 * dt;
     for (mut x, mut v, mut u, mut open, a, du) in query.iter_mut() {
         x.0 += (v.0 + a.0 * half) * dt;
@@ -42,9 +53,6 @@ pub fn leapfrog_drift<V: Vector>(
         u.0 += du.0 * dt;
         *open = OpeningRates { a: a.0, du: du.0 };
     }
-    time.step_start = time.t;
-    time.complete_step();
-    timings.record(NAME, start);
 }
 
 #[cfg(test)]

@@ -18,7 +18,8 @@ use std::time::Instant;
 
 pub const NAME: &str = "leapfrog_kick";
 
-type State<'a, V> = (
+/// What the closing kick of one particle or body reads and writes.
+pub type State<'a, V> = (
     &'a mut Velocity<V>,
     &'a mut InternalEnergy,
     &'a OpeningRates<V>,

@@ -1,7 +1,8 @@
 //! The point masses' limits on the time step: every gas particle's step stays below
 //! `C_acc sqrt(max(r_ib, eps_b)^3 / (G m_b))` for each body `b` (a fraction of the time to fall
 //! in, which the `h`-based limit misses for a particle with few neighbours), and a live body's
-//! below `C_acc sqrt(eps_b / |a_b|)`.
+//! below `C_acc sqrt(eps_b / |a_b|)`. With individual time steps the first are the gas
+//! particles' own limits and the second the run's step ([`StepLimit`]).
 //!
 //! Reads: `ParticleId, Position` of the gas, `PointMass, Position, Mass, Acceleration` of the
 //! bodies, `Gravity` (`constant`), `Integrator` (`C_acc`). Writes: `StepLimit` (lowers).
@@ -37,11 +38,12 @@ pub fn point_mass_step<V: Vector>(
             (x.0, gravity.constant * m.0, b.softening)
         })
         .collect();
-    limit.lower(body_dt, 0);
-    for (id, x) in gas.iter() {
+    limit.lower_run(body_dt);
+    let rows = gas.iter().len();
+    for (row, (id, x)) in gas.iter().enumerate() {
         for &(xb, gm, eps) in &pulls {
             let r = (x.0 - xb).norm2().sqrt().max(eps);
-            limit.lower(c_acc * (r * r * r / gm).sqrt(), id.0);
+            limit.lower_row(row, rows, c_acc * (r * r * r / gm).sqrt(), id.0);
         }
     }
     timings.record(NAME, start);
@@ -84,7 +86,7 @@ mod tests {
         schedule.add_systems(point_mass_step::<DVec2>);
         schedule.run(&mut world);
         // The nearer particle (r = 0.5): 0.25 sqrt(0.125 / 4).
-        let limit = *world.resource::<StepLimit>();
+        let limit = world.resource::<StepLimit>().clone();
         assert!((limit.dt - 0.25 * (0.125f64 / 4.0).sqrt()).abs() < 1e-15);
         assert_eq!(limit.particle, 11);
 
@@ -96,7 +98,7 @@ mod tests {
             .insert(Acceleration(DVec2::new(1000.0, 0.0)));
         world.insert_resource(StepLimit::default());
         schedule.run(&mut world);
-        let limit = *world.resource::<StepLimit>();
+        let limit = world.resource::<StepLimit>().clone();
         assert!((limit.dt - 0.25 * (0.1f64 / 1000.0).sqrt()).abs() < 1e-15);
     }
 }

@@ -8,11 +8,17 @@
 //! `2 eps`). Every gas-body pair enters both sums with the same factor, so a live body and the
 //! gas exchange momentum exactly; a fixed body (`live: false`) stays where it is.
 //!
-//! Reads: `Position, Mass` of the gas, `GravityAcceleration, Potential` (self-gravity's, when
-//! it runs), `PointMass, Position, Mass` of the bodies, `Gravity` (`constant`).
+//! With individual time steps ([`crate::blocks`]) the bodies are evaluated on every step of
+//! the run (they take the run's step, see [`crate::systems::block_drift`]), from every gas
+//! particle at its drifted position, but only the active gas particles' rows are written.
+//!
+//! Reads: `Position, Mass, BlockStep` of the gas, `GravityAcceleration, Potential`
+//! (self-gravity's, when it runs), `PointMass, Position, Mass` of the bodies, `Gravity`
+//! (`constant`), `BlockClock`.
 //! Writes: `Acceleration` (adds, gas; sets, bodies), `GravityAcceleration`, `Potential`
 //! (self-gravity plus the bodies'), `PotentialEnergy` (`external`).
 
+use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::gravity::Params;
@@ -32,7 +38,7 @@ pub fn present(bodies: Query<(), With<PointMass>>) -> bool {
 }
 
 type GasRow<'a, V> = (
-    (&'a Position<V>, &'a Mass),
+    (&'a Position<V>, &'a Mass, &'a BlockStep),
     (
         &'a mut Acceleration<V>,
         &'a mut GravityAcceleration<V>,
@@ -53,6 +59,7 @@ pub fn point_masses<V: Vector>(
     mut bodies: Query<Body<V>>,
     gravity: Res<Gravity>,
     self_gravity: Option<Res<Params>>,
+    clock: Res<BlockClock>,
     mut energy: ResMut<PotentialEnergy>,
     mut timings: ResMut<Timings>,
 ) {
@@ -64,9 +71,12 @@ pub fn point_masses<V: Vector>(
         .collect();
     let table = one_table(gas.contiguous_iter_mut());
     let (x, m): (&[V], &[f64]) = match &table {
-        Some(((x, m), _)) => (values(x), values(m)),
+        Some(((x, m, _), _)) => (values(x), values(m)),
         None => (&[], &[]),
     };
+    let active = table
+        .as_ref()
+        .and_then(|((_, _, s), _)| clock.active_rows(s));
     // Per gas slot: its acceleration and potential from the bodies, and each live body's
     // pull from it.
     let field: Vec<(V, f64)> = par_map(x.len(), |i| {
@@ -119,6 +129,9 @@ pub fn point_masses<V: Vector>(
         // Self-gravity, when on, has just set its own part of these.
         let adds = self_gravity.is_some();
         for (i, &(ga, phi)) in field.iter().enumerate() {
+            if active.as_ref().is_some_and(|a| !a[i]) {
+                continue;
+            }
             acc[i] += ga;
             if adds {
                 grav[i] += ga;

@@ -179,6 +179,7 @@ mod tests {
             StepLimit {
                 dt: 0.001,
                 particle: 77,
+                ..StepLimit::default()
             },
             1.0,
         );
@@ -200,6 +201,7 @@ mod tests {
         world.insert_resource(StepLimit {
             dt: 1e-20,
             particle: 5,
+            ..StepLimit::default()
         });
         let mut schedule = Schedule::default();
         schedule.add_systems(timestep::<DVec1>);

@@ -280,6 +280,10 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
 fn a_gravitating_disk_with_a_point_mass_resumes_to_the_same_bytes() {
     gravitating_disk_resumes("checkpoint_gravity", "Rk2(courant: 0.3)");
     gravitating_disk_resumes("checkpoint_gravity_leapfrog", "Leapfrog(courant: 0.6)");
+    gravitating_disk_resumes(
+        "checkpoint_gravity_block",
+        "Leapfrog(courant: 0.6, block: true)",
+    );
 }
 
 /// The spirals' disk and its point mass with `integrator`, stopped and resumed.

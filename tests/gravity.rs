@@ -164,6 +164,7 @@ fn a_sink_takes_the_collapsing_peak_and_the_run_goes_on() {
     for integrator in [
         "integrator=Rk2(courant: 0.3)",
         "integrator=Leapfrog(courant: 0.6)",
+        "integrator=Leapfrog(courant: 0.6, block: true)",
     ] {
         sink_run(integrator);
     }
@@ -200,7 +201,14 @@ fn sink_run(integrator: &str) {
     assert!((left + sink_mass - gas_mass).abs() < 1e-12 * gas_mass);
     assert!((sink_mass - report.sinks.accreted_mass).abs() < 1e-12 * gas_mass);
     let drift = report.drift;
-    assert!(drift.momentum < 3e-4, "{integrator}: {:e}", drift.momentum);
+    // Individual steps exchange momentum exactly only between particles active together:
+    // measured 9e-6 with global steps, 5.4e-4 with block steps.
+    let bound = if integrator.contains("block: true") {
+        1e-3
+    } else {
+        3e-4
+    };
+    assert!(drift.momentum < bound, "{integrator}: {:e}", drift.momentum);
     assert!(
         drift.angular_momentum < 1e-3,
         "{integrator}: {:e}",
@@ -304,31 +312,39 @@ fn disk_collapse_forms_a_ring_and_stays_round() {
     assert!(report.drift.energy < 5e-3, "{:e}", report.drift.energy);
 }
 
-/// The paper's Fig. 5 at 80 particles across the disk.
+/// The paper's Fig. 5 at 80 particles across the disk, with the paper's integrator and with
+/// individual time steps.
 #[test]
 fn spirals_grow_two_arms() {
-    let scenario = common::shipped(
-        "spirals.ron",
-        &[
-            "regions.0.spacing=0.05",
-            "outputs.maps=[]",
-            "outputs.snapshots=false",
-        ],
-    );
+    let rk2 = spirals(&[]);
+    let block = spirals(&["integrator=Leapfrog(courant: 0.6, block: true)"]);
+    // The same arms: measured A2 0.0474 (RK2) and 0.0482 (block steps) at t = 0.9.
+    let (a, b) = (rk2.0[1], block.0[1]);
+    assert!((b / a - 1.0).abs() < 0.1, "A2 {a} against {b}");
+    // Fewer particle updates: the pile-up at the point mass no longer sets every step.
+    assert!(block.1 < rk2.1 / 2, "updates {} against {}", block.1, rk2.1);
+}
+
+/// `(A1..A4 at t = 0.9, density evaluations of particles)` of a small Fig. 5 run, checking
+/// that A2 dominates, grew from nothing, and the angular momentum held.
+fn spirals(sets: &[&str]) -> ([f64; 4], u64) {
+    let mut all = vec![
+        "regions.0.spacing=0.05",
+        "outputs.maps=[]",
+        "outputs.snapshots=false",
+    ];
+    all.extend(sets);
+    let scenario = common::shipped("spirals.ron", &all);
     let report = run_scenario(scenario, &quiet(None)).unwrap();
     let last = report.measurements.last().unwrap();
-    let a = |m: usize| {
+    let a: [f64; 4] = std::array::from_fn(|m| {
         last.values
             .iter()
-            .find(|(k, _)| *k == format!("A{m}"))
+            .find(|(k, _)| *k == format!("A{}", m + 1))
             .unwrap()
             .1
-    };
-    assert!(
-        a(2) > a(1) && a(2) > a(3) && a(2) > a(4),
-        "{:?}",
-        last.values
-    );
+    });
+    assert!(a[1] > a[0] && a[1] > a[2] && a[1] > a[3], "{sets:?}: {a:?}");
     let first = &report.measurements[0];
     assert!(
         first.values[1].1 < 0.01,
@@ -337,7 +353,8 @@ fn spirals_grow_two_arms() {
     );
     assert!(
         report.drift.angular_momentum < 1e-3,
-        "{:e}",
+        "{sets:?}: {:e}",
         report.drift.angular_momentum
     );
+    (a, report.particle_updates())
 }

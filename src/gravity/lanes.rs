@@ -21,14 +21,14 @@ pub const LANES: usize = 4;
 
 /// One target group's walk: the accepted nodes' moments and the opened leaves' particle
 /// ranges (flagged when some pair may be within softening reach), in walk order, with the
-/// particles and the targets (tree indices).
+/// particles and the targets (tree indices, in the order their results are appended).
 pub struct Group<'a, V: Vector> {
     pub nodes: &'a [Moments<V>],
     pub ranges: &'a [(u32, u32, bool)],
     pub src: Sources<'a, V>,
     pub softening: Softening,
     pub quadrupole: bool,
-    pub targets: std::ops::Range<usize>,
+    pub targets: &'a [usize],
 }
 
 /// Append `(a_i, phi_i) / G` of the group's targets to `out`.
@@ -61,12 +61,12 @@ struct Block {
 
 #[inline(always)]
 fn group_field_lanes<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
-    let (src, softening, targets) = (g.src, g.softening, g.targets.clone());
-    let mut start = targets.start;
-    while start < targets.end {
-        let n = LANES.min(targets.end - start);
+    let (src, softening, targets) = (g.src, g.softening, g.targets);
+    let mut start = 0;
+    while start < targets.len() {
+        let n = LANES.min(targets.len() - start);
         // Short blocks repeat their last target in the spare lanes, whose results are dropped.
-        let lane_target = |l: usize| start + l.min(n - 1);
+        let lane_target = |l: usize| targets[start + l.min(n - 1)];
         let mut b = Block {
             target: std::array::from_fn(lane_target),
             x: [[0.0; LANES]; 3],
@@ -284,6 +284,7 @@ mod tests {
         let c = case::<V>(5);
         let src = c.sources();
         let ranges = [(20, 31, false), (31, 40, false)];
+        let targets: Vec<usize> = (3..10).collect();
         for quadrupole in [false, true] {
             let g = Group {
                 nodes: &c.nodes,
@@ -291,7 +292,7 @@ mod tests {
                 src,
                 softening: Softening::Adaptive,
                 quadrupole,
-                targets: 3..10,
+                targets: &targets,
             };
             let (mut dispatched, mut plain) = (Vec::new(), Vec::new());
             group_field(&g, &mut dispatched);
@@ -314,8 +315,10 @@ mod tests {
     fn softened_pairs_match_the_scalar_pairs_and_skip_the_target_itself() {
         let c = case::<DVec3>(8);
         let src = c.sources();
-        // The targets' own leaf, within softening reach, and a far leaf flagged as near.
+        // The targets' own leaf, within softening reach, and a far leaf flagged as near; the
+        // targets a scattered subset (the active particles of individual time steps).
         let ranges = [(0, 20, true), (20, 40, true)];
+        let targets = [2, 3, 5, 6, 7, 11, 12];
         for soft in [Softening::Adaptive, Softening::Fixed(0.04)] {
             let g = Group {
                 nodes: &[],
@@ -323,11 +326,12 @@ mod tests {
                 src,
                 softening: soft,
                 quadrupole: true,
-                targets: 2..13,
+                targets: &targets,
             };
             let mut out = Vec::new();
             group_field(&g, &mut out);
-            for (k, i) in (2..13).enumerate() {
+            assert_eq!(out.len(), targets.len());
+            for (k, &i) in targets.iter().enumerate() {
                 let (mut acc, mut phi) = (DVec3::ZERO, 0.0);
                 src.add_pairs(soft, i, 0..40, &mut acc, &mut phi);
                 assert!(

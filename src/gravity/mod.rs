@@ -170,6 +170,19 @@ pub fn accelerations<V: Vector>(
     params: &Params,
     a_old: &[f64],
 ) -> (Vec<V>, Vec<f64>, WalkStats) {
+    accelerations_of(tree, moments, src, params, a_old, None)
+}
+
+/// [`accelerations`] of the `active` rows only (all when `None`): a group walks only when it
+/// holds an active particle, and sums the field on its active ones; the others' rows are zero.
+pub fn accelerations_of<V: Vector>(
+    tree: &Tree<V>,
+    moments: &[Moments<V>],
+    src: Sources<V>,
+    params: &Params,
+    a_old: &[f64],
+    active: Option<&[bool]>,
+) -> (Vec<V>, Vec<f64>, WalkStats) {
     if matches!(params.opening, Opening::Relative { .. }) && a_old.iter().all(|&a| a == 0.0) {
         // No previous accelerations (a first evaluation): the relative test is given those
         // of a geometric walk, so it holds its tolerance from the first step on.
@@ -177,33 +190,44 @@ pub fn accelerations<V: Vector>(
             opening: Opening::Geometric { theta: FIRST_THETA },
             ..*params
         };
-        let (a, _, _) = accelerations(tree, moments, src, &first, &[]);
+        let (a, _, _) = accelerations_of(tree, moments, src, &first, &[], active);
         let a: Vec<f64> = a.iter().map(|a| a.norm2().sqrt()).collect();
         if a.iter().any(|&a| a > 0.0) {
-            return accelerations(tree, moments, src, params, &a);
+            return accelerations_of(tree, moments, src, params, &a, active);
         }
     }
     let groups = groups(tree);
-    let per_group: Vec<(Vec<(V, f64)>, WalkStats)> = groups
+    let per_group: Vec<GroupField<V>> = groups
         .par_iter()
         .with_max_len(4)
         .map_init(Lists::default, |lists, &g| {
-            group_field(tree, moments, src, params, a_old, g, lists)
+            let node = &tree.nodes[g];
+            let targets: Vec<usize> = (node.start as usize..node.end as usize)
+                .filter(|&i| active.is_none_or(|a| a[i]))
+                .collect();
+            if targets.is_empty() {
+                return (targets, Vec::new(), WalkStats::default());
+            }
+            let (field, stats) = group_field(tree, moments, src, params, a_old, g, &targets, lists);
+            (targets, field, stats)
         })
         .collect();
     let n = src.x.len();
-    let (mut acc, mut phi) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut acc, mut phi) = (vec![V::ZERO; n], vec![0.0; n]);
     let mut stats = WalkStats::default();
-    for (field, s) in per_group {
-        for (a, p) in field {
-            acc.push(a);
-            phi.push(p);
+    for (targets, field, s) in per_group {
+        for (i, (a, p)) in targets.into_iter().zip(field) {
+            acc[i] = a;
+            phi[i] = p;
         }
         stats.nodes += s.nodes;
         stats.pairs += s.pairs;
     }
     (acc, phi, stats)
 }
+
+/// One group's walk: its targets, their `(a, phi)`, and the interactions.
+type GroupField<V> = (Vec<usize>, Vec<(V, f64)>, WalkStats);
 
 /// Whether some particle of `node` may be within softening reach of one of `group`.
 fn within_softening<V: Vector>(
@@ -234,6 +258,8 @@ fn accept<V: Vector>(
     }
 }
 
+/// The field on `targets`, particles of group node `g`, from the group's walk.
+#[allow(clippy::too_many_arguments)]
 fn group_field<V: Vector>(
     tree: &Tree<V>,
     moments: &[Moments<V>],
@@ -241,16 +267,14 @@ fn group_field<V: Vector>(
     params: &Params,
     a_old: &[f64],
     g: usize,
+    targets: &[usize],
     lists: &mut Lists<V>,
 ) -> (Vec<(V, f64)>, WalkStats) {
     let group = &tree.nodes[g];
-    let targets = group.start as usize..group.end as usize;
     let a_min = if a_old.is_empty() {
         0.0
     } else {
-        a_old[targets.clone()]
-            .iter()
-            .fold(f64::INFINITY, |a, &b| a.min(b))
+        targets.iter().fold(f64::INFINITY, |a, &i| a.min(a_old[i]))
     };
     lists.nodes.clear();
     lists.ranges.clear();

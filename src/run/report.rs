@@ -44,6 +44,15 @@ impl Report {
         self.wall_seconds / (self.particles as f64 * self.steps.max(1) as f64)
     }
 
+    /// Particles whose density was solved, summed over the evaluations (with individual time
+    /// steps only the active ones are).
+    pub fn particle_updates(&self) -> u64 {
+        self.systems
+            .iter()
+            .find(|s| s.name == crate::systems::density::NAME)
+            .map_or(0, |s| s.particles)
+    }
+
     pub fn summary_json(&self) -> serde_json::Value {
         let systems: serde_json::Map<String, serde_json::Value> = self
             .systems
@@ -67,6 +76,7 @@ impl Report {
             "end_time": self.end_time,
             "wall_seconds": self.wall_seconds,
             "seconds_per_particle_step": self.seconds_per_particle_step(),
+            "particle_updates": self.particle_updates(),
             "mean_neighbours": self.mean_neighbours,
             "systems": systems,
             "conservation_drift": self.drift,
@@ -102,6 +112,15 @@ impl Report {
             self.mean_neighbours
         )
         .unwrap();
+        let updates = self.particle_updates();
+        if updates > 0 {
+            writeln!(
+                s,
+                "  {updates} particle updates (density solves), {:.3e} s per update",
+                self.wall_seconds / updates as f64
+            )
+            .unwrap();
+        }
         let plugins = if self.plugins.is_empty() {
             "none".to_string()
         } else {

@@ -301,8 +301,6 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
     positive(&mut out, i.field("min_dt"), "min_dt", min_dt);
     if integrator.is_block() {
         let unsupported = [
-            (s.gravity.is_some(), "gravity"),
-            (s.collapse.sinks.is_some(), "collapse.sinks"),
             (!s.physics.is_empty(), "physics"),
             (
                 s.hydro.viscosity.switch.time_dependent().is_some(),
