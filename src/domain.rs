@@ -184,7 +184,9 @@ impl<V: Vector> Domain<V> {
     }
 
     /// Put a particle back inside the domain: wrap on periodic axes, reflect off walls.
-    pub fn enforce(&self, x: &mut V, v: &mut V) {
+    /// Returns the axes it was reflected on (bit `1 << axis`).
+    pub fn enforce(&self, x: &mut V, v: &mut V) -> u8 {
+        let mut reflected = 0;
         for axis in 0..V::D {
             match self.axes[axis] {
                 AxisBoundary::Open => {}
@@ -204,16 +206,19 @@ impl<V: Vector> Domain<V> {
                     {
                         x.set(axis, 2.0 * w - xa);
                         v.set(axis, v.get(axis).abs());
+                        reflected |= 1 << axis;
                     }
                     if let Some(w) = max
                         && xa > w
                     {
                         x.set(axis, 2.0 * w - xa);
                         v.set(axis, -v.get(axis).abs());
+                        reflected |= 1 << axis;
                     }
                 }
             }
         }
+        reflected
     }
 }
 
