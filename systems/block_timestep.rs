@@ -68,6 +68,28 @@ pub fn block_timestep<V: Vector>(
     let Some(((id, h, vsig, a, u, du, v, c), (steps, open, x))) =
         one_table(gas.contiguous_iter_mut())
     else {
+        // No gas left (all accreted): a one-tick cycle to the point masses' limit or the stop.
+        let dt = limit.run.min(time.next_stop - time.t);
+        *clock = BlockClock {
+            cycle_start: time.t,
+            cycle_end: if dt < time.next_stop - time.t {
+                time.t + dt
+            } else {
+                time.next_stop
+            },
+            tick: 0,
+            next: TICKS,
+            ..*clock
+        };
+        if let Some(failure) = below_min_dt(NAME, 0, time.t, limit.run, integrator.min_dt()) {
+            health.fail(failure);
+        }
+        time.stable_dt = limit.run;
+        time.limiting = 0;
+        time.lands = clock.cycle_end == time.next_stop;
+        time.dt = clock.cycle_end - time.t;
+        *limit = StepLimit::new(true);
+        timings.record(NAME, start);
         return;
     };
     let (v, c) = (values(v), values(c));

@@ -201,16 +201,22 @@ fn sink_run(integrator: &str) {
     assert!((left + sink_mass - gas_mass).abs() < 1e-12 * gas_mass);
     assert!((sink_mass - report.sinks.accreted_mass).abs() < 1e-12 * gas_mass);
     let drift = report.drift;
-    // Individual steps exchange momentum exactly only between particles active together:
-    // measured 9e-6 with global steps, 5.4e-4 with block steps.
-    let bound = if integrator.contains("block: true") {
-        1e-3
+    // Individual steps exchange momentum exactly only between particles active together, and
+    // gas accreted mid-step brings its predicted velocity without its closing kick: measured
+    // momentum 9e-6 and angular momentum 5.3e-5 with global leapfrog steps, 5.4e-4 and 9.8e-4
+    // with block steps.
+    let (p_bound, l_bound) = if integrator.contains("block: true") {
+        (1e-3, 2e-3)
     } else {
-        3e-4
+        (3e-4, 1e-3)
     };
-    assert!(drift.momentum < bound, "{integrator}: {:e}", drift.momentum);
     assert!(
-        drift.angular_momentum < 1e-3,
+        drift.momentum < p_bound,
+        "{integrator}: {:e}",
+        drift.momentum
+    );
+    assert!(
+        drift.angular_momentum < l_bound,
         "{integrator}: {:e}",
         drift.angular_momentum
     );
@@ -312,16 +318,49 @@ fn disk_collapse_forms_a_ring_and_stays_round() {
     assert!(report.drift.energy < 5e-3, "{:e}", report.drift.energy);
 }
 
+/// A point mass that swallows all the gas at once; the run must still reach its end.
+#[test]
+fn a_run_whose_gas_is_all_accreted_goes_on_to_the_end() {
+    const SWALLOWED: &str = r#"Scenario(
+        name: "swallowed",
+        dimension: 2,
+        end_time: 0.1,
+        regions: [
+            (shape: Ball(centre: [0.0, 0.0], radius: 0.1), spacing: 0.02,
+             state: (density: 1.0, velocity: [0.0, 0.0], pressure: 0.001)),
+        ],
+        gravity: Some((point_masses: [(mass: 100.0, position: [0.0, 0.0], softening: 0.1,
+                                       live: true, accretion_radius: Some(0.5))])),
+        outputs: (snapshots: false),
+    )"#;
+    for integrator in [
+        "integrator=Rk2(courant: 0.3)",
+        "integrator=Leapfrog(courant: 0.6)",
+        "integrator=Leapfrog(courant: 0.6, block: true)",
+    ] {
+        let report = run_scenario(parse(SWALLOWED, &[integrator]), &quiet(None)).unwrap();
+        assert!(
+            report.failure.is_none(),
+            "{integrator}: {:?}",
+            report.failure
+        );
+        assert_eq!(report.end_time, 0.1, "{integrator}");
+        assert_eq!((report.particles, report.sinks.accreted_particles), (0, 80));
+        assert!(report.steps < 10, "{integrator}: {} steps", report.steps);
+    }
+}
+
 /// The paper's Fig. 5 at 80 particles across the disk, with the paper's integrator and with
 /// individual time steps.
 #[test]
 fn spirals_grow_two_arms() {
     let rk2 = spirals(&[]);
     let block = spirals(&["integrator=Leapfrog(courant: 0.6, block: true)"]);
-    // The same arms: measured A2 0.0474 (RK2) and 0.0482 (block steps) at t = 0.9.
+    // The same arms: measured A2 0.0411 (RK2) and 0.0392 (block steps) at t = 0.9.
     let (a, b) = (rk2.0[1], block.0[1]);
     assert!((b / a - 1.0).abs() < 0.1, "A2 {a} against {b}");
-    // Fewer particle updates: the pile-up at the point mass no longer sets every step.
+    // Fewer particle updates: the pile-up at the point mass no longer sets every step
+    // (measured 3.74e6 against 5.8e5).
     assert!(block.1 < rk2.1 / 2, "updates {} against {}", block.1, rk2.1);
 }
 
@@ -355,6 +394,11 @@ fn spirals(sets: &[&str]) -> ([f64; 4], u64) {
         report.drift.angular_momentum < 1e-3,
         "{sets:?}: {:e}",
         report.drift.angular_momentum
+    );
+    println!(
+        "{sets:?}: A1-A4 {a:?}, {} particle updates, {} steps",
+        report.particle_updates(),
+        report.steps
     );
     (a, report.particle_updates())
 }
