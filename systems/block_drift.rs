@@ -10,8 +10,8 @@
 //! pressure follows its predicted `u`. The clock moves to the new tick.
 //!
 //! Point masses take every step of the run, the global leapfrog's step
-//! ([`crate::systems::leapfrog_drift`]) of length `dt`: they feel every gas particle at its
-//! drifted position, and the gas near them is in the deepest bins anyway.
+//! ([`crate::systems::leapfrog_drift`]) of length `dt`: a body's pull sums every gas
+//! particle at its drifted position, which costs `O(N)` per body and step.
 //!
 //! Reads: `OpeningRates, VelocityDivergence, BlockStep` of the gas, `Acceleration,
 //! EnergyRate` of the point masses, `BlockClock` (`next`). Writes: `Position, Velocity,
