@@ -27,7 +27,7 @@ use crate::hydro::viscosity::pair_signal_speed;
 use crate::pairs::{PairContext, par_map};
 use crate::resources::{Health, NeighbourList, SimTime, StepLimit, Timings, Unphysical};
 use crate::scenario::Integrator;
-use crate::systems::timestep::{below_min_dt, own_dt, particle_dt};
+use crate::systems::timestep::{self, below_min_dt, own_dt, particle_dt};
 use crate::table::{Gas, column, one_table, raw};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -35,16 +35,7 @@ use std::time::Instant;
 pub const NAME: &str = "block_timestep";
 
 type Row<'a, V> = (
-    (
-        &'a ParticleId,
-        &'a SmoothingLength,
-        &'a SignalSpeed,
-        &'a Acceleration<V>,
-        &'a InternalEnergy,
-        &'a EnergyRate,
-        &'a Velocity<V>,
-        &'a SoundSpeed,
-    ),
+    (timestep::Row<'a, V>, &'a Velocity<V>, &'a SoundSpeed),
     (
         &'a mut BlockStep,
         &'a mut OpeningRates<V>,
@@ -65,43 +56,40 @@ pub fn block_timestep<V: Vector>(
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let Some(((id, h, vsig, a, u, du, v, c), (steps, open, x))) =
-        one_table(gas.contiguous_iter_mut())
-    else {
-        // No gas left (all accreted): a one-tick cycle to the point masses' limit or the stop.
-        let dt = limit.run.min(time.next_stop - time.t);
-        *clock = BlockClock {
-            cycle_start: time.t,
-            cycle_end: if dt < time.next_stop - time.t {
-                time.t + dt
-            } else {
-                time.next_stop
-            },
-            tick: 0,
-            next: TICKS,
-            ..*clock
-        };
-        if let Some(failure) = below_min_dt(NAME, 0, time.t, limit.run, integrator.min_dt()) {
-            health.fail(failure);
-        }
-        time.stable_dt = limit.run;
-        time.limiting = 0;
-        time.lands = clock.cycle_end == time.next_stop;
-        time.dt = clock.cycle_end - time.t;
-        *limit = StepLimit::new(true);
-        timings.record(NAME, start);
-        return;
-    };
-    let (v, c) = (values(v), values(c));
-    let (id, h, vsig, a, u, du) = (
-        values(id),
-        values(h),
-        values(vsig),
-        values(a),
-        values(u),
-        values(du),
+    // With no gas left (all accreted) the same plan runs on no rows: the point masses' limit
+    // or the stop sets the step.
+    type Columns<'c, V> = (
+        (
+            &'c [u64],
+            &'c [f64],
+            &'c [f64],
+            &'c [V],
+            &'c [f64],
+            &'c [f64],
+        ),
+        (&'c [V], &'c [f64]),
+        (&'c mut [BlockStep], &'c mut [OpeningRates<V>], &'c mut [V]),
     );
-    let (steps, open, x) = (raw(steps), raw(open), column(x));
+    let ((id, h, vsig, a, u, du), (v, c), (steps, open, x)): Columns<V> =
+        match one_table(gas.contiguous_iter_mut()) {
+            Some((((id, h, vsig, a, u, du), v, c), (steps, open, x))) => (
+                (
+                    values(id),
+                    values(h),
+                    values(vsig),
+                    values(a),
+                    values(u),
+                    values(du),
+                ),
+                (values(v), values(c)),
+                (raw(steps), raw(open), column(x)),
+            ),
+            None => (
+                (&[], &[], &[], &[], &[], &[]),
+                (&[], &[]),
+                (&mut [], &mut [], &mut []),
+            ),
+        };
     let fresh = clock.tick >= TICKS;
     if fresh {
         for s in steps.iter_mut() {

@@ -76,7 +76,8 @@ pub fn particle_dt(h: f64, vsig: f64, acc: f64, integrator: &Integrator) -> f64 
     courant.min(accel)
 }
 
-type Row<'a, V> = (
+/// What a particle's own limit reads.
+pub type Row<'a, V> = (
     &'a ParticleId,
     &'a SmoothingLength,
     &'a SignalSpeed,
