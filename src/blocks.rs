@@ -20,13 +20,28 @@
 //! ([`crate::systems::block_drift`] says why the density is not predicted).
 //!
 //! A starting particle takes the deepest of: the first bin whose step is within its own limit
-//! ([`crate::systems::timestep`]), [`LIMITER`] bins above the deepest of its neighbours
-//! (Saitoh & Makino 2009: no step more than 4 times a neighbour's), and the first bin whose
-//! grid meets the current tick (a particle moves to a longer step only where it may start).
-//! A starting particle more than [`LIMITER`] bins deeper than an inactive neighbour wakes it:
-//! the neighbour's step is cut to end at the next tick its allowed step length divides, so a
-//! shock reaching gas at rest is felt within a few of the shocked particles' steps.
+//! ([`crate::systems::timestep`]), `limiter` bins above the deepest of its neighbours
+//! (Saitoh & Makino 2009; with the default 2, no step more than 4 times a neighbour's), and
+//! the first bin whose grid meets the current tick (a particle moves to a longer step only
+//! where it may start). A starting particle more than `limiter` bins deeper than an inactive
+//! neighbour wakes it: the neighbour's step is cut to end at the next tick its allowed step
+//! length divides, so a shock reaching gas at rest is felt within a few of the shocked
+//! particles' steps.
 //!
+//! Two neighbours in different bins integrate their pair force with different quadratures
+//! (the trapezoids of their own steps), which does not conserve the momentum and energy the
+//! pair exchanges. Where the force changes within the longer step, as across a shock front,
+//! that shifts the post-shock state: on Toro's test 5 the star pressure comes out 0.2% high
+//! with `limiter: 2`. `limiter: 0` keeps every particle on a step no longer than any
+//! neighbour's, so that pairs share one quadrature except at the edge of the deepest bins.
+//! There the active particles' inactive neighbours get their density, `h` and `Omega` solved
+//! afresh at the current positions (the neighbour search lists them, the density solves
+//! them; their velocity and energy stay as predicted), so that no active particle feels a
+//! neighbour's density from that neighbour's last evaluation. With a limiter above 0 the
+//! same refresh makes shocks worse (on Toro 5 at 800, L1 rho 0.088 against 0.048 without it):
+//! the refreshed density meets an energy still predicted from the neighbour's last
+//! evaluation, deep inside the shock; it is not done there.
+
 //! Self-gravity walks the tree (built on every particle's drifted position) for the groups
 //! holding an active particle and sums the field on those only. Point masses take every step
 //! of the run, the global leapfrog's; their limit on a gas particle's step is that
@@ -44,10 +59,6 @@ pub const MAX_BIN: u32 = 50;
 
 /// Ticks in a cycle.
 pub const TICKS: u64 = 1 << MAX_BIN;
-
-/// A particle's bin is at most this many bins above its neighbours' (its step at most
-/// `2^LIMITER` times theirs).
-pub const LIMITER: u32 = 2;
 
 /// The current step of one particle on the cycle's ticks: `[start, end)`, and its bin (the
 /// step length `end - start` is `TICKS >> bin` unless a wake-up cut it short).

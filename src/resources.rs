@@ -128,9 +128,16 @@ pub struct NeighbourList {
     pub entries: Vec<u32>,
     /// Smoothing length each list was built for, times `1 + margin`.
     pub reach_h: Vec<f64>,
+    /// The rows whose lists were built (`None`: every row); the others' lists are empty.
+    pub rows: Option<Vec<bool>>,
 }
 
 impl NeighbourList {
+    /// Whether row `i`'s list was built.
+    pub fn listed(&self, i: usize) -> bool {
+        self.rows.as_ref().is_none_or(|r| r[i])
+    }
+
     #[inline(always)]
     pub fn of(&self, i: usize) -> &[u32] {
         &self.entries[self.offsets[i] as usize..self.offsets[i + 1] as usize]

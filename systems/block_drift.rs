@@ -6,8 +6,9 @@
 //! the inactive particles' kernel for their neighbours' sums, the active ones' first guess).
 //! The density is not predicted: `rho *= exp(-div v dt)` with the `div v` of the last
 //! evaluation overshoots at a shock front, where the compression stops soon after it (on Toro
-//! 5 at 800 it tripled the L1 of rho); an inactive particle keeps its last density, and its
-//! pressure follows its predicted `u`. The clock moves to the new tick.
+//! 5 at 800 it tripled the L1 of rho); an inactive particle keeps its last density until it
+//! or a neighbour is active (then the density pass solves it afresh), and its pressure follows
+//! its predicted `u`. The clock moves to the new tick.
 //!
 //! Point masses take every step of the run, the global leapfrog's step
 //! ([`crate::systems::leapfrog_drift`]) of length `dt`: a body's pull sums every gas
@@ -24,7 +25,7 @@ use crate::components::*;
 use crate::dim::Vector;
 use crate::resources::{SimTime, Timings};
 use crate::systems::leapfrog_drift::{self, open_and_drift};
-use crate::table::Gas;
+use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -54,13 +55,17 @@ pub fn block_drift<V: Vector>(
     let per_tick = clock.span(0, 1);
     let d = V::D as f64;
     let mut synchronised = true;
-    for (mut x, mut v, mut u, mut h, div_v, open, step) in gas.iter_mut() {
-        let lead = (0.5 * (step.start as f64 + step.end as f64) - now as f64) * per_tick;
-        x.0 += (v.0 + open.a * lead) * dt;
-        v.0 += open.a * dt;
-        u.0 += open.du * dt;
-        h.0 *= (div_v.0 * dt / d).exp();
-        synchronised &= step.end == next;
+    if let Some((x, v, u, h, div_v, open, steps)) = one_table(gas.contiguous_iter_mut()) {
+        let (x, v, u, h, div_v) = (column(x), column(v), column(u), column(h), values(div_v));
+        for i in 0..steps.len() {
+            let (open, step) = (&open[i], &steps[i]);
+            let lead = (0.5 * (step.start as f64 + step.end as f64) - now as f64) * per_tick;
+            x[i] += (v[i] + open.a * lead) * dt;
+            v[i] += open.a * dt;
+            u[i] += open.du * dt;
+            h[i] *= (div_v[i] * dt / d).exp();
+            synchronised &= step.end == next;
+        }
     }
     open_and_drift(&mut bodies, dt);
     clock.tick = next;

@@ -5,21 +5,22 @@
 //! `dt_i = min(C_cour h_i / v_sig,i, C_acc sqrt(h_i / |a_i|), C_u u_i / |du_i/dt|)`
 //! ([`crate::systems::timestep`]) and the plug-ins' [`StepLimit`] (the run's and its own row's;
 //! the point masses' limit on themselves bounds the run's step instead), raised to within
-//! [`LIMITER`] bins of its deepest neighbour (Saitoh & Makino 2009) and to the first bin that
+//! the integrator's `limiter` bins of its deepest neighbour (Saitoh & Makino 2009) and to the
+//! first bin that
 //! may start on this tick (one pass over the starters' wanted bins: the limit spreads further
 //! as the neighbours start); it opens its step with its current derivatives. An inactive
-//! neighbour more than [`LIMITER`] bins shallower is woken: its step is cut to end on the next
+//! neighbour more than `limiter` bins shallower is woken: its step is cut to end on the next
 //! tick of the step length it is allowed. At the close of a cycle a new one starts
 //! ([`blocks::cycle_end`]). A step below `min_dt`, or one no bin can hold, marks the
 //! run as collapsed.
 //!
 //! Reads: `ParticleId, SmoothingLength, SignalSpeed, Acceleration, InternalEnergy,
 //! EnergyRate, Velocity, SoundSpeed`, `NeighbourList` (the lists of the last evaluation's
-//! active particles), `Domain`, `Integrator`, `StepLimit`. Writes: `BlockStep, OpeningRates`, `Position` (a woken
+//! active particles), `Domain`, `Integrator` (with `limiter`), `StepLimit`. Writes: `BlockStep, OpeningRates`, `Position` (a woken
 //! particle's drift correction), `BlockClock` (cycle, `next`), `SimTime` (`dt`,
 //! `stable_dt`, `limiting`, `lands`), `StepLimit` (reset), `Health` when the step collapses.
 
-use crate::blocks::{self, BlockClock, BlockStep, LIMITER, TICKS};
+use crate::blocks::{self, BlockClock, BlockStep, TICKS};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::{Domain, decode};
@@ -154,17 +155,18 @@ pub fn block_timestep<V: Vector>(
         bin[i] = wanted.unwrap_or(blocks::MAX_BIN);
         starting[i] = true;
     }
-    // Within LIMITER bins of the deepest neighbour, on a step that may start now.
+    // Within `limiter` bins of the deepest neighbour, on a step that may start now.
+    let limiter = integrator.limiter();
     let bins: Vec<u32> = par_map(starters.len(), |k| {
         let i = starters[k];
         let deepest = list.of(i).iter().map(|&e| bin[decode(e).0]).max();
         blocks::aligned(
             now,
-            bin[i].max(deepest.unwrap_or(0).saturating_sub(LIMITER)),
+            bin[i].max(deepest.unwrap_or(0).saturating_sub(limiter)),
         )
     });
-    // The neighbours each starter wakes, with the bin they are allowed: within LIMITER bins of
-    // the starter's, and within the Courant limit of the signal between the two.
+    // The neighbours each starter wakes, with the bin they are allowed: within `limiter` bins
+    // of the starter's, and within the Courant limit of the signal between the two.
     let wakes: Vec<Vec<(usize, u32)>> = {
         let ctx = PairContext::new(&*x, v, &list, &domain);
         par_map(starters.len(), |k| {
@@ -183,7 +185,7 @@ pub fn block_timestep<V: Vector>(
                 let signal = particle_dt(h[j], pair_signal_speed(c[i], c[j], w), 0.0, integrator);
                 let allowed = blocks::bin_for(signal, cycle)
                     .unwrap_or(blocks::MAX_BIN)
-                    .max(bins[k].saturating_sub(LIMITER));
+                    .max(bins[k].saturating_sub(limiter));
                 if allowed > steps[j].bin {
                     out.push((j, allowed));
                 }
@@ -248,19 +250,11 @@ mod tests {
     use crate::dim::DVec1;
     use crate::domain::Domain;
     use crate::kernel::CubicSpline;
-    use crate::scenario::CourantSignal;
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::systems::testing::{block_leapfrog, lattice_1d, world_with};
     use crate::systems::{neighbours::neighbours, tree_rebuild::tree_rebuild};
 
     fn block() -> Integrator {
-        Integrator::Leapfrog {
-            courant: 0.5,
-            acceleration: 0.25,
-            energy: 0.3,
-            min_dt: 1e-12,
-            signal: CourantSignal::Pairwise,
-            block: true,
-        }
+        block_leapfrog(0.5, 2)
     }
 
     /// A lattice of 40 with its lists, every particle at `v_sig = 1` but particle 20 at
@@ -376,7 +370,7 @@ mod tests {
         let steps = bins(&mut world);
         assert_eq!((steps[20].bin, steps[20].start), (9, now));
         for k in [18, 19, 21, 22] {
-            // Cut to within LIMITER bins: to end by the next tick of a bin-7 step.
+            // Cut to within the limiter's 2 bins: to end by the next tick of a bin-7 step.
             assert_eq!(steps[k].bin, 7, "particle {k}");
             assert_eq!(steps[k].end, now + blocks::length(7), "particle {k}");
             assert_eq!(steps[k].start, 0);

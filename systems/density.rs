@@ -19,18 +19,21 @@
 //! list gathers afresh from the tree, and the lists are then rebuilt for everyone so that the
 //! force loop sees every pair.
 //!
-//! With individual time steps ([`crate::blocks`]) only the active particles are solved, from
-//! the `h` their drift predicted, and the velocity derivatives are always computed (the drift
-//! predicts the inactive particles' `h` with `div v`).
+//! With individual time steps ([`crate::blocks`]) the rows solved are those the neighbour
+//! search listed, from the `h` their drift predicted: the active particles, and with
+//! `limiter: 0` their inactive neighbours, so that the active particles' forces see those
+//! neighbours' density, `h` and `Omega` at the current positions. The velocity derivatives are
+//! always computed (the drift predicts `h` with `div v`).
 //!
-//! Reads: `ParticleId, Position, Velocity, Mass, BlockStep`, `SmoothingLength` and
-//! `VelocityDivergence` (the last evaluation's, the starting guess), `NeighbourList`, `Tree`,
+//! Reads: `ParticleId, Position, Velocity, Mass`, `SmoothingLength` and
+//! `VelocityDivergence` (the last evaluation's, the starting guess), `NeighbourList` (its
+//! pairs, and the rows it lists), `Tree`,
 //! `Domain`, `Hydro`, `Viscosity` (`switch`), `SimTime`, `DensityClock`, `BlockClock`.
 //! Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl, DivergenceRate`,
 //! `DensityClock`, `GuardLog`, `NeighbourList` and `Tree` (`hmax`) when a list was outgrown,
 //! `Health` on a non-finite or non-positive density (or a flagged `h` under `h_strict`).
 
-use crate::blocks::{BlockClock, BlockStep};
+use crate::blocks::BlockClock;
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
@@ -92,7 +95,6 @@ type Row<'a, V> = (
     &'a mut VelocityDivergence,
     &'a mut VelocityCurl,
     &'a mut DivergenceRate,
-    &'a BlockStep,
 );
 
 /// What the iteration of one particle reads.
@@ -123,17 +125,21 @@ pub fn density<V: Vector, K: Kernel>(
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let Some((id, x, v, m, h, rho, omega, div_v, curl_v, div_rate, steps)) =
+    let Some((id, x, v, m, h, rho, omega, div_v, curl_v, div_rate)) =
         one_table(gas.contiguous_iter_mut())
     else {
         return;
     };
-    let active = blocks.active_rows(steps);
     let (x, v, m) = (values(x), values(v), values(m));
     let (h, rho, omega) = (column(h), column(rho), column(omega));
     let (div_v, curl_v, div_rate) = (column(div_v), column(curl_v), column(div_rate));
     let since = time.t - clock.evaluated_at;
-    let solved: Vec<Option<Solved>> = {
+    // The listed rows only: with individual time steps, a few of the table's.
+    let rows: Vec<usize> = match &list.rows {
+        Some(listed) => (0..listed.len()).filter(|&i| listed[i]).collect(),
+        None => (0..x.len()).collect(),
+    };
+    let solved: Vec<Solved> = {
         let inputs = Inputs {
             ctx: PairContext::new(x, v, &list, &domain),
             m,
@@ -144,19 +150,17 @@ pub fn density<V: Vector, K: Kernel>(
             velocity_derivatives: viscosity.switch.needs_velocity_derivatives() || blocks.on,
             since: if blocks.on { 0.0 } else { since },
         };
-        par_map_with(x.len(), Vec::new, |pairs, i| {
-            let wanted = active.as_ref().is_none_or(|a| a[i]);
-            wanted.then(|| solve::<V, K>(i, &inputs, pairs))
+        par_map_with(rows.len(), Vec::new, |pairs, k| {
+            solve::<V, K>(rows[k], &inputs, pairs)
         })
     };
     *clock = DensityClock {
         evaluated_at: time.t,
         interval: since,
     };
-    timings.count(NAME, solved.iter().filter(|s| s.is_some()).count() as u64);
+    timings.count(NAME, rows.len() as u64);
     let rate_wanted = matches!(viscosity.switch, SwitchKind::CullenDehnen { .. });
-    for (i, s) in solved.iter().enumerate() {
-        let Some(s) = s else { continue };
+    for (&i, s) in rows.iter().zip(&solved) {
         h[i] = s.h;
         rho[i] = match hydro.rho_min {
             Some(floor) if s.rho < floor => {
@@ -212,10 +216,11 @@ pub fn density<V: Vector, K: Kernel>(
             });
         }
     }
-    if solved.iter().flatten().any(|s| s.outgrew_list) {
+    if solved.iter().any(|s| s.outgrew_list) {
         tree.update_hmax(h);
         let margin = hydro.neighbour_margin;
-        neighbours::build::<V, K>((x, h), &tree, &domain, margin, active.as_deref(), &mut list);
+        let rows = list.rows.take();
+        neighbours::build::<V, K>((x, h), &tree, &domain, margin, rows.as_deref(), &mut list);
     }
     timings.record(NAME, start);
 }
@@ -367,7 +372,7 @@ mod tests {
     use crate::dim::DVec1;
     use crate::domain::AxisBoundary;
     use crate::kernel::CubicSpline;
-    use crate::systems::testing::{Table, lattice_1d, lattice_2d, world_with};
+    use crate::systems::testing::{Table, block_mid_cycle, lattice_1d, lattice_2d, world_with};
     use crate::systems::tree_rebuild::tree_rebuild;
     use glam::DVec2;
 
@@ -382,6 +387,47 @@ mod tests {
                 .chain(),
         );
         schedule.run(world);
+    }
+
+    /// A 1D lattice with a density bump, evaluated with particles 20-22 active (block steps
+    /// with `limiter`), against one full evaluation: `(id, rho, full rho)` of every row.
+    fn solved_under_block_steps(limiter: u32) -> Vec<(u64, f64, f64)> {
+        let n = 60;
+        let dx = 1.0 / n as f64;
+        let mut init = lattice_1d(n, dx, 1.0, 1.0);
+        for p in &mut init {
+            p.x.0 += 0.3 * dx * (2.0 * std::f64::consts::PI * p.x.0).sin();
+        }
+        let periodic = AxisBoundary::Periodic { min: 0.0, max: 1.0 };
+        let domain = Domain::new([periodic, AxisBoundary::Open, AxisBoundary::Open]);
+        let mut full = world_with(&init, domain.clone());
+        run::<DVec1>(&mut full);
+        let full = Table::<DVec1>::of(&mut full);
+        let mut world = world_with(&init, domain);
+        block_mid_cycle(&mut world, limiter, |id| (20..=22).contains(&id));
+        run::<DVec1>(&mut world);
+        let p = Table::<DVec1>::of(&mut world);
+        (0..n)
+            .map(|k| {
+                let f = full.id.iter().position(|&id| id == p.id[k]).unwrap();
+                (p.id[k], p.rho[k], full.rho[f])
+            })
+            .collect()
+    }
+
+    #[test]
+    fn with_individual_steps_the_listed_rows_are_solved_and_the_rest_kept() {
+        // The lists reach 2 (1 + margin) h = 2.64 spacings: with limiter 0 the inactive
+        // particles 18, 19, 23 and 24 are listed and solved too.
+        for (limiter, solved) in [(2, 20..=22), (0, 18..=24)] {
+            for (id, rho, full) in solved_under_block_steps(limiter) {
+                if solved.contains(&id) {
+                    assert_eq!(rho, full, "limiter {limiter}, particle {id}");
+                } else {
+                    assert_eq!(rho, 0.0, "limiter {limiter}, particle {id}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -370,6 +370,7 @@ mod tests {
                 min_dt: 1e-12,
                 signal,
                 block: false,
+                limiter: 2,
             });
             derivatives::<DVec1>(&mut world);
             let vsig: Vec<f64> = world

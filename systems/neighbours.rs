@@ -6,8 +6,12 @@
 //! a gather-only loop conserve momentum. The margin lets `h` grow that much in the density
 //! iteration without a new search.
 //!
-//! Reads: `Position`, `SmoothingLength`, `Tree`, `Domain`, `Hydro` (`neighbour_margin`).
-//! Writes: `NeighbourList`.
+//! With individual time steps ([`crate::blocks`]) the rows listed are the active particles,
+//! and with `limiter: 0` their neighbours too: the density solves every listed row, the forces
+//! and kicks only the active ones.
+//!
+//! Reads: `Position, SmoothingLength, BlockStep`, `Tree`, `Domain`, `Hydro`
+//! (`neighbour_margin`), `BlockClock`, `Integrator` (`limiter`). Writes: `NeighbourList`.
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{Position, SmoothingLength, values};
@@ -15,7 +19,7 @@ use crate::dim::Vector;
 use crate::domain::{Domain, MAX_PARTICLES, decode, encode};
 use crate::kernel::Kernel;
 use crate::resources::{NeighbourList, Timings};
-use crate::scenario::Hydro;
+use crate::scenario::{Hydro, Integrator};
 use crate::table::{Gas, one_table};
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
@@ -35,21 +39,33 @@ pub fn neighbours<V: Vector, K: Kernel>(
     domain: Res<Domain<V>>,
     hydro: Res<Hydro>,
     clock: Res<BlockClock>,
+    integrator: Res<Integrator>,
     mut list: ResMut<NeighbourList>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
     let (x, h, steps) = one_table(gas.contiguous_iter()).unwrap_or((&[], &[], &[]));
+    let (x, h) = (values(x), values(h));
+    let margin = hydro.neighbour_margin;
     let active = clock.active_rows(steps);
-    build::<V, K>(
-        (values(x), values(h)),
-        &tree,
-        &domain,
-        hydro.neighbour_margin,
-        active.as_deref(),
-        &mut list,
-    );
+    build::<V, K>((x, h), &tree, &domain, margin, active.as_deref(), &mut list);
+    if let Some(active) = active.filter(|_| integrator.refreshes_neighbours()) {
+        let rows = with_neighbours(active, &list);
+        build::<V, K>((x, h), &tree, &domain, margin, Some(&rows), &mut list);
+    }
     timings.record(NAME, start);
+}
+
+/// The `rows` and every particle the lists of `rows` name.
+fn with_neighbours(mut rows: Vec<bool>, list: &NeighbourList) -> Vec<bool> {
+    for i in 0..rows.len() {
+        if list.listed(i) {
+            for &e in list.of(i) {
+                rows[decode(e).0] = true;
+            }
+        }
+    }
+    rows
 }
 
 /// Build the lists for the current `h` (the tree's `hmax` must be up to date), of the
@@ -146,6 +162,7 @@ pub fn build<V: Vector, K: Kernel>(
     }
     list.reach_h.clear();
     list.reach_h.extend(h.iter().map(|h| h * (1.0 + margin)));
+    list.rows = active.map(<[bool]>::to_vec);
 }
 
 #[cfg(test)]
@@ -154,7 +171,7 @@ mod tests {
     use crate::components::{ParticleId, ParticleInit};
     use crate::domain::AxisBoundary;
     use crate::kernel::CubicSpline;
-    use crate::systems::testing::world_with;
+    use crate::systems::testing::{block_mid_cycle, world_with};
     use crate::systems::tree_rebuild::tree_rebuild;
     use glam::DVec2;
 
@@ -247,29 +264,21 @@ mod tests {
         assert!(list.mean_count() > 5.0);
     }
 
-    #[test]
-    fn with_individual_steps_only_the_active_particles_get_lists() {
-        use crate::blocks::{BlockClock, BlockStep};
+    /// With every third particle active (block steps with `limiter`): the rows listed, and each
+    /// listed row's list against brute force.
+    fn listed_under_block_steps(limiter: u32) -> (Vec<bool>, Vec<bool>) {
         let init = random_set(1500, 4);
         let domain = Domain::open();
         let mut world = world_with(&init, domain.clone());
-        *world.resource_mut::<BlockClock>() = BlockClock {
-            tick: 8,
-            synchronised: false,
-            ..BlockClock::new(true)
-        };
-        for (id, mut s) in world
-            .query::<(&ParticleId, &mut BlockStep)>()
-            .iter_mut(&mut world)
-        {
-            s.end = if id.0.is_multiple_of(3) { 8 } else { 16 };
-        }
+        block_mid_cycle(&mut world, limiter, |id| id.is_multiple_of(3));
         let mut schedule = Schedule::default();
         schedule.add_systems((tree_rebuild::<DVec2>, neighbours::<DVec2, CubicSpline>).chain());
         schedule.run(&mut world);
         let p = rows(&mut world);
         let list = world.resource::<NeighbourList>();
         let expect = brute(&p, &domain, world.resource::<Hydro>().neighbour_margin);
+        let active: Vec<bool> = p.id.iter().map(|id| id.is_multiple_of(3)).collect();
+        let mut listed = vec![false; p.x.len()];
         for (i, expect_i) in expect.iter().enumerate() {
             let mut got: Vec<(u64, u32)> = list
                 .of(i)
@@ -277,13 +286,39 @@ mod tests {
                 .map(|&e| (p.id[decode(e).0], decode(e).1))
                 .collect();
             got.sort();
-            if p.id[i].is_multiple_of(3) {
+            listed[i] = list.listed(i);
+            if listed[i] {
                 assert!(!got.is_empty());
                 assert_eq!(&got, expect_i, "particle {}", p.id[i]);
             } else {
                 assert!(got.is_empty(), "particle {}", p.id[i]);
             }
         }
+        // What the lists should have named: the active rows and their brute-force neighbours.
+        let mut near_active = active.clone();
+        for (i, expect_i) in expect.iter().enumerate() {
+            if active[i] {
+                for &(id, _) in expect_i {
+                    near_active[p.id.iter().position(|&k| k == id).unwrap()] = true;
+                }
+            }
+        }
+        assert_eq!(limiter == 0, listed != active);
+        (listed, if limiter == 0 { near_active } else { active })
+    }
+
+    #[test]
+    fn with_individual_steps_only_the_active_particles_get_lists() {
+        let (listed, expected) = listed_under_block_steps(2);
+        assert_eq!(listed, expected);
+    }
+
+    #[test]
+    fn with_limiter_zero_the_active_particles_neighbours_get_lists_too() {
+        let (listed, expected) = listed_under_block_steps(0);
+        assert_eq!(listed, expected);
+        let (all, some) = (listed.len(), listed.iter().filter(|&&l| l).count());
+        assert!(some > all / 3 && some < all, "{some} of {all}");
     }
 
     #[test]

@@ -26,6 +26,37 @@ pub fn world_with<V: Vector>(init: &[ParticleInit<V>], domain: Domain<V>) -> Wor
     world
 }
 
+/// Put `world` in the middle of a cycle of block steps with `limiter`: at tick 8, the
+/// particles `active(id)` picks end their step there, the others at tick 16.
+pub fn block_mid_cycle(world: &mut World, limiter: u32, active: impl Fn(u64) -> bool) {
+    use crate::blocks::{BlockClock, BlockStep};
+    world.insert_resource(block_leapfrog(0.6, limiter));
+    *world.resource_mut::<BlockClock>() = BlockClock {
+        tick: 8,
+        synchronised: false,
+        ..BlockClock::new(true)
+    };
+    for (id, mut s) in world
+        .query::<(&ParticleId, &mut BlockStep)>()
+        .iter_mut(world)
+    {
+        s.end = if active(id.0) { 8 } else { 16 };
+    }
+}
+
+/// The leapfrog with individual time steps and the given `limiter`, at the default factors.
+pub fn block_leapfrog(courant: f64, limiter: u32) -> Integrator {
+    Integrator::Leapfrog {
+        courant,
+        acceleration: 0.25,
+        energy: 0.3,
+        min_dt: 1e-12,
+        signal: crate::scenario::CourantSignal::Pairwise,
+        block: true,
+        limiter,
+    }
+}
+
 /// The particle table's columns, copied out in row (tree) order for assertions.
 #[derive(Clone, Debug, Default)]
 pub struct Table<V: Vector> {

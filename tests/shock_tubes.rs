@@ -53,6 +53,7 @@ fn the_leapfrog_matches_rk2_on_toro5_with_half_the_evaluations() {
         min_dt: 1e-12,
         signal: CourantSignal::Pairwise,
         block: false,
+        limiter: 2,
     };
     let lf = run_scenario(s, &quiet(None)).unwrap();
     let (a, b) = (
@@ -196,36 +197,43 @@ fn conduction_removes_the_contact_pressure_blip_and_conserves_energy() {
 
 #[test]
 fn individual_time_steps_solve_toro5_near_the_global_steps_error() {
-    let leapfrog = |block| Integrator::Leapfrog {
+    let leapfrog = |block, limiter| Integrator::Leapfrog {
         courant: 0.3,
         acceleration: 0.25,
         energy: 0.3,
         min_dt: 1e-12,
         signal: CourantSignal::Pairwise,
         block,
+        limiter,
     };
     let mut s = common::toro5(400, 0.035);
-    s.integrator = leapfrog(false);
+    s.integrator = leapfrog(false, 2);
     let global = run_scenario(s.clone(), &quiet(None)).unwrap();
-    s.integrator = leapfrog(true);
-    let block = run_scenario(s, &quiet(None)).unwrap();
-    let (a, b) = (
-        global.verify.as_ref().unwrap().l1,
-        block.verify.as_ref().unwrap().l1,
-    );
-    assert_eq!(block.end_time, 0.035);
-    assert!(
-        block.drift.energy < 1e-3,
-        "energy drift {}",
-        block.drift.energy
-    );
-    assert!(
-        block.drift.momentum < 1e-3,
-        "momentum drift {}",
-        block.drift.momentum
-    );
-    // Measured at 400: L1 rho 0.0904 against 0.0731, p 6.45 against 5.43 (18186 steps of the
-    // deepest bin against 13080 global ones): the shocked particles step at their own limit,
-    // where the global step is the smallest particle's.
+    s.integrator = leapfrog(true, 2);
+    let block = run_scenario(s.clone(), &quiet(None)).unwrap();
+    s.integrator = leapfrog(true, 0);
+    let shared = run_scenario(s, &quiet(None)).unwrap();
+    let l1 = |r: &nebula::run::Report| r.verify.as_ref().unwrap().l1;
+    let (a, b, c) = (l1(&global), l1(&block), l1(&shared));
+    for run in [&block, &shared] {
+        assert_eq!(run.end_time, 0.035);
+        assert!(run.drift.energy < 1e-3, "energy drift {}", run.drift.energy);
+        assert!(
+            run.drift.momentum < 1e-3,
+            "momentum drift {}",
+            run.drift.momentum
+        );
+    }
+    // Measured at 400 (13 080 global steps; 19 289 and 18 878 of the deepest bin):
+    // limiter 2: L1 rho 0.0778 against 0.0731, p 6.72 against 5.43, energy drift 1.0e-4 against
+    // 7.2e-6 (pairs across bins integrate their force with different quadratures: the star
+    // state comes out hot); limiter 0: rho 0.0730, p 5.46, energy 1.2e-5, momentum 1.4e-5.
     assert!(b.rho < 1.35 * a.rho && b.p < 1.35 * a.p, "{a:?} -> {b:?}");
+    assert!(c.rho < 1.02 * a.rho && c.p < 1.02 * a.p, "{a:?} -> {c:?}");
+    assert!(c.p < 0.9 * b.p, "{b:?} -> {c:?}");
+    assert!(
+        shared.drift.energy < 5e-5,
+        "energy drift {}",
+        shared.drift.energy
+    );
 }

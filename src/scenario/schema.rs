@@ -551,7 +551,17 @@ pub enum Integrator {
         /// its own step, and an evaluation computes only the particles whose step ends.
         #[serde(default)]
         block: bool,
+        /// With `block`: a particle's step is at most `2^limiter` times any neighbour's
+        /// (Saitoh & Makino 2009; 2 as SWIFT). 0 keeps neighbours on one step and solves the
+        /// density of the inactive ones afresh, which strong shocks need for their jump
+        /// conditions ([`crate::blocks`]).
+        #[serde(default = "default_limiter")]
+        limiter: u32,
     },
+}
+
+fn default_limiter() -> u32 {
+    2
 }
 
 /// The signal speed of the Courant condition.
@@ -627,6 +637,20 @@ impl Integrator {
 
     pub fn is_leapfrog(&self) -> bool {
         matches!(self, Integrator::Leapfrog { .. })
+    }
+
+    /// With individual time steps, the most bins a particle may be above its neighbours.
+    pub fn limiter(&self) -> u32 {
+        match self {
+            Integrator::Leapfrog { limiter, .. } => *limiter,
+            Integrator::Rk2 { .. } => default_limiter(),
+        }
+    }
+
+    /// Individual time steps whose active particles' inactive neighbours get their density
+    /// solved afresh: with `limiter: 0` ([`crate::blocks`]).
+    pub fn refreshes_neighbours(&self) -> bool {
+        self.is_block() && self.limiter() == 0
     }
 
     /// Individual (block) time steps.
