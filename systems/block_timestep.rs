@@ -6,19 +6,19 @@
 //! ([`crate::systems::timestep`]) and the plug-ins' [`StepLimit`] (the run's and its own row's;
 //! the point masses' limit on themselves bounds the run's step instead), raised to within
 //! the integrator's `limiter` bins of its deepest neighbour (Saitoh & Makino 2009) and to the
-//! first bin that
-//! may start on this tick (one pass over the starters' wanted bins: the limit spreads further
-//! as the neighbours start); it opens its step with its current derivatives. An inactive
-//! neighbour more than `limiter` bins shallower is woken: its step is cut to end on the next
-//! tick of the step length it is allowed. At the close of a cycle a new one starts
-//! ([`blocks::cycle_end`]). A step below `min_dt`, or one no bin can hold, marks the
+//! first bin that may start on this tick (one pass over the starters' wanted bins: the limit
+//! spreads further as the neighbours start); it opens its step with its current derivatives.
+//! An inactive neighbour more than `limiter` bins shallower is woken: its step is cut to end
+//! on the next tick of the step length it is allowed. At the close of a cycle a new one
+//! starts ([`blocks::cycle_end`]). A step below `min_dt`, or one no bin can hold, marks the
 //! run as collapsed.
 //!
 //! Reads: `ParticleId, SmoothingLength, SignalSpeed, Acceleration, InternalEnergy,
 //! EnergyRate, Velocity, SoundSpeed`, `NeighbourList` (the lists of the last evaluation's
-//! active particles), `Domain`, `Integrator` (with `limiter`), `StepLimit`. Writes: `BlockStep, OpeningRates`, `Position` (a woken
-//! particle's drift correction), `BlockClock` (cycle, `next`), `SimTime` (`dt`,
-//! `stable_dt`, `limiting`, `lands`), `StepLimit` (reset), `Health` when the step collapses.
+//! active particles), `Domain`, `Integrator` (with `limiter`), `StepLimit`. Writes:
+//! `BlockStep, OpeningRates`, `Position` (a woken particle's drift correction), `BlockClock`
+//! (cycle, `next`), `SimTime` (`dt`, `stable_dt`, `limiting`, `lands`), `StepLimit` (reset),
+//! `Health` when the step collapses.
 
 use crate::blocks::{self, BlockClock, BlockStep, TICKS};
 use crate::components::*;

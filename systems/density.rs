@@ -8,7 +8,8 @@
 //! [`crate::hydro::density`]. The density is the sum at the returned `h`, and with it the
 //! grad-h factor `Omega_i = 1 + h_i / (D rho_i) sum_j m_j dW_ij/dh_i` (Springel & Hernquist 2002)
 //! that the force loop needs. With a viscosity switch on, the same neighbour pass also gives
-//! the velocity derivatives at the returned `h` (as SWIFT's density loop does),
+//! the velocity derivatives at the returned `h` (as SWIFT's density loop does; every Newton
+//! pass sums them, so the pass that converges needs no second sweep),
 //! `div v_i = -1/rho_i sum_j m_j v_ij . grad_i W(r_ij, h_i)` and
 //! `curl v_i = -1/rho_i sum_j m_j v_ij x grad_i W(r_ij, h_i)` (zero in 1D), and for the
 //! Cullen-Dehnen switch `d(div v_i)/dt = (div v_i - div v_i,last) / (t - t_last)` following the
@@ -263,29 +264,38 @@ pub struct Near<V: Vector> {
     dv: V,
 }
 
-/// `(rho, d rho / d h)` at `h`.
-fn sums<V: Vector, K: Kernel>(m_i: f64, pairs: &[Near<V>], h: f64) -> (f64, f64) {
+/// The sums of one pass over the neighbours at one `h`.
+struct Sums {
+    rho: f64,
+    drho_dh: f64,
+    /// `rho div v` and `rho curl v` (zero unless asked for).
+    div: f64,
+    curl: DVec3,
+}
+
+/// `rho` and `d rho / d h` at `h`, and with `velocity` the velocity derivatives' sums in the
+/// same pass over the neighbours (so the pass that converges needs no second one).
+#[inline(always)]
+fn sums<V: Vector, K: Kernel>(m_i: f64, pairs: &[Near<V>], h: f64, velocity: bool) -> Sums {
     let inv_h = 1.0 / h;
-    let (mut rho, mut drho) = density_pair::<K, V>(0.0, m_i, inv_h);
+    let (mut rho, mut drho_dh) = density_pair::<K, V>(0.0, m_i, inv_h);
+    let (mut div, mut curl) = (0.0, DVec3::ZERO);
     for n in pairs {
         let (w, dh) = density_pair::<K, V>(n.r, n.m, inv_h);
         rho += w;
-        drho += dh;
+        drho_dh += dh;
+        if velocity {
+            let (d, c) = velocity_gradient_pair::<K, V>(n.dx, n.r, n.dv, n.m, inv_h);
+            div += d;
+            curl += c;
+        }
     }
-    (rho, drho)
-}
-
-/// `(div v, |curl v|)` at `h`.
-fn velocity_derivatives<V: Vector, K: Kernel>(pairs: &[Near<V>], h: f64, rho: f64) -> (f64, f64) {
-    let inv_h = 1.0 / h;
-    let mut div = 0.0;
-    let mut curl = DVec3::ZERO;
-    for n in pairs {
-        let (d, c) = velocity_gradient_pair::<K, V>(n.dx, n.r, n.dv, n.m, inv_h);
-        div += d;
-        curl += c;
+    Sums {
+        rho,
+        drho_dh,
+        div,
+        curl,
     }
-    (div / rho, curl.length() / rho)
 }
 
 fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V>>) -> Solved {
@@ -319,7 +329,12 @@ fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V
             reach = h * (1.0 + margin);
             outgrew_list = true;
         }
-        let (rho, drho) = sums::<V, K>(m, pairs, h);
+        let Sums {
+            rho,
+            drho_dh: drho,
+            div,
+            curl,
+        } = sums::<V, K>(m, pairs, h, inp.velocity_derivatives);
         let f = rho - m * eta_d / h.powi(d);
         let fp = drho + d as f64 * m * eta_d / h.powi(d + 1);
         let mut wanted = h - f / fp;
@@ -342,7 +357,7 @@ fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V
                 HFlag::Unconverged
             };
             let (div_v, curl_v) = if inp.velocity_derivatives {
-                velocity_derivatives::<V, K>(pairs, h, rho)
+                (div / rho, curl.length() / rho)
             } else {
                 (0.0, 0.0)
             };
