@@ -166,14 +166,12 @@ pub trait Kernel: Copy + Clone + Send + Sync + std::fmt::Debug + 'static {
         (norm * w, -norm * inv_h * (V::D as f64 * w + s * dw))
     }
 
-    /// `grad_i W(x_i - x_j, h)` for the separation `dx = x_i - x_j` of length `r`.
+    /// `grad_i W(x_i - x_j, h)` for the separation `dx = x_i - x_j` of length `r` (zero at
+    /// `r = 0`, where `dx = 0`: the division is bounded away from zero instead of branched on,
+    /// so that the pair loops run in vector lanes).
     #[inline(always)]
     fn grad<V: Vector>(dx: V, r: f64, inv_h: f64) -> V {
-        if r > 0.0 {
-            dx * (Self::dr::<V>(r, inv_h) / r)
-        } else {
-            V::ZERO
-        }
+        dx * (Self::dr::<V>(r, inv_h) / r.max(f64::MIN_POSITIVE))
     }
 }
 

@@ -22,6 +22,7 @@ pub mod gravity;
 pub mod hydro;
 pub mod io;
 pub mod kernel;
+pub mod lanes;
 pub mod measure;
 pub mod pairs;
 pub mod plugins;

@@ -7,6 +7,7 @@
 
 use crate::dim::Vector;
 use crate::domain::{Domain, decode};
+use crate::lanes::LANES;
 use crate::resources::NeighbourList;
 use rayon::prelude::*;
 
@@ -62,6 +63,67 @@ impl<'a, V: Vector> PairContext<'a, V> {
                 r: dx.norm2().sqrt(),
                 dv,
             });
+        }
+    }
+
+    /// Call `f` for the neighbours of slot `i` [`LANES`] at a time, in list order.
+    #[inline(always)]
+    pub fn for_each_block(&self, i: usize, mut f: impl FnMut(&PairBlock)) {
+        let xi = self.x[i];
+        let vi = self.v[i];
+        for chunk in self.neighbours.of(i).chunks(LANES) {
+            let n = chunk.len().min(LANES);
+            let mut block = PairBlock {
+                j: [0; LANES],
+                dx: [[0.0; LANES]; 3],
+                r: [0.0; LANES],
+                dv: [[0.0; LANES]; 3],
+                n,
+            };
+            for l in 0..LANES {
+                let (j, image) = decode(chunk[l.min(n - 1)]);
+                let dx = self.domain.separation(xi, self.x[j], image);
+                let dv = vi - self.domain.image_velocity(self.v[j], image);
+                block.j[l] = j;
+                for a in 0..V::D {
+                    block.dx[a][l] = dx.get(a);
+                    block.dv[a][l] = dv.get(a);
+                }
+            }
+            for l in 0..LANES {
+                block.r[l] = V::from_fn(|a| block.dx[a][l]).norm2().sqrt();
+            }
+            f(&block);
+        }
+    }
+}
+
+/// Up to [`LANES`] consecutive pairs of one slot, in list order, one array per quantity
+/// (structure of arrays, [`crate::lanes`]): `n` of them are real, the spare lanes repeat the
+/// last so that their arithmetic is harmless. A loop over the lanes whose body is a
+/// branch-free pair function of [`PairBlock::pair`] compiles to vector instructions; the
+/// callers add the `n` real results in list order, so every sum is that of the pair-by-pair
+/// loop, bit for bit.
+#[derive(Copy, Clone, Debug)]
+pub struct PairBlock {
+    pub j: [usize; LANES],
+    /// `x_i - x_j` by axis (zero beyond the dimension).
+    pub dx: [[f64; LANES]; 3],
+    pub r: [f64; LANES],
+    /// `v_i - v_j` by axis.
+    pub dv: [[f64; LANES]; 3],
+    pub n: usize,
+}
+
+impl PairBlock {
+    /// Lane `l` as one pair.
+    #[inline(always)]
+    pub fn pair<V: Vector>(&self, l: usize) -> Pair<V> {
+        Pair {
+            j: self.j[l],
+            dx: V::from_fn(|a| self.dx[a][l]),
+            r: self.r[l],
+            dv: V::from_fn(|a| self.dv[a][l]),
         }
     }
 }
@@ -148,4 +210,52 @@ pub fn par_fill3<A: Send, B: Send, C: Send>(
         .with_min_len(MIN_TASK)
         .enumerate()
         .for_each(|(i, (x, y, z))| f(i, x, y, z));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::{AxisBoundary, encode};
+    use glam::DVec2;
+
+    #[test]
+    fn blocks_hold_the_pairs_in_list_order_with_the_last_repeated() {
+        // Slot 0 near the corner of a periodic box: its neighbours are rows and images.
+        let x: Vec<DVec2> = (0..9)
+            .map(|k| DVec2::new(0.05 + 0.1 * k as f64, 0.02 + 0.07 * (k % 3) as f64))
+            .collect();
+        let v: Vec<DVec2> = (0..9)
+            .map(|k| DVec2::new(k as f64, -0.5 * k as f64))
+            .collect();
+        let periodic = AxisBoundary::Periodic { min: 0.0, max: 1.0 };
+        let domain = Domain::new([periodic, periodic, AxisBoundary::Open]);
+        for count in [1, 4, 6, 8] {
+            let entries: Vec<u32> = (1..=count).map(|j| encode(j, (j % 2) as u32)).collect();
+            let list = NeighbourList {
+                offsets: vec![0, count as u32],
+                entries,
+                reach_h: vec![1.0],
+                rows: None,
+            };
+            let ctx = PairContext::new(&x, &v, &list, &domain);
+            let mut pairs = Vec::new();
+            ctx.for_each_pair(0, |p| pairs.push(p));
+            let mut blocks = Vec::new();
+            ctx.for_each_block(0, |b| blocks.push(*b));
+            assert_eq!(blocks.len(), count.div_ceil(LANES));
+            let mut k = 0;
+            for b in &blocks {
+                for l in 0..LANES {
+                    let want = &pairs[(k + l).min(k + b.n - 1)];
+                    let got = b.pair::<DVec2>(l);
+                    assert_eq!(
+                        (got.j, got.dx, got.r, got.dv),
+                        (want.j, want.dx, want.r, want.dv)
+                    );
+                }
+                k += b.n;
+            }
+            assert_eq!(k, count);
+        }
+    }
 }

@@ -40,6 +40,7 @@ use crate::dim::Vector;
 use crate::domain::Domain;
 use crate::hydro::density::{density_pair, grad_h_factor, velocity_gradient_pair};
 use crate::kernel::Kernel;
+use crate::lanes::{LANES, with_avx};
 use crate::pairs::{PairContext, par_map_with};
 use crate::resources::{GuardEvent, GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{Hydro, SwitchKind, Viscosity};
@@ -152,7 +153,10 @@ pub fn density<V: Vector, K: Kernel>(
             since: if blocks.on { 0.0 } else { since },
         };
         par_map_with(rows.len(), Vec::new, |pairs, k| {
-            solve::<V, K>(rows[k], &inputs, pairs)
+            with_avx(
+                #[inline(always)]
+                || solve::<V, K>(rows[k], &inputs, pairs),
+            )
         })
     };
     *clock = DensityClock {
@@ -280,14 +284,31 @@ fn sums<V: Vector, K: Kernel>(m_i: f64, pairs: &[Near<V>], h: f64, velocity: boo
     let inv_h = 1.0 / h;
     let (mut rho, mut drho_dh) = density_pair::<K, V>(0.0, m_i, inv_h);
     let (mut div, mut curl) = (0.0, DVec3::ZERO);
-    for n in pairs {
-        let (w, dh) = density_pair::<K, V>(n.r, n.m, inv_h);
-        rho += w;
-        drho_dh += dh;
+    for chunk in pairs.chunks(LANES) {
+        let n = chunk.len().min(LANES);
+        let lanes = NearLanes::load(chunk, n);
+        let mut out = SumLanes::default();
+        for l in 0..LANES {
+            (out.w[l], out.dh[l]) = density_pair::<K, V>(lanes.r[l], lanes.m[l], inv_h);
+        }
         if velocity {
-            let (d, c) = velocity_gradient_pair::<K, V>(n.dx, n.r, n.dv, n.m, inv_h);
-            div += d;
-            curl += c;
+            for l in 0..LANES {
+                let near = lanes.near::<V>(l);
+                let (d, c) =
+                    velocity_gradient_pair::<K, V>(near.dx, near.r, near.dv, near.m, inv_h);
+                out.div[l] = d;
+                for a in 0..3 {
+                    out.curl[a][l] = c[a];
+                }
+            }
+        }
+        for l in 0..n {
+            rho += out.w[l];
+            drho_dh += out.dh[l];
+            if velocity {
+                div += out.div[l];
+                curl += DVec3::new(out.curl[0][l], out.curl[1][l], out.curl[2][l]);
+            }
         }
     }
     Sums {
@@ -298,6 +319,58 @@ fn sums<V: Vector, K: Kernel>(m_i: f64, pairs: &[Near<V>], h: f64, velocity: boo
     }
 }
 
+/// Up to [`LANES`] neighbours side by side, one array per quantity, the spare lanes
+/// repeating the last (the form in which [`sums`] compiles to vector instructions; it adds
+/// the real lanes in list order, so the sums are those of a pair-by-pair loop, bit for bit).
+struct NearLanes {
+    r: [f64; LANES],
+    m: [f64; LANES],
+    dx: [[f64; LANES]; 3],
+    dv: [[f64; LANES]; 3],
+}
+
+impl NearLanes {
+    #[inline(always)]
+    fn load<V: Vector>(chunk: &[Near<V>], n: usize) -> Self {
+        let mut lanes = NearLanes {
+            r: [0.0; LANES],
+            m: [0.0; LANES],
+            dx: [[0.0; LANES]; 3],
+            dv: [[0.0; LANES]; 3],
+        };
+        for l in 0..LANES {
+            let near = &chunk[l.min(n - 1)];
+            lanes.r[l] = near.r;
+            lanes.m[l] = near.m;
+            for a in 0..V::D {
+                lanes.dx[a][l] = near.dx.get(a);
+                lanes.dv[a][l] = near.dv.get(a);
+            }
+        }
+        lanes
+    }
+
+    #[inline(always)]
+    fn near<V: Vector>(&self, l: usize) -> Near<V> {
+        Near {
+            r: self.r[l],
+            m: self.m[l],
+            dx: V::from_fn(|a| self.dx[a][l]),
+            dv: V::from_fn(|a| self.dv[a][l]),
+        }
+    }
+}
+
+/// One block's pair terms of [`sums`], lane by lane.
+#[derive(Default)]
+struct SumLanes {
+    w: [f64; LANES],
+    dh: [f64; LANES],
+    div: [f64; LANES],
+    curl: [[f64; LANES]; 3],
+}
+
+#[inline(always)]
 fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V>>) -> Solved {
     let d = V::D as i32;
     let m = inp.m[i];
@@ -428,6 +501,44 @@ mod tests {
                 (p.id[k], p.rho[k], full.rho[f])
             })
             .collect()
+    }
+
+    #[test]
+    fn the_lanes_sum_what_a_pair_by_pair_loop_sums_to_the_bit() {
+        // A jittered 2D lattice with a shearing, converging flow: rho and div v at the solved
+        // h are the list-order sums over the neighbours, exactly.
+        let n = 16;
+        let mut init = lattice_2d(n, 1.0 / n as f64, 1.0, 1.0, |x| {
+            DVec2::new(x.y - 0.5, 0.3 * (0.5 - x.x))
+        });
+        for (k, p) in init.iter_mut().enumerate() {
+            p.x += 0.012 * DVec2::new((k as f64 * 0.91).sin(), (k as f64 * 0.37).cos());
+        }
+        let mut world = world_with(&init, Domain::<DVec2>::open());
+        run::<DVec2>(&mut world);
+        let p = Table::<DVec2>::of(&mut world);
+        let (list, domain) = (
+            world.resource::<NeighbourList>(),
+            world.resource::<Domain<DVec2>>(),
+        );
+        let ctx = PairContext::new(&p.x, &p.v, list, domain);
+        for i in 0..p.len() {
+            let inv_h = 1.0 / p.h[i];
+            let mut rho = density_pair::<CubicSpline, DVec2>(0.0, p.m[i], inv_h).0;
+            let mut div = 0.0;
+            ctx.for_each_pair(i, |pair| {
+                rho += density_pair::<CubicSpline, DVec2>(pair.r, p.m[pair.j], inv_h).0;
+                div += velocity_gradient_pair::<CubicSpline, DVec2>(
+                    pair.dx,
+                    pair.r,
+                    pair.dv,
+                    p.m[pair.j],
+                    inv_h,
+                )
+                .0;
+            });
+            assert_eq!((p.rho[i], p.div_v[i]), (rho, div / rho), "particle {i}");
+        }
     }
 
     #[test]

@@ -24,11 +24,12 @@ use crate::dim::Vector;
 use crate::domain::Domain;
 use crate::hydro::conductivity::{Conduction, EnergyDiffusion, NoConduction};
 use crate::hydro::force::{
-    ForceTerms, GradH as GradHForm, KernelAverage, PressureForm, force_pair,
+    ForceTerms, GradH as GradHForm, KernelAverage, PressureForm, TermLanes, force_pair,
 };
 use crate::hydro::viscosity::{Monaghan, pair_signal_speed};
 use crate::kernel::Kernel;
-use crate::pairs::{PairContext, par_fill3};
+use crate::lanes::{LANES, with_avx};
+use crate::pairs::{PairBlock, PairContext, par_fill3};
 use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{CourantSignal, EquationOfState, Hydro, Integrator, Viscosity};
 use crate::table::{Gas, column, one_table};
@@ -103,6 +104,35 @@ fn terms<P: PressureForm>(cols: &Columns) -> Vec<ForceTerms> {
         .collect()
 }
 
+/// A block's pair terms, lane by lane.
+#[derive(Default)]
+struct ForceLanes {
+    acc: [[f64; LANES]; 3],
+    du: [f64; LANES],
+    mu: [f64; LANES],
+    w: [f64; LANES],
+}
+
+/// [`force_pair`] on every lane of `block`.
+#[inline(always)]
+fn lanes<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion>(
+    ti: &ForceTerms,
+    tj: &TermLanes,
+    block: &PairBlock,
+    (visc, conduction): (&Monaghan, &C),
+    out: &mut ForceLanes,
+) {
+    for l in 0..LANES {
+        let f = force_pair::<K, V, P, C>(ti, &tj.lane(l), &block.pair(l), visc, conduction);
+        for a in 0..V::D {
+            out.acc[a][l] = f.acc.get(a);
+        }
+        out.du[l] = f.du;
+        out.mu[l] = f.mu;
+        out.w[l] = f.w;
+    }
+}
+
 /// `(dv/dt, du/dt, v_sig)` of slot `i`: its pair terms summed over its neighbours, with the
 /// pairwise signal speed if `PAIRWISE`, else the paper's (a constant, so that the loop carries
 /// only the one it needs).
@@ -118,17 +148,24 @@ fn sum_forces<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion, const P
     let mut du = 0.0;
     let mut mu_max: f64 = 0.0;
     let mut pair_max = ti.c;
-    ctx.for_each_pair(i, |pair| {
-        let tj = &terms[pair.j];
-        let f = force_pair::<K, V, P, C>(ti, tj, &pair, visc, conduction);
-        acc += f.acc;
-        du += f.du;
-        if PAIRWISE {
-            pair_max = pair_max.max(pair_signal_speed(ti.c, tj.c, f.w));
-        } else {
-            mu_max = mu_max.max(-f.mu);
-        }
-    });
+    let mut out = ForceLanes::default();
+    ctx.for_each_block(
+        i,
+        #[inline(always)]
+        |block| {
+            let tj = TermLanes::gather(terms, &block.j);
+            lanes::<V, K, P, C>(ti, &tj, block, (visc, conduction), &mut out);
+            for l in 0..block.n {
+                acc += V::from_fn(|a| out.acc[a][l]);
+                du += out.du[l];
+                if PAIRWISE {
+                    pair_max = pair_max.max(pair_signal_speed(ti.c, tj.lane(l).c, out.w[l]));
+                } else {
+                    mu_max = mu_max.max(-out.mu[l]);
+                }
+            }
+        },
+    );
     let vsig = if PAIRWISE {
         pair_max
     } else {
@@ -150,12 +187,18 @@ fn fill<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion>(
     match signal {
         CourantSignal::Pairwise => par_fill3(acc, du, vsig, |i, a, d, s| {
             if !skip(i) {
-                (*a, *d, *s) = sum_forces::<V, K, P, C, true>(ctx, &terms, physics, i)
+                (*a, *d, *s) = with_avx(
+                    #[inline(always)]
+                    || sum_forces::<V, K, P, C, true>(ctx, &terms, physics, i),
+                )
             }
         }),
         CourantSignal::Viscous => par_fill3(acc, du, vsig, |i, a, d, s| {
             if !skip(i) {
-                (*a, *d, *s) = sum_forces::<V, K, P, C, false>(ctx, &terms, physics, i)
+                (*a, *d, *s) = with_avx(
+                    #[inline(always)]
+                    || sum_forces::<V, K, P, C, false>(ctx, &terms, physics, i),
+                )
             }
         }),
     }
@@ -309,6 +352,63 @@ mod tests {
             }
         }
         assert_eq!(active, 192);
+    }
+
+    #[test]
+    fn the_lanes_sum_what_a_pair_by_pair_loop_sums_to_the_bit() {
+        // A jittered periodic lattice converging on a point: pairs approach and recede, some
+        // neighbours are images, and the lists end in part-filled blocks.
+        let n = 20;
+        let mut init = lattice_2d(n, 1.0 / n as f64, 1.0, 2.5, |x| DVec2::new(0.4, 0.6) - x);
+        for (k, p) in init.iter_mut().enumerate() {
+            p.x += 0.01 * DVec2::new((k as f64 * 0.77).sin(), (k as f64 * 1.31).cos());
+            p.u *= 1.0 + 0.3 * (k as f64 * 0.53).sin();
+        }
+        let periodic = AxisBoundary::Periodic { min: 0.0, max: 1.0 };
+        let mut world = world_with(&init, Domain::new([periodic, periodic, AxisBoundary::Open]));
+        derivatives::<DVec2>(&mut world);
+        let p = Table::<DVec2>::of(&mut world);
+        assert!(world.resource::<Hydro>().grad_h);
+        let (list, domain) = (
+            world.resource::<NeighbourList>(),
+            world.resource::<Domain<DVec2>>(),
+        );
+        let visc = Monaghan::from(world.resource::<Viscosity>());
+        let cols = Columns {
+            m: &p.m,
+            u: &p.u,
+            h: &p.h,
+            rho: &p.rho,
+            omega: &p.omega,
+            p: &p.p,
+            c: &p.c,
+            f: &p.f,
+            active: None,
+        };
+        let terms = terms::<GradHForm>(&cols);
+        let ctx = PairContext::new(&p.x, &p.v, list, domain);
+        let (mut approaching, mut short_blocks) = (0, 0);
+        for i in 0..p.len() {
+            let (mut acc, mut du) = (DVec2::ZERO, 0.0);
+            ctx.for_each_pair(i, |pair| {
+                let f = force_pair::<CubicSpline, DVec2, GradHForm, _>(
+                    &terms[i],
+                    &terms[pair.j],
+                    &pair,
+                    &visc,
+                    &NoConduction,
+                );
+                acc += f.acc;
+                du += f.du;
+                approaching += usize::from(f.mu < 0.0);
+            });
+            short_blocks += usize::from(list.of(i).len() % LANES != 0);
+            assert_eq!((p.acc[i], p.du[i]), (acc, du), "particle {i}");
+        }
+        assert!(
+            approaching > 1000 && short_blocks > 100,
+            "{approaching} {short_blocks}"
+        );
     }
 
     #[test]

@@ -15,9 +15,9 @@
 use super::multipole::{Moments, slot};
 use super::{Softening, Sources, softening};
 use crate::dim::Vector;
+use crate::lanes::with_avx;
 
-/// Targets handled together: one AVX register of `f64`.
-pub const LANES: usize = 4;
+pub use crate::lanes::LANES;
 
 /// One target group's walk: the accepted nodes' moments and the opened leaves' particle
 /// ranges (flagged when some pair may be within softening reach), in walk order, with the
@@ -33,19 +33,10 @@ pub struct Group<'a, V: Vector> {
 
 /// Append `(a_i, phi_i) / G` of the group's targets to `out`.
 pub fn group_field<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: the CPU has AVX, checked just above.
-        unsafe { group_field_avx(g, out) };
-        return;
-    }
-    group_field_lanes(g, out);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-fn group_field_avx<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
-    group_field_lanes(g, out);
+    with_avx(
+        #[inline(always)]
+        || group_field_lanes(g, out),
+    );
 }
 
 /// Per-lane target index, position, softening length, acceleration and potential of up to

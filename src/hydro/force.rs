@@ -24,6 +24,7 @@ use crate::dim::Vector;
 use crate::hydro::conductivity::EnergyDiffusion;
 use crate::hydro::viscosity::{Monaghan, ViscositySide};
 use crate::kernel::Kernel;
+use crate::lanes::LANES;
 use crate::pairs::Pair;
 
 /// Per-particle factors of the force pair terms, computed once per evaluation. Packed in one
@@ -50,6 +51,64 @@ impl ForceTerms {
             c: self.c,
             rho: self.rho,
             f: self.f,
+        }
+    }
+}
+
+/// The [`ForceTerms`] of a block's neighbours ([`crate::pairs::PairBlock`]), one array per
+/// factor, so that a loop over the lanes reads each factor with one vector load.
+#[derive(Copy, Clone, Debug)]
+pub struct TermLanes {
+    h: [f64; LANES],
+    inv_h: [f64; LANES],
+    pressure: [f64; LANES],
+    c: [f64; LANES],
+    rho: [f64; LANES],
+    f: [f64; LANES],
+    m: [f64; LANES],
+    u: [f64; LANES],
+}
+
+impl TermLanes {
+    /// The factors of particles `j`.
+    #[inline(always)]
+    pub fn gather(terms: &[ForceTerms], j: &[usize; LANES]) -> Self {
+        let mut t = TermLanes {
+            h: [0.0; LANES],
+            inv_h: [0.0; LANES],
+            pressure: [0.0; LANES],
+            c: [0.0; LANES],
+            rho: [0.0; LANES],
+            f: [0.0; LANES],
+            m: [0.0; LANES],
+            u: [0.0; LANES],
+        };
+        for l in 0..LANES {
+            let s = &terms[j[l]];
+            t.h[l] = s.h;
+            t.inv_h[l] = s.inv_h;
+            t.pressure[l] = s.pressure;
+            t.c[l] = s.c;
+            t.rho[l] = s.rho;
+            t.f[l] = s.f;
+            t.m[l] = s.m;
+            t.u[l] = s.u;
+        }
+        t
+    }
+
+    /// Lane `l`'s factors.
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> ForceTerms {
+        ForceTerms {
+            h: self.h[l],
+            inv_h: self.inv_h[l],
+            pressure: self.pressure[l],
+            c: self.c[l],
+            rho: self.rho[l],
+            f: self.f[l],
+            m: self.m[l],
+            u: self.u[l],
         }
     }
 }
@@ -98,7 +157,9 @@ pub struct ForcePair<V: Vector> {
 }
 
 /// The pressure, viscous and conduction pair term of `j` on `i`; zero for coincident
-/// particles.
+/// particles. Written without branches (the divisions by `r` bounded away from zero, the
+/// viscosity's receding pairs masked by arithmetic) so that a block of pairs runs in vector
+/// lanes ([`crate::pairs::PairBlock`]).
 #[inline(always)]
 pub fn force_pair<K: Kernel, V: Vector, P: PressureForm, C: EnergyDiffusion>(
     ti: &ForceTerms,
@@ -107,15 +168,10 @@ pub fn force_pair<K: Kernel, V: Vector, P: PressureForm, C: EnergyDiffusion>(
     visc: &Monaghan,
     conduction: &C,
 ) -> ForcePair<V> {
-    if pair.r == 0.0 {
-        return ForcePair {
-            acc: V::ZERO,
-            du: 0.0,
-            mu: 0.0,
-            w: 0.0,
-        };
-    }
-    let inv_r = 1.0 / pair.r;
+    // The same as `r` for any separation above 2e-308; coincident particles get `e = 0` and
+    // `dW/dr(0) = 0`, so every term is zero.
+    let r_div = pair.r.max(f64::MIN_POSITIVE);
+    let inv_r = 1.0 / r_div;
     let e = pair.dx * inv_r;
     let dw_i = K::dr::<V>(pair.r, ti.inv_h);
     let dw_j = K::dr::<V>(pair.r, tj.inv_h);
@@ -127,7 +183,7 @@ pub fn force_pair<K: Kernel, V: Vector, P: PressureForm, C: EnergyDiffusion>(
     let du = m * (ti.pressure * w_i + 0.5 * pi * dw_bar) * pair.dv.dot(e);
     ForcePair {
         acc: -(e * (m * (ti.pressure * w_i + tj.pressure * w_j + pi * dw_bar))),
-        du: conduction.add(du, (ti.u, ti.rho), (tj.u, tj.rho), m, vr / pair.r, dw_bar),
+        du: conduction.add(du, (ti.u, ti.rho), (tj.u, tj.rho), m, vr / r_div, dw_bar),
         mu,
         w: vr * inv_r,
     }

@@ -44,11 +44,10 @@ impl Monaghan {
     /// pair recedes. `mu_ij <= 0`.
     #[inline(always)]
     pub fn pair(&self, vr: f64, r: f64, i: &ViscositySide, j: &ViscositySide) -> (f64, f64) {
-        if vr >= 0.0 {
-            return (0.0, 0.0);
-        }
         let hij = 0.5 * (i.h + j.h);
-        let mu = hij * vr / (r * r + self.epsilon * hij * hij);
+        // A receding pair's `mu` is zero, and so its `Pi` (masked by arithmetic rather than
+        // branched on, so that a block of pairs runs in vector lanes).
+        let mu = hij * vr.min(0.0) / (r * r + self.epsilon * hij * hij);
         let cbar = 0.5 * (i.c + j.c);
         let rhobar = 0.5 * (i.rho + j.rho);
         let pi = 0.5 * (i.f + j.f) * (-self.alpha * cbar * mu + self.beta * mu * mu) / rhobar;
