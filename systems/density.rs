@@ -41,7 +41,7 @@ use crate::domain::Domain;
 use crate::hydro::density::{density_pair, grad_h_factor, velocity_gradient_pair};
 use crate::kernel::Kernel;
 use crate::lanes::{LANES, with_avx};
-use crate::pairs::{PairContext, par_map_with};
+use crate::pairs::{PairBlock, PairContext, par_map_with};
 use crate::resources::{GuardEvent, GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{Hydro, SwitchKind, Viscosity};
 use crate::systems::neighbours;
@@ -152,7 +152,7 @@ pub fn density<V: Vector, K: Kernel>(
             velocity_derivatives: viscosity.switch.needs_velocity_derivatives() || blocks.on,
             since: if blocks.on { 0.0 } else { since },
         };
-        par_map_with(rows.len(), Vec::new, |pairs, k| {
+        par_map_with(rows.len(), Neighbours::default, |pairs, k| {
             with_avx(
                 #[inline(always)]
                 || solve::<V, K>(rows[k], &inputs, pairs),
@@ -236,7 +236,7 @@ fn gather<V: Vector, K: Kernel>(
     inp: &Inputs<V>,
     h: f64,
     margin: f64,
-    out: &mut Vec<Near<V>>,
+    out: &mut Neighbours,
 ) {
     out.clear();
     let ctx = &inp.ctx;
@@ -248,7 +248,7 @@ fn gather<V: Vector, K: Kernel>(
             if j != i || image != 0 {
                 let dx = ctx.domain.separation(ctx.x[i], ctx.x[j], image);
                 let dv = ctx.v[i] - ctx.domain.image_velocity(ctx.v[j], image);
-                out.push(Near {
+                out.push(&Near {
                     r: dx.norm2().sqrt(),
                     m: inp.m[j],
                     dx,
@@ -280,13 +280,11 @@ struct Sums {
 /// `rho` and `d rho / d h` at `h`, and with `velocity` the velocity derivatives' sums in the
 /// same pass over the neighbours (so the pass that converges needs no second one).
 #[inline(always)]
-fn sums<V: Vector, K: Kernel>(m_i: f64, pairs: &[Near<V>], h: f64, velocity: bool) -> Sums {
+fn sums<V: Vector, K: Kernel>(m_i: f64, pairs: &Neighbours, h: f64, velocity: bool) -> Sums {
     let inv_h = 1.0 / h;
     let (mut rho, mut drho_dh) = density_pair::<K, V>(0.0, m_i, inv_h);
     let (mut div, mut curl) = (0.0, DVec3::ZERO);
-    for chunk in pairs.chunks(LANES) {
-        let n = chunk.len().min(LANES);
-        let lanes = NearLanes::load(chunk, n);
+    for lanes in &pairs.blocks {
         let mut out = SumLanes::default();
         for l in 0..LANES {
             (out.w[l], out.dh[l]) = density_pair::<K, V>(lanes.r[l], lanes.m[l], inv_h);
@@ -302,7 +300,7 @@ fn sums<V: Vector, K: Kernel>(m_i: f64, pairs: &[Near<V>], h: f64, velocity: boo
                 }
             }
         }
-        for l in 0..n {
+        for l in 0..lanes.n.min(LANES) {
             rho += out.w[l];
             drho_dh += out.dh[l];
             if velocity {
@@ -319,37 +317,65 @@ fn sums<V: Vector, K: Kernel>(m_i: f64, pairs: &[Near<V>], h: f64, velocity: boo
     }
 }
 
-/// Up to [`LANES`] neighbours side by side, one array per quantity, the spare lanes
-/// repeating the last (the form in which [`sums`] compiles to vector instructions; it adds
-/// the real lanes in list order, so the sums are those of a pair-by-pair loop, bit for bit).
+/// One particle's neighbours in blocks of [`LANES`], in list order (the form in which
+/// [`sums`] compiles to vector instructions; it adds the real lanes in list order, so the sums
+/// are those of a pair-by-pair loop, bit for bit).
+#[derive(Default)]
+pub struct Neighbours {
+    blocks: Vec<NearLanes>,
+}
+
+impl Neighbours {
+    fn clear(&mut self) {
+        self.blocks.clear();
+    }
+
+    /// Append a block of pairs with the neighbours' masses.
+    #[inline(always)]
+    fn push_block(&mut self, b: &PairBlock, m: &[f64]) {
+        self.blocks.push(NearLanes {
+            r: b.r,
+            m: b.j.map(|j| m[j]),
+            dx: b.dx,
+            dv: b.dv,
+            n: b.n,
+        });
+    }
+
+    /// Append one neighbour; the spare lanes of the last block repeat it.
+    fn push<V: Vector>(&mut self, near: &Near<V>) {
+        let start = match self.blocks.last() {
+            Some(b) if b.n < LANES => b.n,
+            _ => {
+                self.blocks.push(NearLanes::default());
+                0
+            }
+        };
+        let block = self.blocks.last_mut().expect("a block was just ensured");
+        for l in start..LANES {
+            block.r[l] = near.r;
+            block.m[l] = near.m;
+            for a in 0..V::D {
+                block.dx[a][l] = near.dx.get(a);
+                block.dv[a][l] = near.dv.get(a);
+            }
+        }
+        block.n = start + 1;
+    }
+}
+
+/// Up to [`LANES`] neighbours side by side, one array per quantity, `n` of them real and the
+/// spare lanes repeating the last.
+#[derive(Default)]
 struct NearLanes {
     r: [f64; LANES],
     m: [f64; LANES],
     dx: [[f64; LANES]; 3],
     dv: [[f64; LANES]; 3],
+    n: usize,
 }
 
 impl NearLanes {
-    #[inline(always)]
-    fn load<V: Vector>(chunk: &[Near<V>], n: usize) -> Self {
-        let mut lanes = NearLanes {
-            r: [0.0; LANES],
-            m: [0.0; LANES],
-            dx: [[0.0; LANES]; 3],
-            dv: [[0.0; LANES]; 3],
-        };
-        for l in 0..LANES {
-            let near = &chunk[l.min(n - 1)];
-            lanes.r[l] = near.r;
-            lanes.m[l] = near.m;
-            for a in 0..V::D {
-                lanes.dx[a][l] = near.dx.get(a);
-                lanes.dv[a][l] = near.dv.get(a);
-            }
-        }
-        lanes
-    }
-
     #[inline(always)]
     fn near<V: Vector>(&self, l: usize) -> Near<V> {
         Near {
@@ -371,7 +397,7 @@ struct SumLanes {
 }
 
 #[inline(always)]
-fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V>>) -> Solved {
+fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Neighbours) -> Solved {
     let d = V::D as i32;
     let m = inp.m[i];
     let hydro = inp.hydro;
@@ -384,14 +410,11 @@ fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Vec<Near<V
     let guess = h0 * (1.0 + inp.since * inp.div_v[i] / d as f64).clamp(0.8, 1.25);
 
     pairs.clear();
-    inp.ctx.for_each_pair(i, |pair| {
-        pairs.push(Near {
-            r: pair.r,
-            m: inp.m[pair.j],
-            dx: pair.dx,
-            dv: pair.dv,
-        })
-    });
+    inp.ctx.for_each_block(
+        i,
+        #[inline(always)]
+        |block| pairs.push_block(block, inp.m),
+    );
     let mut reach = inp.ctx.neighbours.reach_h[i];
     let mut outgrew_list = false;
 
@@ -501,6 +524,38 @@ mod tests {
                 (p.id[k], p.rho[k], full.rho[f])
             })
             .collect()
+    }
+
+    #[test]
+    fn neighbours_pushed_one_at_a_time_fill_blocks_in_order() {
+        let mut list = Neighbours::default();
+        for k in 0..6 {
+            list.push(&Near {
+                r: k as f64,
+                m: 10.0 + k as f64,
+                dx: DVec2::new(k as f64, -(k as f64)),
+                dv: DVec2::splat(0.5 * k as f64),
+            });
+        }
+        let n: Vec<usize> = list.blocks.iter().map(|b| b.n).collect();
+        assert_eq!(n, [4, 2]);
+        // The second block holds neighbours 4 and 5, its spare lanes repeating 5.
+        let second: Vec<(f64, f64, DVec2, DVec2)> = (0..LANES)
+            .map(|l| {
+                let near = list.blocks[1].near::<DVec2>(l);
+                (near.r, near.m, near.dx, near.dv)
+            })
+            .collect();
+        let five = (5.0, 15.0, DVec2::new(5.0, -5.0), DVec2::splat(2.5));
+        assert_eq!(
+            second,
+            [
+                (4.0, 14.0, DVec2::new(4.0, -4.0), DVec2::splat(2.0)),
+                five,
+                five,
+                five
+            ]
+        );
     }
 
     #[test]
