@@ -2,7 +2,8 @@
 """Run time against error: each problem swept over resolution and the main choices.
 
 For Toro's test 5, the vacuum fan (the paper's Figs. 1-3), Sedov 2D and the Fig. 4 disk, every
-choice (integrator and time-step signal, kernel, gravity opening) runs at every resolution, one
+choice (integrator and time-step signal, individual time steps and their limiter, kernel,
+gravity opening) runs at every resolution, one
 thread per run, `--jobs` runs at a time. The CPU time of a run is its process's user + system
 time (from `wait4`, so runs side by side do not count each other); the error is read back from
 `summary.json`. Prints a markdown table, and writes `pareto.png` into the
@@ -25,6 +26,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from accuracy import NEBULA, ROOT  # noqa: E402
 
 LEAPFROG = "integrator=Leapfrog(courant: 0.6)"
+BLOCK = "integrator=Leapfrog(courant: 0.6, block: true)"
+BLOCK_LIMITER_0 = "integrator=Leapfrog(courant: 0.7, block: true, limiter: 0)"
 RK2_PAIRWISE = "integrator=Rk2(courant: 0.3, signal: Pairwise)"
 C4 = "hydro.kernel=WendlandC4"
 GEOMETRIC = "gravity.opening=Geometric(theta: 0.5)"
@@ -36,6 +39,8 @@ CHOICES = {
     "leapfrog": [LEAPFROG],
     "leapfrog+C4": [LEAPFROG, C4],
     "leapfrog+geometric": [LEAPFROG, GEOMETRIC],
+    "block": [BLOCK],
+    "block+limiter0": [BLOCK_LIMITER_0],
 }
 
 
@@ -66,19 +71,20 @@ def ring_spread(run, summary):
 PROBLEMS = {
     "toro5": ("Toro 5, t = 0.035", "L1 rho", "toro5_800.ron", ["outputs.every=null"],
               [(f"{n}", toro5_sets(n)) for n in (200, 400, 800, 1600)], l1_rho,
-              ["rk2", "rk2+pairwise", "leapfrog", "leapfrog+C4"]),
+              ["rk2", "rk2+pairwise", "leapfrog", "leapfrog+C4", "block", "block+limiter0"]),
     "vacuum": ("vacuum fan, t = 0.5", "L1 rho (y-averaged)", "vacuum_staggered_random.ron",
                ["outputs.every=null", "outputs.maps=[]"],
                [(f"{round(1 / s)}^2", [f"regions.0.spacing={s}"]) for s in (0.02, 0.01, 0.005)],
-               l1_rho, ["rk2", "rk2+pairwise", "leapfrog", "leapfrog+C4"]),
+               l1_rho,
+               ["rk2", "rk2+pairwise", "leapfrog", "leapfrog+C4", "block", "block+limiter0"]),
     "sedov": ("Sedov 2D, t = 0.08928", "L1 rho (r < 0.45)", "sedov_2d.ron",
               ["outputs.every=null", "outputs.maps=[]"],
               [(f"{n}^2", sedov_sets(n)) for n in (32, 64, 128)], l1_rho,
-              ["rk2", "leapfrog", "leapfrog+C4"]),
+              ["rk2", "leapfrog", "leapfrog+C4", "block", "block+limiter0"]),
     "disk": ("Fig. 4 disk, t = 0.5", "worst ring spread of rho", "disk_collapse.ron",
              ["outputs.maps=[]"],
              [(f"{round(2 / s)}", [f"regions.0.spacing={s}"]) for s in (0.04, 0.02, 0.01)],
-             ring_spread, ["rk2", "leapfrog", "leapfrog+geometric"]),
+             ring_spread, ["rk2", "leapfrog", "leapfrog+geometric", "block"]),
 }
 
 

@@ -3,7 +3,8 @@
 //! A system supplies a pure function of one pair (the pair terms of [`crate::hydro`]); the
 //! loop resolves the neighbour's image (periodic or mirrored), computes the separation and
 //! relative velocity, and the slots run in parallel. Each slot sums its own pairs in list
-//! order, so results do not depend on the number of threads.
+//! order, so results do not depend on the number of threads. The hot loops take the pairs
+//! [`LANES`] at a time ([`PairContext::for_each_block`]), which the compiler vectorises.
 
 use crate::dim::Vector;
 use crate::domain::{Domain, decode};
