@@ -5,7 +5,8 @@
 //!
 //! solved per particle by Newton-Raphson on `F(h) = rho(h) - m_i (eta / h)^D` to the relative
 //! tolerance `h_tolerance`, starting from the previous `h`, with the pair terms of
-//! [`crate::hydro::density`]. The density is the sum at the returned `h`, and with it the
+//! [`crate::hydro::density`] (four neighbours at a time in vector lanes, added in list order:
+//! [`crate::lanes`]). The density is the sum at the returned `h`, and with it the
 //! grad-h factor `Omega_i = 1 + h_i / (D rho_i) sum_j m_j dW_ij/dh_i` (Springel & Hernquist 2002)
 //! that the force loop needs. With a viscosity switch on, the same neighbour pass also gives
 //! the velocity derivatives at the returned `h` (as SWIFT's density loop does; every Newton
@@ -321,7 +322,7 @@ fn sums<V: Vector, K: Kernel>(m_i: f64, pairs: &Neighbours, h: f64, velocity: bo
 /// [`sums`] compiles to vector instructions; it adds the real lanes in list order, so the sums
 /// are those of a pair-by-pair loop, bit for bit).
 #[derive(Default)]
-pub struct Neighbours {
+struct Neighbours {
     blocks: Vec<NearLanes>,
 }
 

@@ -1,7 +1,8 @@
 //! SPH momentum and energy equations with the Monaghan viscosity and, when the scenario asks,
 //! the artificial conductivity: the pair terms of [`crate::hydro::force`] (grad-h or the
 //! paper's kernel-averaged form, chosen once per evaluation), [`crate::hydro::viscosity`] and
-//! [`crate::hydro::conductivity`], summed over each particle's neighbours.
+//! [`crate::hydro::conductivity`], summed over each particle's neighbours (four at a time in
+//! vector lanes, added in list order: [`crate::lanes`]).
 //!
 //! The signal speed for the Courant condition is the integrator's choice
 //! ([`crate::scenario::CourantSignal`]): `v_sig,i = c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)`
