@@ -166,21 +166,43 @@ impl<V: Vector> Domain<V> {
     /// Separation `x_i - x_j'` from the image `j'` of `x_j`, minimum image on periodic axes.
     #[inline(always)]
     pub fn separation(&self, xi: V, xj: V, image: u32) -> V {
+        let mut d = self.raw_separation(xi, xj, image);
+        if self.any_periodic {
+            for axis in 0..V::D {
+                d.set(axis, self.minimum_image(axis, d.get(axis)));
+            }
+        }
+        d
+    }
+
+    /// `x_i - x_j'` before the minimum image ([`Domain::separation`] is this, wrapped).
+    #[inline(always)]
+    pub fn raw_separation(&self, xi: V, xj: V, image: u32) -> V {
         let xj = if image != 0 {
             self.mirror(xj, image)
         } else {
             xj
         };
-        let mut d = xi - xj;
-        if self.any_periodic {
-            for (axis, &l) in self.periods.iter().enumerate().take(V::D) {
-                let da = d.get(axis);
-                if l > 0.0 && da.abs() > 0.5 * l {
-                    d.set(axis, da - l.copysign(da));
-                }
-            }
+        xi - xj
+    }
+
+    /// The minimum image on `axis` of a separation `d` along it (`d` itself on an axis that is
+    /// not periodic). A select, not a branch: it runs in vector lanes.
+    #[inline(always)]
+    pub fn minimum_image(&self, axis: usize, d: f64) -> f64 {
+        let l = self.periods[axis];
+        if l > 0.0 && d.abs() > 0.5 * l {
+            d - l.copysign(d)
+        } else {
+            d
         }
-        d
+    }
+
+    /// Whether any axis is periodic (so that [`Domain::minimum_image`] can change a
+    /// separation).
+    #[inline(always)]
+    pub fn any_periodic(&self) -> bool {
+        self.any_periodic
     }
 
     /// Put a particle back inside the domain: wrap on periodic axes, reflect off walls.

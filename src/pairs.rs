@@ -83,12 +83,19 @@ impl<'a, V: Vector> PairContext<'a, V> {
             };
             for l in 0..LANES {
                 let (j, image) = decode(chunk[l.min(n - 1)]);
-                let dx = self.domain.separation(xi, self.x[j], image);
+                let dx = self.domain.raw_separation(xi, self.x[j], image);
                 let dv = vi - self.domain.image_velocity(self.v[j], image);
                 block.j[l] = j;
                 for a in 0..V::D {
                     block.dx[a][l] = dx.get(a);
                     block.dv[a][l] = dv.get(a);
+                }
+            }
+            if self.domain.any_periodic() {
+                for a in 0..V::D {
+                    for l in 0..LANES {
+                        block.dx[a][l] = self.domain.minimum_image(a, block.dx[a][l]);
+                    }
                 }
             }
             for l in 0..LANES {
