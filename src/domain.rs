@@ -166,7 +166,12 @@ impl<V: Vector> Domain<V> {
     /// Separation `x_i - x_j'` from the image `j'` of `x_j`, minimum image on periodic axes.
     #[inline(always)]
     pub fn separation(&self, xi: V, xj: V, image: u32) -> V {
-        let mut d = self.raw_separation(xi, xj, image);
+        self.minimum_images(self.raw_separation(xi, xj, image))
+    }
+
+    /// The minimum image of a separation `d` on every periodic axis.
+    #[inline(always)]
+    pub fn minimum_images(&self, mut d: V) -> V {
         if self.any_periodic {
             for axis in 0..V::D {
                 d.set(axis, self.minimum_image(axis, d.get(axis)));

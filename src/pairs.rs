@@ -55,9 +55,8 @@ impl<'a, V: Vector> PairContext<'a, V> {
         let xi = self.x[i];
         let vi = self.v[i];
         for &entry in self.neighbours.of(i) {
-            let (j, image) = decode(entry);
-            let dx = self.domain.separation(xi, self.x[j], image);
-            let dv = vi - self.domain.image_velocity(self.v[j], image);
+            let (j, raw, dv) = self.resolve(xi, vi, entry);
+            let dx = self.domain.minimum_images(raw);
             f(Pair {
                 j,
                 dx,
@@ -67,12 +66,22 @@ impl<'a, V: Vector> PairContext<'a, V> {
         }
     }
 
+    /// Neighbour `entry` of a slot at `xi` moving with `vi`: its slot, `x_i - x_j'` before
+    /// the minimum image, and `v_i - v_j'`.
+    #[inline(always)]
+    fn resolve(&self, xi: V, vi: V, entry: u32) -> (usize, V, V) {
+        let (j, image) = decode(entry);
+        let dx = self.domain.raw_separation(xi, self.x[j], image);
+        (j, dx, vi - self.domain.image_velocity(self.v[j], image))
+    }
+
     /// Call `f` for the neighbours of slot `i` [`LANES`] at a time, in list order.
     #[inline(always)]
     pub fn for_each_block(&self, i: usize, mut f: impl FnMut(&PairBlock)) {
         let xi = self.x[i];
         let vi = self.v[i];
         for chunk in self.neighbours.of(i).chunks(LANES) {
+            // `chunks` gives at most LANES; the bound lets the compiler drop index checks.
             let n = chunk.len().min(LANES);
             let mut block = PairBlock {
                 j: [0; LANES],
@@ -82,9 +91,7 @@ impl<'a, V: Vector> PairContext<'a, V> {
                 n,
             };
             for l in 0..LANES {
-                let (j, image) = decode(chunk[l.min(n - 1)]);
-                let dx = self.domain.raw_separation(xi, self.x[j], image);
-                let dv = vi - self.domain.image_velocity(self.v[j], image);
+                let (j, dx, dv) = self.resolve(xi, vi, chunk[l.min(n - 1)]);
                 block.j[l] = j;
                 for a in 0..V::D {
                     block.dx[a][l] = dx.get(a);

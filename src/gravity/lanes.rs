@@ -15,9 +15,7 @@
 use super::multipole::{Moments, slot};
 use super::{Softening, Sources, softening};
 use crate::dim::Vector;
-use crate::lanes::with_avx;
-
-pub use crate::lanes::LANES;
+use crate::lanes::{LANES, with_avx};
 
 /// One target group's walk: the accepted nodes' moments and the opened leaves' particle
 /// ranges (flagged when some pair may be within softening reach), in walk order, with the

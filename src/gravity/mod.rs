@@ -21,7 +21,7 @@
 //! Phantom does; Price & Monaghan 2007, whose energy-conserving correction term the gravity
 //! system adds over the neighbour lists) or a fixed length. Cost: `O(N log N)`; the walk runs
 //! in parallel over the groups and each group's result is independent of the thread count.
-//! The field of a group is summed [`lanes::LANES`] targets at a time in vector registers
+//! The field of a group is summed [`crate::lanes::LANES`] targets at a time in vector registers
 //! ([`lanes`]).
 
 pub mod lanes;
