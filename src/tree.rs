@@ -190,6 +190,27 @@ impl<V: Vector> Tree<V> {
         me
     }
 
+    /// Refit every node's box to the particles' current positions `x` (in the tree order of
+    /// the last build), keeping the topology: the boxes still bound their particles, so every
+    /// walk stays exact, and only grow looser as the particles leave the order they were
+    /// sorted in.
+    pub fn refit(&mut self, x: &[V]) {
+        for k in (0..self.nodes.len()).rev() {
+            let n = &self.nodes[k];
+            let (lo, hi) = if n.is_leaf() {
+                bounds(&x[n.start as usize..n.end as usize])
+            } else {
+                let (l, r) = (&self.nodes[n.left as usize], &self.nodes[n.right as usize]);
+                (
+                    V::from_fn(|a| l.lo.get(a).min(r.lo.get(a))),
+                    V::from_fn(|a| l.hi.get(a).max(r.hi.get(a))),
+                )
+            };
+            self.nodes[k].lo = lo;
+            self.nodes[k].hi = hi;
+        }
+    }
+
     /// Indices of the leaves, in slot order.
     pub fn leaves(&self) -> Vec<usize> {
         (0..self.nodes.len())
@@ -318,6 +339,58 @@ mod tests {
     }
 
     #[test]
+    fn a_refit_tree_bounds_the_moved_particles_as_a_fresh_build_does() {
+        let mut s = 5;
+        let raw: Vec<DVec2> = (0..2000)
+            .map(|_| DVec2::new(lcg(&mut s), lcg(&mut s)))
+            .collect();
+        let (order, keys) = Tree::sort_order(&raw, None);
+        let mut x: Vec<DVec2> = order.iter().map(|&i| raw[i as usize]).collect();
+        let mut tree = Tree::default();
+        tree.build(&x, &keys);
+        for p in &mut x {
+            *p += DVec2::new(0.02 * (lcg(&mut s) - 0.5), 0.02 * (lcg(&mut s) - 0.5));
+        }
+        let ranges: Vec<(u32, u32, u32, u32)> = tree
+            .nodes
+            .iter()
+            .map(|n| (n.start, n.end, n.left, n.right))
+            .collect();
+        tree.refit(&x);
+        let after: Vec<(u32, u32, u32, u32)> = tree
+            .nodes
+            .iter()
+            .map(|n| (n.start, n.end, n.left, n.right))
+            .collect();
+        assert_eq!(after, ranges);
+        for n in &tree.nodes {
+            let (lo, hi) = bounds(&x[n.start as usize..n.end as usize]);
+            assert_eq!((n.lo, n.hi), (lo, hi), "tight boxes");
+        }
+        let h = vec![0.02; x.len()];
+        tree.update_hmax(&h);
+        walks_find_the_brute_force_neighbours(&tree, &x, &h, 29);
+    }
+
+    /// Every `step`-th particle's walk finds `|r_ij| < 2 max(h_i, h_j)`, as a brute-force scan.
+    fn walks_find_the_brute_force_neighbours(
+        tree: &Tree<DVec2>,
+        x: &[DVec2],
+        h: &[f64],
+        step: usize,
+    ) {
+        for i in (0..x.len()).step_by(step) {
+            let mut found = Vec::new();
+            tree.walk_box(x, h, x[i], x[i], 2.0 * h[i], 2.0, |j| found.push(j));
+            found.sort();
+            let brute: Vec<usize> = (0..x.len())
+                .filter(|&j| (x[i] - x[j]).length() < 2.0 * h[i].max(h[j]))
+                .collect();
+            assert_eq!(found, brute);
+        }
+    }
+
+    #[test]
     fn walk_equals_brute_force() {
         let mut s = 11;
         let raw: Vec<DVec2> = (0..3000)
@@ -329,14 +402,6 @@ mod tests {
         let mut tree = Tree::default();
         tree.build(&x, &keys);
         tree.update_hmax(&h);
-        for i in (0..x.len()).step_by(37) {
-            let mut found = Vec::new();
-            tree.walk_box(&x, &h, x[i], x[i], 2.0 * h[i], 2.0, |j| found.push(j));
-            found.sort();
-            let brute: Vec<usize> = (0..x.len())
-                .filter(|&j| (x[i] - x[j]).length() < 2.0 * h[i].max(h[j]))
-                .collect();
-            assert_eq!(found, brute);
-        }
+        walks_find_the_brute_force_neighbours(&tree, &x, &h, 37);
     }
 }

@@ -7,10 +7,18 @@
 //! ([`ParticleColumns::reorder`]); then the tree is built over the sorted positions and each
 //! node's largest `h` (the `h` of the last evaluation, the density iteration's start) is set.
 //!
-//! Reads: `Position`, `SmoothingLength`, `ParticleColumns`. Writes: the row order of every
-//! particle column, `Tree` (nodes, `hmax`).
+//! Within a cycle of individual time steps ([`crate::blocks`]), where an evaluation solves a
+//! few per cent of the particles and the rest only drift, the tree is refit instead
+//! ([`Tree::refit`]: the same nodes, their boxes and `hmax` taken afresh) while the same
+//! particles are there and none has moved [`REFIT_REACH`] of its `h` since the last build:
+//! the walks stay exact and the boxes stay nearly as tight. Every cycle starts with a build, so
+//! a run resumed from a checkpoint (taken at a cycle's end) lays its rows out the same way.
+//!
+//! Reads: `Position`, `SmoothingLength`, `ParticleId`, `ParticleColumns`, `BlockClock` (`on`,
+//! `synchronised`). Writes: the row order of every particle column, `Tree` (nodes, `hmax`).
 
-use crate::components::{Position, SmoothingLength, values};
+use crate::blocks::BlockClock;
+use crate::components::{ParticleId, Position, SmoothingLength, values};
 use crate::dim::Vector;
 use crate::resources::Timings;
 use crate::table::{Gas, ParticleColumns, one_table};
@@ -20,8 +28,32 @@ use std::time::Instant;
 
 pub const NAME: &str = "tree_rebuild";
 
-pub fn tree_rebuild<V: Vector>(world: &mut World) {
+/// A particle that has moved this fraction of its `h` since the last build brings the next.
+pub const REFIT_REACH: f64 = 0.5;
+
+/// The particles at the last build, in tree order: their ids and positions.
+pub struct Anchor<V: Vector> {
+    ids: Vec<u64>,
+    x: Vec<V>,
+}
+
+impl<V: Vector> Default for Anchor<V> {
+    fn default() -> Self {
+        Anchor {
+            ids: Vec::new(),
+            x: Vec::new(),
+        }
+    }
+}
+
+pub fn tree_rebuild<V: Vector>(world: &mut World, mut anchor: Local<Anchor<V>>) {
     let start = Instant::now();
+    let clock = world.get_resource::<BlockClock>().copied();
+    let block = clock.is_some_and(|c| c.on);
+    if clock.is_some_and(|c| c.on && !c.synchronised) && refit(world, &anchor) {
+        world.resource_mut::<Timings>().record(NAME, start);
+        return;
+    }
     let (order, keys) = {
         let mut q = world.query_filtered::<&Position<V>, Gas>();
         let x = one_table(q.contiguous_iter(world)).unwrap_or(&[]);
@@ -36,7 +68,34 @@ pub fn tree_rebuild<V: Vector>(world: &mut World) {
         tree.build(values(x), &keys);
         tree.update_hmax(values(h));
     });
+    if block {
+        let mut q = world.query_filtered::<(&ParticleId, &Position<V>), Gas>();
+        let (ids, x) = one_table(q.contiguous_iter(world)).unwrap_or((&[], &[]));
+        anchor.ids = ids.iter().map(|id| id.0).collect();
+        anchor.x = values(x).to_vec();
+    }
     world.resource_mut::<Timings>().record(NAME, start);
+}
+
+/// Refit the tree when the particles are those of the last build, none farther than
+/// [`REFIT_REACH`] `h` from where it was; whether it was.
+fn refit<V: Vector>(world: &mut World, anchor: &Anchor<V>) -> bool {
+    world.resource_scope(|world, mut tree: Mut<Tree<V>>| {
+        let mut q = world.query_filtered::<(&ParticleId, &Position<V>, &SmoothingLength), Gas>();
+        let (ids, x, h) = one_table(q.contiguous_iter(world)).unwrap_or((&[], &[], &[]));
+        let (x, h) = (values(x), values(h));
+        let same = ids.len() == anchor.ids.len()
+            && ids.iter().zip(&anchor.ids).all(|(a, &b)| a.0 == b)
+            && (0..x.len()).all(|i| {
+                let reach = REFIT_REACH * h[i];
+                (x[i] - anchor.x[i]).norm2() < reach * reach
+            });
+        if same {
+            tree.refit(x);
+            tree.update_hmax(h);
+        }
+        same
+    })
 }
 
 #[cfg(test)]
@@ -67,5 +126,62 @@ mod tests {
         let tree = world.resource::<Tree<DVec1>>();
         assert_eq!((tree.nodes[0].start, tree.nodes[0].end), (0, 100));
         assert!((tree.nodes[0].hmax - 1.2 * 0.01).abs() < 1e-15);
+    }
+
+    /// The ids in row order, and whether every node's box is the tight box of its particles.
+    fn rows_and_boxes(world: &mut World) -> (Vec<u64>, bool) {
+        let rows: Vec<(u64, f64)> = world
+            .query::<(&ParticleId, &Position<DVec1>)>()
+            .iter(world)
+            .map(|(id, x)| (id.0, x.0.0))
+            .collect();
+        let x: Vec<DVec1> = rows.iter().map(|r| DVec1(r.1)).collect();
+        let tree = world.resource::<Tree<DVec1>>();
+        let tight = tree.nodes.iter().all(|n| {
+            let (lo, hi) = crate::tree::bounds(&x[n.start as usize..n.end as usize]);
+            (n.lo, n.hi) == (lo, hi)
+        });
+        (rows.iter().map(|r| r.0).collect(), tight)
+    }
+
+    fn shift(world: &mut World, id: u64, dx: f64) {
+        for (i, mut x) in world
+            .query::<(&ParticleId, &mut Position<DVec1>)>()
+            .iter_mut(world)
+        {
+            if i.0 == id {
+                x.0.0 += dx;
+            }
+        }
+    }
+
+    #[test]
+    fn within_a_cycle_the_tree_is_refit_until_a_particle_moves_half_its_h() {
+        let init = lattice_1d(100, 0.01, 1.0, 1.0);
+        let mut world = world_with(&init, crate::domain::Domain::open());
+        *world.resource_mut::<BlockClock>() = BlockClock::new(true);
+        let mut schedule = Schedule::default();
+        schedule.add_systems(tree_rebuild::<DVec1>);
+        schedule.run(&mut world);
+        let sorted: Vec<u64> = (0..100).collect();
+        assert_eq!(rows_and_boxes(&mut world), (sorted.clone(), true));
+        // Mid-cycle, particles 10 and 11 (h = 0.012) swap places by less than h / 2 each: the
+        // rows stay where they are and the boxes follow them.
+        world.resource_mut::<BlockClock>().synchronised = false;
+        shift(&mut world, 10, 0.0055);
+        shift(&mut world, 11, -0.0055);
+        schedule.run(&mut world);
+        assert_eq!(rows_and_boxes(&mut world), (sorted.clone(), true));
+        // Farther than h / 2 from where the build found it: a build, in the new order.
+        shift(&mut world, 10, 0.002);
+        schedule.run(&mut world);
+        let mut swapped = sorted.clone();
+        swapped.swap(10, 11);
+        assert_eq!(rows_and_boxes(&mut world), (swapped, true));
+        // A cycle's start always builds.
+        shift(&mut world, 10, -0.0075);
+        world.resource_mut::<BlockClock>().synchronised = true;
+        schedule.run(&mut world);
+        assert_eq!(rows_and_boxes(&mut world), (sorted, true));
     }
 }
