@@ -126,6 +126,20 @@ impl BlockClock {
         !self.on || step.end == self.tick
     }
 
+    /// The time a particle's viscosity switch integrates over at this evaluation: `global`
+    /// (the time since the last evaluation) with block steps off; the step that has just
+    /// ended when the particle is active; `None` when it is not (its switch waits for the end
+    /// of its own step, as its kick does).
+    pub fn switch_interval(&self, step: &BlockStep, global: f64) -> Option<f64> {
+        if !self.on {
+            Some(global)
+        } else if self.active(step) {
+            Some(self.span(step.start, step.end))
+        } else {
+            None
+        }
+    }
+
     /// The active rows, `None` when every particle is (block steps off, or synchronised).
     pub fn active_rows(&self, steps: &[BlockStep]) -> Option<Vec<bool>> {
         (self.on && !self.synchronised).then(|| steps.iter().map(|s| self.active(s)).collect())
@@ -206,6 +220,31 @@ pub fn cut_short<V: crate::dim::Vector>(
 mod tests {
     use super::*;
     use crate::dim::DVec1;
+
+    #[test]
+    fn a_switch_integrates_over_the_step_its_particle_has_just_ended() {
+        let clock = BlockClock {
+            cycle_start: 1.0,
+            cycle_end: 3.0,
+            tick: TICKS / 4,
+            synchronised: false,
+            ..BlockClock::new(true)
+        };
+        let ended = BlockStep {
+            start: 0,
+            end: TICKS / 4,
+            bin: 2,
+        };
+        let running = BlockStep {
+            start: 0,
+            end: TICKS / 2,
+            bin: 1,
+        };
+        assert_eq!(clock.switch_interval(&ended, 7.0), Some(0.5));
+        assert_eq!(clock.switch_interval(&running, 7.0), None);
+        let off = BlockClock::new(false);
+        assert_eq!(off.switch_interval(&running, 7.0), Some(7.0));
+    }
 
     #[test]
     fn bins_halve_the_cycle_until_the_step_fits() {

@@ -5,12 +5,15 @@
 //! `H_i` the kernel's support radius, then `alpha_i` raised to it or decayed towards it over
 //! `h_i / (decay c_i)` for the time since the last evaluation, never below `alpha_min`;
 //! `f_i = alpha_i / alpha`, times Balsara's factor with `balsara: true` (SPHENIX's choice).
-//! Runs only with `switch: CullenDehnen(...)`.
+//! With individual time steps only the active particles' switches move, each over the step it
+//! has just ended ([`BlockClock::switch_interval`]). Runs only with `switch: CullenDehnen(...)`.
 //!
 //! Reads: `Position, Velocity, Mass, SmoothingLength, Density, VelocityDivergence,
-//! VelocityCurl, DivergenceRate, SoundSpeed`, `NeighbourList`, `Domain`, `Viscosity`,
-//! `DensityClock` (`interval`). Writes: `ViscosityAlpha, SwitchFactor`.
+//! VelocityCurl, DivergenceRate, SoundSpeed, BlockStep`, `NeighbourList`, `Domain`,
+//! `Viscosity`, `DensityClock` (`interval`), `BlockClock`. Writes: `ViscosityAlpha,
+//! SwitchFactor`.
 
+use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
@@ -38,6 +41,7 @@ type Row<'a, V> = (
         &'a VelocityCurl,
         &'a DivergenceRate,
         &'a SoundSpeed,
+        &'a BlockStep,
     ),
     (&'a mut ViscosityAlpha, &'a mut SwitchFactor),
 );
@@ -67,6 +71,7 @@ pub fn cullen_dehnen<V: Vector, K: Kernel>(
     domain: Res<Domain<V>>,
     viscosity: Res<Viscosity>,
     clock: Res<DensityClock>,
+    blocks: Res<BlockClock>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
@@ -79,8 +84,7 @@ pub fn cullen_dehnen<V: Vector, K: Kernel>(
         return;
     };
     let alpha_max = viscosity.alpha;
-    let dt = clock.interval;
-    let Some(((x, v, m, h, rho, div, curl, rate, c), (alpha, f))) =
+    let Some(((x, v, m, h, rho, div, curl, rate, c, steps), (alpha, f))) =
         one_table(gas.contiguous_iter_mut())
     else {
         return;
@@ -90,6 +94,9 @@ pub fn cullen_dehnen<V: Vector, K: Kernel>(
     let (curl, rate, c) = (values(curl), values(rate), values(c));
     let support = K::support(V::D);
     par_fill2(column(alpha), column(f), |i, a, f| {
+        let Some(dt) = blocks.switch_interval(&steps[i], clock.interval) else {
+            return;
+        };
         if dt > 0.0 {
             let r = divergence_sign_mean::<V, K>(&ctx, (m, h, rho, div), i);
             let xi = switches::limiter(r, div[i], curl[i]);
@@ -116,10 +123,9 @@ mod tests {
     };
     use glam::DVec2;
 
-    /// A periodic 24 x 24 lattice moving with `vel`, with the Cullen-Dehnen switch, evaluated
-    /// at t = 0 and then `steps` times `dt` apart with the velocities reset each time to
-    /// `vel(x) * (1 + growth t)`: `(alpha_i, h_i / (decay c_i))` of every particle at the end.
-    fn alphas(vel: impl Fn(DVec2) -> DVec2, growth: f64, steps: usize, dt: f64) -> Vec<(f64, f64)> {
+    /// A periodic 24 x 24 lattice moving with `vel` with the Cullen-Dehnen switch, and the
+    /// evaluation up to the sound speeds.
+    fn lattice(vel: impl Fn(DVec2) -> DVec2) -> (World, Schedule) {
         let n = 24;
         let init = lattice_2d(n, 1.0 / n as f64, 1.0, 1.0, &vel);
         let periodic = AxisBoundary::Periodic { min: 0.0, max: 1.0 };
@@ -136,10 +142,18 @@ mod tests {
                 neighbours::<DVec2, CubicSpline>,
                 density::<DVec2, CubicSpline>,
                 eos,
-                cullen_dehnen::<DVec2, CubicSpline>,
             )
                 .chain(),
         );
+        (world, schedule)
+    }
+
+    /// The lattice evaluated with the switch at t = 0 and then `steps` times `dt` apart with
+    /// the velocities reset each time to `vel(x) * (1 + growth t)`: `(alpha_i, h_i / (decay
+    /// c_i))` of every particle at the end.
+    fn alphas(vel: impl Fn(DVec2) -> DVec2, growth: f64, steps: usize, dt: f64) -> Vec<(f64, f64)> {
+        let (mut world, mut schedule) = lattice(&vel);
+        schedule.add_systems(cullen_dehnen::<DVec2, CubicSpline>.after(eos));
         schedule.run(&mut world);
         for k in 1..=steps {
             let t = k as f64 * dt;
@@ -177,6 +191,54 @@ mod tests {
             let expect = 0.02 + 0.98 * (-TAU / tau).exp();
             assert!((a - expect).abs() < 1e-12, "{a} against {expect}");
         }
+    }
+
+    #[test]
+    fn with_individual_steps_only_the_active_switches_move_over_their_own_step() {
+        use crate::blocks::{BlockClock, BlockStep, TICKS};
+        let (mut world, mut schedule) = lattice(|_| DVec2::ZERO);
+        schedule.run(&mut world);
+        // Half way through a cycle of 2 TAU: the even ids end a step of TAU, the odd ones are
+        // half way through one of 2 TAU; the global interval must not be used.
+        world.resource_mut::<DensityClock>().interval = 9.0;
+        *world.resource_mut::<BlockClock>() = BlockClock {
+            cycle_start: 0.0,
+            cycle_end: 2.0 * TAU,
+            tick: TICKS / 2,
+            synchronised: false,
+            ..BlockClock::new(true)
+        };
+        for (id, mut step) in world
+            .query::<(&ParticleId, &mut BlockStep)>()
+            .iter_mut(&mut world)
+        {
+            step.start = 0;
+            step.end = if id.0 % 2 == 0 { TICKS / 2 } else { TICKS };
+        }
+        let mut switch = Schedule::default();
+        switch.add_systems(cullen_dehnen::<DVec2, CubicSpline>);
+        switch.run(&mut world);
+        let mut moved = 0;
+        for (id, a, f, h, c) in world
+            .query::<(
+                &ParticleId,
+                &ViscosityAlpha,
+                &SwitchFactor,
+                &SmoothingLength,
+                &SoundSpeed,
+            )>()
+            .iter(&world)
+        {
+            if id.0 % 2 == 0 {
+                let expect = 0.02 + 0.98 * (-TAU / (h.0 / (0.1 * c.0))).exp();
+                assert!((a.0 - expect).abs() < 1e-12, "{} against {expect}", a.0);
+                assert_eq!(f.0, a.0);
+                moved += 1;
+            } else {
+                assert_eq!((a.0, f.0), (1.0, 1.0), "inactive particle {}", id.0);
+            }
+        }
+        assert_eq!(moved, 24 * 24 / 2);
     }
 
     #[test]

@@ -123,21 +123,18 @@ fn integrator_settings_are_checked() {
         &["courant must be <= 1", "energy must be < 1"],
     );
     refused(
+        "block_switch",
+        &with(
+            "    integrator: Leapfrog(block: true),\n    hydro: (viscosity: (switch: MorrisMonaghan(alpha_min: 0.1))),",
+        ),
+        &["integrator.block", "Morris-Monaghan switch", "CullenDehnen"],
+    );
+    refused(
         "leapfrog_signal",
         &with("    integrator: Leapfrog(signal: Fastest),"),
         &[
             "Unexpected variant named `Fastest`",
             "`Viscous` or `Pairwise`",
-        ],
-    );
-    refused(
-        "block_switch",
-        &with(
-            "    integrator: Leapfrog(block: true),\n    hydro: (viscosity: (switch: MorrisMonaghan(alpha_min: 0.1))),",
-        ),
-        &[
-            "integrator.block",
-            "do not support a time-dependent viscosity switch",
         ],
     );
 }

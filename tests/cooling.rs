@@ -8,9 +8,27 @@ use nebula::run::run_scenario;
 
 #[test]
 fn uniform_gas_cools_on_the_exact_curve() {
-    let dir = common::scratch("cooling");
+    cools_on_the_exact_curve("cooling", &[]);
+}
+
+#[test]
+fn uniform_gas_cools_on_the_exact_curve_under_individual_time_steps() {
+    // The cooling limit (a tenth of the cooling time) sets the bins.
+    cools_on_the_exact_curve(
+        "cooling_block",
+        &[
+            "integrator=Leapfrog(block: true)",
+            "physics=[Cooling(lambda: 2.0, timestep: Some(0.1))]",
+        ],
+    );
+}
+
+fn cools_on_the_exact_curve(name: &str, extra: &[&str]) {
+    let dir = common::scratch(name);
     // 20 x 20 particles, the shipped tau = 1 / lambda = 0.5, u0 = 1 / ((5/3 - 1) 1) = 1.5.
-    let s = common::shipped("cooling.ron", &["regions.0.spacing=0.05"]);
+    let mut sets = vec!["regions.0.spacing=0.05"];
+    sets.extend_from_slice(extra);
+    let s = common::shipped("cooling.ron", &sets);
     let times = s.output_times();
     let report = run_scenario(s, &common::quiet(Some(dir.clone()))).unwrap();
     assert_eq!(report.plugins, vec!["cooling"]);

@@ -4,7 +4,7 @@ use crate::common;
 
 use common::quiet;
 use nebula::run::run_scenario;
-use nebula::scenario::{ConductionSignal, Conductivity, CourantSignal, Integrator};
+use nebula::scenario::{ConductionSignal, Conductivity, CourantSignal, Integrator, SwitchKind};
 
 /// Momentum to round-off, and energy to `energy` of the total.
 fn conserves(r: &nebula::run::Report, energy: f64) {
@@ -235,5 +235,39 @@ fn individual_time_steps_solve_toro5_near_the_global_steps_error() {
         shared.drift.energy < 5e-5,
         "energy drift {}",
         shared.drift.energy
+    );
+}
+
+#[test]
+fn the_cullen_dehnen_switch_works_under_individual_time_steps() {
+    let leapfrog = |block| Integrator::Leapfrog {
+        courant: 0.6,
+        acceleration: 0.25,
+        energy: 0.3,
+        min_dt: 1e-12,
+        signal: CourantSignal::Pairwise,
+        block,
+        limiter: 2,
+    };
+    let mut s = common::toro5(400, 0.035);
+    s.hydro.viscosity.switch = SwitchKind::CullenDehnen {
+        alpha_min: 0.0,
+        decay: 0.1,
+        balsara: false,
+    };
+    s.integrator = leapfrog(false);
+    let global = run_scenario(s.clone(), &quiet(None)).unwrap();
+    s.integrator = leapfrog(true);
+    let block = run_scenario(s, &quiet(None)).unwrap();
+    let l1 = |r: &nebula::run::Report| r.verify.as_ref().unwrap().l1;
+    let (a, b) = (l1(&global), l1(&block));
+    // Measured at 400: L1 rho 0.0907 against 0.1008, p 7.71 against 7.47, for 1.21e6 particle
+    // updates against 7.66e6. Each switch moves at the end of its particle's own steps.
+    assert!(b.rho < 1.05 * a.rho && b.p < 1.1 * a.p, "{a:?} -> {b:?}");
+    assert!(block.particle_updates() < global.particle_updates() / 4);
+    assert!(
+        block.drift.energy < 1e-3,
+        "energy drift {}",
+        block.drift.energy
     );
 }

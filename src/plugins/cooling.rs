@@ -7,11 +7,14 @@
 //! otherwise, never below `u_min` (a particle reaching the floor stays there; for `b < 1` the
 //! gas would reach zero in a finite time). So no step size makes it overshoot, and the step
 //! needs no cooling limit for stability; with `timestep: Some(f)` it is kept below `f` times
-//! the cooling time `u / |du/dt|` for accuracy of the coupling with the flow.
+//! the cooling time `u / |du/dt|` for accuracy of the coupling with the flow. With individual
+//! time steps every particle cools over each step of the run (as it drifts), and the limit is
+//! each particle's own: it sets that particle's bin, not everyone's.
 //!
 //! Systems: `cooling` (`StepPhase::Sources`; reads `Density, Mass`, `SimTime` (`dt`); writes
 //! `InternalEnergy`, `EnergyLedger` (`radiated`)) and, when asked, `cooling_step`
-//! (`StepPhase::Limit`; reads `ParticleId, Density, InternalEnergy`; writes `StepLimit`).
+//! (`StepPhase::Limit`; reads `ParticleId, Density, InternalEnergy`; writes `StepLimit`, the
+//! run's limit or the rows').
 //! Snapshots gain `CoolingRates`, `du/dt` of the cooling at the particle.
 //!
 //! This file is the worked example of a plug-in: its settings, its systems, its field and one
@@ -133,7 +136,8 @@ pub fn cooling(
     timings.record(NAME, start);
 }
 
-/// Keep the step below `timestep` times the shortest cooling time.
+/// Keep the step below `timestep` times the cooling time: the run's step below the shortest,
+/// or with individual time steps each particle's own.
 pub fn cooling_step(
     gas: Query<(&ParticleId, &Density, &InternalEnergy), Gas>,
     settings: Res<Cooling>,
@@ -142,8 +146,11 @@ pub fn cooling_step(
 ) {
     let start = Instant::now();
     let factor = settings.timestep.unwrap_or(f64::INFINITY);
-    for (id, rho, u) in gas.iter() {
-        limit.lower(factor * settings.time(rho.0, u.0), id.0);
+    if let Some((id, rho, u)) = one_table(gas.contiguous_iter()) {
+        for i in 0..id.len() {
+            let dt = factor * settings.time(rho[i].0, u[i].0);
+            limit.lower_row(i, id.len(), dt, id[i].0);
+        }
     }
     timings.record(STEP_NAME, start);
 }
@@ -300,5 +307,37 @@ mod tests {
         );
         // The cooling time is 1/2: dt <= 0.05.
         assert_relative_eq!(world.resource::<StepLimit>().dt, 0.05, max_relative = 1e-15);
+    }
+
+    #[test]
+    fn with_individual_steps_each_particle_gets_its_own_limit() {
+        let init = lattice_1d(6, 0.1, 1.0, 2.0);
+        let mut world = world_with(&init, crate::domain::Domain::<DVec1>::open());
+        for (k, mut rho) in world
+            .query::<&mut Density>()
+            .iter_mut(&mut world)
+            .enumerate()
+        {
+            rho.0 = 1.0 + k as f64;
+        }
+        // du/dt = -2 rho u: the cooling time is 1 / (2 rho).
+        let mut c = law(1.0, 1.0, 0.0);
+        c.timestep = Some(0.1);
+        world.insert_resource(c);
+        world.insert_resource(StepLimit::new(true));
+        let mut schedule = Schedule::default();
+        schedule.add_systems(cooling_step);
+        schedule.run(&mut world);
+        let rho: Vec<f64> = world
+            .query::<&Density>()
+            .iter(&world)
+            .map(|r| r.0)
+            .collect();
+        let limit = world.resource::<StepLimit>();
+        assert_eq!((limit.dt, limit.run), (f64::INFINITY, f64::INFINITY));
+        assert_eq!(limit.rows.len(), 6);
+        for (row, rho) in rho.iter().enumerate() {
+            assert_relative_eq!(limit.of_row(row), 0.1 / (2.0 * rho), max_relative = 1e-15);
+        }
     }
 }

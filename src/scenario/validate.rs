@@ -299,22 +299,17 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         });
     }
     positive(&mut out, i.field("min_dt"), "min_dt", min_dt);
-    if integrator.is_block() {
-        let unsupported = [
-            (!s.physics.is_empty(), "physics"),
-            (
-                s.hydro.viscosity.switch.time_dependent().is_some(),
-                "a time-dependent viscosity switch",
-            ),
-        ];
-        for (_, what) in unsupported.iter().filter(|(on, _)| *on) {
-            out.push(Problem {
-                path: i.field("block"),
-                message: format!(
-                    "individual time steps (block: true) do not support {what} yet: use block: false"
-                ),
-            });
-        }
+    if integrator.is_block()
+        && matches!(s.hydro.viscosity.switch, SwitchKind::MorrisMonaghan { .. })
+    {
+        // Its alpha grows only as fast as its particle's steps come to an end, so it lags the
+        // shocks: on Toro 5 at 800, L1 rho 0.143 against 0.059 with global steps.
+        out.push(Problem {
+            path: i.field("block"),
+            message: "individual time steps (block: true) lag the Morris-Monaghan switch behind \
+                shocks: use CullenDehnen(...), which works with them, or block: false"
+                .to_string(),
+        });
     }
     let o = root.field("outputs");
     if let Some(every) = s.outputs.every {
