@@ -182,7 +182,7 @@ fn scaling(ns: &[usize], opening: Opening) {
         "uniform sphere, {opening:?} with quadrupoles, one evaluation (tree + moments + walk)"
     );
     println!(
-        "  N          tree s    walk s    total s   per particle  / log2 N    p50 (sample)  p99 (sample)"
+        "  N          tree s    walk s    total s   per particle  / log2 N    p50 (sample)  p99 (sample)  nodes/p  pairs/p"
     );
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     for &n in ns {
@@ -197,6 +197,7 @@ fn scaling(ns: &[usize], opening: Opening) {
         let reps = if n <= 100_000 { 5 } else { 2 };
         let (mut t_tree, mut t_walk) = (0.0, 0.0);
         let mut last = None;
+        let mut stats = Default::default();
         for _ in 0..reps {
             let t = Instant::now();
             let p = prepare(&raw, eps);
@@ -213,6 +214,7 @@ fn scaling(ns: &[usize], opening: Opening) {
             let t = Instant::now();
             let out = gravity::accelerations(&p.tree, &p.moments, src, &params, &a_old);
             t_walk += t.elapsed().as_secs_f64();
+            stats = out.2;
             last = Some((out.0, p));
         }
         let (acc, p) = last.expect("ran");
@@ -233,10 +235,12 @@ fn scaling(ns: &[usize], opening: Opening) {
         let total = t_tree + t_walk;
         let per = total / n as f64;
         println!(
-            "  {n:<10} {t_tree:<9.4} {t_walk:<9.4} {total:<9.4} {per:.3e}     {:.3e}   {:.3e}     {:.3e}",
+            "  {n:<10} {t_tree:<9.4} {t_walk:<9.4} {total:<9.4} {per:.3e}     {:.3e}   {:.3e}     {:.3e}     {:<8.0} {:.0}",
             per / (n as f64).log2(),
             gravity::quantile(&e, 0.5),
             gravity::quantile(&e, 0.99),
+            stats.nodes as f64 / n as f64,
+            stats.pairs as f64 / n as f64,
         );
     }
 }
