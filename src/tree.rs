@@ -1,11 +1,13 @@
-//! The spatial tree shared by the neighbour search and (later) gravity.
+//! The spatial tree shared by the neighbour search and gravity.
 //!
 //! Particles are sorted along a Morton (Z-order) curve of their positions inside the bounding
 //! box, and the tree is the binary radix tree of those keys: each node holds a contiguous range
 //! of the sorted particles, splitting on the next key bit (so the axes alternate). Particles
 //! laid out in this order are neighbours in memory as well as in space, which is what makes the
 //! pair loops fast. Each node keeps its tight bounding box and the largest `h` inside, so
-//! one walk finds the symmetric neighbours `|r_ij| < 2 max(h_i, h_j)`.
+//! one walk finds the symmetric neighbours `|r_ij| < 2 max(h_i, h_j)`. Between builds the tree
+//! may be refit ([`Tree::refit`]): the same nodes over the moved particles, with boxes that
+//! still bound them.
 
 use crate::dim::Vector;
 use bevy_ecs::prelude::Resource;
