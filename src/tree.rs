@@ -176,20 +176,28 @@ impl<V: Vector> Tree<V> {
             let mid = start + keys[start..end].partition_point(|k| (k >> bit) & 1 == 0);
             let left = self.split(x, keys, start, mid);
             let right = self.split(x, keys, mid, end);
-            let (l, r) = (&self.nodes[left], &self.nodes[right]);
-            let lo = V::from_fn(|a| l.lo.get(a).min(r.lo.get(a)));
-            let hi = V::from_fn(|a| l.hi.get(a).max(r.hi.get(a)));
-            let node = &mut self.nodes[me];
-            node.left = left as u32;
-            node.right = right as u32;
-            node.lo = lo;
-            node.hi = hi;
-            return me;
+            self.nodes[me].left = left as u32;
+            self.nodes[me].right = right as u32;
         }
-        let (lo, hi) = bounds(&x[start..end]);
-        self.nodes[me].lo = lo;
-        self.nodes[me].hi = hi;
+        self.fit(me, x);
         me
+    }
+
+    /// Set node `k`'s box: the bounds of its particles for a leaf, of its children's boxes
+    /// otherwise (which must be fit already).
+    fn fit(&mut self, k: usize, x: &[V]) {
+        let n = &self.nodes[k];
+        let (lo, hi) = if n.is_leaf() {
+            bounds(&x[n.start as usize..n.end as usize])
+        } else {
+            let (l, r) = (&self.nodes[n.left as usize], &self.nodes[n.right as usize]);
+            (
+                V::from_fn(|a| l.lo.get(a).min(r.lo.get(a))),
+                V::from_fn(|a| l.hi.get(a).max(r.hi.get(a))),
+            )
+        };
+        self.nodes[k].lo = lo;
+        self.nodes[k].hi = hi;
     }
 
     /// Refit every node's box to the particles' current positions `x` (in the tree order of
@@ -197,19 +205,9 @@ impl<V: Vector> Tree<V> {
     /// walk stays exact, and only grow looser as the particles leave the order they were
     /// sorted in.
     pub fn refit(&mut self, x: &[V]) {
+        // Children follow their parents: backwards, each node's children are fit before it.
         for k in (0..self.nodes.len()).rev() {
-            let n = &self.nodes[k];
-            let (lo, hi) = if n.is_leaf() {
-                bounds(&x[n.start as usize..n.end as usize])
-            } else {
-                let (l, r) = (&self.nodes[n.left as usize], &self.nodes[n.right as usize]);
-                (
-                    V::from_fn(|a| l.lo.get(a).min(r.lo.get(a))),
-                    V::from_fn(|a| l.hi.get(a).max(r.hi.get(a))),
-                )
-            };
-            self.nodes[k].lo = lo;
-            self.nodes[k].hi = hi;
+            self.fit(k, x);
         }
     }
 
