@@ -144,6 +144,9 @@ fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening) {
     for alpha in [0.001, 0.0025, 0.005, 0.01, 0.02] {
         cases.push((Opening::Relative { alpha }, true));
     }
+    for alpha in [0.01, 0.05, 0.1] {
+        cases.push((Opening::Fmm { alpha, theta: 0.7 }, true));
+    }
     for (opening, quadrupole) in cases {
         let params = Params {
             opening,
@@ -164,6 +167,7 @@ fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening) {
         let label = match opening {
             Opening::Geometric { theta } => format!("theta = {theta}"),
             Opening::Relative { alpha } => format!("relative {alpha}"),
+            Opening::Fmm { alpha, theta } => format!("FMM {alpha}, {theta}"),
         };
         println!(
             "  {label:<19} {:<5} {:.3e}  {:.3e}  {:.3e}  {:>7.0}  {:>7.0}  {time:.4} s",

@@ -1,6 +1,7 @@
 //! Self-gravity: `a_i = -G sum_j m_j (x_i - x_j) K_ij`, `phi_i = G sum_j m_j phi_ij`, by the
 //! Barnes-Hut walk of [`crate::gravity`] (multipoles for far nodes, softened pairs for near
-//! ones; `K = 1/r^3`, `phi = -1/r` beyond the softening reach).
+//! ones; `K = 1/r^3`, `phi = -1/r` beyond the softening reach), or with `opening: Fmm(..)` the
+//! fast multipole method of [`crate::gravity::fmm`].
 //!
 //! With adaptive softening (`eps = h`) the force also carries the term that makes it the
 //! gradient of the softened potential energy at the `h` the density fixes (Price & Monaghan
@@ -102,7 +103,10 @@ pub fn gravity<V: Vector, K: Kernel>(
     let wanted = |i: usize| active.is_none_or(|a| a[i]);
     let (x, m, h) = (values(x), values(m), values(h));
     let (acc, grav, pot, zeta) = (column(acc), column(grav), column(pot), column(zeta));
-    let a_old: Vec<f64> = if matches!(params.opening, Opening::Relative { .. }) {
+    let a_old: Vec<f64> = if matches!(
+        params.opening,
+        Opening::Relative { .. } | Opening::Fmm { .. }
+    ) {
         grav.iter().map(|g| g.norm2().sqrt()).collect()
     } else {
         Vec::new()

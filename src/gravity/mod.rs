@@ -1,4 +1,5 @@
-//! Self-gravity by a Barnes-Hut tree walk on the neighbour-search tree.
+//! Self-gravity by a Barnes-Hut tree walk on the neighbour-search tree (or, as an option, the
+//! symmetric fast multipole method of [`fmm`]).
 //!
 //! Newtonian `1/r^2` attraction in every dimension: a 2D run is a thin sheet in 3D gravity,
 //! as the paper's problems are. The walk goes once per target group (the largest nodes of at
@@ -24,6 +25,8 @@
 //! The field of a group is summed [`crate::lanes::LANES`] targets at a time in vector registers
 //! ([`lanes`]).
 
+pub mod expansion;
+pub mod fmm;
 pub mod lanes;
 pub mod multipole;
 pub mod settings;
@@ -50,6 +53,11 @@ pub enum Opening {
     Geometric { theta: f64 },
     /// Accept when `G M l^2 / d^4 <= alpha |a_old|` (Gadget-2's relative criterion).
     Relative { alpha: f64 },
+    /// The symmetric fast multipole method ([`fmm`]) instead of the walk: two nodes interact
+    /// through their expansions when `r_A + r_B < theta R` and each end's truncation is
+    /// within `alpha |a_old|`. Not the default: its error in the halo of a concentrated
+    /// system is still well above its tolerance (BENCHMARKS.md).
+    Fmm { alpha: f64, theta: f64 },
 }
 
 /// The gravitational softening length.
@@ -183,6 +191,17 @@ pub fn accelerations_of<V: Vector>(
     a_old: &[f64],
     active: Option<&[bool]>,
 ) -> (Vec<V>, Vec<f64>, WalkStats) {
+    if let Opening::Fmm { alpha, theta } = params.opening {
+        if a_old.iter().all(|&a| a == 0.0) {
+            // As below: a first evaluation takes `a_old` from a geometric pass.
+            let (a, _, _) = fmm::accelerations(tree, src, params, (FIRST_THETA, 0.0), &[], active);
+            let a: Vec<f64> = a.iter().map(|a| a.norm2().sqrt()).collect();
+            if a.iter().any(|&a| a > 0.0) {
+                return fmm::accelerations(tree, src, params, (theta, alpha), &a, active);
+            }
+        }
+        return fmm::accelerations(tree, src, params, (theta, alpha), a_old, active);
+    }
     if matches!(params.opening, Opening::Relative { .. }) && a_old.iter().all(|&a| a == 0.0) {
         // No previous accelerations (a first evaluation): the relative test is given those
         // of a geometric walk, so it holds its tolerance from the first step on.
@@ -254,7 +273,7 @@ fn accept<V: Vector>(
             mom.bmax * mom.bmax < d2
                 && params.g * mom.mass * mom.size * mom.size <= alpha * a_min * d2 * d2
         }
-        Opening::Relative { .. } => geometric(FIRST_THETA),
+        Opening::Relative { .. } | Opening::Fmm { .. } => geometric(FIRST_THETA),
     }
 }
 
@@ -362,15 +381,15 @@ mod tests {
     }
 
     /// Particles in tree order with their tree and moments.
-    struct Setup<V: Vector> {
-        x: Vec<V>,
-        m: Vec<f64>,
-        h: Vec<f64>,
-        tree: Tree<V>,
-        moments: Vec<Moments<V>>,
+    pub(crate) struct Setup<V: Vector> {
+        pub(crate) x: Vec<V>,
+        pub(crate) m: Vec<f64>,
+        pub(crate) h: Vec<f64>,
+        pub(crate) tree: Tree<V>,
+        pub(crate) moments: Vec<Moments<V>>,
     }
 
-    fn setup<V: Vector>(raw: &[V], m: f64, h: f64) -> Setup<V> {
+    pub(crate) fn setup<V: Vector>(raw: &[V], m: f64, h: f64) -> Setup<V> {
         let (order, keys) = Tree::sort_order(raw, None);
         let x: Vec<V> = order.iter().map(|&i| raw[i as usize]).collect();
         let mut tree = Tree::default();
@@ -389,7 +408,7 @@ mod tests {
     }
 
     impl<V: Vector> Setup<V> {
-        fn src(&self) -> Sources<'_, V> {
+        pub(crate) fn src(&self) -> Sources<'_, V> {
             Sources {
                 x: &self.x,
                 m: &self.m,

@@ -892,6 +892,15 @@ fn gravity(out: &mut Vec<Problem>, path: Path, g: &Gravity, s: &Scenario) {
         crate::gravity::Opening::Relative { alpha } => {
             positive(out, path.field("opening"), "alpha", alpha)
         }
+        crate::gravity::Opening::Fmm { alpha, theta } => {
+            positive(out, path.field("opening"), "alpha", alpha);
+            if !(theta.is_finite() && theta > 0.0 && theta < 1.0) {
+                out.push(Problem {
+                    path: path.field("opening"),
+                    message: format!("theta must be in (0, 1), got {}", num(theta)),
+                });
+            }
+        }
     }
     if let crate::gravity::Softening::Fixed(e) = g.softening {
         positive(out, path.field("softening"), "softening length", e);

@@ -1,0 +1,256 @@
+//! Writes the fast multipole method's expansion kernels (`src/gravity/expansion.rs`) out as
+//! straight-line code: every multi-index sum of a total order is known at build time, and
+//! unrolled it runs several times faster than loops over index tables.
+
+use std::fmt::Write;
+
+/// The total order of the expansions.
+const ORDER: usize = 4;
+
+fn indices() -> Vec<[usize; 3]> {
+    let mut out = Vec::new();
+    for n in 0..=ORDER {
+        for a in (0..=n).rev() {
+            for b in (0..=n - a).rev() {
+                out.push([a, b, n - a - b]);
+            }
+        }
+    }
+    out
+}
+
+fn order(k: [usize; 3]) -> usize {
+    k[0] + k[1] + k[2]
+}
+
+struct Table {
+    index: Vec<[usize; 3]>,
+}
+
+impl Table {
+    fn slot(&self, k: [usize; 3]) -> usize {
+        self.index
+            .iter()
+            .position(|&i| i == k)
+            .expect("a multi-index of the table")
+    }
+
+    /// The axis a multi-index steps down along (its first non-zero one).
+    fn axis(k: [usize; 3]) -> usize {
+        (0..3).find(|&a| k[a] > 0).expect("not the zero index")
+    }
+
+    fn down(k: [usize; 3], axis: usize, by: usize) -> Option<[usize; 3]> {
+        let mut d = k;
+        d[axis] = d[axis].checked_sub(by)?;
+        Some(d)
+    }
+}
+
+/// `d^n / n!` of every slot.
+fn monomials(t: &Table, out: &mut String) {
+    writeln!(
+        out,
+        "#[inline(always)]\npub fn monomials<T: Real>(d: [T; 3]) -> [T; TERMS] {{"
+    )
+    .unwrap();
+    writeln!(out, "    let m0 = T::splat(1.0);").unwrap();
+    for (k, &n) in t.index.iter().enumerate().skip(1) {
+        let axis = Table::axis(n);
+        let below = t.slot(Table::down(n, axis, 1).expect("positive"));
+        let scale = 1.0 / n[axis] as f64;
+        writeln!(
+            out,
+            "    let m{k} = m{below} * d[{axis}] * T::splat({scale:?});"
+        )
+        .unwrap();
+    }
+    let all: Vec<String> = (0..t.index.len()).map(|k| format!("m{k}")).collect();
+    writeln!(out, "    [{}]\n}}\n", all.join(", ")).unwrap();
+}
+
+/// `D_n(r)` by the Hermite recursion, `R^(j)` named `r{j}_{slot}`.
+fn derivatives(t: &Table, out: &mut String) {
+    writeln!(
+        out,
+        "#[inline(always)]\npub fn derivatives<T: Real>(r: [T; 3]) -> [T; TERMS] {{"
+    )
+    .unwrap();
+    writeln!(
+        out,
+        "    let inv_r2 = T::splat(1.0) / (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);"
+    )
+    .unwrap();
+    writeln!(out, "    let b0 = inv_r2.sqrt();").unwrap();
+    for j in 1..=ORDER {
+        let c = -((2 * j - 1) as f64);
+        writeln!(out, "    let b{j} = b{} * inv_r2 * T::splat({c:?});", j - 1).unwrap();
+    }
+    for j in 0..=ORDER {
+        writeln!(out, "    let r{j}_0 = b{j};").unwrap();
+    }
+    for (k, &n) in t.index.iter().enumerate().skip(1) {
+        let axis = Table::axis(n);
+        let below = t.slot(Table::down(n, axis, 1).expect("positive"));
+        let two = Table::down(n, axis, 2).map(|d| t.slot(d));
+        for j in 0..=ORDER - order(n) {
+            let mut e = format!("r[{axis}] * r{}_{below}", j + 1);
+            if let Some(two) = two {
+                write!(
+                    e,
+                    " + T::splat({:?}) * r{}_{two}",
+                    (n[axis] - 1) as f64,
+                    j + 1
+                )
+                .unwrap();
+            }
+            writeln!(out, "    let r{j}_{k} = {e};").unwrap();
+        }
+    }
+    let all: Vec<String> = (0..t.index.len()).map(|k| format!("r0_{k}")).collect();
+    writeln!(out, "    [{}]\n}}\n", all.join(", ")).unwrap();
+}
+
+/// The M2L terms `(n, m, n + m)`, `|n| + |m| <= ORDER`, without the dipole (`|m| = 1`).
+fn m2l_terms(t: &Table, n: [usize; 3]) -> Vec<(usize, usize)> {
+    t.index
+        .iter()
+        .filter(|&&m| order(m) != 1 && order(n) + order(m) <= ORDER)
+        .map(|&m| (t.slot(m), t.slot([n[0] + m[0], n[1] + m[1], n[2] + m[2]])))
+        .collect()
+}
+
+/// The two ends of the symmetric M2L: the receiving end `f += (-1)^|m| M_m D_(n+m)`, the
+/// far end `f += (-1)^|n| M_m D_(n+m)`.
+fn m2l(t: &Table, out: &mut String) {
+    for (name, near) in [("m2l_near", true), ("m2l_far", false)] {
+        writeln!(
+            out,
+            "#[inline(always)]\npub fn {name}<T: Real>(d: &[T; TERMS], m: &[T; TERMS], f: &mut [T; TERMS]) {{"
+        )
+        .unwrap();
+        for (k, &n) in t.index.iter().enumerate() {
+            let mut sum = String::new();
+            for (i, (m, nm)) in m2l_terms(t, n).into_iter().enumerate() {
+                let minus = near && order(t.index[m]) % 2 == 1;
+                let term = format!("m[{m}] * d[{nm}]");
+                match (i, minus) {
+                    (0, false) => sum.push_str(&term),
+                    (0, true) => write!(sum, "-({term})").unwrap(),
+                    (_, false) => write!(sum, " + {term}").unwrap(),
+                    (_, true) => write!(sum, " - {term}").unwrap(),
+                }
+            }
+            if sum.contains(" + ") || sum.contains(" - ") {
+                sum = format!("({sum})");
+            }
+            let flip = !near && order(n) % 2 == 1;
+            let op = if flip { "-" } else { "+" };
+            writeln!(out, "    f[{k}] = f[{k}] {op} {sum};").unwrap();
+        }
+        writeln!(out, "}}\n").unwrap();
+    }
+}
+
+/// `M'_n += sum_{k <= n} M_k t^(n-k)/(n-k)!` and `F'_k += sum_{n >= k} F_n t^(n-k)/(n-k)!`.
+fn shifts(t: &Table, out: &mut String) {
+    let pairs: Vec<(usize, usize, usize)> = t
+        .index
+        .iter()
+        .enumerate()
+        .flat_map(|(n, &nn)| {
+            t.index
+                .iter()
+                .enumerate()
+                .filter(move |(_, kk)| (0..3).all(|a| kk[a] <= nn[a]))
+                .map(move |(k, &kk)| (n, k, [nn[0] - kk[0], nn[1] - kk[1], nn[2] - kk[2]]))
+        })
+        .map(|(n, k, d)| (n, k, t.slot(d)))
+        .collect();
+    writeln!(
+        out,
+        "#[inline(always)]\npub fn shift_multipole(out: &mut Coefficients, c: &Coefficients, t: &Coefficients) {{"
+    )
+    .unwrap();
+    for n in 0..t.index.len() {
+        let terms: Vec<String> = pairs
+            .iter()
+            .filter(|p| p.0 == n)
+            .map(|&(_, k, d)| format!("c[{k}] * t[{d}]"))
+            .collect();
+        writeln!(out, "    out[{n}] += {};", terms.join(" + ")).unwrap();
+    }
+    writeln!(out, "}}\n").unwrap();
+    writeln!(
+        out,
+        "#[inline(always)]\npub fn shift_local(out: &mut Coefficients, f: &Coefficients, t: &Coefficients) {{"
+    )
+    .unwrap();
+    for k in 0..t.index.len() {
+        let terms: Vec<String> = pairs
+            .iter()
+            .filter(|p| p.1 == k)
+            .map(|&(n, _, d)| format!("f[{n}] * t[{d}]"))
+            .collect();
+        writeln!(out, "    out[{k}] += {};", terms.join(" + ")).unwrap();
+    }
+    writeln!(out, "}}\n").unwrap();
+}
+
+/// `(a / G, phi / G)` from a local expansion and the monomials of `s`.
+fn evaluate(t: &Table, out: &mut String) {
+    writeln!(
+        out,
+        "#[inline(always)]\npub fn evaluate_monomials(f: &Coefficients, s: &Coefficients) -> ([f64; 3], f64) {{"
+    )
+    .unwrap();
+    let phi: Vec<String> = (0..t.index.len())
+        .map(|k| format!("f[{k}] * s[{k}]"))
+        .collect();
+    writeln!(out, "    let phi = -({});", phi.join(" + ")).unwrap();
+    for axis in 0..3 {
+        let terms: Vec<String> = t
+            .index
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| order(**n) < ORDER)
+            .map(|(k, &n)| {
+                let mut up = n;
+                up[axis] += 1;
+                format!("f[{}] * s[{k}]", t.slot(up))
+            })
+            .collect();
+        writeln!(out, "    let a{axis} = {};", terms.join(" + ")).unwrap();
+    }
+    writeln!(out, "    ([a0, a1, a2], phi)\n}}").unwrap();
+}
+
+fn main() {
+    println!("cargo::rerun-if-changed=build.rs");
+    let t = Table { index: indices() };
+    let mut out = String::new();
+    writeln!(out, "// Written by build.rs.\n").unwrap();
+    writeln!(
+        out,
+        "/// The total order of the expansions (multipoles and local expansions alike)."
+    )
+    .unwrap();
+    writeln!(out, "pub const ORDER: usize = {ORDER};\n").unwrap();
+    writeln!(out, "/// Multi-indices of total order at most [`ORDER`].").unwrap();
+    writeln!(out, "pub const TERMS: usize = {};\n", t.index.len()).unwrap();
+    writeln!(out, "/// The multi-index of each slot.").unwrap();
+    writeln!(
+        out,
+        "pub const INDEX: [[usize; 3]; TERMS] = {:?};\n",
+        t.index
+    )
+    .unwrap();
+    monomials(&t, &mut out);
+    derivatives(&t, &mut out);
+    m2l(&t, &mut out);
+    shifts(&t, &mut out);
+    evaluate(&t, &mut out);
+    let dir = std::env::var("OUT_DIR").expect("cargo sets OUT_DIR");
+    std::fs::write(std::path::Path::new(&dir).join("expansion_terms.rs"), out)
+        .expect("OUT_DIR is writable");
+}

@@ -1,0 +1,500 @@
+//! Self-gravity by the symmetric fast multipole method (Dehnen 2000, 2002: falcON's
+//! dual tree walk), on the neighbour-search tree, with Cartesian expansions to total order
+//! [`ORDER`] ([`super::expansion`]).
+//!
+//! Every node gets the multipole of its particles about its centre of mass `z` and the
+//! radius `r` of the ball about `z` that holds them. One walk over pairs of nodes, starting
+//! from the root with itself, decides each interaction once:
+//!
+//! * two nodes with no pair within softening reach, `r_A + r_B < theta |z_A - z_B|` and,
+//!   on both ends, the truncation `G M_B rho^p / (R - rho)^(p+2)`, `rho = r_A + r_B`, `p` =
+//!   [`ORDER`] (the order of the force's first missing term), within `alpha |a_old|` of the
+//!   end's smallest previous acceleration (a relative criterion after Dehnen 2002), interact through their expansions: one
+//!   `D_n(z_A - z_B)` gives both local expansions (the symmetric M2L);
+//! * two leaves (or a leaf with itself) are summed pair by pair with the softened kernel;
+//! * otherwise the node with the larger `r` is split (a node with itself: its two children
+//!   with themselves and with each other).
+//!
+//! The walk only lists the interactions. The M2Ls then run [`LANES`] at a time in vector
+//! registers, the local expansions are carried down the tree (L2L) and evaluated at the
+//! particles (L2P), and each leaf sums its listed leaves' particles with the tree walk's
+//! vector pair loop ([`super::lanes`]), in parallel over the leaves. The cost is `O(N)`: the
+//! number of interactions per particle does not grow with `N`. Nodes of at most
+//! [`LEAF_SIZE`] particles are the multipole tree's leaves.
+//!
+//! The forces between two nodes are equal and opposite to round-off (the same truncation on
+//! both ends, expansions about the centres of mass), and so are the pairs', so the total
+//! momentum is conserved to round-off as well (Dehnen 2002). With individual time steps only
+//! interactions that reach an active particle are listed and evaluated.
+
+use super::expansion::{self, Coefficients, ORDER, TERMS};
+use super::{Params, Sources, WalkStats, lanes, within_softening};
+use crate::dim::Vector;
+use crate::lanes::{LANES, with_avx};
+use crate::tree::Tree;
+use rayon::prelude::*;
+
+/// The expansion of every node.
+struct Cells {
+    centre: Vec<[f64; 3]>,
+    radius: Vec<f64>,
+    mass: Vec<f64>,
+    multipole: Vec<Coefficients>,
+}
+
+fn to3<V: Vector>(v: V) -> [f64; 3] {
+    let mut out = [0.0; 3];
+    for (a, o) in out.iter_mut().enumerate().take(V::D) {
+        *o = v.get(a);
+    }
+    out
+}
+
+fn norm(r: [f64; 3]) -> f64 {
+    (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt()
+}
+
+/// The multipoles of every node, children before parents (P2M at the leaves, M2M above).
+fn cells<V: Vector>(tree: &Tree<V>, src: Sources<V>) -> Cells {
+    let n = tree.nodes.len();
+    let mut c = Cells {
+        centre: vec![[0.0; 3]; n],
+        radius: vec![0.0; n],
+        mass: vec![0.0; n],
+        multipole: vec![[0.0; TERMS]; n],
+    };
+    for k in (0..n).rev() {
+        let node = &tree.nodes[k];
+        let box_centre = to3((node.lo + node.hi) * 0.5);
+        if node.is_leaf() {
+            let range = node.start as usize..node.end as usize;
+            let mut mass = 0.0;
+            let mut mx = [0.0; 3];
+            for j in range.clone() {
+                let x = to3(src.x[j]);
+                mass += src.m[j];
+                for a in 0..3 {
+                    mx[a] += src.m[j] * x[a];
+                }
+            }
+            let z = if mass > 0.0 {
+                mx.map(|v| v / mass)
+            } else {
+                box_centre
+            };
+            let mut mult = [0.0; TERMS];
+            let mut radius: f64 = 0.0;
+            for j in range {
+                let x = to3(src.x[j]);
+                expansion::add_point(&mut mult, src.m[j], x, z);
+                radius = radius.max(norm(expansion::sub(x, z)));
+            }
+            c.centre[k] = z;
+            c.mass[k] = mass;
+            c.radius[k] = radius;
+            c.multipole[k] = mult;
+        } else {
+            let (l, r) = (node.left as usize, node.right as usize);
+            let mass = c.mass[l] + c.mass[r];
+            let z = if mass > 0.0 {
+                std::array::from_fn(|a| {
+                    (c.mass[l] * c.centre[l][a] + c.mass[r] * c.centre[r][a]) / mass
+                })
+            } else {
+                box_centre
+            };
+            let mut mult = [0.0; TERMS];
+            let mut radius: f64 = 0.0;
+            for child in [l, r] {
+                let t = expansion::sub(c.centre[child], z);
+                expansion::add_shifted_multipole(&mut mult, &c.multipole[child], t);
+                radius = radius.max(norm(t) + c.radius[child]);
+            }
+            // The ball about z through the box's farthest corner holds the particles too.
+            let corner = to3(V::from_fn(|a| {
+                (z[a] - node.lo.get(a)).max(node.hi.get(a) - z[a])
+            }));
+            c.centre[k] = z;
+            c.mass[k] = mass;
+            c.radius[k] = radius.min(norm(corner));
+            c.multipole[k] = mult;
+        }
+    }
+    c
+}
+
+/// Nodes of the neighbour tree with at most this many particles are the multipole tree's
+/// leaves: summing two of them pair by pair costs about what their M2L would.
+pub const LEAF_SIZE: usize = 16;
+
+/// The interactions the walk decided on.
+#[derive(Default)]
+struct Lists {
+    /// Pairs of nodes that interact through their expansions.
+    far: Vec<(u32, u32)>,
+    /// `(target leaf, source leaf)` pairs summed particle by particle.
+    near: Vec<(u32, u32)>,
+}
+
+/// The acceptance test's settings, and what it reads of each node.
+struct Walk<'a, V: Vector> {
+    tree: &'a Tree<V>,
+    params: &'a Params,
+    cells: &'a Cells,
+    theta: f64,
+    alpha: f64,
+    /// The smallest previous acceleration in each node (with `alpha > 0`).
+    a_min: Vec<f64>,
+    /// Whether each node holds an active particle.
+    live: Vec<bool>,
+    lists: Lists,
+}
+
+/// Whether node `k` is a leaf of the multipole tree.
+fn is_leaf<V: Vector>(tree: &Tree<V>, k: usize) -> bool {
+    let n = &tree.nodes[k];
+    n.is_leaf() || ((n.end - n.start) as usize) <= LEAF_SIZE
+}
+
+/// `f` of each leaf's particles, combined up the tree with `join`.
+fn per_node<V: Vector, T: Copy>(
+    tree: &Tree<V>,
+    blank: T,
+    leaf: impl Fn(std::ops::Range<usize>) -> T,
+    join: impl Fn(T, T) -> T,
+) -> Vec<T> {
+    let mut out = vec![blank; tree.nodes.len()];
+    for k in (0..tree.nodes.len()).rev() {
+        let n = &tree.nodes[k];
+        out[k] = if n.is_leaf() {
+            leaf(n.start as usize..n.end as usize)
+        } else {
+            join(out[n.left as usize], out[n.right as usize])
+        };
+    }
+    out
+}
+
+impl<V: Vector> Walk<'_, V> {
+    /// Node `a` with itself.
+    fn own(&mut self, a: usize) {
+        if !self.live[a] {
+            return;
+        }
+        let node = &self.tree.nodes[a];
+        if is_leaf(self.tree, a) {
+            self.lists.near.push((a as u32, a as u32));
+            return;
+        }
+        let (l, r) = (node.left as usize, node.right as usize);
+        self.own(l);
+        self.own(r);
+        self.mutual(l, r);
+    }
+
+    /// Whether the disjoint nodes `a` and `b` may interact through their expansions.
+    fn accept(&self, a: usize, b: usize) -> bool {
+        let c = self.cells;
+        let d = expansion::sub(c.centre[a], c.centre[b]);
+        let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let rr = c.radius[a] + c.radius[b];
+        if rr * rr >= self.theta * self.theta * d2 {
+            return false;
+        }
+        if self.alpha > 0.0 {
+            // The remainder of the expansions, at the particles nearest the other end.
+            let gap = d2.sqrt() - rr;
+            let truncation = self.params.g * rr.powi(ORDER as i32) / gap.powi(ORDER as i32 + 2);
+            let (ta, tb) = (truncation * c.mass[b], truncation * c.mass[a]);
+            if ta > self.alpha * self.a_min[a] || tb > self.alpha * self.a_min[b] {
+                return false;
+            }
+        }
+        !within_softening(self.params, &self.tree.nodes[a], &self.tree.nodes[b])
+    }
+
+    /// The disjoint nodes `a` and `b` with each other.
+    fn mutual(&mut self, a: usize, b: usize) {
+        let c = self.cells;
+        if c.mass[a] == 0.0 || c.mass[b] == 0.0 || !(self.live[a] || self.live[b]) {
+            return;
+        }
+        if self.accept(a, b) {
+            self.lists.far.push((a as u32, b as u32));
+            return;
+        }
+        let (la, lb) = (is_leaf(self.tree, a), is_leaf(self.tree, b));
+        if la && lb {
+            for (t, s) in [(a, b), (b, a)] {
+                if self.live[t] {
+                    self.lists.near.push((t as u32, s as u32));
+                }
+            }
+            return;
+        }
+        let (na, nb) = (&self.tree.nodes[a], &self.tree.nodes[b]);
+        if !la && (lb || c.radius[a] >= c.radius[b]) {
+            let (l, r) = (na.left as usize, na.right as usize);
+            self.mutual(l, b);
+            self.mutual(r, b);
+        } else {
+            let (l, r) = (nb.left as usize, nb.right as usize);
+            self.mutual(a, l);
+            self.mutual(a, r);
+        }
+    }
+}
+
+/// The local expansion of every node from the listed M2Ls, [`LANES`] at a time; each node
+/// adds its terms in list order, as one M2L after another would.
+#[inline(always)]
+fn far_field(cells: &Cells, far: &[(u32, u32)], local: &mut [Coefficients]) {
+    for block in far.chunks(LANES) {
+        let pair = |l: usize| block[l.min(block.len() - 1)];
+        let r = std::array::from_fn(|l| {
+            let (a, b) = pair(l);
+            expansion::sub(cells.centre[a as usize], cells.centre[b as usize])
+        });
+        let ma = std::array::from_fn(|l| &cells.multipole[pair(l).0 as usize]);
+        let mb = std::array::from_fn(|l| &cells.multipole[pair(l).1 as usize]);
+        let (fa, fb) = expansion::m2l_lanes(r, ma, mb);
+        for (l, &(a, b)) in block.iter().enumerate() {
+            expansion::add(&mut local[a as usize], &fa[l]);
+            expansion::add(&mut local[b as usize], &fb[l]);
+        }
+    }
+}
+
+/// A target leaf's active particles and their `(a, phi) / G`.
+type LeafField<V> = (Vec<usize>, Vec<(V, f64)>);
+
+/// Self-gravity `(a_i, phi_i)` of the `active` particles (all when `None`; in tree order,
+/// the others' rows zero) by the fast multipole method. `alpha = 0` leaves out the relative
+/// test (and `a_old`, the previous accelerations' magnitudes, is not read).
+pub fn accelerations<V: Vector>(
+    tree: &Tree<V>,
+    src: Sources<V>,
+    params: &Params,
+    (theta, alpha): (f64, f64),
+    a_old: &[f64],
+    active: Option<&[bool]>,
+) -> (Vec<V>, Vec<f64>, WalkStats) {
+    let n = src.x.len();
+    let (mut acc, mut phi) = (vec![V::ZERO; n], vec![0.0; n]);
+    if tree.nodes.is_empty() {
+        return (acc, phi, WalkStats::default());
+    }
+    let cells = cells(tree, src);
+    let wanted = |i: usize| active.is_none_or(|a| a[i]);
+    let mut walk = Walk {
+        tree,
+        params,
+        cells: &cells,
+        theta,
+        alpha,
+        a_min: if alpha > 0.0 {
+            per_node(
+                tree,
+                f64::INFINITY,
+                |r| a_old[r].iter().fold(f64::INFINITY, |x, &y| x.min(y)),
+                f64::min,
+            )
+        } else {
+            Vec::new()
+        },
+        live: per_node(tree, false, |mut r| r.any(wanted), |x, y| x || y),
+        lists: Lists::default(),
+    };
+    walk.own(0);
+    let mut lists = walk.lists;
+    let mut local = vec![[0.0; TERMS]; tree.nodes.len()];
+    with_avx(
+        #[inline(always)]
+        || far_field(&cells, &lists.far, &mut local),
+    );
+    // Down the tree: parents come before their children.
+    for k in 0..tree.nodes.len() {
+        let node = &tree.nodes[k];
+        if !is_leaf(tree, k) {
+            let parent = local[k];
+            for child in [node.left as usize, node.right as usize] {
+                let t = expansion::sub(cells.centre[child], cells.centre[k]);
+                expansion::add_shifted_local(&mut local[child], &parent, t);
+            }
+        }
+    }
+    // Each target leaf's sources, in walk order.
+    lists.near.sort_by_key(|p| p.0);
+    let by_leaf: Vec<&[(u32, u32)]> = lists.near.chunk_by(|p, q| p.0 == q.0).collect();
+    let near: Vec<LeafField<V>> = by_leaf
+        .par_iter()
+        .map_init(Vec::new, |ranges, sources| {
+            let t = sources[0].0 as usize;
+            let leaf = &tree.nodes[t];
+            ranges.clear();
+            ranges.extend(sources.iter().map(|&(_, s)| {
+                let node = &tree.nodes[s as usize];
+                let soft = s as usize == t || within_softening(params, node, leaf);
+                (node.start, node.end, soft)
+            }));
+            let targets: Vec<usize> = (leaf.start as usize..leaf.end as usize)
+                .filter(|&i| wanted(i))
+                .collect();
+            let group = lanes::Group {
+                nodes: &[],
+                ranges,
+                src,
+                softening: params.softening,
+                quadrupole: false,
+                targets: &targets,
+            };
+            let mut field = Vec::with_capacity(targets.len());
+            lanes::group_field(&group, &mut field);
+            for (&i, (a, p)) in targets.iter().zip(&mut field) {
+                let s = expansion::sub(to3(src.x[i]), cells.centre[t]);
+                let (fa, fp) = expansion::evaluate(&local[t], s);
+                *a += V::from_fn(|axis| fa[axis]);
+                *p += fp;
+            }
+            (targets, field)
+        })
+        .collect();
+    let mut stats = WalkStats {
+        nodes: 2 * lists.far.len() as u64,
+        pairs: 0,
+    };
+    for (sources, (targets, field)) in by_leaf.iter().zip(near) {
+        for (i, (a, p)) in targets.iter().zip(field) {
+            acc[*i] = a * params.g;
+            phi[*i] = p * params.g;
+        }
+        let per_target: u32 = sources
+            .iter()
+            .map(|&(_, s)| tree.nodes[s as usize].end - tree.nodes[s as usize].start)
+            .sum();
+        stats.pairs += per_target as u64 * targets.len() as u64;
+    }
+    (acc, phi, stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gravity::tests::{Setup, lcg, setup};
+    use crate::gravity::{Opening, Softening, direct, quantile, relative_errors};
+    use glam::{DVec2, DVec3};
+
+    fn ball(n: usize, seed: u64) -> Vec<DVec3> {
+        let mut s = seed;
+        let mut out = Vec::new();
+        while out.len() < n {
+            let p = DVec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 2.0 - DVec3::ONE;
+            if p.length() < 1.0 {
+                out.push(p);
+            }
+        }
+        out
+    }
+
+    fn params(softening: Softening) -> Params {
+        Params {
+            g: 1.0,
+            opening: Opening::Fmm {
+                alpha: 0.001,
+                theta: 0.7,
+            },
+            quadrupole: true,
+            softening,
+        }
+    }
+
+    /// p99 of the relative error against the direct sum, with `a_old` the exact field.
+    fn p99<V: Vector>(set: &Setup<V>, p: &Params, opening: (f64, f64)) -> f64 {
+        let (exact, _) = direct(set.src(), p);
+        let a_old: Vec<f64> = exact.iter().map(|a| a.norm2().sqrt()).collect();
+        let (acc, _, _) = accelerations(&set.tree, set.src(), p, opening, &a_old, None);
+        quantile(&relative_errors(&acc, &exact), 0.99)
+    }
+
+    #[test]
+    fn without_accepted_nodes_the_method_is_the_direct_sum() {
+        let set = setup(&ball(2000, 3), 1.0 / 2000.0, 0.05);
+        let p = params(Softening::Adaptive);
+        let (exact, exact_phi) = direct(set.src(), &p);
+        let (acc, phi, stats) = accelerations(&set.tree, set.src(), &p, (0.0, 0.0), &[], None);
+        assert_eq!(stats.nodes, 0);
+        assert_eq!(stats.pairs, 2000 * 2000);
+        for i in 0..acc.len() {
+            assert!((acc[i] - exact[i]).length() < 1e-12 * exact[i].length());
+            assert!((phi[i] - exact_phi[i]).abs() < 1e-12 * exact_phi[i].abs());
+        }
+    }
+
+    #[test]
+    fn the_error_falls_with_the_opening_angle_and_the_tolerance() {
+        let set = setup(&ball(4000, 9), 1.0 / 4000.0, 0.02);
+        let p = params(Softening::Fixed(0.02));
+        let geometric: Vec<f64> = [0.7, 0.5, 0.3].map(|t| p99(&set, &p, (t, 0.0))).to_vec();
+        assert!(geometric[0] > geometric[1] && geometric[1] > geometric[2]);
+        assert!(geometric[2] < 1e-3, "{geometric:?}");
+        let relative: Vec<f64> = [0.01, 0.001].map(|a| p99(&set, &p, (0.7, a))).to_vec();
+        assert!(
+            relative[1] < relative[0] && relative[0] < geometric[0],
+            "{relative:?}"
+        );
+        assert!(relative[1] < 1e-3, "{relative:?}");
+    }
+
+    #[test]
+    fn a_thin_sheet_with_adaptive_softening_meets_the_tolerance() {
+        let mut s = 21;
+        let mut disk = Vec::new();
+        while disk.len() < 4000 {
+            let p = DVec2::new(lcg(&mut s), lcg(&mut s)) * 2.0 - DVec2::ONE;
+            if p.length() < 1.0 {
+                disk.push(p);
+            }
+        }
+        let set = setup(&disk, 1.0 / 4000.0, 0.03);
+        let e = p99(&set, &params(Softening::Adaptive), (0.7, 0.001));
+        assert!(e < 1e-3, "{e}");
+    }
+
+    #[test]
+    fn forces_between_nodes_are_equal_and_opposite() {
+        // Unequal masses, so that no symmetry of the set hides an error.
+        let mut set = setup(&ball(3000, 4), 1.0, 0.02);
+        let mut s = 5;
+        for m in &mut set.m {
+            *m = 0.5 + lcg(&mut s);
+        }
+        let p = params(Softening::Fixed(0.02));
+        let (acc, _, stats) = accelerations(&set.tree, set.src(), &p, (0.7, 0.0), &[], None);
+        assert!(stats.nodes > 0);
+        let total = acc
+            .iter()
+            .zip(&set.m)
+            .fold(DVec3::ZERO, |t, (a, m)| t + *a * *m);
+        let scale: f64 = acc.iter().zip(&set.m).map(|(a, m)| a.length() * m).sum();
+        assert!(total.length() < 1e-13 * scale, "{}", total.length() / scale);
+    }
+
+    #[test]
+    fn active_particles_get_the_field_of_a_full_evaluation() {
+        let set = setup(&ball(3000, 6), 1.0 / 3000.0, 0.02);
+        let p = params(Softening::Adaptive);
+        let (full, full_phi, all) = accelerations(&set.tree, set.src(), &p, (0.7, 0.0), &[], None);
+        let mut s = 8;
+        let active: Vec<bool> = (0..3000).map(|_| lcg(&mut s) < 0.05).collect();
+        let (acc, phi, some) =
+            accelerations(&set.tree, set.src(), &p, (0.7, 0.0), &[], Some(&active));
+        for i in 0..3000 {
+            if active[i] {
+                assert_eq!((acc[i], phi[i]), (full[i], full_phi[i]));
+            } else {
+                assert_eq!((acc[i], phi[i]), (DVec3::ZERO, 0.0));
+            }
+        }
+        assert!(some.pairs < all.pairs / 5 && some.nodes < all.nodes);
+    }
+}
