@@ -9,18 +9,21 @@
 //! * two nodes with no pair within softening reach, `r_A + r_B < theta |z_A - z_B|` and,
 //!   on both ends, the truncation `G M_B rho^p / (R - rho)^(p+2)`, `rho = r_A + r_B`, `p` =
 //!   [`ORDER`] (the order of the force's first missing term), within `alpha |a_old|` of the
-//!   end's smallest previous acceleration (a relative criterion after Dehnen 2002), interact through their expansions: one
-//!   `D_n(z_A - z_B)` gives both local expansions (the symmetric M2L);
+//!   end's smallest previous acceleration (a relative criterion after Dehnen 2002), interact
+//!   through their expansions: one `D_n(z_A - z_B)` gives both local expansions (the
+//!   symmetric M2L);
 //! * two leaves (or a leaf with itself) are summed pair by pair with the softened kernel;
 //! * otherwise the node with the larger `r` is split (a node with itself: its two children
 //!   with themselves and with each other).
 //!
-//! The walk only lists the interactions. The M2Ls then run [`LANES`] at a time in vector
-//! registers, the local expansions are carried down the tree (L2L) and evaluated at the
-//! particles (L2P), and each leaf sums its listed leaves' particles with the tree walk's
-//! vector pair loop ([`super::lanes`]), in parallel over the leaves. The cost is `O(N)`: the
-//! number of interactions per particle does not grow with `N`. Nodes of at most
-//! [`LEAF_SIZE`] particles are the multipole tree's leaves.
+//! The walk only lists the interactions (the halves of large nodes in parallel, appended in
+//! order). The M2Ls then run [`LANES`] at a time in vector registers and in parallel, their
+//! terms added in list order; the local expansions are carried down the tree (L2L) and
+//! evaluated at the particles (L2P), and each leaf sums its listed leaves' particles with the
+//! tree walk's vector pair loop ([`super::lanes`]), in parallel over the leaves. The result
+//! does not depend on the thread count. The cost is `O(N)`: the number of interactions per
+//! particle does not grow with `N`. Nodes of at most [`LEAF_SIZE`] particles are the
+//! multipole tree's leaves.
 //!
 //! The forces between two nodes are equal and opposite to round-off (the same truncation on
 //! both ends, expansions about the centres of mass), and so are the pairs', so the total
@@ -127,6 +130,12 @@ fn cells<V: Vector>(tree: &Tree<V>, src: Sources<V>) -> Cells {
 /// leaves: summing two of them pair by pair costs about what their M2L would.
 pub const LEAF_SIZE: usize = 16;
 
+/// Nodes of more particles than this list their halves' interactions in parallel.
+const PARALLEL_NODE: usize = 4096;
+
+/// M2Ls computed in parallel before their terms are added (about 2 MB of terms).
+const M2L_STRETCH: usize = 4096;
+
 /// The interactions the walk decided on.
 #[derive(Default)]
 struct Lists {
@@ -147,7 +156,6 @@ struct Walk<'a, V: Vector> {
     a_min: Vec<f64>,
     /// Whether each node holds an active particle.
     live: Vec<bool>,
-    lists: Lists,
 }
 
 /// Whether node `k` is a leaf of the multipole tree.
@@ -176,20 +184,34 @@ fn per_node<V: Vector, T: Copy>(
 }
 
 impl<V: Vector> Walk<'_, V> {
-    /// Node `a` with itself.
-    fn own(&mut self, a: usize) {
+    /// Node `a` with itself, listed into `lists`. Large nodes list their two halves in
+    /// parallel and append them in order, so the lists do not depend on the thread count.
+    fn own(&self, a: usize, lists: &mut Lists) {
         if !self.live[a] {
             return;
         }
         let node = &self.tree.nodes[a];
         if is_leaf(self.tree, a) {
-            self.lists.near.push((a as u32, a as u32));
+            lists.near.push((a as u32, a as u32));
             return;
         }
         let (l, r) = (node.left as usize, node.right as usize);
-        self.own(l);
-        self.own(r);
-        self.mutual(l, r);
+        if (node.end - node.start) as usize > PARALLEL_NODE {
+            let half = |k: usize| {
+                let mut out = Lists::default();
+                self.own(k, &mut out);
+                out
+            };
+            let (mut left, mut right) = rayon::join(|| half(l), || half(r));
+            for part in [&mut left, &mut right] {
+                lists.far.append(&mut part.far);
+                lists.near.append(&mut part.near);
+            }
+        } else {
+            self.own(l, lists);
+            self.own(r, lists);
+        }
+        self.mutual(l, r, lists);
     }
 
     /// Whether the disjoint nodes `a` and `b` may interact through their expansions.
@@ -214,20 +236,20 @@ impl<V: Vector> Walk<'_, V> {
     }
 
     /// The disjoint nodes `a` and `b` with each other.
-    fn mutual(&mut self, a: usize, b: usize) {
+    fn mutual(&self, a: usize, b: usize, lists: &mut Lists) {
         let c = self.cells;
         if c.mass[a] == 0.0 || c.mass[b] == 0.0 || !(self.live[a] || self.live[b]) {
             return;
         }
         if self.accept(a, b) {
-            self.lists.far.push((a as u32, b as u32));
+            lists.far.push((a as u32, b as u32));
             return;
         }
         let (la, lb) = (is_leaf(self.tree, a), is_leaf(self.tree, b));
         if la && lb {
             for (t, s) in [(a, b), (b, a)] {
                 if self.live[t] {
-                    self.lists.near.push((t as u32, s as u32));
+                    lists.near.push((t as u32, s as u32));
                 }
             }
             return;
@@ -235,32 +257,51 @@ impl<V: Vector> Walk<'_, V> {
         let (na, nb) = (&self.tree.nodes[a], &self.tree.nodes[b]);
         if !la && (lb || c.radius[a] >= c.radius[b]) {
             let (l, r) = (na.left as usize, na.right as usize);
-            self.mutual(l, b);
-            self.mutual(r, b);
+            self.mutual(l, b, lists);
+            self.mutual(r, b, lists);
         } else {
             let (l, r) = (nb.left as usize, nb.right as usize);
-            self.mutual(a, l);
-            self.mutual(a, r);
+            self.mutual(a, l, lists);
+            self.mutual(a, r, lists);
         }
     }
 }
 
-/// The local expansion of every node from the listed M2Ls, [`LANES`] at a time; each node
-/// adds its terms in list order, as one M2L after another would.
+/// The two ends' terms of [`LANES`] listed M2Ls (a short block repeats its last pair).
+type M2lBlock = ([Coefficients; LANES], [Coefficients; LANES]);
+
 #[inline(always)]
+fn m2l_block(cells: &Cells, block: &[(u32, u32)]) -> M2lBlock {
+    let pair = |l: usize| block[l.min(block.len() - 1)];
+    let r = std::array::from_fn(|l| {
+        let (a, b) = pair(l);
+        expansion::sub(cells.centre[a as usize], cells.centre[b as usize])
+    });
+    let ma = std::array::from_fn(|l| &cells.multipole[pair(l).0 as usize]);
+    let mb = std::array::from_fn(|l| &cells.multipole[pair(l).1 as usize]);
+    expansion::m2l_lanes(r, ma, mb)
+}
+
+/// The local expansion of every node from the listed M2Ls: the terms [`LANES`] at a time
+/// in vector registers, a stretch of the list in parallel, then added in list order, as one
+/// M2L after another would (whatever the thread count).
 fn far_field(cells: &Cells, far: &[(u32, u32)], local: &mut [Coefficients]) {
-    for block in far.chunks(LANES) {
-        let pair = |l: usize| block[l.min(block.len() - 1)];
-        let r = std::array::from_fn(|l| {
-            let (a, b) = pair(l);
-            expansion::sub(cells.centre[a as usize], cells.centre[b as usize])
-        });
-        let ma = std::array::from_fn(|l| &cells.multipole[pair(l).0 as usize]);
-        let mb = std::array::from_fn(|l| &cells.multipole[pair(l).1 as usize]);
-        let (fa, fb) = expansion::m2l_lanes(r, ma, mb);
-        for (l, &(a, b)) in block.iter().enumerate() {
-            expansion::add(&mut local[a as usize], &fa[l]);
-            expansion::add(&mut local[b as usize], &fb[l]);
+    for stretch in far.chunks(M2L_STRETCH) {
+        let terms: Vec<M2lBlock> = stretch
+            .par_chunks(LANES)
+            .with_min_len(64)
+            .map(|block| {
+                with_avx(
+                    #[inline(always)]
+                    || m2l_block(cells, block),
+                )
+            })
+            .collect();
+        for (block, (fa, fb)) in stretch.chunks(LANES).zip(&terms) {
+            for (l, &(a, b)) in block.iter().enumerate() {
+                expansion::add(&mut local[a as usize], &fa[l]);
+                expansion::add(&mut local[b as usize], &fb[l]);
+            }
         }
     }
 }
@@ -286,7 +327,7 @@ pub fn accelerations<V: Vector>(
     }
     let cells = cells(tree, src);
     let wanted = |i: usize| active.is_none_or(|a| a[i]);
-    let mut walk = Walk {
+    let walk = Walk {
         tree,
         params,
         cells: &cells,
@@ -303,15 +344,11 @@ pub fn accelerations<V: Vector>(
             Vec::new()
         },
         live: per_node(tree, false, |mut r| r.any(wanted), |x, y| x || y),
-        lists: Lists::default(),
     };
-    walk.own(0);
-    let mut lists = walk.lists;
+    let mut lists = Lists::default();
+    walk.own(0, &mut lists);
     let mut local = vec![[0.0; TERMS]; tree.nodes.len()];
-    with_avx(
-        #[inline(always)]
-        || far_field(&cells, &lists.far, &mut local),
-    );
+    far_field(&cells, &lists.far, &mut local);
     // Down the tree: parents come before their children.
     for k in 0..tree.nodes.len() {
         let node = &tree.nodes[k];
@@ -496,5 +533,22 @@ mod tests {
             }
         }
         assert!(some.pairs < all.pairs / 5 && some.nodes < all.nodes);
+    }
+
+    #[test]
+    fn the_field_does_not_depend_on_the_thread_count() {
+        // Large enough for the walk to split its lists and the M2Ls to run in stretches.
+        let set = setup(&ball(20_000, 12), 1.0 / 20_000.0, 0.01);
+        let p = params(Softening::Adaptive);
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a pool");
+            pool.install(|| accelerations(&set.tree, set.src(), &p, (0.7, 0.0), &[], None))
+        };
+        let (one, two) = (run(1), run(2));
+        assert!(one.2.nodes > 2 * M2L_STRETCH as u64);
+        assert_eq!((one.0, one.1), (two.0, two.1));
     }
 }
