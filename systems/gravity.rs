@@ -111,7 +111,12 @@ pub fn gravity<V: Vector, K: Kernel>(
     } else {
         Vec::new()
     };
-    let moments = multipole::moments(&tree, x, m);
+    // The fast multipole method takes its own expansions.
+    let moments = if matches!(params.opening, Opening::Fmm { .. }) {
+        Vec::new()
+    } else {
+        multipole::moments(&tree, x, m)
+    };
     let src = Sources { x, m, h };
     let (mut a, mut phi, walk) =
         gravity::accelerations_of(&tree, &moments, src, &params, &a_old, active);

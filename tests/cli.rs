@@ -158,6 +158,15 @@ fn gravity_settings_are_checked() {
         &["gravity.opening", "theta must be in [0, 1], got 1.5"],
     );
     refused(
+        "gravity_fmm",
+        &with("(opening: Fmm(alpha: 0.0, theta: 1.0))"),
+        &[
+            "gravity.opening",
+            "alpha must be > 0",
+            "theta must be in (0, 1), got 1",
+        ],
+    );
+    refused(
         "point_mass",
         &with("(point_masses: [(mass: -1.0, position: [0.5, 0.5], softening: 0.0)])"),
         &[
