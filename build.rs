@@ -167,34 +167,25 @@ fn shifts(t: &Table, out: &mut String) {
         })
         .map(|(n, k, d)| (n, k, t.slot(d)))
         .collect();
-    writeln!(
-        out,
-        "#[inline(always)]\npub fn shift_multipole(out: &mut Coefficients, c: &Coefficients, t: &Coefficients) {{"
-    )
-    .unwrap();
-    for n in 0..t.index.len() {
-        let terms: Vec<String> = pairs
-            .iter()
-            .filter(|p| p.0 == n)
-            .map(|&(_, k, d)| format!("c[{k}] * t[{d}]"))
-            .collect();
-        writeln!(out, "    out[{n}] += {};", terms.join(" + ")).unwrap();
+    // Each output slot sums its pairs' terms: M2M by `n` from the child's `c[k]`, L2L by `k`
+    // from the parent's `f[n]`.
+    let sums = [("shift_multipole", "c", true), ("shift_local", "f", false)];
+    for (name, input, by_n) in sums {
+        writeln!(
+            out,
+            "#[inline(always)]\npub fn {name}(out: &mut Coefficients, {input}: &Coefficients, t: &Coefficients) {{"
+        )
+        .unwrap();
+        for slot in 0..t.index.len() {
+            let terms: Vec<String> = pairs
+                .iter()
+                .filter(|p| if by_n { p.0 == slot } else { p.1 == slot })
+                .map(|&(n, k, d)| format!("{input}[{}] * t[{d}]", if by_n { k } else { n }))
+                .collect();
+            writeln!(out, "    out[{slot}] += {};", terms.join(" + ")).unwrap();
+        }
+        writeln!(out, "}}\n").unwrap();
     }
-    writeln!(out, "}}\n").unwrap();
-    writeln!(
-        out,
-        "#[inline(always)]\npub fn shift_local(out: &mut Coefficients, f: &Coefficients, t: &Coefficients) {{"
-    )
-    .unwrap();
-    for k in 0..t.index.len() {
-        let terms: Vec<String> = pairs
-            .iter()
-            .filter(|p| p.1 == k)
-            .map(|&(n, _, d)| format!("f[{n}] * t[{d}]"))
-            .collect();
-        writeln!(out, "    out[{k}] += {};", terms.join(" + ")).unwrap();
-    }
-    writeln!(out, "}}\n").unwrap();
 }
 
 /// `(a / G, phi / G)` from a local expansion and the monomials of `s`.

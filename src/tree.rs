@@ -220,19 +220,34 @@ impl<V: Vector> Tree<V> {
 
     /// Refresh each node's largest smoothing length from `h` (in tree order).
     pub fn update_hmax(&mut self, h: &[f64]) {
+        let hmax = self.fold_up(
+            0.0,
+            |r| h[r].iter().fold(0.0, |a: f64, &b| a.max(b)),
+            f64::max,
+        );
+        for (n, hmax) in self.nodes.iter_mut().zip(hmax) {
+            n.hmax = hmax;
+        }
+    }
+
+    /// A value of every node: `leaf` of a leaf's particle range, `join` of the children's
+    /// values above (children before parents).
+    pub fn fold_up<T: Copy>(
+        &self,
+        blank: T,
+        leaf: impl Fn(std::ops::Range<usize>) -> T,
+        join: impl Fn(T, T) -> T,
+    ) -> Vec<T> {
+        let mut out = vec![blank; self.nodes.len()];
         for k in (0..self.nodes.len()).rev() {
             let n = &self.nodes[k];
-            let hmax = if n.is_leaf() {
-                h[n.start as usize..n.end as usize]
-                    .iter()
-                    .fold(0.0, |a: f64, &b| a.max(b))
+            out[k] = if n.is_leaf() {
+                leaf(n.start as usize..n.end as usize)
             } else {
-                self.nodes[n.left as usize]
-                    .hmax
-                    .max(self.nodes[n.right as usize].hmax)
+                join(out[n.left as usize], out[n.right as usize])
             };
-            self.nodes[k].hmax = hmax;
         }
+        out
     }
 
     /// Call `found(j)` for every particle `j` within `max(radius, scale * h_j)` of the box

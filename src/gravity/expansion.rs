@@ -117,8 +117,8 @@ pub fn add_shifted_local(out: &mut Coefficients, parent: &Coefficients, t: [f64;
 }
 
 /// [`LANES`] symmetric M2Ls at once, lane `l` that of `r[l] = z_A - z_B` with `A`'s
-/// multipole `ma[l]` and `B`'s `mb[l]`: `A`'s local expansions into `fa[l]`, `B`'s into
-/// `fb[l]`, each the sum [`m2l`] would add, to the last bit.
+/// multipole `ma[l]` and `B`'s `mb[l]`: the terms of `A`'s local expansion in `fa[l]` and of
+/// `B`'s in `fb[l]`, from one `D_n(r[l])`.
 #[inline(always)]
 pub fn m2l_lanes(
     r: [[f64; 3]; LANES],
@@ -137,29 +137,6 @@ pub fn m2l_lanes(
         std::array::from_fn(|l| std::array::from_fn(|k| f[k].0[l]))
     };
     (scatter(fa), scatter(fb))
-}
-
-/// The symmetric M2L of two cells `A`, `B` with `r = z_A - z_B`: `A`'s local expansion of
-/// `B`'s multipole into `fa`, and `B`'s of `A`'s into `fb` (when given), from one `D`.
-#[inline(always)]
-pub fn m2l(
-    r: [f64; 3],
-    ma: &Coefficients,
-    mb: &Coefficients,
-    fa: Option<&mut Coefficients>,
-    fb: Option<&mut Coefficients>,
-) {
-    let d = derivatives(r);
-    if let Some(fa) = fa {
-        let mut sum = [0.0; TERMS];
-        m2l_near(&d, mb, &mut sum);
-        add(fa, &sum);
-    }
-    if let Some(fb) = fb {
-        let mut sum = [0.0; TERMS];
-        m2l_far(&d, ma, &mut sum);
-        add(fb, &sum);
-    }
 }
 
 /// `(a / G, phi / G)` of the local expansion `f` at `s = x - z_A` (L2P).
@@ -321,8 +298,9 @@ mod tests {
     }
 
     /// The worst relative force error at the particles of two unit clusters `distance`
-    /// apart, from each end's expansion of the other; checks on the way that the one-sided
-    /// M2L equals the symmetric one's second end and that L2L keeps the field.
+    /// apart, from each end's expansion of the other; checks on the way that the receiving
+    /// end's expansion seen from the other side equals the symmetric M2L's far end and that L2L
+    /// keeps the field.
     fn far_field_error(distance: f64) -> f64 {
         let (za, zb) = ([distance, 0.5, -0.3], [0.0; 3]);
         let a = cluster(11, za, 40);
@@ -330,10 +308,10 @@ mod tests {
         let (ca, cb) = (centre_of_mass(&a), centre_of_mass(&b));
         let (ma, mb) = (multipole(&a, ca), multipole(&b, cb));
         assert!(ma[1].abs() < 1e-13 && ma[2].abs() < 1e-13 && ma[3].abs() < 1e-13);
-        let (mut fa, mut fb) = ([0.0; TERMS], [0.0; TERMS]);
-        m2l(sub(ca, cb), &ma, &mb, Some(&mut fa), Some(&mut fb));
-        let mut one_sided = [0.0; TERMS];
-        m2l(sub(cb, ca), &mb, &ma, Some(&mut one_sided), None);
+        // The pair in lane 0, and seen from the other end in lane 1.
+        let r = [sub(ca, cb), sub(cb, ca), sub(ca, cb), sub(ca, cb)];
+        let (near, far) = m2l_lanes(r, [&ma, &mb, &ma, &ma], [&mb, &ma, &mb, &mb]);
+        let (fa, fb, one_sided) = (near[0], far[0], near[1]);
         for k in 0..TERMS {
             assert!(
                 (one_sided[k] - fb[k]).abs() < 1e-15 * fb[0].abs(),

@@ -31,7 +31,8 @@
 //! interactions that reach an active particle are listed and evaluated.
 
 use super::expansion::{self, Coefficients, ORDER, TERMS};
-use super::{Params, Sources, WalkStats, lanes, within_softening};
+use super::lanes::{self, padded};
+use super::{Params, Sources, WalkStats, within_softening};
 use crate::dim::Vector;
 use crate::lanes::{LANES, with_avx};
 use crate::tree::Tree;
@@ -43,14 +44,6 @@ struct Cells {
     radius: Vec<f64>,
     mass: Vec<f64>,
     multipole: Vec<Coefficients>,
-}
-
-fn to3<V: Vector>(v: V) -> [f64; 3] {
-    let mut out = [0.0; 3];
-    for (a, o) in out.iter_mut().enumerate().take(V::D) {
-        *o = v.get(a);
-    }
-    out
 }
 
 fn norm(r: [f64; 3]) -> f64 {
@@ -68,13 +61,13 @@ fn cells<V: Vector>(tree: &Tree<V>, src: Sources<V>) -> Cells {
     };
     for k in (0..n).rev() {
         let node = &tree.nodes[k];
-        let box_centre = to3((node.lo + node.hi) * 0.5);
+        let box_centre = padded((node.lo + node.hi) * 0.5);
         if node.is_leaf() {
             let range = node.start as usize..node.end as usize;
             let mut mass = 0.0;
             let mut mx = [0.0; 3];
             for j in range.clone() {
-                let x = to3(src.x[j]);
+                let x = padded(src.x[j]);
                 mass += src.m[j];
                 for a in 0..3 {
                     mx[a] += src.m[j] * x[a];
@@ -88,7 +81,7 @@ fn cells<V: Vector>(tree: &Tree<V>, src: Sources<V>) -> Cells {
             let mut mult = [0.0; TERMS];
             let mut radius: f64 = 0.0;
             for j in range {
-                let x = to3(src.x[j]);
+                let x = padded(src.x[j]);
                 expansion::add_point(&mut mult, src.m[j], x, z);
                 radius = radius.max(norm(expansion::sub(x, z)));
             }
@@ -114,7 +107,7 @@ fn cells<V: Vector>(tree: &Tree<V>, src: Sources<V>) -> Cells {
                 radius = radius.max(norm(t) + c.radius[child]);
             }
             // The ball about z through the box's farthest corner holds the particles too.
-            let corner = to3(V::from_fn(|a| {
+            let corner = padded(V::from_fn(|a| {
                 (z[a] - node.lo.get(a)).max(node.hi.get(a) - z[a])
             }));
             c.centre[k] = z;
@@ -162,25 +155,6 @@ struct Walk<'a, V: Vector> {
 fn is_leaf<V: Vector>(tree: &Tree<V>, k: usize) -> bool {
     let n = &tree.nodes[k];
     n.is_leaf() || ((n.end - n.start) as usize) <= LEAF_SIZE
-}
-
-/// `f` of each leaf's particles, combined up the tree with `join`.
-fn per_node<V: Vector, T: Copy>(
-    tree: &Tree<V>,
-    blank: T,
-    leaf: impl Fn(std::ops::Range<usize>) -> T,
-    join: impl Fn(T, T) -> T,
-) -> Vec<T> {
-    let mut out = vec![blank; tree.nodes.len()];
-    for k in (0..tree.nodes.len()).rev() {
-        let n = &tree.nodes[k];
-        out[k] = if n.is_leaf() {
-            leaf(n.start as usize..n.end as usize)
-        } else {
-            join(out[n.left as usize], out[n.right as usize])
-        };
-    }
-    out
 }
 
 impl<V: Vector> Walk<'_, V> {
@@ -334,8 +308,7 @@ pub fn accelerations<V: Vector>(
         theta,
         alpha,
         a_min: if alpha > 0.0 {
-            per_node(
-                tree,
+            tree.fold_up(
                 f64::INFINITY,
                 |r| a_old[r].iter().fold(f64::INFINITY, |x, &y| x.min(y)),
                 f64::min,
@@ -343,7 +316,7 @@ pub fn accelerations<V: Vector>(
         } else {
             Vec::new()
         },
-        live: per_node(tree, false, |mut r| r.any(wanted), |x, y| x || y),
+        live: tree.fold_up(false, |mut r| r.any(wanted), |x, y| x || y),
     };
     let mut lists = Lists::default();
     walk.own(0, &mut lists);
@@ -388,7 +361,7 @@ pub fn accelerations<V: Vector>(
             let mut field = Vec::with_capacity(targets.len());
             lanes::group_field(&group, &mut field);
             for (&i, (a, p)) in targets.iter().zip(&mut field) {
-                let s = expansion::sub(to3(src.x[i]), cells.centre[t]);
+                let s = expansion::sub(padded(src.x[i]), cells.centre[t]);
                 let (fa, fp) = expansion::evaluate(&local[t], s);
                 *a += V::from_fn(|axis| fa[axis]);
                 *p += fp;
@@ -417,21 +390,9 @@ pub fn accelerations<V: Vector>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gravity::tests::{Setup, lcg, setup};
+    use crate::gravity::tests::{Setup, lcg, setup, uniform_ball, uniform_disk};
     use crate::gravity::{Opening, Softening, direct, quantile, relative_errors};
-    use glam::{DVec2, DVec3};
-
-    fn ball(n: usize, seed: u64) -> Vec<DVec3> {
-        let mut s = seed;
-        let mut out = Vec::new();
-        while out.len() < n {
-            let p = DVec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 2.0 - DVec3::ONE;
-            if p.length() < 1.0 {
-                out.push(p);
-            }
-        }
-        out
-    }
+    use glam::DVec3;
 
     fn params(softening: Softening) -> Params {
         Params {
@@ -455,7 +416,7 @@ mod tests {
 
     #[test]
     fn without_accepted_nodes_the_method_is_the_direct_sum() {
-        let set = setup(&ball(2000, 3), 1.0 / 2000.0, 0.05);
+        let set = setup(&uniform_ball(2000, &mut 3), 1.0 / 2000.0, 0.05);
         let p = params(Softening::Adaptive);
         let (exact, exact_phi) = direct(set.src(), &p);
         let (acc, phi, stats) = accelerations(&set.tree, set.src(), &p, (0.0, 0.0), &[], None);
@@ -469,7 +430,7 @@ mod tests {
 
     #[test]
     fn the_error_falls_with_the_opening_angle_and_the_tolerance() {
-        let set = setup(&ball(4000, 9), 1.0 / 4000.0, 0.02);
+        let set = setup(&uniform_ball(4000, &mut 9), 1.0 / 4000.0, 0.02);
         let p = params(Softening::Fixed(0.02));
         let geometric: Vec<f64> = [0.7, 0.5, 0.3].map(|t| p99(&set, &p, (t, 0.0))).to_vec();
         assert!(geometric[0] > geometric[1] && geometric[1] > geometric[2]);
@@ -484,14 +445,7 @@ mod tests {
 
     #[test]
     fn a_thin_sheet_with_adaptive_softening_meets_the_tolerance() {
-        let mut s = 21;
-        let mut disk = Vec::new();
-        while disk.len() < 4000 {
-            let p = DVec2::new(lcg(&mut s), lcg(&mut s)) * 2.0 - DVec2::ONE;
-            if p.length() < 1.0 {
-                disk.push(p);
-            }
-        }
+        let disk = uniform_disk(4000, &mut 21);
         let set = setup(&disk, 1.0 / 4000.0, 0.03);
         let e = p99(&set, &params(Softening::Adaptive), (0.7, 0.001));
         assert!(e < 1e-3, "{e}");
@@ -500,7 +454,7 @@ mod tests {
     #[test]
     fn forces_between_nodes_are_equal_and_opposite() {
         // Unequal masses, so that no symmetry of the set hides an error.
-        let mut set = setup(&ball(3000, 4), 1.0, 0.02);
+        let mut set = setup(&uniform_ball(3000, &mut 4), 1.0, 0.02);
         let mut s = 5;
         for m in &mut set.m {
             *m = 0.5 + lcg(&mut s);
@@ -518,7 +472,7 @@ mod tests {
 
     #[test]
     fn active_particles_get_the_field_of_a_full_evaluation() {
-        let set = setup(&ball(3000, 6), 1.0 / 3000.0, 0.02);
+        let set = setup(&uniform_ball(3000, &mut 6), 1.0 / 3000.0, 0.02);
         let p = params(Softening::Adaptive);
         let (full, full_phi, all) = accelerations(&set.tree, set.src(), &p, (0.7, 0.0), &[], None);
         let mut s = 8;
@@ -538,7 +492,7 @@ mod tests {
     #[test]
     fn the_field_does_not_depend_on_the_thread_count() {
         // Large enough for the walk to split its lists and the M2Ls to run in stretches.
-        let set = setup(&ball(20_000, 12), 1.0 / 20_000.0, 0.01);
+        let set = setup(&uniform_ball(20_000, &mut 12), 1.0 / 20_000.0, 0.01);
         let p = params(Softening::Adaptive);
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()

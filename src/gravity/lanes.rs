@@ -101,7 +101,7 @@ fn group_field_lanes<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
 
 /// The components of `v`, zero beyond its dimension.
 #[inline(always)]
-fn padded<V: Vector>(v: V) -> [f64; 3] {
+pub(super) fn padded<V: Vector>(v: V) -> [f64; 3] {
     [0, 1, 2].map(|a| if a < V::D { v.get(a) } else { 0.0 })
 }
 

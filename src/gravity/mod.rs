@@ -192,29 +192,54 @@ pub fn accelerations_of<V: Vector>(
     active: Option<&[bool]>,
 ) -> (Vec<V>, Vec<f64>, WalkStats) {
     if let Opening::Fmm { alpha, theta } = params.opening {
-        if a_old.iter().all(|&a| a == 0.0) {
-            // As below: a first evaluation takes `a_old` from a geometric pass.
-            let (a, _, _) = fmm::accelerations(tree, src, params, (FIRST_THETA, 0.0), &[], active);
-            let a: Vec<f64> = a.iter().map(|a| a.norm2().sqrt()).collect();
-            if a.iter().any(|&a| a > 0.0) {
-                return fmm::accelerations(tree, src, params, (theta, alpha), &a, active);
-            }
-        }
-        return fmm::accelerations(tree, src, params, (theta, alpha), a_old, active);
+        let run =
+            |a_old: &[f64], opening| fmm::accelerations(tree, src, params, opening, a_old, active);
+        return with_first_pass(
+            a_old,
+            || run(&[], (FIRST_THETA, 0.0)),
+            |a| run(a, (theta, alpha)),
+        );
     }
-    if matches!(params.opening, Opening::Relative { .. }) && a_old.iter().all(|&a| a == 0.0) {
-        // No previous accelerations (a first evaluation): the relative test is given those
-        // of a geometric walk, so it holds its tolerance from the first step on.
+    if matches!(params.opening, Opening::Relative { .. }) {
         let first = Params {
             opening: Opening::Geometric { theta: FIRST_THETA },
             ..*params
         };
-        let (a, _, _) = accelerations_of(tree, moments, src, &first, &[], active);
-        let a: Vec<f64> = a.iter().map(|a| a.norm2().sqrt()).collect();
+        return with_first_pass(
+            a_old,
+            || walk(tree, moments, src, &first, &[], active),
+            |a| walk(tree, moments, src, params, a, active),
+        );
+    }
+    walk(tree, moments, src, params, a_old, active)
+}
+
+/// `run(a_old)`; with no previous accelerations (a first evaluation), the relative test is
+/// given those of a geometric evaluation `geometric()`, so it holds its tolerance from the
+/// first step on.
+fn with_first_pass<V: Vector>(
+    a_old: &[f64],
+    geometric: impl FnOnce() -> (Vec<V>, Vec<f64>, WalkStats),
+    run: impl Fn(&[f64]) -> (Vec<V>, Vec<f64>, WalkStats),
+) -> (Vec<V>, Vec<f64>, WalkStats) {
+    if a_old.iter().all(|&a| a == 0.0) {
+        let a: Vec<f64> = geometric().0.iter().map(|a| a.norm2().sqrt()).collect();
         if a.iter().any(|&a| a > 0.0) {
-            return accelerations_of(tree, moments, src, params, &a, active);
+            return run(&a);
         }
     }
+    run(a_old)
+}
+
+/// The tree walk of [`accelerations_of`] with the `a_old` it has settled on.
+fn walk<V: Vector>(
+    tree: &Tree<V>,
+    moments: &[Moments<V>],
+    src: Sources<V>,
+    params: &Params,
+    a_old: &[f64],
+    active: Option<&[bool]>,
+) -> (Vec<V>, Vec<f64>, WalkStats) {
     let groups = groups(tree);
     let per_group: Vec<GroupField<V>> = groups
         .par_iter()
@@ -380,6 +405,30 @@ mod tests {
         (*s >> 11) as f64 / (1u64 << 53) as f64
     }
 
+    /// `n` points uniform in the unit ball, drawn with `lcg(s)`.
+    pub(crate) fn uniform_ball(n: usize, s: &mut u64) -> Vec<DVec3> {
+        let mut out = Vec::with_capacity(n);
+        while out.len() < n {
+            let p = DVec3::new(lcg(s), lcg(s), lcg(s)) * 2.0 - DVec3::ONE;
+            if p.length() < 1.0 {
+                out.push(p);
+            }
+        }
+        out
+    }
+
+    /// `n` points uniform in the unit disk, drawn with `lcg(s)`.
+    pub(crate) fn uniform_disk(n: usize, s: &mut u64) -> Vec<DVec2> {
+        let mut out = Vec::with_capacity(n);
+        while out.len() < n {
+            let p = DVec2::new(lcg(s), lcg(s)) * 2.0 - DVec2::ONE;
+            if p.length() < 1.0 {
+                out.push(p);
+            }
+        }
+        out
+    }
+
     /// Particles in tree order with their tree and moments.
     pub(crate) struct Setup<V: Vector> {
         pub(crate) x: Vec<V>,
@@ -466,14 +515,7 @@ mod tests {
 
     #[test]
     fn tree_agrees_with_direct_summation_in_a_uniform_sphere() {
-        let mut s = 9;
-        let mut raw = Vec::new();
-        while raw.len() < 3000 {
-            let p = DVec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 2.0 - DVec3::ONE;
-            if p.length() < 1.0 {
-                raw.push(p);
-            }
-        }
+        let raw = uniform_ball(3000, &mut 9);
         let set = setup(&raw, 1.0 / 3000.0, 0.05);
         let (exact, exact_phi) = direct(set.src(), &params(0.5, true));
         let mut previous = f64::INFINITY;
@@ -559,13 +601,7 @@ mod tests {
     #[test]
     fn default_opening_holds_its_tolerance_in_a_disk_and_a_plummer_sphere() {
         let mut s = 17;
-        let mut disk = Vec::new();
-        while disk.len() < 4000 {
-            let p = DVec2::new(lcg(&mut s), lcg(&mut s)) * 2.0 - DVec2::ONE;
-            if p.length() < 1.0 {
-                disk.push(p);
-            }
-        }
+        let disk = uniform_disk(4000, &mut s);
         default_opening_holds_its_tolerance(&disk, 0.03);
         let mut plummer = Vec::new();
         while plummer.len() < 4000 {
