@@ -117,26 +117,35 @@ pub fn add_shifted_local(out: &mut Coefficients, parent: &Coefficients, t: [f64;
 }
 
 /// [`LANES`] symmetric M2Ls at once, lane `l` that of `r[l] = z_A - z_B` with `A`'s
-/// multipole `ma[l]` and `B`'s `mb[l]`: the terms of `A`'s local expansion in `fa[l]` and of
-/// `B`'s in `fb[l]`, from one `D_n(r[l])`.
+/// multipole `ma[l]` and `B`'s `mb[l]`: the terms of `A`'s local expansion written to
+/// `fa[l]` and of `B`'s to `fb[l]`, from one `D_n(r[l])`. The terms are written in place: a
+/// block of them is 2 kB, and copies of it cost more than the sums.
 #[inline(always)]
 pub fn m2l_lanes(
     r: [[f64; 3]; LANES],
     ma: [&Coefficients; LANES],
     mb: [&Coefficients; LANES],
-) -> ([Coefficients; LANES], [Coefficients; LANES]) {
+    fa: &mut [Coefficients; LANES],
+    fb: &mut [Coefficients; LANES],
+) {
     let r = [0, 1, 2].map(|a| Lanes(std::array::from_fn(|l| r[l][a])));
     let d = derivatives(r);
     let gather = |m: [&Coefficients; LANES]| -> [Lanes; TERMS] {
         std::array::from_fn(|k| Lanes(std::array::from_fn(|l| m[l][k])))
     };
-    let (mut fa, mut fb) = ([Lanes::splat(0.0); TERMS], [Lanes::splat(0.0); TERMS]);
-    m2l_near(&d, &gather(mb), &mut fa);
-    m2l_far(&d, &gather(ma), &mut fb);
-    let scatter = |f: [Lanes; TERMS]| -> [Coefficients; LANES] {
-        std::array::from_fn(|l| std::array::from_fn(|k| f[k].0[l]))
+    let scatter = |f: &[Lanes; TERMS], out: &mut [Coefficients; LANES]| {
+        for (k, v) in f.iter().enumerate() {
+            for (o, x) in out.iter_mut().zip(v.0) {
+                o[k] = x;
+            }
+        }
     };
-    (scatter(fa), scatter(fb))
+    let mut terms = [Lanes::splat(0.0); TERMS];
+    m2l_near(&d, &gather(mb), &mut terms);
+    scatter(&terms, fa);
+    terms = [Lanes::splat(0.0); TERMS];
+    m2l_far(&d, &gather(ma), &mut terms);
+    scatter(&terms, fb);
 }
 
 /// `(a / G, phi / G)` of the local expansion `f` at `s = x - z_A` (L2P).
@@ -310,7 +319,14 @@ mod tests {
         assert!(ma[1].abs() < 1e-13 && ma[2].abs() < 1e-13 && ma[3].abs() < 1e-13);
         // The pair in lane 0, and seen from the other end in lane 1.
         let r = [sub(ca, cb), sub(cb, ca), sub(ca, cb), sub(ca, cb)];
-        let (near, far) = m2l_lanes(r, [&ma, &mb, &ma, &ma], [&mb, &ma, &mb, &mb]);
+        let (mut near, mut far) = ([[0.0; TERMS]; LANES], [[0.0; TERMS]; LANES]);
+        m2l_lanes(
+            r,
+            [&ma, &mb, &ma, &ma],
+            [&mb, &ma, &mb, &mb],
+            &mut near,
+            &mut far,
+        );
         let (fa, fb, one_sided) = (near[0], far[0], near[1]);
         for k in 0..TERMS {
             assert!(

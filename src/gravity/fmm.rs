@@ -245,7 +245,7 @@ impl<V: Vector> Walk<'_, V> {
 type M2lBlock = ([Coefficients; LANES], [Coefficients; LANES]);
 
 #[inline(always)]
-fn m2l_block(cells: &Cells, block: &[(u32, u32)]) -> M2lBlock {
+fn m2l_block(cells: &Cells, block: &[(u32, u32)], out: &mut M2lBlock) {
     let pair = |l: usize| block[l.min(block.len() - 1)];
     let r = std::array::from_fn(|l| {
         let (a, b) = pair(l);
@@ -253,24 +253,26 @@ fn m2l_block(cells: &Cells, block: &[(u32, u32)]) -> M2lBlock {
     });
     let ma = std::array::from_fn(|l| &cells.multipole[pair(l).0 as usize]);
     let mb = std::array::from_fn(|l| &cells.multipole[pair(l).1 as usize]);
-    expansion::m2l_lanes(r, ma, mb)
+    expansion::m2l_lanes(r, ma, mb, &mut out.0, &mut out.1);
 }
 
 /// The local expansion of every node from the listed M2Ls: the terms [`LANES`] at a time
-/// in vector registers, a stretch of the list in parallel, then added in list order, as one
-/// M2L after another would (whatever the thread count).
+/// in vector registers, a stretch of the list in parallel (into one buffer, reused), then
+/// added in list order, as one M2L after another would (whatever the thread count).
 fn far_field(cells: &Cells, far: &[(u32, u32)], local: &mut [Coefficients]) {
+    let blocks = M2L_STRETCH.min(far.len()).div_ceil(LANES);
+    let mut terms: Vec<M2lBlock> = vec![([[0.0; TERMS]; LANES], [[0.0; TERMS]; LANES]); blocks];
     for stretch in far.chunks(M2L_STRETCH) {
-        let terms: Vec<M2lBlock> = stretch
-            .par_chunks(LANES)
+        terms
+            .par_iter_mut()
+            .zip(stretch.par_chunks(LANES))
             .with_min_len(64)
-            .map(|block| {
+            .for_each(|(out, block)| {
                 with_avx(
                     #[inline(always)]
-                    || m2l_block(cells, block),
+                    || m2l_block(cells, block, out),
                 )
-            })
-            .collect();
+            });
         for (block, (fa, fb)) in stretch.chunks(LANES).zip(&terms) {
             for (l, &(a, b)) in block.iter().enumerate() {
                 expansion::add(&mut local[a as usize], &fa[l]);
