@@ -19,14 +19,16 @@
 //! The walk only lists the interactions (the halves of large nodes in parallel, appended in
 //! order). The M2Ls then run [`LANES`] at a time in vector registers and in parallel, their
 //! terms added in list order; the local expansions are carried down the tree (L2L) and
-//! evaluated at the particles (L2P), and each leaf sums its listed leaves' particles with the
-//! tree walk's vector pair loop ([`super::lanes`]), in parallel over the leaves. The result
-//! does not depend on the thread count. The cost is `O(N)`: the number of interactions per
+//! evaluated at the particles (L2P). Each listed pair of leaves is summed once for both
+//! ([`super::lanes::mutual_field`]: every pair of particles evaluated once, `i`'s pull on
+//! `j` the negative of `j`'s on `i`), the pairs grouped by their first leaf, the groups in
+//! parallel and their terms added in list order. The result does not depend on the thread
+//! count. The cost is `O(N)`: the number of interactions per
 //! particle does not grow with `N`. Nodes of at most [`LEAF_SIZE`] particles are the
 //! multipole tree's leaves.
 //!
 //! The forces between two nodes are equal and opposite to round-off (the same truncation on
-//! both ends, expansions about the centres of mass), and so are the pairs', so the total
+//! both ends, expansions about the centres of mass), and the pairs' to the bit, so the total
 //! momentum is conserved to round-off as well (Dehnen 2002). With individual time steps only
 //! interactions that reach an active particle are listed and evaluated.
 
@@ -134,7 +136,8 @@ const M2L_STRETCH: usize = 4096;
 struct Lists {
     /// Pairs of nodes that interact through their expansions.
     far: Vec<(u32, u32)>,
-    /// `(target leaf, source leaf)` pairs summed particle by particle.
+    /// Pairs of leaves (a live leaf with itself, or two leaves once) summed particle by
+    /// particle.
     near: Vec<(u32, u32)>,
 }
 
@@ -221,11 +224,7 @@ impl<V: Vector> Walk<'_, V> {
         }
         let (la, lb) = (is_leaf(self.tree, a), is_leaf(self.tree, b));
         if la && lb {
-            for (t, s) in [(a, b), (b, a)] {
-                if self.live[t] {
-                    lists.near.push((t as u32, s as u32));
-                }
-            }
+            lists.near.push((a as u32, b as u32));
             return;
         }
         let (na, nb) = (&self.tree.nodes[a], &self.tree.nodes[b]);
@@ -282,8 +281,68 @@ fn far_field(cells: &Cells, far: &[(u32, u32)], local: &mut [Coefficients]) {
     }
 }
 
-/// A target leaf's active particles and their `(a, phi) / G`.
-type LeafField<V> = (Vec<usize>, Vec<(V, f64)>);
+/// Leaves whose pair sums are computed in parallel before their terms are added (a few MB).
+const NEAR_STRETCH: usize = 128;
+
+/// `(a_i, phi_i) / G` from the listed leaf pairs, added into `acc` and `phi` of the `wanted`
+/// particles. The pairs are grouped by their first leaf (in walk order), and each group is
+/// summed by [`lanes::mutual_field`]: every pair of particles once, for both. A stretch of
+/// groups runs in parallel, then its terms are added in list order, so the sums do not depend
+/// on the thread count, and a particle's terms are those of a full evaluation whichever
+/// others are wanted.
+fn near_field<V: Vector>(
+    tree: &Tree<V>,
+    src: Sources<V>,
+    params: &Params,
+    near: &mut [(u32, u32)],
+    wanted: &(impl Fn(usize) -> bool + Sync),
+    (acc, phi): (&mut [V], &mut [f64]),
+) {
+    near.sort_by_key(|p| p.0);
+    let groups: Vec<&[(u32, u32)]> = near.chunk_by(|p, q| p.0 == q.0).collect();
+    let range = |k: u32| {
+        let node = &tree.nodes[k as usize];
+        node.start as usize..node.end as usize
+    };
+    for stretch in groups.chunks(NEAR_STRETCH) {
+        let terms: Vec<Vec<(V, f64)>> = stretch
+            .par_iter()
+            .map_init(
+                || (Vec::new(), Vec::new()),
+                |(partners, lanes), pairs| {
+                    let t = pairs[0].0;
+                    let leaf = &tree.nodes[t as usize];
+                    partners.clear();
+                    partners.extend(pairs.iter().filter(|p| p.1 != t).map(|&(_, s)| {
+                        let node = &tree.nodes[s as usize];
+                        (node.start, node.end, within_softening(params, node, leaf))
+                    }));
+                    let g = lanes::Mutual {
+                        src,
+                        softening: params.softening,
+                        own: (leaf.start, leaf.end),
+                        with_itself: pairs.iter().any(|p| p.1 == t),
+                        partners,
+                    };
+                    let rows = partners.iter().map(|&(s, e, _)| e - s).sum::<u32>();
+                    let mut out = Vec::with_capacity((rows + leaf.end - leaf.start) as usize);
+                    lanes::mutual_field(&g, lanes, &mut out);
+                    out
+                },
+            )
+            .collect();
+        for (pairs, terms) in stretch.iter().zip(terms) {
+            let t = pairs[0].0;
+            let ends = std::iter::once(t).chain(pairs.iter().map(|p| p.1).filter(|&s| s != t));
+            for (i, (a, p)) in ends.flat_map(range).zip(terms) {
+                if wanted(i) {
+                    acc[i] += a;
+                    phi[i] += p;
+                }
+            }
+        }
+    }
+}
 
 /// Self-gravity `(a_i, phi_i)` of the `active` particles (all when `None`; in tree order,
 /// the others' rows zero) by the fast multipole method. `alpha = 0` leaves out the relative
@@ -335,56 +394,42 @@ pub fn accelerations<V: Vector>(
             }
         }
     }
-    // Each target leaf's sources, in walk order.
-    lists.near.sort_by_key(|p| p.0);
-    let by_leaf: Vec<&[(u32, u32)]> = lists.near.chunk_by(|p, q| p.0 == q.0).collect();
-    let near: Vec<LeafField<V>> = by_leaf
-        .par_iter()
-        .map_init(Vec::new, |ranges, sources| {
-            let t = sources[0].0 as usize;
-            let leaf = &tree.nodes[t];
-            ranges.clear();
-            ranges.extend(sources.iter().map(|&(_, s)| {
-                let node = &tree.nodes[s as usize];
-                let soft = s as usize == t || within_softening(params, node, leaf);
-                (node.start, node.end, soft)
-            }));
-            let targets: Vec<usize> = (leaf.start as usize..leaf.end as usize)
-                .filter(|&i| wanted(i))
-                .collect();
-            let group = lanes::Group {
-                nodes: &[],
-                ranges,
-                src,
-                softening: params.softening,
-                quadrupole: false,
-                targets: &targets,
-            };
-            let mut field = Vec::with_capacity(targets.len());
-            lanes::group_field(&group, &mut field);
-            for (&i, (a, p)) in targets.iter().zip(&mut field) {
-                let s = expansion::sub(padded(src.x[i]), cells.centre[t]);
-                let (fa, fp) = expansion::evaluate(&local[t], s);
-                *a += V::from_fn(|axis| fa[axis]);
-                *p += fp;
-            }
-            (targets, field)
-        })
-        .collect();
+    near_field(
+        tree,
+        src,
+        params,
+        &mut lists.near,
+        &wanted,
+        (&mut acc, &mut phi),
+    );
     let mut stats = WalkStats {
         nodes: 2 * lists.far.len() as u64,
         pairs: 0,
     };
-    for (sources, (targets, field)) in by_leaf.iter().zip(near) {
-        for (i, (a, p)) in targets.iter().zip(field) {
-            acc[*i] = a * params.g;
-            phi[*i] = p * params.g;
+    let count = |k: u32| {
+        let node = &tree.nodes[k as usize];
+        let live = (node.start..node.end)
+            .filter(|&i| wanted(i as usize))
+            .count();
+        (live as u64, (node.end - node.start) as u64)
+    };
+    for &(a, b) in &lists.near {
+        let ((live_a, n_a), (live_b, n_b)) = (count(a), count(b));
+        stats.pairs += if a == b {
+            live_a * n_a
+        } else {
+            live_a * n_b + live_b * n_a
+        };
+        if a == b {
+            // Each live leaf is listed with itself once: its local expansion at its particles.
+            let leaf = &tree.nodes[a as usize];
+            for i in (leaf.start as usize..leaf.end as usize).filter(|&i| wanted(i)) {
+                let s = expansion::sub(padded(src.x[i]), cells.centre[a as usize]);
+                let (fa, fp) = expansion::evaluate(&local[a as usize], s);
+                acc[i] = (acc[i] + V::from_fn(|axis| fa[axis])) * params.g;
+                phi[i] = (phi[i] + fp) * params.g;
+            }
         }
-        let per_target: u32 = sources
-            .iter()
-            .map(|&(_, s)| tree.nodes[s as usize].end - tree.nodes[s as usize].start)
-            .sum();
-        stats.pairs += per_target as u64 * targets.len() as u64;
     }
     (acc, phi, stats)
 }

@@ -16,6 +16,7 @@ use super::multipole::{Moments, slot};
 use super::{Softening, Sources, softening};
 use crate::dim::Vector;
 use crate::lanes::{LANES, with_avx};
+use std::ops::Range;
 
 /// One target group's walk: the accepted nodes' moments and the opened leaves' particle
 /// ranges (flagged when some pair may be within softening reach), in walk order, with the
@@ -48,16 +49,13 @@ struct Block {
     phi: [f64; LANES],
 }
 
-#[inline(always)]
-fn group_field_lanes<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
-    let (src, softening, targets) = (g.src, g.softening, g.targets);
-    let mut start = 0;
-    while start < targets.len() {
-        let n = LANES.min(targets.len() - start);
-        // Short blocks repeat their last target in the spare lanes, whose results are dropped.
-        let lane_target = |l: usize| targets[start + l.min(n - 1)];
+impl Block {
+    /// The particles `target` of `src`, one per lane, with their positions and softening
+    /// lengths; the sums zero.
+    #[inline(always)]
+    fn load<V: Vector>(src: Sources<V>, softening: Softening, target: [usize; LANES]) -> Self {
         let mut b = Block {
-            target: std::array::from_fn(lane_target),
+            target,
             x: [[0.0; LANES]; 3],
             eps: [0.0; LANES],
             inv_eps: [0.0; LANES],
@@ -65,13 +63,29 @@ fn group_field_lanes<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
             phi: [0.0; LANES],
         };
         for l in 0..LANES {
-            b.eps[l] = softening.length(src.h[lane_target(l)]);
+            b.eps[l] = softening.length(src.h[target[l]]);
             b.inv_eps[l] = 1.0 / b.eps[l];
-            let xi = src.x[lane_target(l)];
+            let xi = src.x[target[l]];
             for a in 0..V::D {
                 b.x[a][l] = xi.get(a);
             }
         }
+        b
+    }
+}
+
+#[inline(always)]
+fn group_field_lanes<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
+    let (src, softening, targets) = (g.src, g.softening, g.targets);
+    let mut start = 0;
+    while start < targets.len() {
+        let n = LANES.min(targets.len() - start);
+        // Short blocks repeat their last target in the spare lanes, whose results are dropped.
+        let mut b = Block::load(
+            src,
+            softening,
+            std::array::from_fn(|l| targets[start + l.min(n - 1)]),
+        );
         if g.quadrupole {
             for mom in g.nodes {
                 node::<V, true>(mom, &mut b);
@@ -96,6 +110,150 @@ fn group_field_lanes<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
         }
         out.extend((0..n).map(|l| (V::from_fn(|a| b.acc[a][l]), b.phi[l])));
         start += n;
+    }
+}
+
+/// One leaf's pair sums in the fast multipole method: with itself, and with its partner
+/// leaves (`(start, end, soft)` ranges of particles disjoint from it, `soft` when some pair may
+/// be within softening reach), each pair of particles evaluated once for both ends.
+pub struct Mutual<'a, V: Vector> {
+    pub src: Sources<'a, V>,
+    pub softening: Softening,
+    /// The leaf's particles.
+    pub own: (u32, u32),
+    /// Whether the leaf's own pairs are summed.
+    pub with_itself: bool,
+    pub partners: &'a [(u32, u32, bool)],
+}
+
+/// Append to `out` the `(a_i, phi_i) / G` of the leaf's particles, then the reactions on the
+/// partners' particles, in the order of `partners`. The leaf's particles are `LANES` at a time
+/// in registers, as in [`group_field`]; each partner particle's reaction is summed lane by
+/// lane in `lanes` and the lanes added in order at the end, so the pull of `i` on `j` is
+/// the negative of that of `j` on `i`, to the bit.
+pub fn mutual_field<V: Vector>(
+    g: &Mutual<V>,
+    lanes: &mut Vec<[[f64; LANES]; 4]>,
+    out: &mut Vec<(V, f64)>,
+) {
+    with_avx(
+        #[inline(always)]
+        || mutual_field_lanes(g, lanes, out),
+    );
+}
+
+#[inline(always)]
+fn mutual_field_lanes<V: Vector>(
+    g: &Mutual<V>,
+    lanes: &mut Vec<[[f64; LANES]; 4]>,
+    out: &mut Vec<(V, f64)>,
+) {
+    let (src, softening) = (g.src, g.softening);
+    let (s0, e0) = (g.own.0 as usize, g.own.1 as usize);
+    let rows: usize = g.partners.iter().map(|&(s, e, _)| (e - s) as usize).sum();
+    lanes.resize(rows, [[0.0; LANES]; 4]);
+    let mut start = s0;
+    while start < e0 {
+        let n = LANES.min(e0 - start);
+        let mut b = Block::load(
+            src,
+            softening,
+            std::array::from_fn(|l| start + l.min(n - 1)),
+        );
+        // The spare lanes of a short block weigh nothing on the partners.
+        let m: [f64; LANES] = std::array::from_fn(|l| if l < n { src.m[start + l] } else { 0.0 });
+        if g.with_itself {
+            for j in s0..e0 {
+                softened::<V>(j, src.x[j], src.m[j], softening.length(src.h[j]), &mut b);
+            }
+        }
+        let first = start == s0;
+        let mut row = 0;
+        for &(s, e, soft) in g.partners {
+            let rows = &mut lanes[row..row + (e - s) as usize];
+            row += (e - s) as usize;
+            let sources = s as usize..e as usize;
+            match (soft, first) {
+                (false, true) => {
+                    partner::<V, false, true>(src, softening, sources, &m, &mut b, rows)
+                }
+                (false, false) => {
+                    partner::<V, false, false>(src, softening, sources, &m, &mut b, rows)
+                }
+                (true, true) => partner::<V, true, true>(src, softening, sources, &m, &mut b, rows),
+                (true, false) => {
+                    partner::<V, true, false>(src, softening, sources, &m, &mut b, rows)
+                }
+            }
+        }
+        out.extend((0..n).map(|l| (V::from_fn(|a| b.acc[a][l]), b.phi[l])));
+        start += n;
+    }
+    out.extend(lanes.iter().map(|sum| {
+        let total = |q: usize| sum[q][1..].iter().fold(sum[q][0], |t, v| t + v);
+        (V::from_fn(total), total(3))
+    }));
+}
+
+/// The pulls between a block of the leaf's particles (masses `m`, zero in spare lanes) and
+/// the partner particles `sources`: on the block into `b`, on each source into its `rows`
+/// lane sums (written by the leaf's `FIRST` block, added by the others).
+#[inline(always)]
+fn partner<V: Vector, const SOFT: bool, const FIRST: bool>(
+    src: Sources<V>,
+    softening: Softening,
+    sources: Range<usize>,
+    m: &[f64; LANES],
+    b: &mut Block,
+    rows: &mut [[[f64; LANES]; 4]],
+) {
+    let d = V::D;
+    for (j, row) in sources.zip(rows) {
+        let c = padded(src.x[j]);
+        let mj = src.m[j];
+        let (ej, inv_ej) = if SOFT {
+            let e = softening.length(src.h[j]);
+            (e, 1.0 / e)
+        } else {
+            (0.0, 0.0)
+        };
+        for l in 0..LANES {
+            let (dx, r2) = separation::<V>(b, l, &c);
+            let (k, p) = if SOFT {
+                pair_kernel(r2, b.eps[l], b.inv_eps[l], ej, inv_ej)
+            } else {
+                let inv_r = 1.0 / r2.sqrt();
+                (inv_r * inv_r * inv_r, -inv_r)
+            };
+            for a in 0..d {
+                b.acc[a][l] -= dx[a] * (mj * k);
+                let on_j = dx[a] * (m[l] * k);
+                row[a][l] = if FIRST { on_j } else { row[a][l] + on_j };
+            }
+            b.phi[l] += mj * p;
+            row[3][l] = if FIRST {
+                m[l] * p
+            } else {
+                row[3][l] + m[l] * p
+            };
+        }
+    }
+}
+
+/// `(k, p)` of a pair at `r^2` with softening lengths `ei` and `ej` (and their inverses), as
+/// `Sources::add_pairs` computes them: softened within reach of either kernel, Newtonian
+/// beyond.
+#[inline(always)]
+fn pair_kernel(r2: f64, ei: f64, inv_ei: f64, ej: f64, inv_ej: f64) -> (f64, f64) {
+    let reach = 2.0 * ei.max(ej);
+    let r = r2.sqrt();
+    let inv_r = 1.0 / r;
+    let (ki, pi) = softening::softened_select(r, inv_r, ei, inv_ei);
+    let (kj, pj) = softening::softened_select(r, inv_r, ej, inv_ej);
+    if r2 >= reach * reach {
+        (inv_r * inv_r * inv_r, -inv_r)
+    } else {
+        (0.5 * (ki + kj), 0.5 * (pi + pj))
     }
 }
 
@@ -185,17 +343,7 @@ fn softened<V: Vector>(j: usize, xj: V, mj: f64, ej: f64, b: &mut Block) {
     let inv_ej = 1.0 / ej;
     for l in 0..LANES {
         let (dx, r2) = separation::<V>(b, l, &c);
-        let ei = b.eps[l];
-        let reach = 2.0 * ei.max(ej);
-        let r = r2.sqrt();
-        let inv_r = 1.0 / r;
-        let (ki, pi) = softening::softened_select(r, inv_r, ei, b.inv_eps[l]);
-        let (kj, pj) = softening::softened_select(r, inv_r, ej, inv_ej);
-        let (k, p) = if r2 >= reach * reach {
-            (inv_r * inv_r * inv_r, -inv_r)
-        } else {
-            (0.5 * (ki + kj), 0.5 * (pi + pj))
-        };
+        let (k, p) = pair_kernel(r2, b.eps[l], b.inv_eps[l], ej, inv_ej);
         for a in 0..d {
             b.acc[a][l] -= dx[a] * (mj * k);
         }
@@ -329,6 +477,43 @@ mod tests {
                 );
                 assert!((out[k].1 - phi).abs() <= 1e-13 * phi.abs(), "target {i}");
             }
+        }
+    }
+    #[test]
+    fn mutual_pairs_match_the_scalar_pairs_on_both_ends_and_cancel() {
+        let c = case::<DVec3>(11);
+        let src = c.sources();
+        // A leaf of seven (a full block and a short one) with itself and three partners: one
+        // within softening reach, two far; the partners' sizes not multiples of the lanes.
+        let partners = [(7, 20, true), (20, 31, false), (31, 40, false)];
+        for soft in [Softening::Adaptive, Softening::Fixed(0.04)] {
+            let g = Mutual {
+                src,
+                softening: soft,
+                own: (0, 7),
+                with_itself: true,
+                partners: &partners,
+            };
+            let (mut lane_sums, mut out) = (Vec::new(), Vec::new());
+            mutual_field(&g, &mut lane_sums, &mut out);
+            assert_eq!(out.len(), 40);
+            let (mut momentum, mut scale) = (DVec3::ZERO, 0.0);
+            for (i, (a, p)) in out.iter().enumerate() {
+                // The leaf's particles feel everything; each partner's particles the leaf.
+                let from = if i < 7 { 0..40 } else { 0..7 };
+                let (mut acc, mut phi) = (DVec3::ZERO, 0.0);
+                src.add_pairs(soft, i, from, &mut acc, &mut phi);
+                assert!((*a - acc).length() <= 1e-13 * acc.length(), "particle {i}");
+                assert!((p - phi).abs() <= 1e-13 * phi.abs(), "particle {i}");
+                // Pairs within the leaf and between it and its partners: no net force.
+                momentum += *a * c.m[i];
+                scale += a.length() * c.m[i];
+            }
+            assert!(
+                momentum.length() < 1e-15 * scale,
+                "{}",
+                momentum.length() / scale
+            );
         }
     }
 }
