@@ -23,9 +23,8 @@
 //! ([`super::lanes::mutual_field`]: every pair of particles evaluated once, `i`'s pull on
 //! `j` the negative of `j`'s on `i`), the pairs grouped by their first leaf, the groups in
 //! parallel and their terms added in list order. The result does not depend on the thread
-//! count. The cost is `O(N)`: the number of interactions per
-//! particle does not grow with `N`. Nodes of at most [`LEAF_SIZE`] particles are the
-//! multipole tree's leaves.
+//! count. The cost is `O(N)`: the number of interactions per particle does not grow with
+//! `N`. Nodes of at most [`LEAF_SIZE`] particles are the multipole tree's leaves.
 //!
 //! The forces between two nodes are equal and opposite to round-off (the same truncation on
 //! both ends, expansions about the centres of mass), and the pairs' to the bit, so the total
