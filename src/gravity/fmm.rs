@@ -256,7 +256,8 @@ fn m2l_block(cells: &Cells, block: &[(u32, u32)], out: &mut M2lBlock) {
 
 /// The local expansion of every node from the listed M2Ls: the terms [`LANES`] at a time
 /// in vector registers, a stretch of the list in parallel (into one buffer, reused), then
-/// added in list order, as one M2L after another would (whatever the thread count).
+/// added in list order, as one M2L after another would (whatever the thread count), each
+/// thread adding those of its own stretch of nodes.
 fn far_field(cells: &Cells, far: &[(u32, u32)], local: &mut [Coefficients]) {
     let blocks = M2L_STRETCH.min(far.len()).div_ceil(LANES);
     let mut terms: Vec<M2lBlock> = vec![([[0.0; TERMS]; LANES], [[0.0; TERMS]; LANES]); blocks];
@@ -271,12 +272,25 @@ fn far_field(cells: &Cells, far: &[(u32, u32)], local: &mut [Coefficients]) {
                     || m2l_block(cells, block, out),
                 )
             });
-        for (block, (fa, fb)) in stretch.chunks(LANES).zip(&terms) {
-            for (l, &(a, b)) in block.iter().enumerate() {
-                expansion::add(&mut local[a as usize], &fa[l]);
-                expansion::add(&mut local[b as usize], &fb[l]);
-            }
-        }
+        // Each thread adds the terms of its own stretch of nodes, in list order.
+        let per = local.len().div_ceil(rayon::current_num_threads()).max(1);
+        local
+            .par_chunks_mut(per)
+            .enumerate()
+            .for_each(|(part, mine)| {
+                let (first, len) = (part * per, mine.len());
+                let slot = |k: u32| (k as usize).checked_sub(first).filter(|&k| k < len);
+                for (block, (fa, fb)) in stretch.chunks(LANES).zip(&terms) {
+                    for (l, &(a, b)) in block.iter().enumerate() {
+                        if let Some(k) = slot(a) {
+                            expansion::add(&mut mine[k], &fa[l]);
+                        }
+                        if let Some(k) = slot(b) {
+                            expansion::add(&mut mine[k], &fb[l]);
+                        }
+                    }
+                }
+            });
     }
 }
 
@@ -286,9 +300,9 @@ const NEAR_STRETCH: usize = 128;
 /// `(a_i, phi_i) / G` from the listed leaf pairs, added into `acc` and `phi` of the `wanted`
 /// particles. The pairs are grouped by their first leaf (in walk order), and each group is
 /// summed by [`lanes::mutual_field`]: every pair of particles once, for both. A stretch of
-/// groups runs in parallel, then its terms are added in list order, so the sums do not depend
-/// on the thread count, and a particle's terms are those of a full evaluation whichever
-/// others are wanted.
+/// groups runs in parallel, then its terms are added in list order (each thread those of its
+/// own stretch of particles), so the sums do not depend on the thread count, and a particle's
+/// terms are those of a full evaluation whichever others are wanted.
 fn near_field<V: Vector>(
     tree: &Tree<V>,
     src: Sources<V>,
@@ -330,16 +344,31 @@ fn near_field<V: Vector>(
                 },
             )
             .collect();
-        for (pairs, terms) in stretch.iter().zip(terms) {
-            let t = pairs[0].0;
-            let ends = std::iter::once(t).chain(pairs.iter().map(|p| p.1).filter(|&s| s != t));
-            for (i, (a, p)) in ends.flat_map(range).zip(terms) {
-                if wanted(i) {
-                    acc[i] += a;
-                    phi[i] += p;
+        // Each thread adds the terms of its own stretch of particles, in list order.
+        let per = acc.len().div_ceil(rayon::current_num_threads()).max(1);
+        acc.par_chunks_mut(per)
+            .zip(phi.par_chunks_mut(per))
+            .enumerate()
+            .for_each(|(part, (acc, phi))| {
+                let mine = part * per..part * per + acc.len();
+                for (pairs, terms) in stretch.iter().zip(&terms) {
+                    let t = pairs[0].0;
+                    let others = pairs.iter().map(|p| p.1).filter(|&s| s != t);
+                    let mut row = 0;
+                    for end in std::iter::once(t).chain(others) {
+                        let r = range(end);
+                        let len = r.len();
+                        let lo = r.start.max(mine.start);
+                        let hi = r.end.min(mine.end);
+                        for i in (lo..hi).filter(|&i| wanted(i)) {
+                            let (a, p) = terms[row + i - r.start];
+                            acc[i - mine.start] += a;
+                            phi[i - mine.start] += p;
+                        }
+                        row += len;
+                    }
                 }
-            }
-        }
+            });
     }
 }
 
