@@ -149,8 +149,8 @@ struct Walk<'a, V: Vector> {
     alpha: f64,
     /// The smallest previous acceleration in each node (with `alpha > 0`).
     a_min: Vec<f64>,
-    /// Whether each node holds an active particle.
-    live: Vec<bool>,
+    /// How many active particles each node holds.
+    live: Vec<u32>,
 }
 
 /// Whether node `k` is a leaf of the multipole tree.
@@ -163,7 +163,7 @@ impl<V: Vector> Walk<'_, V> {
     /// Node `a` with itself, listed into `lists`. Large nodes list their two halves in
     /// parallel and append them in order, so the lists do not depend on the thread count.
     fn own(&self, a: usize, lists: &mut Lists) {
-        if !self.live[a] {
+        if self.live[a] == 0 {
             return;
         }
         let node = &self.tree.nodes[a];
@@ -214,7 +214,7 @@ impl<V: Vector> Walk<'_, V> {
     /// The disjoint nodes `a` and `b` with each other.
     fn mutual(&self, a: usize, b: usize, lists: &mut Lists) {
         let c = self.cells;
-        if c.mass[a] == 0.0 || c.mass[b] == 0.0 || !(self.live[a] || self.live[b]) {
+        if c.mass[a] == 0.0 || c.mass[b] == 0.0 || self.live[a] + self.live[b] == 0 {
             return;
         }
         if self.accept(a, b) {
@@ -405,7 +405,7 @@ pub fn accelerations<V: Vector>(
         } else {
             Vec::new()
         },
-        live: tree.fold_up(false, |mut r| r.any(wanted), |x, y| x || y),
+        live: tree.fold_up(0, |r| r.filter(|&i| wanted(i)).count() as u32, |x, y| x + y),
     };
     let mut lists = Lists::default();
     walk.own(0, &mut lists);
@@ -436,10 +436,7 @@ pub fn accelerations<V: Vector>(
     };
     let count = |k: u32| {
         let node = &tree.nodes[k as usize];
-        let live = (node.start..node.end)
-            .filter(|&i| wanted(i as usize))
-            .count();
-        (live as u64, (node.end - node.start) as u64)
+        (walk.live[k as usize] as u64, (node.end - node.start) as u64)
     };
     for &(a, b) in &lists.near {
         let ((live_a, n_a), (live_b, n_b)) = (count(a), count(b));

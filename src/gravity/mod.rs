@@ -191,6 +191,38 @@ pub fn accelerations_of<V: Vector>(
     a_old: &[f64],
     active: Option<&[bool]>,
 ) -> (Vec<V>, Vec<f64>, WalkStats) {
+    // The tree walk, with the `params` and `a_old` it has settled on.
+    let walk = |params: &Params, a_old: &[f64]| {
+        let groups = groups(tree);
+        let per_group: Vec<GroupField<V>> = groups
+            .par_iter()
+            .with_max_len(4)
+            .map_init(Lists::default, |lists, &g| {
+                let node = &tree.nodes[g];
+                let targets: Vec<usize> = (node.start as usize..node.end as usize)
+                    .filter(|&i| active.is_none_or(|a| a[i]))
+                    .collect();
+                if targets.is_empty() {
+                    return (targets, Vec::new(), WalkStats::default());
+                }
+                let (field, stats) =
+                    group_field(tree, moments, src, params, a_old, g, &targets, lists);
+                (targets, field, stats)
+            })
+            .collect();
+        let n = src.x.len();
+        let (mut acc, mut phi) = (vec![V::ZERO; n], vec![0.0; n]);
+        let mut stats = WalkStats::default();
+        for (targets, field, s) in per_group {
+            for (i, (a, p)) in targets.into_iter().zip(field) {
+                acc[i] = a;
+                phi[i] = p;
+            }
+            stats.nodes += s.nodes;
+            stats.pairs += s.pairs;
+        }
+        (acc, phi, stats)
+    };
     if let Opening::Fmm { alpha, theta } = params.opening {
         let run =
             |a_old: &[f64], opening| fmm::accelerations(tree, src, params, opening, a_old, active);
@@ -205,13 +237,9 @@ pub fn accelerations_of<V: Vector>(
             opening: Opening::Geometric { theta: FIRST_THETA },
             ..*params
         };
-        return with_first_pass(
-            a_old,
-            || walk(tree, moments, src, &first, &[], active),
-            |a| walk(tree, moments, src, params, a, active),
-        );
+        return with_first_pass(a_old, || walk(&first, &[]), |a| walk(params, a));
     }
-    walk(tree, moments, src, params, a_old, active)
+    walk(params, a_old)
 }
 
 /// `run(a_old)`; with no previous accelerations (a first evaluation), the relative test is
@@ -229,45 +257,6 @@ fn with_first_pass<V: Vector>(
         }
     }
     run(a_old)
-}
-
-/// The tree walk of [`accelerations_of`] with the `a_old` it has settled on.
-fn walk<V: Vector>(
-    tree: &Tree<V>,
-    moments: &[Moments<V>],
-    src: Sources<V>,
-    params: &Params,
-    a_old: &[f64],
-    active: Option<&[bool]>,
-) -> (Vec<V>, Vec<f64>, WalkStats) {
-    let groups = groups(tree);
-    let per_group: Vec<GroupField<V>> = groups
-        .par_iter()
-        .with_max_len(4)
-        .map_init(Lists::default, |lists, &g| {
-            let node = &tree.nodes[g];
-            let targets: Vec<usize> = (node.start as usize..node.end as usize)
-                .filter(|&i| active.is_none_or(|a| a[i]))
-                .collect();
-            if targets.is_empty() {
-                return (targets, Vec::new(), WalkStats::default());
-            }
-            let (field, stats) = group_field(tree, moments, src, params, a_old, g, &targets, lists);
-            (targets, field, stats)
-        })
-        .collect();
-    let n = src.x.len();
-    let (mut acc, mut phi) = (vec![V::ZERO; n], vec![0.0; n]);
-    let mut stats = WalkStats::default();
-    for (targets, field, s) in per_group {
-        for (i, (a, p)) in targets.into_iter().zip(field) {
-            acc[i] = a;
-            phi[i] = p;
-        }
-        stats.nodes += s.nodes;
-        stats.pairs += s.pairs;
-    }
-    (acc, phi, stats)
 }
 
 /// One group's walk: its targets, their `(a, phi)`, and the interactions.

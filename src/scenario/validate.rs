@@ -877,29 +877,29 @@ fn inside_boundaries(out: &mut Vec<Problem>, path: Path, r: &Region, b: &Boundar
     }
 }
 
+/// The opening's `theta`, refused unless finite and `inside` the interval `shown`.
+fn opening_angle(out: &mut Vec<Problem>, path: &Path, theta: f64, inside: bool, shown: &str) {
+    if !(theta.is_finite() && inside) {
+        out.push(Problem {
+            path: path.field("opening"),
+            message: format!("theta must be in {shown}, got {}", num(theta)),
+        });
+    }
+}
+
 fn gravity(out: &mut Vec<Problem>, path: Path, g: &Gravity, s: &Scenario) {
     let dim = s.dimension as usize;
     positive(out, path.field("constant"), "constant", g.constant);
     match g.opening {
         crate::gravity::Opening::Geometric { theta } => {
-            if !(theta.is_finite() && (0.0..=1.0).contains(&theta)) {
-                out.push(Problem {
-                    path: path.field("opening"),
-                    message: format!("theta must be in [0, 1], got {}", num(theta)),
-                });
-            }
+            opening_angle(out, &path, theta, (0.0..=1.0).contains(&theta), "[0, 1]")
         }
         crate::gravity::Opening::Relative { alpha } => {
             positive(out, path.field("opening"), "alpha", alpha)
         }
         crate::gravity::Opening::Fmm { alpha, theta } => {
             positive(out, path.field("opening"), "alpha", alpha);
-            if !(theta.is_finite() && theta > 0.0 && theta < 1.0) {
-                out.push(Problem {
-                    path: path.field("opening"),
-                    message: format!("theta must be in (0, 1), got {}", num(theta)),
-                });
-            }
+            opening_angle(out, &path, theta, theta > 0.0 && theta < 1.0, "(0, 1)");
         }
     }
     if let crate::gravity::Softening::Fixed(e) = g.softening {
