@@ -12,24 +12,32 @@
 //!   end's smallest previous acceleration (a relative criterion after Dehnen 2002), interact
 //!   through their expansions: one `D_n(z_A - z_B)` gives both local expansions (the
 //!   symmetric M2L);
+//! * with `alpha > 0`, each end's local expansion must also converge over its own particles
+//!   against the mass around the other end: `G M_B* r_A^p / (R - rho)^(p+2)` within
+//!   [`COHERENT_SHARE`] `alpha |a_old|`, with `B*` the smallest node over `B` as large as
+//!   `A` ([`Walk::coherent`]). A leaf that fails only this takes `B` particle by particle:
+//!   each particle is a cell of radius 0 in a symmetric M2L with `B`, accepted when `B` is
+//!   within `theta` and the tolerance from every particle;
 //! * two leaves (or a leaf with itself) are summed pair by pair with the softened kernel;
 //! * otherwise the node with the larger `r` is split (a node with itself: its two children
 //!   with themselves and with each other).
 //!
 //! The walk only lists the interactions (the halves of large nodes in parallel, appended in
 //! order). The M2Ls then run [`LANES`] at a time in vector registers and in parallel, their
-//! terms added in list order; the local expansions are carried down the tree (L2L) and
-//! evaluated at the particles (L2P). Each listed pair of leaves is summed once for both
+//! terms added in list order (a leaf's particles with a node: `LANES` particles at a time);
+//! the local expansions are carried down the tree (L2L) and evaluated at the particles
+//! (L2P). Each listed pair of leaves is summed once for both
 //! ([`super::lanes::mutual_field`]: every pair of particles evaluated once, `i`'s pull on
 //! `j` the negative of `j`'s on `i`), the pairs grouped by their first leaf, the groups in
 //! parallel and their terms added in list order. The result does not depend on the thread
 //! count. The cost is `O(N)`: the number of interactions per particle does not grow with
 //! `N`. Nodes of at most [`LEAF_SIZE`] particles are the multipole tree's leaves.
 //!
-//! The forces between two nodes are equal and opposite to round-off (the same truncation on
-//! both ends, expansions about the centres of mass), and the pairs' to the bit, so the total
-//! momentum is conserved to round-off as well (Dehnen 2002). With individual time steps only
-//! interactions that reach an active particle are listed and evaluated.
+//! The forces between two nodes, or a particle and a node, are equal and opposite to
+//! round-off (the same truncation on both ends, expansions about the centres of mass), and
+//! the pairs' to the bit, so the total momentum is conserved to round-off as well (Dehnen
+//! 2002). With individual time steps only interactions that reach an active particle are
+//! listed and evaluated.
 
 use super::expansion::{self, Coefficients, ORDER, TERMS};
 use super::lanes::{self, padded};
@@ -130,6 +138,11 @@ const PARALLEL_NODE: usize = 4096;
 /// M2Ls computed in parallel before their terms are added (about 2 MB of terms).
 const M2L_STRETCH: usize = 4096;
 
+/// The share of the tolerance `alpha` left to the coherent remainder of a local expansion
+/// ([`Walk::coherent`]): remainders that add up in one direction, not at random. At 0.1 a
+/// Plummer sphere's p99 meets 1e-3 with `alpha = 0.05`, for 1.1x the uniform ball's cost.
+const COHERENT_SHARE: f64 = 0.1;
+
 /// The interactions the walk decided on.
 #[derive(Default)]
 struct Lists {
@@ -138,6 +151,9 @@ struct Lists {
     /// Pairs of leaves (a live leaf with itself, or two leaves once) summed particle by
     /// particle.
     near: Vec<(u32, u32)>,
+    /// A leaf whose particles each interact with a node's expansion: the symmetric M2L of
+    /// every particle (a cell of radius 0) with the node.
+    points: Vec<(u32, u32)>,
 }
 
 /// The acceptance test's settings, and what it reads of each node.
@@ -151,6 +167,30 @@ struct Walk<'a, V: Vector> {
     a_min: Vec<f64>,
     /// How many active particles each node holds.
     live: Vec<u32>,
+    /// Each node's parent (the root's is itself).
+    parent: Vec<u32>,
+}
+
+/// What the acceptance test found for a pair of disjoint nodes.
+enum Verdict {
+    /// The two expansions stand for the nodes.
+    Far,
+    /// Within the tolerance, except that the far field's local expansion would not converge
+    /// over the particles of `a` (the first) or `b` (the second), see [`Walk::coherent`].
+    Spread(bool, bool),
+    Open,
+}
+
+/// Each node's parent; the root's is itself.
+fn parents<V: Vector>(tree: &Tree<V>) -> Vec<u32> {
+    let mut parent = vec![0; tree.nodes.len()];
+    for (k, node) in tree.nodes.iter().enumerate() {
+        if !node.is_leaf() {
+            parent[node.left as usize] = k as u32;
+            parent[node.right as usize] = k as u32;
+        }
+    }
+    parent
 }
 
 /// Whether node `k` is a leaf of the multipole tree.
@@ -159,7 +199,36 @@ fn is_leaf<V: Vector>(tree: &Tree<V>, k: usize) -> bool {
     n.is_leaf() || ((n.end - n.start) as usize) <= LEAF_SIZE
 }
 
-impl<V: Vector> Walk<'_, V> {
+impl<'a, V: Vector> Walk<'a, V> {
+    /// The walk's view of the nodes: `a_old` read only with `alpha > 0`.
+    fn new(
+        tree: &'a Tree<V>,
+        params: &'a Params,
+        cells: &'a Cells,
+        (theta, alpha): (f64, f64),
+        a_old: &[f64],
+        wanted: &impl Fn(usize) -> bool,
+    ) -> Self {
+        Walk {
+            tree,
+            params,
+            cells,
+            theta,
+            alpha,
+            a_min: if alpha > 0.0 {
+                tree.fold_up(
+                    f64::INFINITY,
+                    |r| a_old[r].iter().fold(f64::INFINITY, |x, &y| x.min(y)),
+                    f64::min,
+                )
+            } else {
+                Vec::new()
+            },
+            live: tree.fold_up(0, |r| r.filter(|&i| wanted(i)).count() as u32, |x, y| x + y),
+            parent: parents(tree),
+        }
+    }
+
     /// Node `a` with itself, listed into `lists`. Large nodes list their two halves in
     /// parallel and append them in order, so the lists do not depend on the thread count.
     fn own(&self, a: usize, lists: &mut Lists) {
@@ -182,6 +251,7 @@ impl<V: Vector> Walk<'_, V> {
             for part in [&mut left, &mut right] {
                 lists.far.append(&mut part.far);
                 lists.near.append(&mut part.near);
+                lists.points.append(&mut part.points);
             }
         } else {
             self.own(l, lists);
@@ -191,24 +261,72 @@ impl<V: Vector> Walk<'_, V> {
     }
 
     /// Whether the disjoint nodes `a` and `b` may interact through their expansions.
-    fn accept(&self, a: usize, b: usize) -> bool {
+    fn verdict(&self, a: usize, b: usize) -> Verdict {
         let c = self.cells;
         let d = expansion::sub(c.centre[a], c.centre[b]);
         let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         let rr = c.radius[a] + c.radius[b];
         if rr * rr >= self.theta * self.theta * d2 {
-            return false;
+            return Verdict::Open;
         }
+        let gap = d2.sqrt() - rr;
         if self.alpha > 0.0 {
             // The remainder of the expansions, at the particles nearest the other end.
-            let gap = d2.sqrt() - rr;
             let truncation = self.params.g * rr.powi(ORDER as i32) / gap.powi(ORDER as i32 + 2);
             let (ta, tb) = (truncation * c.mass[b], truncation * c.mass[a]);
             if ta > self.alpha * self.a_min[a] || tb > self.alpha * self.a_min[b] {
-                return false;
+                return Verdict::Open;
             }
         }
-        !within_softening(self.params, &self.tree.nodes[a], &self.tree.nodes[b])
+        if within_softening(self.params, &self.tree.nodes[a], &self.tree.nodes[b]) {
+            return Verdict::Open;
+        }
+        if self.alpha > 0.0 {
+            let spread = |x: usize, y: usize| {
+                self.coherent(x, y, gap) > COHERENT_SHARE * self.alpha * self.a_min[x]
+            };
+            let (sa, sb) = (spread(a, b), spread(b, a));
+            if sa || sb {
+                return Verdict::Spread(sa, sb);
+            }
+        }
+        Verdict::Far
+    }
+
+    /// The remainder of the local expansion at `a` over its particles from the mass around
+    /// `b`, `G M_b* r_a^p / gap^(p+2)`, with `b*` the smallest node over `b` as large as `a`
+    /// (not holding `a`). A leaf of a sparse halo takes the field of a concentrated core as
+    /// many small nodes, each within the tolerance, whose remainders all point the same way:
+    /// their sum is the remainder of the core's field as one node at the leaf's size.
+    fn coherent(&self, a: usize, b: usize, gap: f64) -> f64 {
+        let (c, nodes) = (self.cells, &self.tree.nodes);
+        let holds_a = |k: usize| nodes[k].start <= nodes[a].start && nodes[a].end <= nodes[k].end;
+        let mut star = b;
+        while c.radius[star] < c.radius[a] {
+            let up = self.parent[star] as usize;
+            if up == star || holds_a(up) {
+                break;
+            }
+            star = up;
+        }
+        self.params.g * c.mass[star] * c.radius[a].powi(ORDER as i32) / gap.powi(ORDER as i32 + 2)
+    }
+
+    /// Whether each particle of the leaf `x` may interact with `y`'s expansion: `y` seen
+    /// within `theta` from every particle of `x`, the truncation of `y`'s multipole within
+    /// the tolerance at `x`, and of `y`'s local expansion of the particles at `y`.
+    fn points_accept(&self, x: usize, y: usize) -> bool {
+        let c = self.cells;
+        let dist = norm(expansion::sub(c.centre[x], c.centre[y]));
+        let gap = dist - c.radius[x] - c.radius[y];
+        if gap <= 0.0 || c.radius[y] >= self.theta * (dist - c.radius[x]) {
+            return false;
+        }
+        let truncation =
+            self.params.g * c.radius[y].powi(ORDER as i32) / gap.powi(ORDER as i32 + 2);
+        truncation * c.mass[y] <= self.alpha * self.a_min[x]
+            && truncation * c.mass[x] <= self.alpha * self.a_min[y]
+            && self.coherent(y, x, gap) <= COHERENT_SHARE * self.alpha * self.a_min[y]
     }
 
     /// The disjoint nodes `a` and `b` with each other.
@@ -217,7 +335,8 @@ impl<V: Vector> Walk<'_, V> {
         if c.mass[a] == 0.0 || c.mass[b] == 0.0 || self.live[a] + self.live[b] == 0 {
             return;
         }
-        if self.accept(a, b) {
+        let verdict = self.verdict(a, b);
+        if let Verdict::Far = verdict {
             lists.far.push((a as u32, b as u32));
             return;
         }
@@ -225,6 +344,18 @@ impl<V: Vector> Walk<'_, V> {
         if la && lb {
             lists.near.push((a as u32, b as u32));
             return;
+        }
+        // A leaf whose local expansion would not converge takes the other node particle by
+        // particle.
+        if let Verdict::Spread(sa, sb) = verdict {
+            if sa && !sb && la && self.points_accept(a, b) {
+                lists.points.push((a as u32, b as u32));
+                return;
+            }
+            if sb && !sa && lb && self.points_accept(b, a) {
+                lists.points.push((b as u32, a as u32));
+                return;
+            }
         }
         let (na, nb) = (&self.tree.nodes[a], &self.tree.nodes[b]);
         if !la && (lb || c.radius[a] >= c.radius[b]) {
@@ -292,6 +423,84 @@ fn far_field(cells: &Cells, far: &[(u32, u32)], local: &mut [Coefficients]) {
                 }
             });
     }
+}
+
+/// Listed leaves whose particles' M2Ls are computed in parallel before their terms are added.
+const POINT_STRETCH: usize = 1024;
+
+/// The particles of the listed leaves with the listed nodes' expansions: each particle's
+/// `(a_i, phi_i) / G` added into `acc` and `phi` (the `wanted` ones), and each node's local
+/// expansion of the particles into `local`, in list order whatever the thread count.
+fn point_field<V: Vector>(
+    cells: &Cells,
+    tree: &Tree<V>,
+    src: Sources<V>,
+    points: &[(u32, u32)],
+    wanted: &(impl Fn(usize) -> bool + Sync),
+    local: &mut [Coefficients],
+    (acc, phi): (&mut [V], &mut [f64]),
+) {
+    for stretch in points.chunks(POINT_STRETCH) {
+        let terms: Vec<(Vec<(V, f64)>, Coefficients)> = stretch
+            .par_iter()
+            .map(|&(x, y)| {
+                with_avx(
+                    #[inline(always)]
+                    || point_pair(cells, tree, src, x as usize, y as usize),
+                )
+            })
+            .collect();
+        for (&(x, y), (field, reaction)) in stretch.iter().zip(&terms) {
+            expansion::add(&mut local[y as usize], reaction);
+            let node = &tree.nodes[x as usize];
+            for (i, &(a, p)) in (node.start as usize..node.end as usize).zip(field) {
+                if wanted(i) {
+                    acc[i] += a;
+                    phi[i] += p;
+                }
+            }
+        }
+    }
+}
+
+/// The symmetric M2Ls of each particle of the leaf `x` (a point mass: a cell of radius 0)
+/// with node `y`, [`LANES`] particles at a time: the particles' `(a_i, phi_i) / G` in order,
+/// and `y`'s local expansion of them all.
+#[inline(always)]
+fn point_pair<V: Vector>(
+    cells: &Cells,
+    tree: &Tree<V>,
+    src: Sources<V>,
+    x: usize,
+    y: usize,
+) -> (Vec<(V, f64)>, Coefficients) {
+    let (start, end) = (tree.nodes[x].start as usize, tree.nodes[x].end as usize);
+    let mut field = Vec::with_capacity(end - start);
+    let mut reaction = [0.0; TERMS];
+    let (mut fa, mut fb) = ([[0.0; TERMS]; LANES], [[0.0; TERMS]; LANES]);
+    let mut i = start;
+    while i < end {
+        let k = (end - i).min(LANES);
+        // A short block repeats its last particle, massless.
+        let mut point = [[0.0; TERMS]; LANES];
+        let mut r = [[0.0; 3]; LANES];
+        for l in 0..LANES {
+            let j = i + l.min(k - 1);
+            if l < k {
+                point[l][0] = src.m[j];
+            }
+            r[l] = expansion::sub(padded(src.x[j]), cells.centre[y]);
+        }
+        let ma = std::array::from_fn(|l| &point[l]);
+        expansion::m2l_lanes(r, ma, [&cells.multipole[y]; LANES], &mut fa, &mut fb);
+        for l in 0..k {
+            let (a, p) = expansion::evaluate(&fa[l], [0.0; 3]);
+            field.push((V::from_fn(|axis| a[axis]), p));
+            expansion::add(&mut reaction, &fb[l]);
+        }
+        i += k;
+    }
+    (field, reaction)
 }
 
 /// Leaves whose pair sums are computed in parallel before their terms are added (a few MB).
@@ -390,27 +599,20 @@ pub fn accelerations<V: Vector>(
     }
     let cells = cells(tree, src);
     let wanted = |i: usize| active.is_none_or(|a| a[i]);
-    let walk = Walk {
-        tree,
-        params,
-        cells: &cells,
-        theta,
-        alpha,
-        a_min: if alpha > 0.0 {
-            tree.fold_up(
-                f64::INFINITY,
-                |r| a_old[r].iter().fold(f64::INFINITY, |x, &y| x.min(y)),
-                f64::min,
-            )
-        } else {
-            Vec::new()
-        },
-        live: tree.fold_up(0, |r| r.filter(|&i| wanted(i)).count() as u32, |x, y| x + y),
-    };
+    let walk = Walk::new(tree, params, &cells, (theta, alpha), a_old, &wanted);
     let mut lists = Lists::default();
     walk.own(0, &mut lists);
     let mut local = vec![[0.0; TERMS]; tree.nodes.len()];
     far_field(&cells, &lists.far, &mut local);
+    point_field(
+        &cells,
+        tree,
+        src,
+        &lists.points,
+        &wanted,
+        &mut local,
+        (&mut acc, &mut phi),
+    );
     // Down the tree: parents come before their children.
     for k in 0..tree.nodes.len() {
         let node = &tree.nodes[k];
@@ -430,8 +632,13 @@ pub fn accelerations<V: Vector>(
         &wanted,
         (&mut acc, &mut phi),
     );
+    let points: u64 = lists
+        .points
+        .iter()
+        .map(|&(x, _)| (tree.nodes[x as usize].end - tree.nodes[x as usize].start) as u64)
+        .sum();
     let mut stats = WalkStats {
-        nodes: 2 * lists.far.len() as u64,
+        nodes: 2 * (lists.far.len() as u64 + points),
         pairs: 0,
     };
     let count = |k: u32| {
@@ -476,6 +683,30 @@ mod tests {
             quadrupole: true,
             softening,
         }
+    }
+
+    /// `n` points of a Plummer sphere of scale radius 1 cut at 10, drawn with `lcg(s)`: a
+    /// dense core in a sparse halo.
+    fn plummer(n: usize, s: &mut u64) -> Vec<DVec3> {
+        let mut out = Vec::with_capacity(n);
+        while out.len() < n {
+            let r = 1.0 / (lcg(s).max(1e-12).powf(-2.0 / 3.0) - 1.0).sqrt();
+            let (z, phi) = (2.0 * lcg(s) - 1.0, std::f64::consts::TAU * lcg(s));
+            let q = (1.0 - z * z).sqrt();
+            if r <= 10.0 {
+                out.push(DVec3::new(q * phi.cos(), q * phi.sin(), z) * r);
+            }
+        }
+        out
+    }
+
+    /// The exact field's magnitudes, as a run's previous accelerations.
+    fn exact_magnitudes<V: Vector>(set: &Setup<V>, p: &Params) -> Vec<f64> {
+        direct(set.src(), p)
+            .0
+            .iter()
+            .map(|a| a.norm2().sqrt())
+            .collect()
     }
 
     /// p99 of the relative error against the direct sum, with `a_old` the exact field.
@@ -524,6 +755,71 @@ mod tests {
     }
 
     #[test]
+    fn a_sparse_halo_meets_the_tolerance_against_a_dense_core() {
+        // The halo's large leaves see the core as many small nodes, each within the
+        // tolerance on its own; their remainders add up unless the leaf takes them particle by
+        // particle.
+        let set = setup(&plummer(10_000, &mut 31), 1e-4, 0.01);
+        let p = params(Softening::Fixed(0.01));
+        let a_old = exact_magnitudes(&set, &p);
+        let (exact, _) = direct(set.src(), &p);
+        let (acc, _, _) = accelerations(&set.tree, set.src(), &p, (0.7, 0.05), &a_old, None);
+        let e = relative_errors(&acc, &exact);
+        assert!(quantile(&e, 0.99) < 1e-3, "{}", quantile(&e, 0.99));
+        assert!(quantile(&e, 1.0) < 1e-2, "{}", quantile(&e, 1.0));
+        let cells = cells(&set.tree, set.src());
+        let walk = Walk::new(&set.tree, &p, &cells, (0.7, 0.05), &a_old, &|_| true);
+        let mut lists = Lists::default();
+        walk.own(0, &mut lists);
+        assert!(lists.points.len() > 100, "{}", lists.points.len());
+    }
+
+    #[test]
+    fn particles_with_a_node_get_its_field_and_balance_its_reaction() {
+        let mut set = setup(&plummer(3000, &mut 32), 1.0, 0.01);
+        let mut s = 33;
+        for m in &mut set.m {
+            *m = 0.5 + lcg(&mut s);
+        }
+        let (tree, src) = (&set.tree, set.src());
+        let cells = cells(tree, src);
+        let range = |k: usize| tree.nodes[k].start as usize..tree.nodes[k].end as usize;
+        // The outermost leaf, and the largest node seen from it within a third of its gap.
+        let x = (0..tree.nodes.len())
+            .filter(|&k| is_leaf(tree, k) && range(k).len() > LANES)
+            .max_by(|&a, &b| cells.radius[a].total_cmp(&cells.radius[b]))
+            .expect("a leaf");
+        let apart = |k: usize| {
+            let d = norm(expansion::sub(cells.centre[x], cells.centre[k]));
+            let disjoint = range(k).start >= range(x).end || range(k).end <= range(x).start;
+            disjoint && cells.radius[k] < (d - cells.radius[x]) / 3.0
+        };
+        let y = (0..tree.nodes.len())
+            .filter(|&k| apart(k))
+            .max_by_key(|&k| range(k).len())
+            .expect("a node apart");
+        assert!(range(y).len() > 100);
+        let (field, reaction) = point_pair(&cells, tree, src, x, y);
+        assert_eq!(field.len(), range(x).len());
+        let mut total = DVec3::ZERO;
+        let mut scale = 0.0;
+        for (i, &(a, _)) in range(x).zip(&field) {
+            let exact: DVec3 = range(y)
+                .map(|j| (set.x[j] - set.x[i]) * set.m[j] / (set.x[j] - set.x[i]).length().powi(3))
+                .sum();
+            assert!((a - exact).length() < 1e-3 * exact.length());
+            total += a * set.m[i];
+            scale += a.length() * set.m[i];
+        }
+        for j in range(y) {
+            let (a, _) =
+                expansion::evaluate(&reaction, expansion::sub(padded(set.x[j]), cells.centre[y]));
+            total += DVec3::from(a) * set.m[j];
+        }
+        assert!(total.length() < 1e-13 * scale, "{}", total.length() / scale);
+    }
+
+    #[test]
     fn forces_between_nodes_are_equal_and_opposite() {
         // Unequal masses, so that no symmetry of the set hides an error.
         let mut set = setup(&uniform_ball(3000, &mut 4), 1.0, 0.02);
@@ -532,49 +828,78 @@ mod tests {
             *m = 0.5 + lcg(&mut s);
         }
         let p = params(Softening::Fixed(0.02));
-        let (acc, _, stats) = accelerations(&set.tree, set.src(), &p, (0.7, 0.0), &[], None);
-        assert!(stats.nodes > 0);
-        let total = acc
-            .iter()
-            .zip(&set.m)
-            .fold(DVec3::ZERO, |t, (a, m)| t + *a * *m);
-        let scale: f64 = acc.iter().zip(&set.m).map(|(a, m)| a.length() * m).sum();
-        assert!(total.length() < 1e-13 * scale, "{}", total.length() / scale);
+        let net = |set: &Setup<DVec3>, opening: (f64, f64), a_old: &[f64]| {
+            let (acc, _, stats) = accelerations(&set.tree, set.src(), &p, opening, a_old, None);
+            assert!(stats.nodes > 0);
+            let total = acc
+                .iter()
+                .zip(&set.m)
+                .fold(DVec3::ZERO, |t, (a, m)| t + *a * *m);
+            let scale: f64 = acc.iter().zip(&set.m).map(|(a, m)| a.length() * m).sum();
+            total.length() / scale
+        };
+        assert!(net(&set, (0.7, 0.0), &[]) < 1e-13);
+        // With the tolerance, a sparse halo's leaves take the core particle by particle.
+        let mut halo = setup(&plummer(3000, &mut 34), 1.0, 0.02);
+        for m in &mut halo.m {
+            *m = 0.5 + lcg(&mut s);
+        }
+        let a_old = exact_magnitudes(&halo, &p);
+        assert!(net(&halo, (0.7, 0.05), &a_old) < 1e-13);
     }
 
     #[test]
     fn active_particles_get_the_field_of_a_full_evaluation() {
-        let set = setup(&uniform_ball(3000, &mut 6), 1.0 / 3000.0, 0.02);
+        let ball = setup(&uniform_ball(3000, &mut 6), 1.0 / 3000.0, 0.02);
+        let halo = setup(&plummer(3000, &mut 7), 1.0 / 3000.0, 0.02);
         let p = params(Softening::Adaptive);
-        let (full, full_phi, all) = accelerations(&set.tree, set.src(), &p, (0.7, 0.0), &[], None);
-        let mut s = 8;
-        let active: Vec<bool> = (0..3000).map(|_| lcg(&mut s) < 0.05).collect();
-        let (acc, phi, some) =
-            accelerations(&set.tree, set.src(), &p, (0.7, 0.0), &[], Some(&active));
-        for i in 0..3000 {
-            if active[i] {
-                assert_eq!((acc[i], phi[i]), (full[i], full_phi[i]));
-            } else {
-                assert_eq!((acc[i], phi[i]), (DVec3::ZERO, 0.0));
+        // Geometric on the ball; on the halo with the tolerance, some leaves taking nodes
+        // particle by particle.
+        for (set, alpha) in [(ball, 0.0), (halo, 0.05)] {
+            let a_old = exact_magnitudes(&set, &p);
+            let opening = (0.7, alpha);
+            let (full, full_phi, all) =
+                accelerations(&set.tree, set.src(), &p, opening, &a_old, None);
+            let mut s = 8;
+            let active: Vec<bool> = (0..3000).map(|_| lcg(&mut s) < 0.05).collect();
+            let (acc, phi, some) =
+                accelerations(&set.tree, set.src(), &p, opening, &a_old, Some(&active));
+            for i in 0..3000 {
+                if active[i] {
+                    assert_eq!((acc[i], phi[i]), (full[i], full_phi[i]));
+                } else {
+                    assert_eq!((acc[i], phi[i]), (DVec3::ZERO, 0.0));
+                }
             }
+            assert!(some.pairs < all.pairs / 5 && some.nodes < all.nodes);
         }
-        assert!(some.pairs < all.pairs / 5 && some.nodes < all.nodes);
     }
 
     #[test]
     fn the_field_does_not_depend_on_the_thread_count() {
-        // Large enough for the walk to split its lists and the M2Ls to run in stretches.
-        let set = setup(&uniform_ball(20_000, &mut 12), 1.0 / 20_000.0, 0.01);
+        // Large enough for the walk to split its lists, the M2Ls to run in stretches and the
+        // halo's leaves to take nodes particle by particle in more than one stretch.
+        let ball = setup(&uniform_ball(20_000, &mut 12), 1.0 / 20_000.0, 0.01);
+        let halo = setup(&plummer(20_000, &mut 13), 1.0 / 20_000.0, 0.01);
         let p = params(Softening::Adaptive);
-        let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("a pool");
-            pool.install(|| accelerations(&set.tree, set.src(), &p, (0.7, 0.0), &[], None))
-        };
-        let (one, two) = (run(1), run(2));
-        assert!(one.2.nodes > 2 * M2L_STRETCH as u64);
-        assert_eq!((one.0, one.1), (two.0, two.1));
+        let a_old = exact_magnitudes(&halo, &p);
+        let cells = cells(&halo.tree, halo.src());
+        let mut lists = Lists::default();
+        Walk::new(&halo.tree, &p, &cells, (0.7, 0.05), &a_old, &|_| true).own(0, &mut lists);
+        assert!(lists.points.len() > POINT_STRETCH, "{}", lists.points.len());
+        for (set, alpha) in [(ball, 0.0), (halo, 0.05)] {
+            let a_old = exact_magnitudes(&set, &p);
+            let run = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("a pool");
+                let opening = (0.7, alpha);
+                pool.install(|| accelerations(&set.tree, set.src(), &p, opening, &a_old, None))
+            };
+            let (one, two) = (run(1), run(2));
+            assert!(one.2.nodes > 2 * M2L_STRETCH as u64);
+            assert_eq!((one.0, one.1), (two.0, two.1));
+        }
     }
 }
