@@ -272,7 +272,7 @@ impl<'a, V: Vector> Walk<'a, V> {
         let gap = d2.sqrt() - rr;
         if self.alpha > 0.0 {
             // The remainder of the expansions, at the particles nearest the other end.
-            let truncation = self.params.g * rr.powi(ORDER as i32) / gap.powi(ORDER as i32 + 2);
+            let truncation = self.remainder(rr, gap);
             let (ta, tb) = (truncation * c.mass[b], truncation * c.mass[a]);
             if ta > self.alpha * self.a_min[a] || tb > self.alpha * self.a_min[b] {
                 return Verdict::Open;
@@ -309,7 +309,13 @@ impl<'a, V: Vector> Walk<'a, V> {
             }
             star = up;
         }
-        self.params.g * c.mass[star] * c.radius[a].powi(ORDER as i32) / gap.powi(ORDER as i32 + 2)
+        self.remainder(c.radius[a], gap) * c.mass[star]
+    }
+
+    /// `G rho^p / gap^(p+2)`: per unit mass, the remainder of an expansion over `rho` at `gap`
+    /// from the other end's particles.
+    fn remainder(&self, rho: f64, gap: f64) -> f64 {
+        self.params.g * rho.powi(ORDER as i32) / gap.powi(ORDER as i32 + 2)
     }
 
     /// Whether each particle of the leaf `x` may interact with `y`'s expansion: `y` seen
@@ -322,8 +328,7 @@ impl<'a, V: Vector> Walk<'a, V> {
         if gap <= 0.0 || c.radius[y] >= self.theta * (dist - c.radius[x]) {
             return false;
         }
-        let truncation =
-            self.params.g * c.radius[y].powi(ORDER as i32) / gap.powi(ORDER as i32 + 2);
+        let truncation = self.remainder(c.radius[y], gap);
         truncation * c.mass[y] <= self.alpha * self.a_min[x]
             && truncation * c.mass[x] <= self.alpha * self.a_min[y]
             && self.coherent(y, x, gap) <= COHERENT_SHARE * self.alpha * self.a_min[y]
@@ -761,8 +766,8 @@ mod tests {
         // particle.
         let set = setup(&plummer(10_000, &mut 31), 1e-4, 0.01);
         let p = params(Softening::Fixed(0.01));
-        let a_old = exact_magnitudes(&set, &p);
         let (exact, _) = direct(set.src(), &p);
+        let a_old: Vec<f64> = exact.iter().map(|a| a.norm2().sqrt()).collect();
         let (acc, _, _) = accelerations(&set.tree, set.src(), &p, (0.7, 0.05), &a_old, None);
         let e = relative_errors(&acc, &exact);
         assert!(quantile(&e, 0.99) < 1e-3, "{}", quantile(&e, 0.99));
