@@ -152,6 +152,55 @@ fn m2l(t: &Table, out: &mut String) {
     }
 }
 
+/// A point mass with a cell, the two ends of the symmetric M2L when one end is a point (a
+/// cell of radius 0, its multipole the mass alone): `point_field` the point's local
+/// expansion to first order (`f[0]` the potential's, `f[1..4]` the force's slots), the same
+/// sums as `m2l_near`'s first slots; `point_reaction` the cell's `f = (-1)^|n| m D_n`, the
+/// only term of `m2l_far` that a point's multipole leaves.
+fn point_m2l(t: &Table, out: &mut String) {
+    writeln!(
+        out,
+        "#[inline(always)]\npub fn point_field<T: Real>(d: &[T; TERMS], m: &[T; TERMS]) -> [T; 4] {{"
+    )
+    .unwrap();
+    let mut slots = Vec::new();
+    for (k, &n) in t
+        .index
+        .iter()
+        .enumerate()
+        .take_while(|(_, n)| order(**n) <= 1)
+    {
+        let mut sum = String::new();
+        for (i, (m, nm)) in m2l_terms(t, n).into_iter().enumerate() {
+            let minus = order(t.index[m]) % 2 == 1;
+            let term = format!("m[{m}] * d[{nm}]");
+            match (i, minus) {
+                (0, _) => sum.push_str(&term),
+                (_, false) => write!(sum, " + {term}").unwrap(),
+                (_, true) => write!(sum, " - {term}").unwrap(),
+            }
+        }
+        writeln!(out, "    let f{k} = {sum};").unwrap();
+        slots.push(format!("f{k}"));
+    }
+    writeln!(out, "    [{}]\n}}\n", slots.join(", ")).unwrap();
+    writeln!(
+        out,
+        "#[inline(always)]\npub fn point_reaction<T: Real>(d: &[T; TERMS], m: T) -> [T; TERMS] {{"
+    )
+    .unwrap();
+    let terms: Vec<String> = t
+        .index
+        .iter()
+        .enumerate()
+        .map(|(k, &n)| {
+            let sign = if order(n) % 2 == 1 { "-" } else { "" };
+            format!("{sign}(m * d[{k}])")
+        })
+        .collect();
+    writeln!(out, "    [{}]\n}}\n", terms.join(", ")).unwrap();
+}
+
 /// `M'_n += sum_{k <= n} M_k t^(n-k)/(n-k)!` and `F'_k += sum_{n >= k} F_n t^(n-k)/(n-k)!`.
 fn shifts(t: &Table, out: &mut String) {
     let pairs: Vec<(usize, usize, usize)> = t
@@ -239,6 +288,7 @@ fn main() {
     monomials(&t, &mut out);
     derivatives(&t, &mut out);
     m2l(&t, &mut out);
+    point_m2l(&t, &mut out);
     shifts(&t, &mut out);
     evaluate(&t, &mut out);
     let dir = std::env::var("OUT_DIR").expect("cargo sets OUT_DIR");

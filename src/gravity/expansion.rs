@@ -148,6 +148,32 @@ pub fn m2l_lanes(
     scatter(&terms, fb);
 }
 
+/// [`LANES`] point masses `m[l]` at `z_B + r[l]` with the cell `B` of multipole `mb`: each
+/// point's `(a / G, phi / G)` from `B`, and `B`'s local expansion of each point. The same
+/// sums, to the bit, as [`m2l_lanes`] with the point a cell whose multipole is its mass
+/// alone, its local expansion evaluated at its centre: the terms a point leaves out are zero.
+#[inline(always)]
+pub fn point_m2l_lanes(
+    r: [[f64; 3]; LANES],
+    m: [f64; LANES],
+    mb: &Coefficients,
+    field: &mut [([f64; 3], f64); LANES],
+    fb: &mut [Coefficients; LANES],
+) {
+    let r = [0, 1, 2].map(|a| Lanes(std::array::from_fn(|l| r[l][a])));
+    let d = derivatives(r);
+    let f = point_field(&d, &mb.map(Lanes::splat));
+    for (l, out) in field.iter_mut().enumerate() {
+        *out = ([f[1].0[l], f[2].0[l], f[3].0[l]], -f[0].0[l]);
+    }
+    let reaction = point_reaction(&d, Lanes(m));
+    for (k, v) in reaction.iter().enumerate() {
+        for (o, x) in fb.iter_mut().zip(v.0) {
+            o[k] = x;
+        }
+    }
+}
+
 /// `(a / G, phi / G)` of the local expansion `f` at `s = x - z_A` (L2P).
 #[inline(always)]
 pub fn evaluate(f: &Coefficients, s: [f64; 3]) -> ([f64; 3], f64) {
@@ -362,5 +388,42 @@ mod tests {
         // R^-ORDER (measured 4.02).
         let rate = (near / far).log2();
         assert!(rate > ORDER as f64 - 0.25, "{near} -> {far}: rate {rate}");
+    }
+
+    #[test]
+    fn a_point_with_a_cell_is_the_m2l_of_a_cell_of_its_mass_alone_to_the_bit() {
+        let b = cluster(21, [0.0; 3], 30);
+        let cb = centre_of_mass(&b);
+        let mb = multipole(&b, cb);
+        // Four points about three cell sizes away, one massless (a short block's spare lane).
+        let points = cluster(22, [2.5, -1.0, 1.5], LANES);
+        let m = std::array::from_fn(|l| if l < 3 { points[l].0 } else { 0.0 });
+        let r = std::array::from_fn(|l| sub(points[l].1, cb));
+        let (mut field, mut fb) = ([([0.0; 3], 0.0); LANES], [[0.0; TERMS]; LANES]);
+        point_m2l_lanes(r, m, &mb, &mut field, &mut fb);
+        let cells: [Coefficients; LANES] = std::array::from_fn(|l| {
+            let mut c = [0.0; TERMS];
+            c[0] = m[l];
+            c
+        });
+        let (mut near, mut far) = ([[0.0; TERMS]; LANES], [[0.0; TERMS]; LANES]);
+        m2l_lanes(
+            r,
+            std::array::from_fn(|l| &cells[l]),
+            [&mb; LANES],
+            &mut near,
+            &mut far,
+        );
+        for l in 0..LANES {
+            assert_eq!(field[l], evaluate(&near[l], [0.0; 3]), "lane {l}");
+            assert_eq!(fb[l], far[l], "lane {l}");
+            // And it is the cell's field at the point, to the expansion's accuracy.
+            let (exact, _) = direct(&b, points[l].1);
+            assert!(
+                norm(sub(field[l].0, exact)) < 1e-3 * norm(exact),
+                "lane {l}"
+            );
+        }
+        assert!(fb[3].iter().all(|&f| f == 0.0));
     }
 }

@@ -482,24 +482,17 @@ fn point_pair<V: Vector>(
     let (start, end) = (tree.nodes[x].start as usize, tree.nodes[x].end as usize);
     let mut field = Vec::with_capacity(end - start);
     let mut reaction = [0.0; TERMS];
-    let (mut fa, mut fb) = ([[0.0; TERMS]; LANES], [[0.0; TERMS]; LANES]);
+    let (mut fa, mut fb) = ([([0.0; 3], 0.0); LANES], [[0.0; TERMS]; LANES]);
     let mut i = start;
     while i < end {
         let k = (end - i).min(LANES);
         // A short block repeats its last particle, massless.
-        let mut point = [[0.0; TERMS]; LANES];
-        let mut r = [[0.0; 3]; LANES];
-        for l in 0..LANES {
-            let j = i + l.min(k - 1);
-            if l < k {
-                point[l][0] = src.m[j];
-            }
-            r[l] = expansion::sub(padded(src.x[j]), cells.centre[y]);
-        }
-        let ma = std::array::from_fn(|l| &point[l]);
-        expansion::m2l_lanes(r, ma, [&cells.multipole[y]; LANES], &mut fa, &mut fb);
+        let j = |l: usize| i + l.min(k - 1);
+        let m = std::array::from_fn(|l| if l < k { src.m[j(l)] } else { 0.0 });
+        let r = std::array::from_fn(|l| expansion::sub(padded(src.x[j(l)]), cells.centre[y]));
+        expansion::point_m2l_lanes(r, m, &cells.multipole[y], &mut fa, &mut fb);
         for l in 0..k {
-            let (a, p) = expansion::evaluate(&fa[l], [0.0; 3]);
+            let (a, p) = fa[l];
             field.push((V::from_fn(|axis| a[axis]), p));
             expansion::add(&mut reaction, &fb[l]);
         }

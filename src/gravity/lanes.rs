@@ -74,8 +74,17 @@ impl Block {
     }
 }
 
+/// [`group_field`] with one softening length for all (`FIXED`) or each particle's own.
 #[inline(always)]
 fn group_field_lanes<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
+    match g.softening {
+        Softening::Fixed(_) => group_field_with::<V, true>(g, out),
+        Softening::Adaptive => group_field_with::<V, false>(g, out),
+    }
+}
+
+#[inline(always)]
+fn group_field_with<V: Vector, const FIXED: bool>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
     let (src, softening, targets) = (g.src, g.softening, g.targets);
     let mut start = 0;
     while start < targets.len() {
@@ -105,7 +114,7 @@ fn group_field_lanes<V: Vector>(g: &Group<V>, out: &mut Vec<(V, f64)>) {
                 continue;
             }
             for j in s..e {
-                softened::<V>(j, src.x[j], src.m[j], softening.length(src.h[j]), &mut b);
+                softened::<V, FIXED>(j, src.x[j], src.m[j], softening.length(src.h[j]), &mut b);
             }
         }
         out.extend((0..n).map(|l| (V::from_fn(|a| b.acc[a][l]), b.phi[l])));
@@ -148,6 +157,18 @@ fn mutual_field_lanes<V: Vector>(
     lanes: &mut Vec<[[f64; LANES]; 4]>,
     out: &mut Vec<(V, f64)>,
 ) {
+    match g.softening {
+        Softening::Fixed(_) => mutual_field_with::<V, true>(g, lanes, out),
+        Softening::Adaptive => mutual_field_with::<V, false>(g, lanes, out),
+    }
+}
+
+#[inline(always)]
+fn mutual_field_with<V: Vector, const FIXED: bool>(
+    g: &Mutual<V>,
+    lanes: &mut Vec<[[f64; LANES]; 4]>,
+    out: &mut Vec<(V, f64)>,
+) {
     let (src, softening) = (g.src, g.softening);
     let (s0, e0) = (g.own.0 as usize, g.own.1 as usize);
     let rows: usize = g.partners.iter().map(|&(s, e, _)| (e - s) as usize).sum();
@@ -164,7 +185,7 @@ fn mutual_field_lanes<V: Vector>(
         let m: [f64; LANES] = std::array::from_fn(|l| if l < n { src.m[start + l] } else { 0.0 });
         if g.with_itself {
             for j in s0..e0 {
-                softened::<V>(j, src.x[j], src.m[j], softening.length(src.h[j]), &mut b);
+                softened::<V, FIXED>(j, src.x[j], src.m[j], softening.length(src.h[j]), &mut b);
             }
         }
         let first = start == s0;
@@ -175,14 +196,16 @@ fn mutual_field_lanes<V: Vector>(
             let sources = s as usize..e as usize;
             match (soft, first) {
                 (false, true) => {
-                    partner::<V, false, true>(src, softening, sources, &m, &mut b, rows)
+                    partner::<V, false, true, FIXED>(src, softening, sources, &m, &mut b, rows)
                 }
                 (false, false) => {
-                    partner::<V, false, false>(src, softening, sources, &m, &mut b, rows)
+                    partner::<V, false, false, FIXED>(src, softening, sources, &m, &mut b, rows)
                 }
-                (true, true) => partner::<V, true, true>(src, softening, sources, &m, &mut b, rows),
+                (true, true) => {
+                    partner::<V, true, true, FIXED>(src, softening, sources, &m, &mut b, rows)
+                }
                 (true, false) => {
-                    partner::<V, true, false>(src, softening, sources, &m, &mut b, rows)
+                    partner::<V, true, false, FIXED>(src, softening, sources, &m, &mut b, rows)
                 }
             }
         }
@@ -199,7 +222,7 @@ fn mutual_field_lanes<V: Vector>(
 /// the partner particles `sources`: on the block into `b`, on each source into its `rows`
 /// lane sums (written by the leaf's `FIRST` block, added by the others).
 #[inline(always)]
-fn partner<V: Vector, const SOFT: bool, const FIRST: bool>(
+fn partner<V: Vector, const SOFT: bool, const FIRST: bool, const FIXED: bool>(
     src: Sources<V>,
     softening: Softening,
     sources: Range<usize>,
@@ -220,7 +243,7 @@ fn partner<V: Vector, const SOFT: bool, const FIRST: bool>(
         for l in 0..LANES {
             let (dx, r2) = separation::<V>(b, l, &c);
             let (k, p) = if SOFT {
-                pair_kernel(r2, b.eps[l], b.inv_eps[l], ej, inv_ej)
+                pair_kernel::<FIXED>(r2, b.eps[l], b.inv_eps[l], ej, inv_ej)
             } else {
                 let inv_r = 1.0 / r2.sqrt();
                 (inv_r * inv_r * inv_r, -inv_r)
@@ -242,18 +265,29 @@ fn partner<V: Vector, const SOFT: bool, const FIRST: bool>(
 
 /// `(k, p)` of a pair at `r^2` with softening lengths `ei` and `ej` (and their inverses), as
 /// `Sources::add_pairs` computes them: softened within reach of either kernel, Newtonian
-/// beyond.
+/// beyond. With one length for all (`FIXED`) the mean of the two kernels is the one kernel,
+/// to the bit, and it is evaluated once.
 #[inline(always)]
-fn pair_kernel(r2: f64, ei: f64, inv_ei: f64, ej: f64, inv_ej: f64) -> (f64, f64) {
-    let reach = 2.0 * ei.max(ej);
+fn pair_kernel<const FIXED: bool>(
+    r2: f64,
+    ei: f64,
+    inv_ei: f64,
+    ej: f64,
+    inv_ej: f64,
+) -> (f64, f64) {
     let r = r2.sqrt();
     let inv_r = 1.0 / r;
     let (ki, pi) = softening::softened_select(r, inv_r, ei, inv_ei);
-    let (kj, pj) = softening::softened_select(r, inv_r, ej, inv_ej);
+    let (k, p, reach) = if FIXED {
+        (ki, pi, 2.0 * ei)
+    } else {
+        let (kj, pj) = softening::softened_select(r, inv_r, ej, inv_ej);
+        (0.5 * (ki + kj), 0.5 * (pi + pj), 2.0 * ei.max(ej))
+    };
     if r2 >= reach * reach {
         (inv_r * inv_r * inv_r, -inv_r)
     } else {
-        (0.5 * (ki + kj), 0.5 * (pi + pj))
+        (k, p)
     }
 }
 
@@ -337,13 +371,13 @@ fn newtonian<V: Vector>(xj: V, mj: f64, b: &mut Block) {
 /// `Sources::add_pairs` computes it: softened within reach of either kernel, Newtonian beyond,
 /// nothing on itself.
 #[inline(always)]
-fn softened<V: Vector>(j: usize, xj: V, mj: f64, ej: f64, b: &mut Block) {
+fn softened<V: Vector, const FIXED: bool>(j: usize, xj: V, mj: f64, ej: f64, b: &mut Block) {
     let d = V::D;
     let c = padded(xj);
     let inv_ej = 1.0 / ej;
     for l in 0..LANES {
         let (dx, r2) = separation::<V>(b, l, &c);
-        let (k, p) = pair_kernel(r2, b.eps[l], b.inv_eps[l], ej, inv_ej);
+        let (k, p) = pair_kernel::<FIXED>(r2, b.eps[l], b.inv_eps[l], ej, inv_ej);
         for a in 0..d {
             b.acc[a][l] -= dx[a] * (mj * k);
         }
@@ -514,6 +548,18 @@ mod tests {
                 "{}",
                 momentum.length() / scale
             );
+        }
+    }
+
+    #[test]
+    fn one_softening_length_for_all_is_the_mean_kernel_to_the_bit() {
+        let eps = 0.03;
+        for k in 0..200 {
+            // Within the kernel, across its support and beyond.
+            let r2 = (0.001 + 0.0004 * k as f64).powi(2);
+            let fixed = pair_kernel::<true>(r2, eps, 1.0 / eps, eps, 1.0 / eps);
+            let mean = pair_kernel::<false>(r2, eps, 1.0 / eps, eps, 1.0 / eps);
+            assert_eq!(fixed, mean, "r^2 = {r2}");
         }
     }
 }
