@@ -7,8 +7,10 @@
 //! for a scenario's initial particles with its own softening (the Fig. 4 disk:
 //! `--scenario scenarios/disk_collapse.ron --set regions.0.spacing=0.01`);
 //! `--scaling 10000,100000,1000000 [--opening 'Geometric(theta: 0.5)']` times one full
-//! evaluation (tree, moments, walk; default opening unless given) of a uniform sphere at each
-//! N instead, with the median and 99th-percentile error on a sample of about 2000 particles.
+//! evaluation (tree, moments, walk; default opening unless given) of a uniform sphere (with
+//! `--model plummer` a Plummer sphere) at each N instead, with the median and 99th-percentile
+//! error on a sample of about 2000 particles. `--opening` given in the table mode (repeatable)
+//! replaces the table's rows.
 
 use clap::Parser;
 use glam::{DVec2, DVec3};
@@ -25,13 +27,17 @@ struct Args {
     /// Particles per model.
     #[arg(long, default_value_t = 10_000)]
     n: usize,
-    /// Time one evaluation of a uniform sphere at each of these N instead.
+    /// Time one evaluation of `--model` at each of these N instead.
     #[arg(long, value_delimiter = ',')]
     scaling: Vec<usize>,
-    /// The opening criterion of `--scaling`, as in a scenario (`Relative(alpha: 0.005)`);
-    /// default: the scenario default.
+    /// An opening criterion, as in a scenario (`Relative(alpha: 0.005)`), repeatable: the
+    /// rows of the tables, or the criteria `--scaling` times (default: the scenario default).
     #[arg(long)]
-    opening: Option<String>,
+    opening: Vec<String>,
+    /// The model `--scaling` times: `ball` (a uniform sphere) or `plummer` (softening as the
+    /// ball's at the same N).
+    #[arg(long, default_value = "ball")]
+    model: String,
     /// Measure a scenario's initial particles instead of the three models.
     #[arg(long)]
     scenario: Option<std::path::PathBuf>,
@@ -114,7 +120,7 @@ fn prepare_with<V: Vector>(raw: &[V], m: &[f64], h: &[f64]) -> Prepared<V> {
     }
 }
 
-fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening) {
+fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening, openings: &[Opening]) {
     let src = Sources {
         x: &p.x,
         m: &p.m,
@@ -135,17 +141,19 @@ fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening) {
         p.x.len()
     );
     println!("  opening             quad  median     p99        max        nodes/p  pairs/p  time");
-    let mut cases = Vec::new();
-    for theta in [0.3, 0.5, 0.7] {
-        for quad in [false, true] {
-            cases.push((Opening::Geometric { theta }, quad));
+    let mut cases: Vec<(Opening, bool)> = openings.iter().map(|&o| (o, true)).collect();
+    if cases.is_empty() {
+        for theta in [0.3, 0.5, 0.7] {
+            for quad in [false, true] {
+                cases.push((Opening::Geometric { theta }, quad));
+            }
         }
-    }
-    for alpha in [0.001, 0.0025, 0.005, 0.01, 0.02] {
-        cases.push((Opening::Relative { alpha }, true));
-    }
-    for alpha in [0.01, 0.05, 0.1] {
-        cases.push((Opening::Fmm { alpha, theta: 0.7 }, true));
+        for alpha in [0.001, 0.0025, 0.005, 0.01, 0.02] {
+            cases.push((Opening::Relative { alpha }, true));
+        }
+        for alpha in [0.01, 0.05, 0.1] {
+            cases.push((Opening::Fmm { alpha, theta: 0.7 }, true));
+        }
     }
     for (opening, quadrupole) in cases {
         let params = Params {
@@ -181,16 +189,19 @@ fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening) {
     }
 }
 
-fn scaling(ns: &[usize], opening: Opening) {
-    println!(
-        "uniform sphere, {opening:?} with quadrupoles, one evaluation (tree + moments + walk)"
-    );
+fn scaling(ns: &[usize], opening: Opening, model: &str) -> Result<(), String> {
+    let generate = match model {
+        "ball" => uniform_sphere,
+        "plummer" => plummer,
+        other => return Err(format!("--model {other}: expected ball or plummer")),
+    };
+    println!("{model}, {opening:?} with quadrupoles, one evaluation (tree + moments + walk)");
     println!(
         "  N          tree s    walk s    total s   per particle  / log2 N    p50 (sample)  p99 (sample)  nodes/p  pairs/p"
     );
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     for &n in ns {
-        let raw = uniform_sphere(n, &mut rng);
+        let raw = generate(n, &mut rng);
         let eps = 0.5 * (4.0 / 3.0 * std::f64::consts::PI / n as f64).cbrt();
         let params = Params {
             g: 1.0,
@@ -247,6 +258,7 @@ fn scaling(ns: &[usize], opening: Opening) {
             stats.pairs as f64 / n as f64,
         );
     }
+    Ok(())
 }
 
 fn main() {
@@ -257,22 +269,30 @@ fn main() {
             .build_global()
             .expect("the pool is built once");
     }
+    let mut openings = Vec::new();
+    for text in &args.opening {
+        match ron::from_str(text) {
+            Ok(o) => openings.push(o),
+            Err(e) => {
+                eprintln!("error: --opening {text}: {e}");
+                std::process::exit(2);
+            }
+        }
+    }
     if !args.scaling.is_empty() {
-        let opening = match &args.opening {
-            Some(text) => match ron::from_str(text) {
-                Ok(o) => o,
-                Err(e) => {
-                    eprintln!("error: --opening {text}: {e}");
-                    std::process::exit(2);
-                }
-            },
-            None => nebula::gravity::settings::Gravity::default().opening,
-        };
-        scaling(&args.scaling, opening);
+        if openings.is_empty() {
+            openings.push(nebula::gravity::settings::Gravity::default().opening);
+        }
+        for &opening in &openings {
+            if let Err(e) = scaling(&args.scaling, opening, &args.model) {
+                eprintln!("error: {e}");
+                std::process::exit(2);
+            }
+        }
         return;
     }
     if let Some(file) = &args.scenario {
-        if let Err(e) = scenario_table(file, &args.sets) {
+        if let Err(e) = scenario_table(file, &args.sets, &openings) {
             eprintln!("error: {e}");
             std::process::exit(2);
         }
@@ -284,13 +304,17 @@ fn main() {
     let disk = prepare(&uniform_disk(n, &mut rng), 0.01);
     let sphere = prepare(&uniform_sphere(n, &mut rng), 0.01);
     let plummer = prepare(&plummer(n, &mut rng), 0.01);
-    table("uniform disk (2D sheet)", &disk, eps);
-    table("uniform sphere", &sphere, eps);
-    table("Plummer sphere", &plummer, eps);
+    table("uniform disk (2D sheet)", &disk, eps, &openings);
+    table("uniform sphere", &sphere, eps, &openings);
+    table("Plummer sphere", &plummer, eps, &openings);
 }
 
 /// The table for a scenario's initial particles, with its gravity softening.
-fn scenario_table(file: &std::path::Path, sets: &[String]) -> Result<(), String> {
+fn scenario_table(
+    file: &std::path::Path,
+    sets: &[String],
+    openings: &[Opening],
+) -> Result<(), String> {
     let s = nebula::scenario::load(file, sets).map_err(|e| e.to_string())?;
     let gravity = s.gravity.clone().unwrap_or_default();
     let name = format!("{} (initial particles)", s.name);
@@ -298,17 +322,18 @@ fn scenario_table(file: &std::path::Path, sets: &[String]) -> Result<(), String>
         s: &nebula::scenario::Scenario,
         name: &str,
         soft: Softening,
+        openings: &[Opening],
     ) -> Result<(), String> {
         let ps = nebula::scenario::init::particles::<V>(s).map_err(|e| e.to_string())?;
         let x: Vec<V> = ps.iter().map(|p| p.x).collect();
         let m: Vec<f64> = ps.iter().map(|p| p.m).collect();
         let h: Vec<f64> = ps.iter().map(|p| p.h).collect();
-        table(name, &prepare_with(&x, &m, &h), soft);
+        table(name, &prepare_with(&x, &m, &h), soft, openings);
         Ok(())
     }
     match s.dimension {
-        2 => run::<DVec2>(&s, &name, gravity.softening),
-        3 => run::<DVec3>(&s, &name, gravity.softening),
+        2 => run::<DVec2>(&s, &name, gravity.softening, openings),
+        3 => run::<DVec3>(&s, &name, gravity.softening, openings),
         d => Err(format!("gravity is measured in 2D and 3D, not {d}D")),
     }
 }
