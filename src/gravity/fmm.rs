@@ -469,8 +469,9 @@ fn point_field<V: Vector>(
 }
 
 /// The symmetric M2Ls of each particle of the leaf `x` (a point mass: a cell of radius 0)
-/// with node `y`, [`LANES`] particles at a time: the particles' `(a_i, phi_i) / G` in order,
-/// and `y`'s local expansion of them all.
+/// with node `y`, [`LANES`] particles at a time, their terms that are not zero
+/// ([`expansion::point_m2l_lanes`]): the particles' `(a_i, phi_i) / G` in order, and `y`'s
+/// local expansion of them all.
 #[inline(always)]
 fn point_pair<V: Vector>(
     cells: &Cells,
