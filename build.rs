@@ -120,6 +120,23 @@ fn m2l_terms(t: &Table, n: [usize; 3]) -> Vec<(usize, usize)> {
         .collect()
 }
 
+/// The sum of slot `n`'s M2L terms `M_m D_(n+m)`, each with the sign `(-1)^|m|` at the
+/// receiving end (`near`).
+fn m2l_sum(t: &Table, n: [usize; 3], near: bool) -> String {
+    let mut sum = String::new();
+    for (i, (m, nm)) in m2l_terms(t, n).into_iter().enumerate() {
+        let minus = near && order(t.index[m]) % 2 == 1;
+        let term = format!("m[{m}] * d[{nm}]");
+        match (i, minus) {
+            (0, false) => sum.push_str(&term),
+            (0, true) => write!(sum, "-({term})").unwrap(),
+            (_, false) => write!(sum, " + {term}").unwrap(),
+            (_, true) => write!(sum, " - {term}").unwrap(),
+        }
+    }
+    sum
+}
+
 /// The two ends of the symmetric M2L: the receiving end `f += (-1)^|m| M_m D_(n+m)`, the
 /// far end `f += (-1)^|n| M_m D_(n+m)`.
 fn m2l(t: &Table, out: &mut String) {
@@ -130,17 +147,7 @@ fn m2l(t: &Table, out: &mut String) {
         )
         .unwrap();
         for (k, &n) in t.index.iter().enumerate() {
-            let mut sum = String::new();
-            for (i, (m, nm)) in m2l_terms(t, n).into_iter().enumerate() {
-                let minus = near && order(t.index[m]) % 2 == 1;
-                let term = format!("m[{m}] * d[{nm}]");
-                match (i, minus) {
-                    (0, false) => sum.push_str(&term),
-                    (0, true) => write!(sum, "-({term})").unwrap(),
-                    (_, false) => write!(sum, " + {term}").unwrap(),
-                    (_, true) => write!(sum, " - {term}").unwrap(),
-                }
-            }
+            let mut sum = m2l_sum(t, n, near);
             if sum.contains(" + ") || sum.contains(" - ") {
                 sum = format!("({sum})");
             }
@@ -170,17 +177,7 @@ fn point_m2l(t: &Table, out: &mut String) {
         .enumerate()
         .take_while(|(_, n)| order(**n) <= 1)
     {
-        let mut sum = String::new();
-        for (i, (m, nm)) in m2l_terms(t, n).into_iter().enumerate() {
-            let minus = order(t.index[m]) % 2 == 1;
-            let term = format!("m[{m}] * d[{nm}]");
-            match (i, minus) {
-                (0, _) => sum.push_str(&term),
-                (_, false) => write!(sum, " + {term}").unwrap(),
-                (_, true) => write!(sum, " - {term}").unwrap(),
-            }
-        }
-        writeln!(out, "    let f{k} = {sum};").unwrap();
+        writeln!(out, "    let f{k} = {};", m2l_sum(t, n, true)).unwrap();
         slots.push(format!("f{k}"));
     }
     writeln!(out, "    [{}]\n}}\n", slots.join(", ")).unwrap();

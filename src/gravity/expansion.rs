@@ -116,6 +116,16 @@ pub fn add_shifted_local(out: &mut Coefficients, parent: &Coefficients, t: [f64;
     shift_local(out, parent, &monomials(t));
 }
 
+/// Lane `l` of every slot of `f` into `out[l]`.
+#[inline(always)]
+fn scatter(f: &[Lanes; TERMS], out: &mut [Coefficients; LANES]) {
+    for (k, v) in f.iter().enumerate() {
+        for (o, x) in out.iter_mut().zip(v.0) {
+            o[k] = x;
+        }
+    }
+}
+
 /// [`LANES`] symmetric M2Ls at once, lane `l` that of `r[l] = z_A - z_B` with `A`'s
 /// multipole `ma[l]` and `B`'s `mb[l]`: the terms of `A`'s local expansion written to
 /// `fa[l]` and of `B`'s to `fb[l]`, from one `D_n(r[l])`. The terms are written in place: a
@@ -132,13 +142,6 @@ pub fn m2l_lanes(
     let d = derivatives(r);
     let gather = |m: [&Coefficients; LANES]| -> [Lanes; TERMS] {
         std::array::from_fn(|k| Lanes(std::array::from_fn(|l| m[l][k])))
-    };
-    let scatter = |f: &[Lanes; TERMS], out: &mut [Coefficients; LANES]| {
-        for (k, v) in f.iter().enumerate() {
-            for (o, x) in out.iter_mut().zip(v.0) {
-                o[k] = x;
-            }
-        }
     };
     let mut terms = [Lanes::splat(0.0); TERMS];
     m2l_near(&d, &gather(mb), &mut terms);
@@ -166,12 +169,7 @@ pub fn point_m2l_lanes(
     for (l, out) in field.iter_mut().enumerate() {
         *out = ([f[1].0[l], f[2].0[l], f[3].0[l]], -f[0].0[l]);
     }
-    let reaction = point_reaction(&d, Lanes(m));
-    for (k, v) in reaction.iter().enumerate() {
-        for (o, x) in fb.iter_mut().zip(v.0) {
-            o[k] = x;
-        }
-    }
+    scatter(&point_reaction(&d, Lanes(m)), fb);
 }
 
 /// `(a / G, phi / G)` of the local expansion `f` at `s = x - z_A` (L2P).
