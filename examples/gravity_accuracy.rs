@@ -143,6 +143,7 @@ fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening, openings:
     println!("  opening             quad  median     p99        max        nodes/p  pairs/p  time");
     let mut cases: Vec<(Opening, bool)> = openings.iter().map(|&o| (o, true)).collect();
     if cases.is_empty() {
+        cases.push((Opening::Auto, true));
         for theta in [0.3, 0.5, 0.7] {
             for quad in [false, true] {
                 cases.push((Opening::Geometric { theta }, quad));
@@ -155,7 +156,8 @@ fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening, openings:
             cases.push((Opening::Fmm { alpha, theta: 0.7 }, true));
         }
     }
-    for (opening, quadrupole) in cases {
+    for (given, quadrupole) in cases {
+        let opening = given.for_dimension(V::D);
         let params = Params {
             opening,
             quadrupole,
@@ -176,6 +178,12 @@ fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening, openings:
             Opening::Geometric { theta } => format!("theta = {theta}"),
             Opening::Relative { alpha } => format!("relative {alpha}"),
             Opening::Fmm { alpha, theta } => format!("FMM {alpha}, {theta}"),
+            Opening::Auto => unreachable!("resolved by for_dimension"),
+        };
+        let label = if given == Opening::Auto {
+            format!("default: {label}")
+        } else {
+            label
         };
         println!(
             "  {label:<19} {:<5} {:.3e}  {:.3e}  {:.3e}  {:>7.0}  {:>7.0}  {time:.4} s",
@@ -190,6 +198,7 @@ fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening, openings:
 }
 
 fn scaling(ns: &[usize], opening: Opening, model: &str) -> Result<(), String> {
+    let opening = opening.for_dimension(3);
     let generate = match model {
         "ball" => uniform_sphere,
         "plummer" => plummer,

@@ -64,6 +64,40 @@ fn an_isolated_cloud_keeps_its_momentum() {
     );
 }
 
+/// The cloud in 3D, where the default opening is the fast multipole method.
+const CLOUD_3D: &str = r#"Scenario(
+    name: "cloud-3d",
+    dimension: 3,
+    end_time: 0.2,
+    regions: [
+        (shape: Ball(centre: [0.0, 0.0, 0.0], radius: 0.5), spacing: 0.0625,
+         lattice: StaggeredRandom(fraction: 0.25, seed: 2),
+         state: (density: 1.0, velocity: [0.3, -0.1, 0.2], pressure: 0.05)),
+        (shape: Ball(centre: [0.3, 0.2, 0.0], radius: 0.15), spacing: 0.03125,
+         lattice: StaggeredRandom(fraction: 0.25, seed: 3),
+         state: (density: 4.0, velocity: [0.0, 0.0, 0.0], pressure: 0.05), superpose: true),
+    ],
+    gravity: Some(()),
+    outputs: (snapshots: false),
+)"#;
+
+#[test]
+fn a_3d_cloud_keeps_its_momentum_to_round_off_with_the_default_fmm() {
+    let run = |sets: &[&str]| {
+        run_scenario(parse(CLOUD_3D, sets), &quiet(None))
+            .unwrap()
+            .drift
+    };
+    // The FMM's interactions are equal and opposite on both ends. Measured over 20 steps:
+    // momentum 1.6e-14 and energy 4.1e-5 (direct sums: 1.6e-14 and 3.9e-5).
+    let fmm = run(&[]);
+    assert!(fmm.momentum < 1e-13, "momentum drift {:e}", fmm.momentum);
+    assert!(fmm.energy < 2e-4, "energy drift {:e}", fmm.energy);
+    // The walk's multipoles are not: the same run with the 2D default drifts 3.1e-5.
+    let walk = run(&["gravity.opening=Relative(alpha: 0.0025)"]);
+    assert!(walk.momentum > 1e3 * fmm.momentum, "{:e}", walk.momentum);
+}
+
 /// One gas particle on a circular orbit around a fixed point mass.
 const ORBIT: &str = r#"Scenario(
     name: "orbit",

@@ -1,5 +1,5 @@
-//! Self-gravity by a Barnes-Hut tree walk on the neighbour-search tree (or, as an option, the
-//! symmetric fast multipole method of [`fmm`]).
+//! Self-gravity by a Barnes-Hut tree walk on the neighbour-search tree, or by the symmetric
+//! fast multipole method of [`fmm`] (the 3D default: [`Opening::Auto`]).
 //!
 //! Newtonian `1/r^2` attraction in every dimension: a 2D run is a thin sheet in 3D gravity,
 //! as the paper's problems are. The walk goes once per target group (the largest nodes of at
@@ -12,9 +12,9 @@
 //!   distance from the centre of mass to the node's farthest corner;
 //! * relative (Gadget-2): `G M l^2 / d^4 <= alpha |a_old|`, `l` the node's longest side and
 //!   `|a_old|` the smallest previous gravitational acceleration in the group, also requiring
-//!   `b_max < d`. The default, `alpha = 0.0025`: a 99th-percentile force error below 1e-3 in
-//!   thin disks and 3D spheres alike (BENCHMARKS.md). A first evaluation (no `a_old`) takes
-//!   `a_old` from a geometric walk with `theta = 0.5` first.
+//!   `b_max < d`. The default of a 1D or 2D run, `alpha = 0.0025`: a 99th-percentile force
+//!   error below 1e-3 in thin disks and 3D spheres alike (BENCHMARKS.md). A first evaluation
+//!   (no `a_old`) takes `a_old` from a geometric walk with `theta = 0.5` first.
 //!
 //! and, with either, a node is accepted only if no particle of it is within softening reach
 //! of any particle of the group, so multipoles are always exactly Newtonian.
@@ -49,15 +49,41 @@ pub const GROUP_SIZE: usize = 32;
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub enum Opening {
+    /// The default: [`Opening::DEFAULT_3D`] in 3D, the fast multipole method, whose cost per
+    /// particle does not grow with `N`; [`Opening::DEFAULT_SHEET`] in a 1D or 2D run, the
+    /// walk's relative criterion, as the FMM's expansions meet the same error in a thin sheet
+    /// only at a twenty times lower `alpha` (BENCHMARKS.md). Resolved by
+    /// [`Opening::for_dimension`].
+    Auto,
     /// Accept when `b_max < theta d`.
     Geometric { theta: f64 },
     /// Accept when `G M l^2 / d^4 <= alpha |a_old|` (Gadget-2's relative criterion).
     Relative { alpha: f64 },
     /// The symmetric fast multipole method ([`fmm`]) instead of the walk: two nodes interact
     /// through their expansions when `r_A + r_B < theta R` and each end's truncation is
-    /// within `alpha |a_old|`. Not the default: its error in the halo of a concentrated
-    /// system is still well above its tolerance (BENCHMARKS.md).
+    /// within `alpha |a_old|`.
     Fmm { alpha: f64, theta: f64 },
+}
+
+impl Opening {
+    /// The 3D default: a 99th-percentile force error below 1e-3 in a uniform ball and a
+    /// Plummer sphere (BENCHMARKS.md).
+    pub const DEFAULT_3D: Opening = Opening::Fmm {
+        alpha: 0.05,
+        theta: 0.7,
+    };
+    /// The default of a 1D or 2D run: a 99th-percentile force error below 1e-3 in thin disks.
+    pub const DEFAULT_SHEET: Opening = Opening::Relative { alpha: 0.0025 };
+
+    /// The opening a run in `dim` dimensions uses: [`Opening::Auto`] resolved, any other as
+    /// given.
+    pub fn for_dimension(self, dim: usize) -> Opening {
+        match self {
+            Opening::Auto if dim == 3 => Opening::DEFAULT_3D,
+            Opening::Auto => Opening::DEFAULT_SHEET,
+            given => given,
+        }
+    }
 }
 
 /// The gravitational softening length.
@@ -191,6 +217,11 @@ pub fn accelerations_of<V: Vector>(
     a_old: &[f64],
     active: Option<&[bool]>,
 ) -> (Vec<V>, Vec<f64>, WalkStats) {
+    let resolved = Params {
+        opening: params.opening.for_dimension(V::D),
+        ..*params
+    };
+    let params = &resolved;
     // The tree walk, with the `params` and `a_old` it has settled on.
     let walk = |params: &Params, a_old: &[f64]| {
         let groups = groups(tree);
@@ -287,7 +318,7 @@ fn accept<V: Vector>(
             mom.bmax * mom.bmax < d2
                 && params.g * mom.mass * mom.size * mom.size <= alpha * a_min * d2 * d2
         }
-        Opening::Relative { .. } | Opening::Fmm { .. } => geometric(FIRST_THETA),
+        Opening::Auto | Opening::Relative { .. } | Opening::Fmm { .. } => geometric(FIRST_THETA),
     }
 }
 
@@ -563,18 +594,27 @@ mod tests {
         assert!(p99 < 2e-3, "99th percentile {p99}");
     }
 
-    /// The default opening, on a first evaluation (no previous accelerations), against the
-    /// direct sum: the 99th-percentile error below 1e-3, and the same field as when the
-    /// geometric walk's accelerations are handed in.
-    fn default_opening_holds_its_tolerance<V: Vector>(raw: &[V], h: f64) {
+    /// The default opening, `expected` in this dimension, on a first evaluation (no previous
+    /// accelerations), against the direct sum: the 99th-percentile error below 1e-3, and the
+    /// same field as when the geometric first pass's accelerations are handed in.
+    fn default_opening_holds_its_tolerance<V: Vector>(raw: &[V], h: f64, expected: Opening) {
         let set = setup(raw, 1.0 / raw.len() as f64, h);
-        let params = params_with(settings::Gravity::default().opening);
+        let default = settings::Gravity::default().opening;
+        assert_eq!(default.for_dimension(V::D), expected);
+        let params = params_with(default);
         let (exact, _) = direct(set.src(), &params);
         let (acc, _, _) = accelerations(&set.tree, &set.moments, set.src(), &params, &[]);
         let p99 = quantile(&relative_errors(&acc, &exact), 0.99);
         assert!(p99 < 1e-3, "99th percentile {p99}");
-        let geometric = params_with(Opening::Geometric { theta: 0.5 });
-        let (a0, _, _) = accelerations(&set.tree, &set.moments, set.src(), &geometric, &[]);
+        let (a0, _, _) = match expected {
+            Opening::Fmm { .. } => {
+                fmm::accelerations(&set.tree, set.src(), &params, (FIRST_THETA, 0.0), &[], None)
+            }
+            _ => {
+                let geometric = params_with(Opening::Geometric { theta: FIRST_THETA });
+                accelerations(&set.tree, &set.moments, set.src(), &geometric, &[])
+            }
+        };
         let a_old: Vec<f64> = a0.iter().map(|a| a.norm2().sqrt()).collect();
         let (again, _, _) = accelerations(&set.tree, &set.moments, set.src(), &params, &a_old);
         assert_eq!(acc, again);
@@ -591,7 +631,7 @@ mod tests {
     fn default_opening_holds_its_tolerance_in_a_disk_and_a_plummer_sphere() {
         let mut s = 17;
         let disk = uniform_disk(4000, &mut s);
-        default_opening_holds_its_tolerance(&disk, 0.03);
+        default_opening_holds_its_tolerance(&disk, 0.03, Opening::DEFAULT_SHEET);
         let mut plummer = Vec::new();
         while plummer.len() < 4000 {
             let r = 1.0 / (lcg(&mut s).max(1e-9).powf(-2.0 / 3.0) - 1.0).sqrt();
@@ -602,7 +642,7 @@ mod tests {
                 plummer.push(DVec3::new(c * phi.cos(), c * phi.sin(), z) * r);
             }
         }
-        default_opening_holds_its_tolerance(&plummer, 0.05);
+        default_opening_holds_its_tolerance(&plummer, 0.05, Opening::DEFAULT_3D);
     }
 
     #[test]

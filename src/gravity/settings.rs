@@ -26,7 +26,7 @@ impl Default for Gravity {
         Gravity {
             constant: 1.0,
             self_gravity: true,
-            opening: super::Opening::Relative { alpha: 0.0025 },
+            opening: super::Opening::Auto,
             quadrupole: true,
             softening: super::Softening::Adaptive,
             point_masses: Vec::new(),

@@ -891,6 +891,7 @@ fn gravity(out: &mut Vec<Problem>, path: Path, g: &Gravity, s: &Scenario) {
     let dim = s.dimension as usize;
     positive(out, path.field("constant"), "constant", g.constant);
     match g.opening {
+        crate::gravity::Opening::Auto => {}
         crate::gravity::Opening::Geometric { theta } => {
             opening_angle(out, &path, theta, (0.0..=1.0).contains(&theta), "[0, 1]")
         }
