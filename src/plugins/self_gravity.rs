@@ -1,8 +1,8 @@
 //! Self-gravity of the gas: the tree walk of [`crate::systems::gravity`] in `Phase::Gravity`,
 //! with the potential and gravitational acceleration in every HDF5 snapshot.
 //!
-//! Resources: `gravity::Params` (from the scenario's `gravity` section), `PotentialEnergy`,
-//! `GravityStats`.
+//! Resources: `gravity::Params` (from the scenario's `gravity` section, an `Opening::Auto`
+//! resolved for the run's dimension), `PotentialEnergy`, `GravityStats`.
 
 use super::{Plugin, Schedules};
 use crate::components::{GravityAcceleration, Potential};
@@ -53,7 +53,10 @@ impl<V: Vector> Plugin<V> for SelfGravity {
     }
 
     fn setup(&self, world: &mut World) {
-        world.insert_resource(self.params);
+        world.insert_resource(Params {
+            opening: self.params.opening.for_dimension(V::D),
+            ..self.params
+        });
         world.init_resource::<PotentialEnergy>();
         world.init_resource::<GravityStats>();
         register_fields::<V>(world);

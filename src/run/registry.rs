@@ -24,7 +24,7 @@ pub fn plugins<V: Vector>(s: &Scenario) -> Vec<Box<dyn Plugin<V>>> {
             out.push(Box::new(SelfGravity {
                 params: Params {
                     g: g.constant,
-                    opening: g.opening.for_dimension(V::D),
+                    opening: g.opening,
                     quadrupole: g.quadrupole,
                     softening: g.softening,
                 },
