@@ -262,10 +262,23 @@ pub fn healthy(health: bevy_ecs::prelude::Res<Health>) -> bool {
 }
 
 /// Energy that left the gas through source terms (cooling), so the energy budget of the
-/// diagnostics still closes.
+/// diagnostics still closes. A plug-in that adds to it keeps it in checkpoints.
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnergyLedger {
     pub radiated: f64,
+}
+
+impl crate::plugins::persist::Persist for EnergyLedger {
+    const SECTION: &'static str = "energy ledger";
+    const VERSION: u32 = 1;
+
+    fn save(&self, w: &mut crate::io::binary::Writer) {
+        w.f64(self.radiated);
+    }
+
+    fn load(r: &mut crate::io::binary::Reader) -> Result<Self, String> {
+        r.f64().map(|radiated| EnergyLedger { radiated })
+    }
 }
 
 /// One particle a numerical guard acted on.

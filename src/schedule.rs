@@ -16,8 +16,11 @@ use crate::dim::Vector;
 use crate::domain::Domain;
 use crate::io::fields::{FieldInfo, OutputField, OutputFields, scalars};
 use crate::kernel::{Kernel, KernelKind};
-use crate::plugins::{Plugin, Schedules};
-use crate::resources::{GuardLog, Health, NeighbourList, SimTime, StepLimit, Timings, healthy};
+use crate::plugins::persist::Kept;
+use crate::plugins::{App, Plugin};
+use crate::resources::{
+    GuardLog, Health, NeighbourList, PotentialEnergy, SimTime, StepLimit, Timings, healthy,
+};
 use crate::scenario::{EquationOfState, Hydro, Integrator, SwitchKind, Viscosity};
 use crate::sets::{Derivatives, Finish, Phase, Step, StepPhase};
 use crate::systems::density::DensityClock;
@@ -86,6 +89,9 @@ pub fn derivatives<V: Vector, K: Kernel>() -> Schedule {
             .in_set(Phase::ViscositySwitch)
             .run_if(cullen_dehnen),
         hydro_forces::hydro_forces::<V, K>.in_set(Phase::HydroForces),
+        reset_forces::reset_forces::<V>
+            .in_set(Phase::Reset)
+            .run_if(resource_exists::<PotentialEnergy>),
     ));
     s
 }
@@ -139,7 +145,7 @@ pub fn finish<V: Vector>() -> Schedule {
 }
 
 /// Names of the core systems in schedule order, so the log lists skipped ones too.
-pub const CORE_SYSTEMS: [&str; 18] = [
+pub const CORE_SYSTEMS: [&str; 19] = [
     boundaries::NAME,
     tree_rebuild::NAME,
     neighbours::NAME,
@@ -149,6 +155,7 @@ pub const CORE_SYSTEMS: [&str; 18] = [
     morris_monaghan::NAME,
     cullen_dehnen::NAME,
     hydro_forces::NAME,
+    reset_forces::NAME,
     timestep::NAME,
     save_state::NAME,
     rk2_predict::NAME,
@@ -197,18 +204,34 @@ pub fn insert_core_resources<V: Vector>(
     world.insert_resource(fields);
 }
 
-/// Set up the plug-ins, add both schedules with their systems to `world`, and register every
+/// Build the plug-ins into both schedules, add the schedules to `world`, and register every
 /// system's name for the timings. The world must hold the particles and the core resources.
 ///
 /// Panics if a plug-in left a component in the particle table that it did not register as a
 /// column (it would not move with its particle).
-pub fn install<V: Vector>(world: &mut World, kernel: KernelKind, plugins: &[Box<dyn Plugin<V>>]) {
+pub fn install<V: Vector>(
+    world: &mut World,
+    (kernel, g): (KernelKind, f64),
+    plugins: &[Box<dyn Plugin<V>>],
+) {
     let columns = ParticleColumns::core::<V>(world);
     world.insert_resource(columns);
+    world.init_resource::<Kept>();
+    let block_steps = world.resource::<Integrator>().is_block();
+    let (mut derivatives, mut step) =
+        with_kernel!(kernel, K => (derivatives::<V, K>(), step::<V>()));
     for plugin in plugins {
-        plugin.setup(world);
+        plugin.build(&mut App {
+            world,
+            derivatives: &mut derivatives,
+            step: &mut step,
+            kernel,
+            block_steps,
+            g,
+            _dim: std::marker::PhantomData,
+        });
     }
-    if world.resource::<Integrator>().is_block() {
+    if block_steps {
         world.resource_mut::<ParticleColumns>().move_all();
     }
     let unregistered = world.resource::<ParticleColumns>().clone().check(world);
@@ -216,15 +239,6 @@ pub fn install<V: Vector>(world: &mut World, kernel: KernelKind, plugins: &[Box<
         unregistered.is_empty(),
         "particle components not registered as columns: {unregistered:?}"
     );
-    let (mut derivatives, mut step) =
-        with_kernel!(kernel, K => (derivatives::<V, K>(), step::<V>()));
-    let mut schedules = Schedules {
-        derivatives: &mut derivatives,
-        step: &mut step,
-    };
-    for plugin in plugins {
-        plugin.build(&mut schedules);
-    }
     world.add_schedule(derivatives);
     world.add_schedule(step);
     world.add_schedule(finish::<V>());

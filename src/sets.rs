@@ -3,9 +3,12 @@
 //!
 //! `Derivatives` evaluates `dv/dt` and `du/dt` for the current state:
 //! `Boundaries -> TreeRebuild -> Neighbours -> Density -> Eos -> ViscositySwitch ->
-//! HydroForces -> Gravity -> External -> Sources`. Boundary conditions come first so that the
-//! state being differentiated is inside the domain; `Gravity`, `External` and `Sources` are
-//! the plug-ins' (self-gravity, point masses, source terms that are rates).
+//! HydroForces -> Reset -> Gravity -> External -> Sources -> Remember`. Boundary conditions come
+//! first so that the state being differentiated is inside the domain; `Reset` zeroes the
+//! columns the plug-ins' forces add to ([`crate::systems::reset_forces`]); `Gravity`,
+//! `External` and `Sources` are the plug-ins' (self-gravity, point masses and external
+//! potentials, source terms that are rates), and `Remember` is where a plug-in keeps what the
+//! next evaluation starts from, once every force is in.
 //!
 //! `Step` advances one step: `Limit -> Timestep -> SaveState -> Predict -> Evaluate ->
 //! Correct -> Sources -> Accretion -> Collapse`. `Limit` is where plug-ins lower the step
@@ -42,13 +45,15 @@ pub enum Phase {
     Eos,
     ViscositySwitch,
     HydroForces,
+    Reset,
     Gravity,
     External,
     Sources,
+    Remember,
 }
 
 impl Phase {
-    pub const ALL: [Phase; 10] = [
+    pub const ALL: [Phase; 12] = [
         Phase::Boundaries,
         Phase::TreeRebuild,
         Phase::Neighbours,
@@ -56,9 +61,11 @@ impl Phase {
         Phase::Eos,
         Phase::ViscositySwitch,
         Phase::HydroForces,
+        Phase::Reset,
         Phase::Gravity,
         Phase::External,
         Phase::Sources,
+        Phase::Remember,
     ];
 }
 

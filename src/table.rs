@@ -79,8 +79,7 @@ impl ParticleColumns {
     /// The core columns of a run in dimension `V`.
     pub fn core<V: Vector>(world: &mut World) -> Self {
         let mut c = ParticleColumns::default();
-        // The state, and what the next evaluation starts from (h, div v for the h guess, the
-        // last gravitational acceleration for the relative opening criterion).
+        // The state, and what the next evaluation starts from (h, div v for the h guess).
         c.register::<ParticleId>(world);
         c.register::<Position<V>>(world);
         c.register::<Velocity<V>>(world);
@@ -92,7 +91,6 @@ impl ParticleColumns {
         c.register::<crate::blocks::BlockStep>(world);
         c.register::<VelocityDivergence>(world);
         c.register::<ViscosityAlpha>(world);
-        c.register::<GravityAcceleration<V>>(world);
         // Set by the density, eos, switch, force and gravity systems of every evaluation.
         c.register_derived::<Density>(world);
         c.register_derived::<Pressure>(world);
@@ -104,6 +102,7 @@ impl ParticleColumns {
         c.register_derived::<SwitchFactor>(world);
         c.register_derived::<DivergenceRate>(world);
         c.register_derived::<SignalSpeed>(world);
+        c.register_derived::<GravityAcceleration<V>>(world);
         c.register_derived::<Potential>(world);
         c.register_derived::<SofteningZeta>(world);
         c

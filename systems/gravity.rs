@@ -21,11 +21,15 @@
 //! potentials as they stand (every one fresh where the particles are synchronised).
 //!
 //! Reads: `ParticleId, Position, Mass, SmoothingLength, Density, GradH, BlockStep`,
-//! `GravityAcceleration` (the last one, for the relative opening criterion), `Tree` (with the
-//! `hmax` of the solved `h`), `NeighbourList`, `gravity::Params`, `BlockClock`, `SimTime`.
-//! Writes: `Acceleration` (adds), `GravityAcceleration`, `Potential`, `SofteningZeta` (sets),
+//! `PreviousGravity` (`|g|` of the last evaluation, for the relative opening criterion and the
+//! FMM), `Tree` (with the `hmax` of the solved `h`), `NeighbourList`, `gravity::Params`,
+//! `BlockClock`, `SimTime`.
+//! Writes: `Acceleration`, `GravityAcceleration`, `Potential` (adds), `SofteningZeta` (sets),
 //! `PotentialEnergy` (`self_gravity = 1/2 sum m phi`), `GravityStats`, `Health` on a
 //! non-finite result.
+//!
+//! [`remember_gravity`] (`Phase::Remember`, once every force is in) keeps `|g|` in
+//! `PreviousGravity` for the next evaluation.
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
@@ -78,9 +82,32 @@ struct Near<'a, V: Vector> {
     active: Option<&'a [bool]>,
 }
 
+/// `|g|` of the last evaluation, every force in: what the relative opening criterion and the
+/// FMM's acceptance test scale their tolerance by.
+#[derive(Component, Copy, Clone, Debug, Default, PartialEq)]
+#[repr(transparent)]
+pub struct PreviousGravity(pub f64);
+
+// SAFETY: `repr(transparent)` over `f64`.
+unsafe impl Column for PreviousGravity {
+    type Value = f64;
+}
+
+/// Keep `|g|` of this evaluation for the next.
+pub fn remember_gravity<V: Vector>(
+    mut gas: Query<(&GravityAcceleration<V>, &mut PreviousGravity), Gas>,
+) {
+    if let Some((g, previous)) = one_table(gas.contiguous_iter_mut()) {
+        for (g, p) in values(g).iter().zip(column(previous)) {
+            *p = g.norm2().sqrt();
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 pub fn gravity<V: Vector, K: Kernel>(
     mut gas: Query<Row<V>, Gas>,
+    previous: Query<&PreviousGravity, Gas>,
     tree: Res<Tree<V>>,
     list: Res<NeighbourList>,
     params: Res<Params>,
@@ -103,14 +130,7 @@ pub fn gravity<V: Vector, K: Kernel>(
     let wanted = |i: usize| active.is_none_or(|a| a[i]);
     let (x, m, h) = (values(x), values(m), values(h));
     let (acc, grav, pot, zeta) = (column(acc), column(grav), column(pot), column(zeta));
-    let a_old: Vec<f64> = if matches!(
-        params.opening,
-        Opening::Relative { .. } | Opening::Fmm { .. }
-    ) {
-        grav.iter().map(|g| g.norm2().sqrt()).collect()
-    } else {
-        Vec::new()
-    };
+    let a_old = one_table(previous.contiguous_iter()).map_or(&[][..], values);
     // The fast multipole method takes its own expansions.
     let moments = if matches!(params.opening, Opening::Fmm { .. }) {
         Vec::new()
@@ -119,7 +139,7 @@ pub fn gravity<V: Vector, K: Kernel>(
     };
     let src = Sources { x, m, h };
     let (mut a, mut phi, walk) =
-        gravity::accelerations_of(&tree, &moments, src, &params, &a_old, active);
+        gravity::accelerations_of(&tree, &moments, src, &params, a_old, active);
     for ((f, m), h) in phi.iter_mut().zip(m).zip(h) {
         *f += params.g * m * softening::potential_factor(0.0) / params.softening.length(*h);
     }
@@ -143,8 +163,8 @@ pub fn gravity<V: Vector, K: Kernel>(
     let rows: Vec<usize> = (0..a.len()).filter(|&i| wanted(i)).collect();
     for &i in &rows {
         acc[i] += a[i];
-        grav[i] = a[i];
-        pot[i] = phi[i];
+        grav[i] += a[i];
+        pot[i] += phi[i];
     }
     energy.self_gravity = 0.5 * pot.iter().zip(m).map(|(f, m)| f * m).sum::<f64>();
     *stats = GravityStats {
@@ -339,6 +359,7 @@ mod tests {
                 tree_rebuild::<DVec2>,
                 neighbours::<DVec2, CubicSpline>,
                 density::<DVec2, CubicSpline>,
+                crate::systems::reset_forces::reset_forces::<DVec2>,
                 gravity::<DVec2, CubicSpline>,
             )
                 .chain(),

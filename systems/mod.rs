@@ -17,6 +17,7 @@ pub mod morris_monaghan;
 pub mod neighbours;
 pub mod point_mass_step;
 pub mod point_masses;
+pub mod reset_forces;
 pub mod rk2_correct;
 pub mod rk2_predict;
 pub mod save_state;

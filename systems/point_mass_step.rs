@@ -52,25 +52,14 @@ pub fn point_mass_step<V: Vector>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::components::{ParticleInit, spawn_point_mass};
+    use crate::components::spawn_point_mass;
     use crate::domain::Domain;
-    use crate::systems::testing::world_with;
+    use crate::systems::testing::{at_rest, world_with};
     use glam::{DVec2, DVec3};
 
     #[test]
     fn gas_near_a_body_and_a_pulled_live_body_limit_the_step() {
-        let init: Vec<ParticleInit<DVec2>> = [2.0, 0.5]
-            .iter()
-            .enumerate()
-            .map(|(k, &r)| ParticleInit {
-                id: 10 + k as u64,
-                x: DVec2::new(r, 0.0),
-                v: DVec2::ZERO,
-                m: 1.0,
-                u: 1.0,
-                h: 0.1,
-            })
-            .collect();
+        let init = at_rest(10, &[DVec2::new(2.0, 0.0), DVec2::new(0.5, 0.0)], |_| 1.0);
         let mut world = world_with(&init, Domain::open());
         world.insert_resource(Gravity::default());
         world.insert_resource(StepLimit::default());

@@ -12,16 +12,14 @@
 //! the run (they take the run's step, see [`crate::systems::block_drift`]), from every gas
 //! particle at its drifted position, but only the active gas particles' rows are written.
 //!
-//! Reads: `Position, Mass, BlockStep` of the gas, `GravityAcceleration, Potential`
-//! (self-gravity's, when it runs), `PointMass, Position, Mass` of the bodies, `Gravity`
-//! (`constant`), `BlockClock`.
-//! Writes: `Acceleration` (adds, gas; sets, bodies), `GravityAcceleration`, `Potential`
-//! (self-gravity plus the bodies'), `PotentialEnergy` (`external`).
+//! Reads: `Position, Mass, BlockStep` of the gas, `PointMass, Position, Mass` of the bodies,
+//! `Gravity` (`constant`), `BlockClock`.
+//! Writes (adds): `Acceleration` (gas and bodies), `GravityAcceleration`, `Potential`,
+//! `PotentialEnergy` (`external`).
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
-use crate::gravity::Params;
 use crate::gravity::softening::softened;
 use crate::pairs::par_map;
 use crate::resources::{PotentialEnergy, Timings};
@@ -58,7 +56,6 @@ pub fn point_masses<V: Vector>(
     mut gas: Query<GasRow<V>, Gas>,
     mut bodies: Query<Body<V>>,
     gravity: Res<Gravity>,
-    self_gravity: Option<Res<Params>>,
     clock: Res<BlockClock>,
     mut energy: ResMut<PotentialEnergy>,
     mut timings: ResMut<Timings>,
@@ -120,26 +117,19 @@ pub fn point_masses<V: Vector>(
             external += g * mb * mc * f;
         }
     }
-    energy.external = external;
+    energy.external += external;
     for ((_, _, _, mut a), pull) in bodies.iter_mut().zip(pulls) {
-        a.0 = pull;
+        a.0 += pull;
     }
     if let Some((_, (acc, grav, pot))) = table {
         let (acc, grav, pot) = (column(acc), column(grav), column(pot));
-        // Self-gravity, when on, has just set its own part of these.
-        let adds = self_gravity.is_some();
         for (i, &(ga, phi)) in field.iter().enumerate() {
             if active.as_ref().is_some_and(|a| !a[i]) {
                 continue;
             }
             acc[i] += ga;
-            if adds {
-                grav[i] += ga;
-                pot[i] += phi;
-            } else {
-                grav[i] = ga;
-                pot[i] = phi;
-            }
+            grav[i] += ga;
+            pot[i] += phi;
         }
     }
     timings.record(NAME, start);
@@ -148,26 +138,16 @@ pub fn point_masses<V: Vector>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::components::{ParticleInit, spawn_point_mass};
+    use crate::components::spawn_point_mass;
     use crate::domain::Domain;
-    use crate::systems::testing::world_with;
+    use crate::systems::testing::{at_rest, world_with};
     use crate::systems::tree_rebuild::tree_rebuild;
     use glam::{DVec2, DVec3};
 
     #[test]
     fn pulls_are_newtonian_beyond_the_softening_and_exchange_momentum() {
-        let init: Vec<ParticleInit<DVec2>> = [DVec2::new(1.0, 0.0), DVec2::new(0.0, -2.0)]
-            .iter()
-            .enumerate()
-            .map(|(k, &x)| ParticleInit {
-                id: k as u64,
-                x,
-                v: DVec2::ZERO,
-                m: 0.5 + k as f64,
-                u: 1.0,
-                h: 0.1,
-            })
-            .collect();
+        let points = [DVec2::new(1.0, 0.0), DVec2::new(0.0, -2.0)];
+        let init = at_rest(0, &points, |k| 0.5 + k as f64);
         let mut world = world_with(&init, Domain::open());
         world.insert_resource(Gravity {
             constant: 2.0,

@@ -127,6 +127,26 @@ impl<V: Vector> Table<V> {
 }
 
 /// `n` particles at `(k + 1/2) dx` with density `rho` and specific energy `u`, `h = 1.2 dx`.
+/// Gas particles at rest at `points`, ids from `first`, of mass `mass(k)`, `u = 1`, `h = 0.1`.
+pub fn at_rest(
+    first: u64,
+    points: &[DVec2],
+    mass: impl Fn(usize) -> f64,
+) -> Vec<ParticleInit<DVec2>> {
+    points
+        .iter()
+        .enumerate()
+        .map(|(k, &x)| ParticleInit {
+            id: first + k as u64,
+            x,
+            v: DVec2::ZERO,
+            m: mass(k),
+            u: 1.0,
+            h: 0.1,
+        })
+        .collect()
+}
+
 pub fn lattice_1d(n: usize, dx: f64, rho: f64, u: f64) -> Vec<ParticleInit<DVec1>> {
     (0..n)
         .map(|k| ParticleInit {

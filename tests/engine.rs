@@ -6,12 +6,15 @@ use bevy_ecs::prelude::*;
 use glam::DVec2;
 use nebula::components::{Column, EnergyRate, InternalEnergy, ParticleId};
 use nebula::dim::DVec1;
-use nebula::io::fields::{FieldInfo, FieldValues, OutputField, OutputFields, scalars};
-use nebula::plugins::{Plugin, Schedules};
+use nebula::io::binary::{Reader, Writer};
+use nebula::io::fields::{FieldInfo, FieldValues, OutputField, scalars};
+use nebula::plugins::persist::Persist;
+use nebula::plugins::{App, Plugin};
 use nebula::resources::{SimTime, StepLimit, Timings};
+use nebula::run::checkpoint::Checkpoint;
 use nebula::run::{RunError, Simulation, run_scenario};
 use nebula::sets::{Phase, StepPhase};
-use nebula::table::{Gas, ParticleColumns};
+use nebula::table::Gas;
 use std::path::Path;
 use std::time::Instant;
 
@@ -119,7 +122,7 @@ fn run_conditions_skip_what_the_scene_does_not_use() {
 
 /// A plug-in written outside the crate, using every hook: constant heating `du/dt += q` (a
 /// rate in `Phase::Sources`), a step limit, its own per-particle column (the heat received,
-/// accumulated in `StepPhase::Sources`) and a snapshot field of it.
+/// accumulated in `StepPhase::Sources`), kept in checkpoints, and a snapshot field of it.
 struct Heating {
     q: f64,
     max_dt: f64,
@@ -164,16 +167,11 @@ impl Plugin<DVec1> for Heating {
         vec!["heat"]
     }
 
-    fn setup(&self, world: &mut World) {
-        world.insert_resource(HeatingRate(self.q, self.max_dt));
-        let gas: Vec<Entity> = world.query_filtered::<Entity, Gas>().iter(world).collect();
-        for e in gas {
-            world.entity_mut(e).insert(Heat(0.0));
-        }
-        world.resource_scope(|world, mut columns: Mut<ParticleColumns>| {
-            columns.register::<Heat>(world)
-        });
-        world.resource_mut::<OutputFields>().add(OutputField {
+    fn build(&self, app: &mut App<DVec1>) {
+        app.world.insert_resource(HeatingRate(self.q, self.max_dt));
+        app.column(Heat(0.0));
+        app.keep_column::<Heat>();
+        app.field(OutputField {
             info: FieldInfo {
                 name: "Heat",
                 description: "Heat received per unit mass",
@@ -181,16 +179,22 @@ impl Plugin<DVec1> for Heating {
             },
             read: scalars::<Heat>,
         });
-    }
-
-    fn build(&self, schedules: &mut Schedules) {
-        schedules
-            .derivatives
-            .add_systems(heat.in_set(Phase::Sources));
-        schedules.step.add_systems((
+        app.derivatives.add_systems(heat.in_set(Phase::Sources));
+        app.step.add_systems((
             heat_limit.in_set(StepPhase::Limit),
             count_heat.in_set(StepPhase::Sources),
         ));
+    }
+}
+
+impl Persist for Heat {
+    const SECTION: &'static str = "heating: heat";
+    const VERSION: u32 = 1;
+    fn save(&self, w: &mut Writer) {
+        w.f64(self.0);
+    }
+    fn load(r: &mut Reader) -> Result<Self, String> {
+        r.f64().map(Heat)
     }
 }
 
@@ -234,6 +238,50 @@ fn a_plugin_from_outside_uses_every_hook() {
     };
     assert_eq!(v.len(), 100);
     assert!(v.iter().all(|h| (h - 0.3).abs() < 1e-12), "{:?}", &v[..3]);
+}
+
+#[test]
+fn a_plugin_built_in_code_keeps_its_column_across_a_checkpoint() {
+    let uniform = r#"Scenario(
+        name: "heating", dimension: 1, end_time: 0.05,
+        regions: [(shape: Box(min: [0.0], max: [1.0]), spacing: 0.01,
+                   state: (density: 1.0, velocity: [0.0], pressure: 0.4))],
+        boundaries: (x: Periodic(min: 0.0, max: 1.0)),
+    )"#;
+    let heating = || -> Vec<Box<dyn Plugin<DVec1>>> {
+        vec![Box::new(Heating {
+            q: 3.0,
+            max_dt: 1e-3,
+        })]
+    };
+    let heat = |sim: &mut Simulation<DVec1>| -> Vec<u64> {
+        sim.world
+            .query::<&Heat>()
+            .iter(&sim.world)
+            .map(|h| h.0.to_bits())
+            .collect()
+    };
+    let mut full = Simulation::<DVec1>::new(parse(uniform, &[]), heating()).unwrap();
+    full.run(&quiet(None)).unwrap();
+    let dir = common::scratch("engine_plugin_checkpoint");
+    let mut part = Simulation::<DVec1>::new(parse(uniform, &[]), heating()).unwrap();
+    let mut opts = quiet(Some(dir.clone()));
+    opts.max_steps = Some(20);
+    part.run(&opts).unwrap();
+    let bytes = std::fs::read(dir.join("checkpoint")).unwrap();
+    let c = Checkpoint::<DVec1>::from_bytes(&bytes).unwrap();
+    assert_eq!(c.sections.len(), 1);
+    assert_eq!(c.sections[0].name, "heating: heat");
+    let Err(RunError::Input(e)) = Simulation::<DVec1>::from_checkpoint(&c, Vec::new()) else {
+        panic!("a checkpoint whose plug-in is missing must be refused");
+    };
+    assert!(
+        e.contains("`heating: heat` that no plug-in of this run keeps"),
+        "{e}"
+    );
+    let (mut resumed, ledger) = Simulation::<DVec1>::from_checkpoint(&c, heating()).unwrap();
+    resumed.resume(&quiet(Some(dir)), ledger).unwrap();
+    assert_eq!(heat(&mut resumed), heat(&mut full));
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! Outputs: snapshots, the diagnostics log, the run summary and pictures.
 
 pub mod atomic;
+pub mod binary;
 pub mod diagnostics;
 pub mod fields;
 pub mod hdf5;

@@ -4,7 +4,7 @@
 //!
 //! Resources: `Collapse`.
 
-use super::{Plugin, Schedules};
+use super::{App, Plugin};
 use crate::dim::Vector;
 use crate::gravity::settings::Collapse;
 use crate::sets::StepPhase;
@@ -24,13 +24,9 @@ impl<V: Vector> Plugin<V> for CollapseGuard {
         vec![collapse_guard::NAME]
     }
 
-    fn setup(&self, world: &mut World) {
-        world.insert_resource(self.collapse);
-    }
-
-    fn build(&self, schedules: &mut Schedules) {
-        schedules
-            .step
+    fn build(&self, app: &mut App<V>) {
+        app.world.insert_resource(self.collapse);
+        app.step
             .add_systems(collapse_guard::collapse_guard.in_set(StepPhase::Collapse));
     }
 }

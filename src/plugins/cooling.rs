@@ -15,15 +15,16 @@
 //! `InternalEnergy`, `EnergyLedger` (`radiated`)) and, when asked, `cooling_step`
 //! (`StepPhase::Limit`; reads `ParticleId, Density, InternalEnergy`; writes `StepLimit`, the
 //! run's limit or the rows').
-//! Snapshots gain `CoolingRates`, `du/dt` of the cooling at the particle.
+//! Snapshots gain `CoolingRates`, `du/dt` of the cooling at the particle; checkpoints keep the
+//! `EnergyLedger`.
 //!
 //! This file is the worked example of a plug-in: its settings, its systems, its field and one
 //! line in [`super::physics`].
 
-use super::{PhysicsSettings, Plugin, Schedules};
+use super::{App, PhysicsSettings, Plugin};
 use crate::components::{Density, InternalEnergy, Mass, ParticleId};
 use crate::dim::Vector;
-use crate::io::fields::{FieldInfo, FieldValues, OutputField, OutputFields, by_id};
+use crate::io::fields::{FieldInfo, FieldValues, OutputField, by_id};
 use crate::resources::{EnergyLedger, SimTime, StepLimit, Timings};
 use crate::sets::StepPhase;
 use crate::table::{Gas, one_table, raw};
@@ -179,29 +180,21 @@ impl<V: Vector> Plugin<V> for Cooling {
         names
     }
 
-    fn setup(&self, world: &mut World) {
-        world.insert_resource(self.clone());
-        world.init_resource::<EnergyLedger>();
-        world
-            .get_resource_or_init::<OutputFields>()
-            .add(OutputField {
-                info: FieldInfo {
-                    name: "CoolingRates",
-                    description: "Rates of change of the specific internal energy by cooling",
-                    units: (0.0, 2.0, -3.0),
-                },
-                read: cooling_rates,
-            });
-    }
-
-    fn build(&self, schedules: &mut Schedules) {
-        schedules
-            .step
-            .add_systems(cooling.in_set(StepPhase::Sources));
+    fn build(&self, app: &mut App<V>) {
+        app.world.insert_resource(self.clone());
+        app.world.init_resource::<EnergyLedger>();
+        app.keep::<EnergyLedger>();
+        app.field(OutputField {
+            info: FieldInfo {
+                name: "CoolingRates",
+                description: "Rates of change of the specific internal energy by cooling",
+                units: (0.0, 2.0, -3.0),
+            },
+            read: cooling_rates,
+        });
+        app.step.add_systems(cooling.in_set(StepPhase::Sources));
         if self.timestep.is_some() {
-            schedules
-                .step
-                .add_systems(cooling_step.in_set(StepPhase::Limit));
+            app.step.add_systems(cooling_step.in_set(StepPhase::Limit));
         }
     }
 }

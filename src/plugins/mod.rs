@@ -1,31 +1,114 @@
 //! Optional physics as plug-ins.
 //!
-//! A plug-in is a value built from the scenario ([`crate::run::registry`]): it inserts its resources and
-//! entities, registers any per-particle column it adds ([`crate::table::ParticleColumns`]) and
-//! any snapshot field ([`crate::io::fields::OutputFields`]) in [`Plugin::setup`], and places its
-//! systems in the sets of either schedule ([`crate::sets`]) in [`Plugin::build`]: forces in
-//! `Phase::Gravity`/`External`/`Sources`, time-step limits in `StepPhase::Limit` (lowering
-//! [`crate::resources::StepLimit`]), operator-split sources in `StepPhase::Sources`, and
-//! end-of-step actions in `StepPhase::Collapse`. The driver knows none of them; the run log
-//! names each.
+//! A plug-in is a value built from the scenario ([`crate::run::registry`], one line per
+//! plug-in). Its [`Plugin::build`] gets an [`App`]: the world (holding the particles and the
+//! core resources), both schedules, the dimension, the kernel and whether individual time
+//! steps are on. There it inserts its resources and entities and declares, through the `App`:
+//! * its per-particle columns ([`App::column`], [`App::derived_column`]), so the tree rebuild
+//!   moves them with their particles;
+//! * its snapshot fields ([`App::field`]);
+//! * the state that must survive a restart ([`App::keep`] for a resource, [`App::keep_column`]
+//!   for a column): each is a versioned section of the checkpoint that it writes and reads
+//!   itself ([`persist::Persist`]);
+//! * its systems, each in one of the sets of either schedule ([`crate::sets`]): forces in
+//!   `Phase::Gravity`/`External`/`Sources`, time-step limits in `StepPhase::Limit` (lowering
+//!   [`crate::resources::StepLimit`]), operator-split sources in `StepPhase::Sources`, and
+//!   end-of-step actions in `StepPhase::Collapse`.
+//!
+//! Forces always add: `hydro_forces` sets `Acceleration` and `EnergyRate`, and
+//! [`crate::systems::reset_forces`] zeroes the gravitational columns (`GravityAcceleration`,
+//! `Potential`, the point masses' `Acceleration`, `PotentialEnergy::external`) before the
+//! plug-ins' phases, so any number of force plug-ins add in schedule order and none looks for
+//! another. The driver knows none of them; the run log names each, and `resume` rebuilds each
+//! from the checkpoint's scenario.
 //!
 //! Self-gravity, point masses, sinks and the collapse guard come from the scenario's `gravity`
 //! and `collapse` sections; the others are listed in its `physics` ([`physics`]).
 
 pub mod collapse_guard;
 pub mod cooling;
+pub mod persist;
 pub mod physics;
 pub mod point_masses;
 pub mod self_gravity;
 pub mod sinks;
 
 use crate::dim::Vector;
-use bevy_ecs::prelude::{Schedule, World};
+use crate::io::fields::{OutputField, OutputFields};
+use crate::kernel::KernelKind;
+use crate::table::{Gas, ParticleColumns};
+use bevy_ecs::component::{Component, Mutable};
+use bevy_ecs::prelude::{Entity, Resource, Schedule, World};
+use persist::{Kept, Persist};
 
-/// The two schedules a plug-in adds its systems to.
-pub struct Schedules<'a> {
+/// What a plug-in builds into.
+pub struct App<'a, V: Vector> {
+    /// The world, holding the gas particles and the core resources.
+    pub world: &'a mut World,
     pub derivatives: &'a mut Schedule,
     pub step: &'a mut Schedule,
+    /// The hydro kernel, for systems that take it as a type.
+    pub kernel: KernelKind,
+    /// Individual time steps are on: only the active particles are evaluated.
+    pub block_steps: bool,
+    /// The gravitational constant `G`: the scenario's `gravity.constant`, 1 without gravity.
+    pub g: f64,
+    pub(crate) _dim: std::marker::PhantomData<V>,
+}
+
+impl<V: Vector> App<'_, V> {
+    /// The dimension of the run.
+    pub fn dimension(&self) -> usize {
+        V::D
+    }
+
+    /// Give every gas particle the column `C`, starting at `value`, moved with its particle.
+    pub fn column<C: Component<Mutability = Mutable> + Copy>(&mut self, value: C) {
+        self.insert_column(value, false);
+    }
+
+    /// Give every gas particle the column `C`, which every evaluation sets before anything
+    /// reads it (a reorder leaves its values where they are).
+    pub fn derived_column<C: Component<Mutability = Mutable> + Copy>(&mut self, value: C) {
+        self.insert_column(value, true);
+    }
+
+    fn insert_column<C: Component<Mutability = Mutable> + Copy>(
+        &mut self,
+        value: C,
+        derived: bool,
+    ) {
+        let gas: Vec<Entity> = self
+            .world
+            .query_filtered::<Entity, Gas>()
+            .iter(self.world)
+            .collect();
+        self.world.insert_batch(gas.into_iter().map(|e| (e, value)));
+        self.world.resource_scope(
+            |world, mut columns: bevy_ecs::prelude::Mut<ParticleColumns>| {
+                if derived {
+                    columns.register_derived::<C>(world);
+                } else {
+                    columns.register::<C>(world);
+                }
+            },
+        );
+    }
+
+    /// Write `field` to every HDF5 snapshot (once, however many plug-ins add it).
+    pub fn field(&mut self, field: OutputField) {
+        self.world.get_resource_or_init::<OutputFields>().add(field);
+    }
+
+    /// Keep the resource `R` in the checkpoint, as its own section.
+    pub fn keep<R: Resource + Persist>(&mut self) {
+        self.world.get_resource_or_init::<Kept>().resource::<R>();
+    }
+
+    /// Keep the column `C` of every gas particle in the checkpoint, as its own section.
+    pub fn keep_column<C: Component<Mutability = Mutable> + Persist + Copy>(&mut self) {
+        self.world.get_resource_or_init::<Kept>().column::<C>();
+    }
 }
 
 /// What the scenario's `physics` list needs of a plug-in's settings besides being its
@@ -42,9 +125,7 @@ pub trait Plugin<V: Vector>: Send + Sync {
     /// Names of its systems (as they record their timings), for the run report.
     fn systems(&self) -> Vec<&'static str>;
 
-    /// Insert resources and entities, register columns and output fields.
-    fn setup(&self, _world: &mut World) {}
-
-    /// Add systems to the schedules, each in one of their sets.
-    fn build(&self, schedules: &mut Schedules);
+    /// Insert resources and entities, declare columns, fields and kept state, and add
+    /// systems to the schedules, each in one of their sets.
+    fn build(&self, app: &mut App<V>);
 }

@@ -6,11 +6,10 @@
 //!
 //! Resources: `Gravity` (the scenario's section), `PotentialEnergy`.
 
-use super::{Plugin, Schedules};
+use super::{App, Plugin};
 use crate::components::{PointMass, spawn_point_mass};
 use crate::dim::Vector;
 use crate::gravity::settings::Gravity;
-use crate::resources::PotentialEnergy;
 use crate::sets::{Phase, StepPhase};
 use crate::systems::{point_mass_step, point_masses};
 use bevy_ecs::prelude::*;
@@ -28,15 +27,14 @@ impl<V: Vector> Plugin<V> for PointMasses {
         vec![point_masses::NAME, point_mass_step::NAME]
     }
 
-    fn setup(&self, world: &mut World) {
-        world.insert_resource(self.gravity.clone());
-        world.init_resource::<PotentialEnergy>();
-        super::self_gravity::register_fields::<V>(world);
+    fn build(&self, app: &mut App<V>) {
+        app.world.insert_resource(self.gravity.clone());
+        super::self_gravity::gravitating(app);
         for (k, pm) in self.gravity.point_masses.iter().enumerate() {
             let vec = |c: &[f64]| V::from_fn(|a| c.get(a).copied().unwrap_or(0.0));
             let v = if pm.live { vec(&pm.velocity) } else { V::ZERO };
             spawn_point_mass(
-                world,
+                app.world,
                 PointMass {
                     id: k as u64,
                     softening: pm.softening,
@@ -49,15 +47,12 @@ impl<V: Vector> Plugin<V> for PointMasses {
                 pm.mass,
             );
         }
-    }
-
-    fn build(&self, schedules: &mut Schedules) {
-        schedules.derivatives.add_systems(
+        app.derivatives.add_systems(
             point_masses::point_masses::<V>
                 .in_set(Phase::External)
                 .run_if(point_masses::present),
         );
-        schedules.step.add_systems(
+        app.step.add_systems(
             point_mass_step::point_mass_step::<V>
                 .in_set(StepPhase::Limit)
                 .run_if(point_masses::present),

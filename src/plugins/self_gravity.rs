@@ -2,30 +2,42 @@
 //! with the potential and gravitational acceleration in every HDF5 snapshot.
 //!
 //! Resources: `gravity::Params` (from the scenario's `gravity` section, an `Opening::Auto`
-//! resolved for the run's dimension), `PotentialEnergy`, `GravityStats`.
+//! resolved for the run's dimension), `PotentialEnergy`, `GravityStats`. With an opening that
+//! scales by the last acceleration (relative, FMM), the column `PreviousGravity`, set in
+//! `Phase::Remember` and kept in checkpoints.
 
-use super::{Plugin, Schedules};
+use super::persist::Persist;
+use super::{App, Plugin};
 use crate::components::{GravityAcceleration, Potential};
 use crate::dim::Vector;
-use crate::gravity::Params;
-use crate::io::fields::{FieldInfo, OutputField, OutputFields, scalars, vectors};
-use crate::kernel::KernelKind;
+use crate::gravity::{Opening, Params};
+use crate::io::binary::{Reader, Writer};
+use crate::io::fields::{FieldInfo, OutputField, scalars, vectors};
 use crate::resources::PotentialEnergy;
 use crate::sets::Phase;
-use crate::systems::gravity::{self, GravityStats};
+use crate::systems::gravity::{self, GravityStats, PreviousGravity};
 use crate::with_kernel;
 use bevy_ecs::prelude::*;
 
 pub struct SelfGravity {
     pub params: Params,
-    /// The hydro kernel, whose gradient the adaptive-softening term uses.
-    pub kernel: KernelKind,
 }
 
-/// The gravity fields every gravitating run writes.
-pub fn register_fields<V: Vector>(world: &mut World) {
-    let mut fields = world.get_resource_or_init::<OutputFields>();
-    fields.add(OutputField {
+impl Persist for PreviousGravity {
+    const SECTION: &'static str = "self-gravity: previous |g|";
+    const VERSION: u32 = 1;
+    fn save(&self, w: &mut Writer) {
+        w.f64(self.0);
+    }
+    fn load(r: &mut Reader) -> Result<Self, String> {
+        r.f64().map(PreviousGravity)
+    }
+}
+
+/// The gravity fields every gravitating run writes, and the energy its forces add to.
+pub fn gravitating<V: Vector>(app: &mut App<V>) {
+    app.world.init_resource::<PotentialEnergy>();
+    app.field(OutputField {
         info: FieldInfo {
             name: "Potentials",
             description: "Specific gravitational potentials of the particles",
@@ -33,7 +45,7 @@ pub fn register_fields<V: Vector>(world: &mut World) {
         },
         read: scalars::<Potential>,
     });
-    fields.add(OutputField {
+    app.field(OutputField {
         info: FieldInfo {
             name: "GravitationalAccelerations",
             description: "Gravitational accelerations of the particles (self-gravity and point masses)",
@@ -52,20 +64,25 @@ impl<V: Vector> Plugin<V> for SelfGravity {
         vec![gravity::NAME]
     }
 
-    fn setup(&self, world: &mut World) {
-        world.insert_resource(Params {
+    fn build(&self, app: &mut App<V>) {
+        let params = Params {
             opening: self.params.opening.for_dimension(V::D),
             ..self.params
-        });
-        world.init_resource::<PotentialEnergy>();
-        world.init_resource::<GravityStats>();
-        register_fields::<V>(world);
-    }
-
-    fn build(&self, schedules: &mut Schedules) {
-        with_kernel!(self.kernel, K => {
-            schedules
-                .derivatives
+        };
+        app.world.insert_resource(params);
+        app.world.init_resource::<GravityStats>();
+        gravitating(app);
+        if matches!(
+            params.opening,
+            Opening::Relative { .. } | Opening::Fmm { .. }
+        ) {
+            app.column(PreviousGravity(0.0));
+            app.keep_column::<PreviousGravity>();
+            app.derivatives
+                .add_systems(gravity::remember_gravity::<V>.in_set(Phase::Remember));
+        }
+        with_kernel!(app.kernel, K => {
+            app.derivatives
                 .add_systems(gravity::gravity::<V, K>.in_set(Phase::Gravity));
         });
     }

@@ -5,49 +5,51 @@
 //! evaluation is of all of them), and holds what that evaluation starts from and what the driver has written: the gas in
 //! table order (id, position, velocity, mass, `u`, `h`, the viscosity switch's `alpha_i`,
 //! `div v` and the gravitational acceleration, which warm-start the `h` iteration, the
-//! switch's `d(div v)/dt` and the relative opening criterion, and the derivatives a leapfrog
-//! step opened with, which its closing kick needs, and the individual step it is on), the point
-//! masses, the clocks (`SimTime`, `DensityClock`, `BlockClock`), the ledgers (`GuardLog`, `SinkLog`, `EnergyLedger`), and the driver's
-//! record of its outputs (the next output time, the snapshots, the diagnostics lines, the
-//! measurements, the first totals). No random numbers are drawn after set-up, so there is no
-//! generator state to keep. The run goes on from it
+//! switch's `d(div v)/dt`, and the derivatives a leapfrog step opened with, which its closing
+//! kick needs, and the individual step it is on), the point masses, the clocks (`SimTime`,
+//! `DensityClock`, `BlockClock`), the guards' `GuardLog`, the driver's record of its outputs
+//! (the next output time, the snapshots, the diagnostics lines, the measurements, the first
+//! totals), and one section for each resource or column a plug-in keeps
+//! ([`crate::plugins::persist`]: the sinks' log, the energy ledger, self-gravity's last `|g|`,
+//! ...). No random numbers are drawn after set-up, so there is no generator state to keep. The run goes on from it
 //! with the same operations in the same order, so its outputs are those of the run that was
 //! never stopped, to the bit, at any thread count (every parallel loop writes per particle in
 //! table order).
 //!
-//! Format: `NEBULA-CHECKPOINT\n`, the format number, then little-endian fields (numbers as
-//! their IEEE bits, strings and lists with their lengths), the nebula version and the resolved
-//! scenario first, and an FNV-1a checksum of everything before it at the end. A checkpoint of
+//! Format: `NEBULA-CHECKPOINT\n`, the format number, then little-endian fields
+//! ([`crate::io::binary`]), the nebula version and the resolved scenario first, the plug-ins'
+//! sections (name, version, bytes) after the core state, and an FNV-1a checksum of everything
+//! before it at the end. A checkpoint of
 //! another version or format, cut short, or changed, is refused with what is wrong.
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{
-    GravityAcceleration, InternalEnergy, Mass, OpeningRates, ParticleId, ParticleInit, PointMass,
-    Position, SmoothingLength, Velocity, VelocityDivergence, ViscosityAlpha,
+    InternalEnergy, Mass, OpeningRates, ParticleId, ParticleInit, PointMass, Position,
+    SmoothingLength, Velocity, VelocityDivergence, ViscosityAlpha,
 };
 use crate::dim::Vector;
+use crate::io::binary::{Reader, Writer, fnv1a};
 use crate::io::diagnostics::Totals;
 use crate::measure::{Record, Ring};
-use crate::resources::{EnergyLedger, GuardEvent, GuardLog, SimTime};
+use crate::plugins::persist::{Kept, Section};
+use crate::resources::{GuardEvent, GuardLog, SimTime};
 use crate::systems::density::DensityClock;
-use crate::systems::sinks::SinkLog;
 use bevy_ecs::prelude::World;
 use std::path::PathBuf;
 
 const MAGIC: &[u8] = b"NEBULA-CHECKPOINT\n";
-const FORMAT: u32 = 4;
+const FORMAT: u32 = 5;
 /// The checkpoint's name in a run's output folder.
 pub const FILE: &str = "checkpoint";
 
 /// One gas particle as the next evaluation needs it: its state of record, and what warm-starts
-/// the `h` iteration and the relative opening criterion.
+/// the `h` iteration.
 #[derive(Clone, Debug)]
 pub struct GasState<V: Vector> {
     pub init: ParticleInit<V>,
     /// `alpha_i` of a time-dependent viscosity switch.
     pub alpha: f64,
     pub div_v: f64,
-    pub gravity: V,
     pub opening: OpeningRates<V>,
     /// The step it is on (individual time steps).
     pub step: BlockStep,
@@ -89,9 +91,9 @@ pub struct Checkpoint<V: Vector> {
     pub density_clock: f64,
     pub block_clock: BlockClock,
     pub guards: GuardLog,
-    pub sinks: Option<SinkLog>,
-    pub radiated: Option<f64>,
     pub ledger: Ledger<V>,
+    /// The plug-ins' kept state.
+    pub sections: Vec<Section>,
 }
 
 impl<V: Vector> Checkpoint<V> {
@@ -106,13 +108,12 @@ impl<V: Vector> Checkpoint<V> {
             &SmoothingLength,
             &ViscosityAlpha,
             &VelocityDivergence,
-            &GravityAcceleration<V>,
             &OpeningRates<V>,
             &BlockStep,
         )>();
         let gas = q
             .iter(world)
-            .map(|(id, x, v, m, u, h, a, d, g, o, s)| GasState {
+            .map(|(id, x, v, m, u, h, a, d, o, s)| GasState {
                 init: ParticleInit {
                     id: id.0,
                     x: x.0,
@@ -123,7 +124,6 @@ impl<V: Vector> Checkpoint<V> {
                 },
                 alpha: a.0,
                 div_v: d.0,
-                gravity: g.0,
                 opening: *o,
                 step: *s,
             })
@@ -153,24 +153,22 @@ impl<V: Vector> Checkpoint<V> {
             density_clock: world.resource::<DensityClock>().evaluated_at,
             block_clock: *world.resource::<BlockClock>(),
             guards: world.resource::<GuardLog>().clone(),
-            sinks: world.get_resource::<SinkLog>().cloned(),
-            radiated: world.get_resource::<EnergyLedger>().map(|e| e.radiated),
             ledger,
+            sections: world.resource::<Kept>().clone().sections(world),
         }
     }
 
-    /// Put the clock and the ledgers back into `world` (whose particles came from `gas`).
-    pub fn restore_resources(&self, world: &mut World) {
+    /// Put the clocks, the guards' log and the plug-ins' kept state back into `world` (whose
+    /// particles came from `gas`), or say which section does not fit its plug-ins.
+    pub fn restore_resources(&self, world: &mut World) -> Result<(), String> {
         *world.resource_mut::<SimTime>() = self.time.clone();
         world.resource_mut::<DensityClock>().evaluated_at = self.density_clock;
         *world.resource_mut::<BlockClock>() = self.block_clock;
         *world.resource_mut::<GuardLog>() = self.guards.clone();
-        if let (Some(s), Some(mut log)) = (&self.sinks, world.get_resource_mut::<SinkLog>()) {
-            *log = s.clone();
-        }
-        if let (Some(r), Some(mut e)) = (self.radiated, world.get_resource_mut::<EnergyLedger>()) {
-            e.radiated = r;
-        }
+        world
+            .resource::<Kept>()
+            .clone()
+            .restore(world, &self.sections)
     }
 
     pub fn to_bytes(&self) -> Vec<u8> {
@@ -205,16 +203,6 @@ impl<V: Vector> Checkpoint<V> {
             w.str(&e.what);
             w.f64(e.miss);
         });
-        w.opt(&self.sinks, |w, s| {
-            w.list(&s.formed, |w, (t, id)| {
-                w.f64(*t);
-                w.u64(*id);
-            });
-            w.u64(s.accreted_particles);
-            w.f64(s.accreted_mass);
-            w.f64(s.accreted_energy);
-        });
-        w.opt(&self.radiated, |w, r| w.f64(*r));
         let l = &self.ledger;
         w.u64(l.next as u64);
         w.list(&l.snapshots, |w, p| w.str(&p.to_string_lossy()));
@@ -256,12 +244,16 @@ impl<V: Vector> Checkpoint<V> {
             for x in [p.m, p.u, p.h, g.alpha, g.div_v] {
                 w.f64(x);
             }
-            w.vector(g.gravity);
             w.vector(g.opening.a);
             w.f64(g.opening.du);
             w.u64(g.step.start);
             w.u64(g.step.end);
             w.u64(u64::from(g.step.bin));
+        });
+        w.list(&self.sections, |w, s| {
+            w.str(&s.name);
+            w.u32(s.version);
+            w.bytes(&s.bytes);
         });
         let sum = fnv1a(&w.0);
         w.u64(sum);
@@ -315,15 +307,6 @@ impl<V: Vector> Checkpoint<V> {
                 miss: r.f64()?,
             })
         })?;
-        let sinks = r.opt(|r| {
-            Ok(SinkLog {
-                formed: r.list(|r| Ok((r.f64()?, r.u64()?)))?,
-                accreted_particles: r.u64()?,
-                accreted_mass: r.f64()?,
-                accreted_energy: r.f64()?,
-            })
-        })?;
-        let radiated = r.opt(|r| r.f64())?;
         let next = r.u64()? as usize;
         let snapshots = r.list(|r| r.str().map(PathBuf::from))?;
         let log = r.list(|r| r.str())?;
@@ -380,7 +363,6 @@ impl<V: Vector> Checkpoint<V> {
                 },
                 alpha: r.f64()?,
                 div_v: r.f64()?,
-                gravity: r.vector()?,
                 opening: opening(r)?,
                 step: BlockStep {
                     start: r.u64()?,
@@ -389,8 +371,15 @@ impl<V: Vector> Checkpoint<V> {
                 },
             })
         })?;
+        let sections = r.list(|r| {
+            Ok(Section {
+                name: r.str()?,
+                version: r.u32()?,
+                bytes: r.bytes()?,
+            })
+        })?;
         if r.pos != r.bytes.len() {
-            return Err("damaged: bytes left after the last particle".into());
+            return Err("damaged: bytes left after the last section".into());
         }
         Ok(Checkpoint {
             scenario,
@@ -400,9 +389,8 @@ impl<V: Vector> Checkpoint<V> {
             density_clock,
             block_clock,
             guards,
-            sinks,
-            radiated,
             ledger,
+            sections,
         })
     }
 }
@@ -461,49 +449,7 @@ fn open(bytes: &[u8]) -> Result<(usize, usize), String> {
     Ok((r.pos, dim as usize))
 }
 
-/// FNV-1a, 64 bits: detects a changed or truncated file (not a security check).
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
-}
-
-struct Writer(Vec<u8>);
-
 impl Writer {
-    fn u32(&mut self, v: u32) {
-        self.0.extend(v.to_le_bytes());
-    }
-    fn u64(&mut self, v: u64) {
-        self.0.extend(v.to_le_bytes());
-    }
-    fn f64(&mut self, v: f64) {
-        self.u64(v.to_bits());
-    }
-    fn str(&mut self, s: &str) {
-        self.u64(s.len() as u64);
-        self.0.extend(s.as_bytes());
-    }
-    fn vector<V: Vector>(&mut self, v: V) {
-        for a in 0..V::D {
-            self.f64(v.get(a));
-        }
-    }
-    fn list<T>(&mut self, items: &[T], mut each: impl FnMut(&mut Self, &T)) {
-        self.u64(items.len() as u64);
-        for x in items {
-            each(self, x);
-        }
-    }
-    fn opt<T>(&mut self, v: &Option<T>, each: impl FnOnce(&mut Self, &T)) {
-        match v {
-            None => self.u64(0),
-            Some(x) => {
-                self.u64(1);
-                each(self, x);
-            }
-        }
-    }
     fn totals<V: Vector>(&mut self, t: &Totals<V>) {
         for x in [
             t.t,
@@ -527,67 +473,7 @@ impl Writer {
     }
 }
 
-struct Reader<'a> {
-    bytes: &'a [u8],
-    pos: usize,
-}
-
 impl Reader<'_> {
-    fn take(&mut self, n: usize) -> Result<&[u8], String> {
-        let end = self
-            .pos
-            .checked_add(n)
-            .filter(|&e| e <= self.bytes.len())
-            .ok_or("damaged: cut short")?;
-        let out = &self.bytes[self.pos..end];
-        self.pos = end;
-        Ok(out)
-    }
-    fn u32(&mut self) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4")))
-    }
-    fn u64(&mut self) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8")))
-    }
-    fn f64(&mut self) -> Result<f64, String> {
-        self.u64().map(f64::from_bits)
-    }
-    fn len(&mut self) -> Result<usize, String> {
-        let n = self.u64()?;
-        // Every item takes at least one byte: a longer list is damage, not a huge allocation.
-        usize::try_from(n)
-            .ok()
-            .filter(|&n| n <= self.bytes.len() - self.pos)
-            .ok_or_else(|| "damaged: a length runs past the end".to_string())
-    }
-    fn str(&mut self) -> Result<String, String> {
-        let n = self.len()?;
-        String::from_utf8(self.take(n)?.to_vec()).map_err(|_| "damaged: text is not UTF-8".into())
-    }
-    fn vector<V: Vector>(&mut self) -> Result<V, String> {
-        let mut v = V::ZERO;
-        for a in 0..V::D {
-            v.set(a, self.f64()?);
-        }
-        Ok(v)
-    }
-    fn list<T>(
-        &mut self,
-        mut each: impl FnMut(&mut Self) -> Result<T, String>,
-    ) -> Result<Vec<T>, String> {
-        let n = self.len()?;
-        (0..n).map(|_| each(self)).collect()
-    }
-    fn opt<T>(
-        &mut self,
-        each: impl FnOnce(&mut Self) -> Result<T, String>,
-    ) -> Result<Option<T>, String> {
-        match self.u64()? {
-            0 => Ok(None),
-            1 => each(self).map(Some),
-            _ => Err("damaged: a flag is neither 0 nor 1".into()),
-        }
-    }
     fn totals<V: Vector>(&mut self) -> Result<Totals<V>, String> {
         let mut t = Totals {
             t: self.f64()?,

@@ -9,8 +9,8 @@ use super::report::Report;
 use super::{RunError, RunOptions, write};
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{
-    GravityAcceleration, OpeningRates, ParticleId, ParticleInit, PointMass, VelocityDivergence,
-    ViscosityAlpha, spawn_particles, spawn_point_mass,
+    OpeningRates, ParticleId, ParticleInit, PointMass, VelocityDivergence, ViscosityAlpha,
+    spawn_particles, spawn_point_mass,
 };
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
@@ -81,7 +81,8 @@ impl<V: Vector> Simulation<V> {
         );
         let mut plugins = registry::plugins::<V>(&scenario);
         plugins.extend(extra);
-        schedule::install::<V>(&mut world, scenario.hydro.kernel, &plugins);
+        let g = scenario.gravity.as_ref().map_or(1.0, |g| g.constant);
+        schedule::install::<V>(&mut world, (scenario.hydro.kernel, g), &plugins);
         Ok(Simulation {
             world,
             scenario,
@@ -136,23 +137,26 @@ impl<V: Vector> Simulation<V> {
         result.expect("the scope ran its body")
     }
 
-    /// The world of a checkpoint: the scenario it holds, its particles and point masses in
-    /// their order, its clock and ledgers.
-    pub fn from_checkpoint(c: &Checkpoint<V>) -> Result<(Self, Ledger<V>), RunError> {
+    /// The world of a checkpoint: the scenario it holds with its plug-ins and `extra` ones
+    /// after them (those the run was built with in code), its particles and point masses in
+    /// their order, its clock and the plug-ins' kept state.
+    pub fn from_checkpoint(
+        c: &Checkpoint<V>,
+        extra: Vec<Box<dyn Plugin<V>>>,
+    ) -> Result<(Self, Ledger<V>), RunError> {
         let scenario: Scenario = ron::from_str(&c.scenario)
             .map_err(|e| RunError::Input(format!("the checkpoint's scenario: {e}")))?;
         let particles: Vec<ParticleInit<V>> = c.gas.iter().map(|p| p.init).collect();
-        let mut sim = Self::with_particles(scenario, &particles, Vec::new())?;
+        let mut sim = Self::with_particles(scenario, &particles, extra)?;
         let world = &mut sim.world;
         let mut q = world.query::<(
             &ParticleId,
             &mut ViscosityAlpha,
             &mut VelocityDivergence,
-            &mut GravityAcceleration<V>,
             &mut OpeningRates<V>,
             &mut BlockStep,
         )>();
-        for ((id, mut a, mut d, mut g, mut o, mut s), p) in q.iter_mut(world).zip(&c.gas) {
+        for ((id, mut a, mut d, mut o, mut s), p) in q.iter_mut(world).zip(&c.gas) {
             if id.0 != p.init.id {
                 return Err(RunError::Input(
                     "the checkpoint's particles are not in table order".into(),
@@ -160,7 +164,6 @@ impl<V: Vector> Simulation<V> {
             }
             a.0 = p.alpha;
             d.0 = p.div_v;
-            g.0 = p.gravity;
             *o = p.opening;
             *s = p.step;
         }
@@ -178,7 +181,8 @@ impl<V: Vector> Simulation<V> {
                 .get_mut::<OpeningRates<V>>(e)
                 .expect("a body has them") = b.opening;
         }
-        c.restore_resources(world);
+        c.restore_resources(world)
+            .map_err(|e| RunError::Input(format!("the checkpoint's plug-in state: {e}")))?;
         Ok((sim, c.ledger.clone()))
     }
 

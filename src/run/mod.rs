@@ -177,7 +177,7 @@ pub fn resume(file: &Path, opts: &RunOptions) -> Result<Report, RunError> {
         .map_err(|e| RunError::Input(format!("cannot read the checkpoint: {e}")))?;
     fn go<V: Vector>(bytes: &[u8], opts: &RunOptions) -> Result<Report, RunError> {
         let c = checkpoint::Checkpoint::<V>::from_bytes(bytes).map_err(RunError::Input)?;
-        let (mut sim, ledger) = Simulation::<V>::from_checkpoint(&c)?;
+        let (mut sim, ledger) = Simulation::<V>::from_checkpoint(&c, Vec::new())?;
         sim.resume(opts, ledger)
     }
     match checkpoint::dimension(&bytes).map_err(RunError::Input)? {

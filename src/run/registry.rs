@@ -28,7 +28,6 @@ pub fn plugins<V: Vector>(s: &Scenario) -> Vec<Box<dyn Plugin<V>>> {
                     quadrupole: g.quadrupole,
                     softening: g.softening,
                 },
-                kernel: s.hydro.kernel,
             }));
         }
         if !g.point_masses.is_empty() || sinks {
