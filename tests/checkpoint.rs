@@ -332,3 +332,88 @@ fn gravitating_disk_resumes(name: &str, integrator: &str) {
         assert!(x == y, "{f} differs");
     }
 }
+
+/// A rotating gas disk under its own gravity (relative opening: the last `|g|` is kept) in
+/// an isothermal halo, cooling: two force plug-ins that add, and a source with a ledger.
+const TWO_FORCES: &str = r#"Scenario(
+    name: "two_forces", dimension: 2, end_time: 0.4,
+    regions: [(shape: Ball(centre: [0.0, 0.0], radius: 1.0), spacing: 0.03,
+               lattice: StaggeredRandom(fraction: 0.25, seed: 3),
+               state: (density: 1.0, velocity: [0.0, 0.0], pressure: 0.2,
+                       rotation: Some((omega: 0.8))))],
+    gravity: Some((constant: 0.3, opening: Relative(alpha: 0.0025), self_gravity: true)),
+    physics: [IsothermalSphere(velocity: 0.7, core_radius: 0.2),
+              Cooling(lambda: 0.5, u_min: 0.05)],
+    outputs: (every: Some(0.1)),
+)"#;
+
+#[test]
+fn self_gravity_a_halo_and_cooling_interrupted_by_sigint_resume_to_the_same_bytes() {
+    let dir = common::scratch("checkpoint_two_forces");
+    let file = dir.join("two_forces.ron");
+    std::fs::write(&file, TWO_FORCES).unwrap();
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "run",
+            file.to_str().unwrap(),
+            "--quiet",
+            "--threads",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let full = dir.join("full");
+    let out = nebula(&strs(&args(&full)));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = std::fs::read_to_string(full.join("summary.json")).unwrap();
+    for plugin in ["self-gravity", "isothermal sphere", "cooling"] {
+        assert!(summary.contains(plugin), "{plugin} not in {summary}");
+    }
+    let mut stopped = 0;
+    for (k, ms) in [300u64, 900, 1800].into_iter().enumerate() {
+        let part = dir.join(format!("interrupted_{k}"));
+        let out = interrupted(&args(&part), "-INT", Duration::from_millis(ms));
+        if out.status.code() == Some(0) {
+            continue;
+        }
+        assert_eq!(
+            out.status.code(),
+            Some(130),
+            "{}",
+            String::from_utf8_lossy(&out.stdout)
+        );
+        stopped += 1;
+        resumed(&part, if k % 2 == 0 { "1" } else { "2" });
+        for f in [
+            "snapshots/snap_0004.csv",
+            "snapshots/snap_0004.hdf5",
+            "snapshots/snap_0003.hdf5",
+            "diagnostics.csv",
+        ] {
+            let (x, y) = (
+                std::fs::read(full.join(f)).unwrap(),
+                std::fs::read(part.join(f)).unwrap(),
+            );
+            assert!(x == y, "{f} differs after the stop at {ms} ms");
+        }
+    }
+    assert!(stopped >= 1, "no run was still going when signalled");
+    // The same run stopped at a fixed step, for a machine too fast for the signals.
+    let part = dir.join("stepped");
+    let mut stop = args(&part);
+    stop.extend(["--max-steps".into(), "17".into()]);
+    assert_eq!(nebula(&strs(&stop)).status.code(), Some(0));
+    resumed(&part, "1");
+    assert!(
+        std::fs::read(full.join("snapshots/snap_0004.hdf5")).unwrap()
+            == std::fs::read(part.join("snapshots/snap_0004.hdf5")).unwrap()
+    );
+}

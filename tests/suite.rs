@@ -8,6 +8,7 @@ mod cooling;
 mod engine;
 mod fuzz;
 mod gravity;
+mod potentials;
 mod shock_tubes;
 mod stress;
 mod vacuum;

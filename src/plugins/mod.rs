@@ -30,6 +30,7 @@ pub mod cooling;
 pub mod persist;
 pub mod physics;
 pub mod point_masses;
+pub mod potentials;
 pub mod self_gravity;
 pub mod sinks;
 

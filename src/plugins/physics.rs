@@ -81,6 +81,10 @@ macro_rules! physics {
 
 physics! {
     Cooling => super::cooling::Cooling,
+    PointMass => super::potentials::point_mass::PointMassPotential,
+    IsothermalSphere => super::potentials::isothermal_sphere::IsothermalSphere,
+    Nfw => super::potentials::nfw::Nfw,
+    DiskPatch => super::potentials::disk_patch::DiskPatch,
 }
 
 /// A variant's name, read as an identifier.

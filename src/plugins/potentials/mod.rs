@@ -1,0 +1,172 @@
+//! External potentials: fixed fields `phi(x)` that pull the gas (and live point masses) with
+//! `a = -grad phi`, one plug-in file each, all through the same two systems:
+//! [`crate::systems::external_potential`] (`Phase::External`: adds `a`, `phi` and the energy
+//! `sum m phi`) and [`crate::systems::potential_step`] (`StepPhase::Limit`: every particle's
+//! step below `timestep` times the potential's dynamical time at the particle).
+//!
+//! The fields are three-dimensional; a 1D or 2D run is a line or a sheet through the centre
+//! (`z = 0`), as the gravity of the paper's disks is. `G` is the scenario's
+//! `gravity.constant` (1 without a `gravity` section), read where the plug-in is built.
+//!
+//! To add one: a file here with its settings (a struct deriving serde), its [`Law`] and a
+//! [`PhysicsSettings`] for its validation, and one line in [`super::physics`].
+
+pub mod disk_patch;
+pub mod isothermal_sphere;
+pub mod nfw;
+pub mod point_mass;
+
+use super::{App, PhysicsSettings, Plugin};
+use crate::dim::Vector;
+use crate::sets::{Phase, StepPhase};
+use crate::systems::{external_potential, potential_step};
+use bevy_ecs::prelude::*;
+
+/// An external potential's field.
+pub trait Law: Clone + Send + Sync + 'static {
+    /// The plug-in's name in the run log.
+    const NAME: &'static str;
+
+    /// `(a, phi)` at `x` for the gravitational constant `g`.
+    fn field<V: Vector>(&self, x: V, g: f64) -> (V, f64);
+
+    /// The time in which the field turns a particle at `x` around (an orbit's `1/Omega`).
+    fn dynamical_time<V: Vector>(&self, x: V, g: f64) -> f64;
+
+    /// The step's fraction of [`Self::dynamical_time`], when the scenario sets one (else the
+    /// integrator's `acceleration` factor, as for point masses).
+    fn timestep(&self) -> Option<f64>;
+}
+
+/// A potential in the world, with the `G` it was built with.
+#[derive(Resource, Clone)]
+pub struct External<P: Law> {
+    pub law: P,
+    pub g: f64,
+}
+
+/// Install potential `law`: its resource, the gravitational fields and energy, its systems.
+pub fn build<V: Vector, P: Law>(law: &P, app: &mut App<V>) {
+    app.world.insert_resource(External {
+        law: law.clone(),
+        g: app.g,
+    });
+    super::self_gravity::gravitating(app);
+    app.derivatives
+        .add_systems(external_potential::external_potential::<V, P>.in_set(Phase::External));
+    app.step
+        .add_systems(potential_step::potential_step::<V, P>.in_set(StepPhase::Limit));
+}
+
+/// The systems' names, for the run report.
+pub fn systems() -> Vec<&'static str> {
+    vec![external_potential::NAME, potential_step::NAME]
+}
+
+/// Every law is a plug-in of the same systems.
+impl<V: Vector, P: Law + PhysicsSettings> Plugin<V> for P {
+    fn name(&self) -> &'static str {
+        P::NAME
+    }
+
+    fn systems(&self) -> Vec<&'static str> {
+        systems()
+    }
+
+    fn build(&self, app: &mut App<V>) {
+        build(self, app)
+    }
+}
+
+/// `x - centre` from a centre of one entry per dimension (missing ones 0).
+pub fn offset<V: Vector>(x: V, centre: &[f64]) -> V {
+    x - V::from_fn(|a| centre.get(a).copied().unwrap_or(0.0))
+}
+
+/// `(a, phi)` of a spherical field whose inward pull at radius `r` is `pull(r).0` and whose
+/// potential is `pull(r).1`, at offset `d` from its centre (no pull at the centre itself).
+pub fn radial<V: Vector>(d: V, pull: impl Fn(f64) -> (f64, f64)) -> (V, f64) {
+    let r = d.norm2().sqrt();
+    let (g, phi) = pull(r);
+    if r > 0.0 {
+        (d * (-g / r), phi)
+    } else {
+        (V::ZERO, phi)
+    }
+}
+
+/// `sqrt(r / g(r))` (`1/Omega` of a circular orbit) at `max(r, scale)`.
+pub fn orbital_time(r: f64, scale: f64, pull: impl Fn(f64) -> f64) -> f64 {
+    let r = r.max(scale);
+    (r / pull(r)).sqrt()
+}
+
+/// What is wrong with a law's settings: each of `positives` must be finite and > 0, the
+/// centre at most three finite coordinates, the step fraction in `(0, 1]`.
+pub fn problems(
+    positives: &[(&'static str, f64)],
+    centre: &[f64],
+    timestep: Option<f64>,
+) -> Vec<(&'static str, String)> {
+    let mut out = Vec::new();
+    for &(field, value) in positives {
+        if !(value.is_finite() && value > 0.0) {
+            out.push((field, format!("{field} must be > 0, got {value}")));
+        }
+    }
+    if centre.len() > 3 || centre.iter().any(|c| !c.is_finite()) {
+        out.push((
+            "centre",
+            format!("centre must be at most 3 finite coordinates, got {centre:?}"),
+        ));
+    }
+    if let Some(f) = timestep
+        && !(f > 0.0 && f <= 1.0)
+    {
+        out.push(("timestep", format!("timestep must be in (0, 1], got {f}")));
+    }
+    out
+}
+
+#[cfg(test)]
+pub mod orbits {
+    //! A test particle's orbit by the kick-drift-kick leapfrog, the integrator of the runs.
+    use super::Law;
+    use glam::DVec3;
+
+    /// The largest relative drifts of the energy and of `|L|` over `steps` steps of `dt` from
+    /// `(x, v)`, and where it ends.
+    pub fn drift<P: Law>(law: &P, x: DVec3, v: DVec3, dt: f64, steps: usize) -> (f64, f64, DVec3) {
+        let energy = |x: DVec3, v: DVec3| 0.5 * v.length_squared() + law.field(x, 1.0).1;
+        let (e0, l0) = (energy(x, v), x.cross(v).length());
+        let (mut x, mut v) = (x, v);
+        let mut a = law.field(x, 1.0).0;
+        let (mut de, mut dl) = (0.0f64, 0.0f64);
+        for _ in 0..steps {
+            v += a * (0.5 * dt);
+            x += v * dt;
+            a = law.field(x, 1.0).0;
+            v += a * (0.5 * dt);
+            de = de.max(((energy(x, v) - e0) / e0).abs());
+            dl = dl.max(((x.cross(v).length() - l0) / l0.max(1e-300)).abs());
+        }
+        (de, dl, x)
+    }
+
+    /// The pull is minus the potential's gradient, by central differences at `x`.
+    pub fn is_the_gradient<P: Law>(law: &P, x: DVec3) {
+        let (a, _) = law.field(x, 1.0);
+        let e = 1e-6;
+        for k in 0..3 {
+            let mut d = DVec3::ZERO;
+            d[k] = e;
+            let grad = (law.field(x + d, 1.0).1 - law.field(x - d, 1.0).1) / (2.0 * e);
+            assert!(
+                (a[k] + grad).abs() < 1e-7 * (1.0 + a.length()),
+                "axis {k}: a = {}, -grad phi = {}",
+                a[k],
+                -grad
+            );
+        }
+    }
+}

@@ -1,0 +1,76 @@
+//! An external potential's limit on the time step: every gas particle's step below
+//! `f t_dyn(x_i)` and, for live point masses, the run's step below `f t_dyn(x_b)`, with
+//! `t_dyn` the potential's dynamical time at the particle ([`crate::plugins::potentials::Law`])
+//! and `f` its `timestep` (default the integrator's `acceleration` factor `C_acc`). With
+//! individual time steps the gas limits are the particles' own ([`StepLimit`]).
+//!
+//! Reads: `ParticleId, Position` (gas), `PointMass, Position` (bodies), `External<P>`,
+//! `Integrator`. Writes: `StepLimit` (lowers).
+
+use crate::components::{ParticleId, PointMass, Position};
+use crate::dim::Vector;
+use crate::plugins::potentials::{External, Law};
+use crate::resources::{StepLimit, Timings};
+use crate::scenario::Integrator;
+use crate::table::Gas;
+use bevy_ecs::prelude::*;
+use std::time::Instant;
+
+pub const NAME: &str = "potential_step";
+
+pub fn potential_step<V: Vector, P: Law>(
+    gas: Query<(&ParticleId, &Position<V>), Gas>,
+    bodies: Query<(&PointMass, &Position<V>)>,
+    potential: Res<External<P>>,
+    integrator: Res<Integrator>,
+    mut limit: ResMut<StepLimit>,
+    mut timings: ResMut<Timings>,
+) {
+    let start = Instant::now();
+    let (law, g) = (&potential.law, potential.g);
+    let f = law.timestep().unwrap_or_else(|| integrator.acceleration());
+    for (body, x) in &bodies {
+        if body.live {
+            limit.lower_run(f * law.dynamical_time(x.0, g));
+        }
+    }
+    let rows = gas.iter().len();
+    for (row, (id, x)) in gas.iter().enumerate() {
+        limit.lower_row(row, rows, f * law.dynamical_time(x.0, g), id.0);
+    }
+    timings.record(NAME, start);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::Domain;
+    use crate::plugins::potentials::isothermal_sphere::IsothermalSphere;
+    use crate::systems::testing::{at_rest, world_with};
+    use glam::DVec2;
+
+    #[test]
+    fn the_nearest_particle_sets_the_step() {
+        let points = [3.0, 0.5, 0.01].map(|r| DVec2::new(0.0, r));
+        let init = at_rest(10, &points, |_| 1.0);
+        let mut world = world_with(&init, Domain::open());
+        let law = IsothermalSphere {
+            velocity: 2.0,
+            core_radius: 0.1,
+            centre: vec![],
+            timestep: Some(0.05),
+        };
+        world.insert_resource(External { law, g: 1.0 });
+        let mut schedule = Schedule::default();
+        schedule.add_systems(potential_step::<DVec2, IsothermalSphere>);
+        schedule.run(&mut world);
+        // Inside the core, t_dyn at r_c: sqrt(2 r_c^2) / v.
+        let limit = world.resource::<StepLimit>().clone();
+        assert!(
+            (limit.dt - 0.05 * (0.02f64).sqrt() / 2.0).abs() < 1e-15,
+            "{}",
+            limit.dt
+        );
+        assert_eq!(limit.particle, 12);
+    }
+}
