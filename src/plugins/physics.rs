@@ -84,6 +84,7 @@ physics! {
     PointMass => super::potentials::point_mass::PointMassPotential,
     IsothermalSphere => super::potentials::isothermal_sphere::IsothermalSphere,
     Nfw => super::potentials::nfw::Nfw,
+    Hernquist => super::potentials::hernquist::Hernquist,
     DiskPatch => super::potentials::disk_patch::DiskPatch,
 }
 

@@ -12,6 +12,7 @@
 //! [`PhysicsSettings`] for its validation, and one line in [`super::physics`].
 
 pub mod disk_patch;
+pub mod hernquist;
 pub mod isothermal_sphere;
 pub mod nfw;
 pub mod point_mass;
