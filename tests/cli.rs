@@ -70,6 +70,18 @@ fn refused(name: &str, text: &str, expect: &[&str]) {
 }
 
 #[test]
+fn a_name_too_long_for_a_file_name_is_refused_at_its_place() {
+    let name = "a".repeat(300);
+    refused(
+        "long_name",
+        &format!(
+            "Scenario(\n    name: \"{name}\",\n    dimension: 1, end_time: 0.1,\n    regions: [(shape: Box(min: [0.0], max: [1.0]), spacing: 0.1,\n               state: (density: 1.0, velocity: [0.0], pressure: 1.0))])"
+        ),
+        &["long_name.ron:2:11", "name is 300 bytes long, at most 255"],
+    );
+}
+
+#[test]
 fn syntax_error() {
     refused(
         "syntax",

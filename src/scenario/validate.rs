@@ -4,6 +4,9 @@ use super::locate::Path;
 use super::profile::{Definitions, Profile};
 use super::schema::*;
 
+/// The longest scenario name: a file name's limit on every common file system.
+pub const MAX_NAME: usize = 255;
+
 /// One thing wrong with a scenario, at a path into it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Problem {
@@ -122,7 +125,17 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             message: "no regions: the scenario has no gas".into(),
         });
     }
-    if !s
+    if s.name.len() > MAX_NAME {
+        out.push(Problem {
+            path: root.field("name"),
+            message: format!(
+                "name is {} bytes long, at most {MAX_NAME} (it names the output folder and the \
+                 pictures' titles): {:?}...",
+                s.name.len(),
+                s.name.chars().take(40).collect::<String>()
+            ),
+        });
+    } else if !s
         .name
         .chars()
         .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
