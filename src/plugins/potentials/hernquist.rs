@@ -63,9 +63,10 @@ impl PhysicsSettings for Hernquist {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plugins::potentials::orbits::{drift, is_the_gradient};
+    use crate::plugins::potentials::orbits::{
+        closes_after_ten_circular_orbits, drift, is_the_gradient,
+    };
     use glam::DVec3;
-    use std::f64::consts::PI;
 
     fn bulge() -> Hernquist {
         Hernquist {
@@ -97,18 +98,7 @@ mod tests {
         };
         let r = 1.0;
         let vc = (r * b.pull(r, 1.0)).sqrt();
-        let period = 2.0 * PI * r / vc;
-        let steps = 10 * 20_000;
-        let x0 = DVec3::new(0.0, r, 0.0);
-        let (de, dl, x) = drift(
-            &b,
-            x0,
-            DVec3::new(-vc, 0.0, 0.0),
-            10.0 * period / steps as f64,
-            steps,
-        );
-        assert!(de < 1e-6 && dl < 1e-12, "{de} {dl}");
-        assert!((x - x0).length() < 1e-4, "{x}");
+        closes_after_ten_circular_orbits(&b, DVec3::new(0.0, r, 0.0), DVec3::new(-vc, 0.0, 0.0));
         let (de, dl, _) = drift(
             &b,
             DVec3::new(1.0, 0.0, 0.0),

@@ -154,6 +154,16 @@ pub mod orbits {
         (de, dl, x)
     }
 
+    /// A circular orbit from `x0` at `v0` (perpendicular, at the circular speed) keeps its
+    /// energy to 1e-6 and `|L|` to 1e-12 and is back at `x0` after ten periods.
+    pub fn closes_after_ten_circular_orbits<P: Law>(law: &P, x0: DVec3, v0: DVec3) {
+        let period = 2.0 * std::f64::consts::PI * x0.length() / v0.length();
+        let steps = 10 * 20_000;
+        let (de, dl, x) = drift(law, x0, v0, 10.0 * period / steps as f64, steps);
+        assert!(de < 1e-6 && dl < 1e-12, "{de} {dl}");
+        assert!((x - x0).length() < 1e-4 * x0.length(), "{x}");
+    }
+
     /// The pull is minus the potential's gradient, by central differences at `x`.
     pub fn is_the_gradient<P: Law>(law: &P, x: DVec3) {
         let (a, _) = law.field(x, 1.0);

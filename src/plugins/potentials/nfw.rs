@@ -83,9 +83,10 @@ impl PhysicsSettings for Nfw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plugins::potentials::orbits::{drift, is_the_gradient};
+    use crate::plugins::potentials::orbits::{
+        closes_after_ten_circular_orbits, drift, is_the_gradient,
+    };
     use glam::DVec3;
-    use std::f64::consts::PI;
 
     fn halo() -> Nfw {
         Nfw {
@@ -125,19 +126,14 @@ mod tests {
         let h = halo();
         let r = 0.8;
         let vc = (r * h.pull(r, 1.0)).sqrt();
-        let period = 2.0 * PI * r / vc;
-        let steps = 10 * 20_000;
-        let x0 = DVec3::new(r, 0.0, 0.0);
-        let (de, dl, x) = drift(
+        closes_after_ten_circular_orbits(&h, DVec3::new(r, 0.0, 0.0), DVec3::new(0.0, vc, 0.0));
+        let (de, dl, _) = drift(
             &h,
-            x0,
-            DVec3::new(0.0, vc, 0.0),
-            10.0 * period / steps as f64,
-            steps,
+            DVec3::new(r, 0.0, 0.0),
+            DVec3::new(0.0, 0.5 * vc, 0.5 * vc),
+            1e-3,
+            60_000,
         );
-        assert!(de < 1e-6 && dl < 1e-12, "{de} {dl}");
-        assert!((x - x0).length() < 1e-4, "{x}");
-        let (de, dl, _) = drift(&h, x0, DVec3::new(0.0, 0.5 * vc, 0.5 * vc), 1e-3, 60_000);
         assert!(de < 1e-6 && dl < 1e-12, "eccentric: {de} {dl}");
     }
 }
