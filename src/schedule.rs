@@ -92,6 +92,9 @@ pub fn derivatives<V: Vector, K: Kernel>() -> Schedule {
         reset_forces::reset_forces::<V>
             .in_set(Phase::Reset)
             .run_if(resource_exists::<PotentialEnergy>),
+        freeze_energy::freeze_energy
+            .in_set(Phase::Remember)
+            .run_if(freeze_energy::frozen),
     ));
     s
 }
@@ -145,7 +148,7 @@ pub fn finish<V: Vector>() -> Schedule {
 }
 
 /// Names of the core systems in schedule order, so the log lists skipped ones too.
-pub const CORE_SYSTEMS: [&str; 19] = [
+pub const CORE_SYSTEMS: [&str; 20] = [
     boundaries::NAME,
     tree_rebuild::NAME,
     neighbours::NAME,
@@ -156,6 +159,7 @@ pub const CORE_SYSTEMS: [&str; 19] = [
     cullen_dehnen::NAME,
     hydro_forces::NAME,
     reset_forces::NAME,
+    freeze_energy::NAME,
     timestep::NAME,
     save_state::NAME,
     rk2_predict::NAME,

@@ -1,7 +1,8 @@
-//! Ideal-gas equation of state: `p = (gamma - 1) rho u`, `c = sqrt(gamma p / rho)`. With
+//! The equation of state ([`crate::hydro::eos`]): `p, c` of every particle from its density
+//! and `u` (the ideal gas `p = (gamma - 1) rho u`, `c = sqrt(gamma p / rho)`, by default). With
 //! `hydro.u_min` set, `u` is first raised to it (counted, with the energy added, in `GuardLog`).
 //!
-//! Reads: `Density, InternalEnergy, Mass, ParticleId`, `EquationOfState` (`gamma`), `Hydro`
+//! Reads: `Density, InternalEnergy, Mass, ParticleId`, `EquationOfState` (`law`), `Hydro`
 //! (`u_min`), `SimTime`.
 //! Writes: `Pressure`, `SoundSpeed`, `InternalEnergy` and `GuardLog` under a floor, `Health` on
 //! a negative or non-finite internal energy.
@@ -24,13 +25,6 @@ type Row<'a> = (
     &'a mut Pressure,
     &'a mut SoundSpeed,
 );
-
-/// `(p, c)` of an ideal gas.
-#[inline(always)]
-pub fn ideal_gas(gamma: f64, rho: f64, u: f64) -> (f64, f64) {
-    let p = (gamma - 1.0) * rho * u;
-    (p, (gamma * p / rho).sqrt())
-}
 
 pub fn eos(
     mut gas: Query<Row, Gas>,
@@ -58,8 +52,8 @@ pub fn eos(
     }
     let u = &*u;
     let (p, c) = (column(p), column(c));
-    let gamma = eos.gamma;
-    par_fill2(p, c, |i, p, c| (*p, *c) = ideal_gas(gamma, rho[i], u[i]));
+    let law = eos.law;
+    par_fill2(p, c, |i, p, c| (*p, *c) = law.pressure(rho[i], u[i]));
     if let Some(i) = u.iter().position(|u| !(u.is_finite() && *u >= 0.0)) {
         health.fail(Unphysical {
             system: NAME,
@@ -126,7 +120,7 @@ mod tests {
             assert!((c[k] - (1.4f64 * 0.4 * 3.0).sqrt()).abs() < 1e-13);
         }
         assert!(world.resource::<Health>().is_ok());
-        let (p, c) = ideal_gas(5.0 / 3.0, 2.0, 0.9);
+        let (p, c) = crate::hydro::eos::Eos::IdealGas { gamma: 5.0 / 3.0 }.pressure(2.0, 0.9);
         assert!((p - 1.2).abs() < 1e-15 && (c - 1.0).abs() < 1e-15);
     }
 

@@ -10,6 +10,7 @@ pub mod cullen_dehnen;
 pub mod density;
 pub mod eos;
 pub mod external_potential;
+pub mod freeze_energy;
 pub mod gravity;
 pub mod hydro_forces;
 pub mod leapfrog_drift;

@@ -271,3 +271,75 @@ fn the_cullen_dehnen_switch_works_under_individual_time_steps() {
         block.drift.energy
     );
 }
+
+#[test]
+fn the_isothermal_sod_tube_matches_the_exact_isothermal_solution() {
+    use nebula::exact::isothermal::{IsothermalRiemann, State};
+    let s = common::shipped(
+        "sod.ron",
+        &[
+            "eos=Some(Isothermal(c_s: 1.0))",
+            "verify=null",
+            "outputs.profile_plot=false",
+            "outputs.every=null",
+        ],
+    );
+    let mut sim = nebula::run::Simulation::<nebula::dim::DVec1>::new(s, Vec::new()).unwrap();
+    let r = sim.run(&quiet(None)).unwrap();
+    assert!(r.drift.momentum < 1e-12, "{:?}", r.drift);
+    let exact = IsothermalRiemann::new(
+        State {
+            density: 1.0,
+            velocity: 0.0,
+        },
+        State {
+            density: 0.125,
+            velocity: 0.0,
+        },
+        1.0,
+    );
+    let (mut l1_rho, mut l1_v, mut n) = (0.0, 0.0, 0);
+    for row in sim.rows() {
+        let x = row.x.0;
+        if (0.0..=1.0).contains(&x) {
+            let e = exact.at(x, 0.5, r.end_time);
+            l1_rho += (row.rho - e.density).abs();
+            l1_v += (row.v.0 - e.velocity).abs();
+            n += 1;
+        }
+        // No energy equation: u is where it started.
+        let u0 = if row.id < 400 { 2.5 } else { 2.0 };
+        assert!((row.u - u0).abs() < 1e-12, "u = {} at {x}", row.u);
+    }
+    let (l1_rho, l1_v) = (l1_rho / n as f64, l1_v / n as f64);
+    eprintln!("isothermal Sod: L1 rho {l1_rho:.3e}, v {l1_v:.3e} over {n} particles");
+    // Measured: 5.97e-3 and 1.24e-2 (the ideal-gas tube: 4.3e-3 and 8.6e-3).
+    assert!(
+        l1_rho < 7.5e-3 && l1_v < 1.6e-2,
+        "L1 rho {l1_rho}, v {l1_v}"
+    );
+}
+
+#[test]
+fn a_gas_without_an_energy_equation_refuses_what_changes_u() {
+    let e = nebula::scenario::parse(
+        std::path::Path::new("iso.ron"),
+        &std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/sod.ron"),
+        )
+        .unwrap(),
+        &[
+            "eos=Some(Isothermal(c_s: -1.0))".into(),
+            "hydro.conductivity=Some((alpha_u: 1.0, signal: Velocity))".into(),
+        ],
+    )
+    .unwrap_err()
+    .to_string();
+    for expect in [
+        "c_s must be > 0",
+        "conduction diffuses u",
+        "verify's exact solutions",
+    ] {
+        assert!(e.contains(expect), "`{expect}` not in {e}");
+    }
+}

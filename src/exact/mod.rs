@@ -1,5 +1,6 @@
 //! Exact solutions used to verify runs.
 
+pub mod isothermal;
 pub mod riemann;
 pub mod sedov;
 pub mod vacuum;

@@ -8,12 +8,14 @@
 //!
 //! * [`density`]: the density sum, its `h` derivative and the velocity derivatives;
 //! * [`force`]: the momentum and energy equations;
+//! * [`eos`]: the equations of state;
 //! * [`viscosity`]: the artificial viscosity as a value with its own parameters;
 //! * [`conductivity`]: the artificial conductivity, a type of the force loop;
 //! * [`switches`]: the time-dependent viscosity switches, per-particle formulas.
 
 pub mod conductivity;
 pub mod density;
+pub mod eos;
 pub mod force;
 pub mod switches;
 pub mod viscosity;

@@ -93,6 +93,10 @@ impl Cooling {
 }
 
 impl PhysicsSettings for Cooling {
+    fn needs_energy(&self) -> bool {
+        true
+    }
+
     fn problems(&self) -> Vec<(&'static str, String)> {
         let mut out = Vec::new();
         if !(self.lambda.is_finite() && self.lambda > 0.0) {

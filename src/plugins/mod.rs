@@ -117,6 +117,11 @@ impl<V: Vector> App<'_, V> {
 pub trait PhysicsSettings: serde::Serialize + serde::de::DeserializeOwned {
     /// What is wrong with the settings: `(field, message)` pairs, none when they are sound.
     fn problems(&self) -> Vec<(&'static str, String)>;
+
+    /// The plug-in changes `u`, so a gas without an energy equation cannot have it.
+    fn needs_energy(&self) -> bool {
+        false
+    }
 }
 
 pub trait Plugin<V: Vector>: Send + Sync {

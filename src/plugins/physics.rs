@@ -27,6 +27,13 @@ macro_rules! physics {
                 }
             }
 
+            /// Whether the entry changes `u` (so needs an energy equation).
+            pub fn needs_energy(&self) -> bool {
+                match self {
+                    $(Physics::$variant(s) => s.needs_energy()),*
+                }
+            }
+
             /// See [`PhysicsSettings::problems`].
             pub fn problems(&self) -> Vec<(&'static str, String)> {
                 match self {

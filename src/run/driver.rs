@@ -73,9 +73,7 @@ impl<V: Vector> Simulation<V> {
         schedule::insert_core_resources(
             &mut world,
             Domain::<V>::new([axis(b.x), axis(b.y), axis(b.z)]),
-            EquationOfState {
-                gamma: scenario.gamma,
-            },
+            EquationOfState::of(&scenario),
             &scenario.hydro,
             &scenario.integrator,
         );

@@ -116,6 +116,10 @@ pub fn parse(file: &FsPath, source: &str, sets: &[String]) -> Result<Scenario, S
         })?
     };
     resolve_files(&mut scenario, file.parent().unwrap_or(FsPath::new("")));
+    // One adiabatic index for the ideal gas: an `eos: Some(IdealGas(gamma))` is the `gamma`.
+    if let Some(Eos::IdealGas { gamma }) = scenario.eos {
+        scenario.gamma = gamma;
+    }
     let problems = validate::validate(&scenario);
     if problems.is_empty() {
         return Ok(scenario);

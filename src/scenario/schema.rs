@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 
 pub use super::quantity::Quantity;
 pub use crate::gravity::settings::{Collapse, Gravity, PointMassSpec, Sinks};
+pub use crate::hydro::eos::Eos;
 pub use crate::kernel::KernelKind;
 pub use crate::plugins::physics::Physics;
 
@@ -17,8 +18,12 @@ pub struct Scenario {
     pub name: String,
     /// 1, 2 or 3.
     pub dimension: u8,
+    /// The ideal gas's adiabatic index (also what turns the regions' pressures into `u`).
     #[serde(default = "default_gamma")]
     pub gamma: f64,
+    /// The equation of state; none: the ideal gas of `gamma`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eos: Option<Eos>,
     pub end_time: f64,
     pub regions: Vec<Region>,
     #[serde(default)]
@@ -52,16 +57,31 @@ pub struct Scenario {
     pub units: Option<super::units::Units>,
 }
 
-/// The equation of state of the gas: ideal, `p = (gamma - 1) rho u`.
-#[derive(Resource, Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// The equation of state of the run ([`crate::hydro::eos`]), and the ideal gas's `gamma`
+/// (which the conduction's energy diffusion reads).
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
 pub struct EquationOfState {
     pub gamma: f64,
+    pub law: Eos,
+}
+
+impl EquationOfState {
+    /// The scenario's `eos`, or the ideal gas of its `gamma`.
+    pub fn of(s: &Scenario) -> Self {
+        EquationOfState {
+            gamma: s.gamma,
+            law: s.eos.unwrap_or(Eos::IdealGas { gamma: s.gamma }),
+        }
+    }
 }
 
 impl Default for EquationOfState {
     fn default() -> Self {
         EquationOfState {
             gamma: default_gamma(),
+            law: Eos::IdealGas {
+                gamma: default_gamma(),
+            },
         }
     }
 }

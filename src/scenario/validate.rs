@@ -7,6 +7,51 @@ use super::schema::*;
 /// The longest scenario name: a file name's limit on every common file system.
 pub const MAX_NAME: usize = 255;
 
+/// The `eos` section's constants, and what needs an energy equation when its law has none:
+/// conduction (it diffuses `u`), cooling (it takes `u` away) and the exact solutions of
+/// `verify` (the ideal gas's).
+fn eos_problems(s: &Scenario, out: &mut Vec<Problem>) {
+    let Some(eos) = s.eos else {
+        return;
+    };
+    let root = Path::default();
+    for (field, message) in eos.problems() {
+        out.push(Problem {
+            path: root.field("eos").field(field),
+            message,
+        });
+    }
+    if eos.evolves_energy() {
+        return;
+    }
+    let name = eos.name();
+    if s.hydro.conductivity.is_some() {
+        out.push(Problem {
+            path: root.field("hydro").field("conductivity"),
+            message: format!("conduction diffuses u, and a {name} gas has no energy equation"),
+        });
+    }
+    for (k, p) in s.physics.iter().enumerate() {
+        if p.needs_energy() {
+            out.push(Problem {
+                path: root.field("physics").index(k),
+                message: format!(
+                    "{} changes u, and a {name} gas has no energy equation",
+                    p.name()
+                ),
+            });
+        }
+    }
+    if s.verify.is_some() {
+        out.push(Problem {
+            path: root.field("verify"),
+            message: format!(
+                "verify's exact solutions are the ideal gas's, and this gas is {name}"
+            ),
+        });
+    }
+}
+
 /// One thing wrong with a scenario, at a path into it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Problem {
@@ -119,6 +164,7 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         });
     }
     positive(&mut out, root.field("end_time"), "end_time", s.end_time);
+    eos_problems(s, &mut out);
     if s.regions.is_empty() {
         out.push(Problem {
             path: root.field("regions"),
