@@ -3,7 +3,7 @@
 
 use crate::common;
 
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 use nebula::components::{Acceleration, Mass, PointMass, Position, Velocity};
 use nebula::io::fields::FieldValues;
 use nebula::run::{Simulation, run_scenario};
@@ -435,4 +435,49 @@ fn spirals(sets: &[&str]) -> ([f64; 4], u64) {
         report.steps
     );
     (a, report.particle_updates())
+}
+
+/// An `n = 1` polytrope (`p = k rho^2`) of radius 1 under its own gravity: `rho = sin(pi r) /
+/// (pi r)` for `k = 2 G / pi` (Lane-Emden), in 3D.
+const POLYTROPE: &str = r#"Scenario(
+    name: "polytrope", dimension: 3, end_time: 1.0,
+    eos: Some(Polytropic(k: 0.6366197723675814, gamma: 2.0)),
+    regions: [(shape: Ball(centre: [0.0, 0.0, 0.0], radius: 1.0), spacing: 0.1,
+               state: (density: "if(r < 1e-9, 1, sin(pi * r) / (pi * r))",
+                       velocity: [0.0, 0.0, 0.0], pressure: 1.0))],
+    gravity: Some((constant: 1.0)),
+    integrator: Leapfrog(courant: 0.6),
+)"#;
+
+/// The radius holding half the mass, at the start and at the end of `text`'s run.
+fn half_mass_radius(text: &str) -> (f64, f64) {
+    let mut sim = Simulation::<DVec3>::new(parse(text, &[]), Vec::new()).unwrap();
+    let radius = |sim: &mut Simulation<DVec3>| {
+        let mut rows: Vec<(f64, f64)> = sim.rows().iter().map(|r| (r.x.length(), r.m)).collect();
+        rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let total: f64 = rows.iter().map(|r| r.1).sum();
+        let mut inside = 0.0;
+        rows.iter()
+            .find(|r| {
+                inside += r.1;
+                inside >= 0.5 * total
+            })
+            .map_or(0.0, |r| r.0)
+    };
+    let before = radius(&mut sim);
+    sim.run(&quiet(None)).unwrap();
+    (before, radius(&mut sim))
+}
+
+#[test]
+fn a_polytrope_in_hydrostatic_equilibrium_keeps_its_radius() {
+    let (r0, r1) = half_mass_radius(POLYTROPE);
+    let soft = POLYTROPE.replace("k: 0.6366197723675814", "k: 0.15915494309189535");
+    let (s0, s1) = half_mass_radius(&soft);
+    eprintln!("half-mass radius {r0:.4} -> {r1:.4}; with k / 4: {s0:.4} -> {s1:.4}");
+    assert!((r1 - r0).abs() < 0.02 * r0, "{r0} -> {r1}");
+    assert!(
+        s1 < 0.9 * s0,
+        "with a quarter of the pressure it must contract: {s0} -> {s1}"
+    );
 }
