@@ -1,7 +1,9 @@
 //! Measuring a run against the exact solution its scenario names.
 
 use crate::dim::Vector;
+use crate::exact::isothermal::{self, IsothermalRiemann};
 use crate::exact::{Riemann, Sedov, VacuumFan};
+use crate::hydro::eos::Eos;
 use crate::io::snapshot::Row;
 use crate::scenario::{Primitive, Scenario, Verify};
 
@@ -59,6 +61,11 @@ pub enum Exact {
         solution: Riemann,
         x0: f64,
     },
+    /// The isothermal gas's: `p = c^2 rho`, no contact.
+    IsothermalRiemann {
+        solution: IsothermalRiemann,
+        x0: f64,
+    },
     VacuumFan(VacuumFan),
     Sedov {
         solution: Box<Sedov>,
@@ -70,6 +77,14 @@ impl Exact {
     pub fn at(&self, x: f64, t: f64) -> Primitive {
         match self {
             Exact::Riemann { solution, x0 } => solution.at(x, *x0, t),
+            Exact::IsothermalRiemann { solution, x0 } => {
+                let s = solution.at(x, *x0, t);
+                Primitive {
+                    density: s.density,
+                    velocity: s.velocity,
+                    pressure: solution.c * solution.c * s.density,
+                }
+            }
             Exact::VacuumFan(f) => f.at(x, t),
             Exact::Sedov { solution, .. } => solution.at(x, t),
         }
@@ -107,6 +122,41 @@ impl Check {
     /// The check a scenario asks for, or why it cannot be made.
     pub fn of(s: &Scenario) -> Result<Option<Check>, String> {
         let Some(v) = &s.verify else { return Ok(None) };
+        match (s.eos, v) {
+            (None | Some(Eos::IdealGas { .. }), _) => {}
+            (
+                Some(Eos::Isothermal { c_s }),
+                Verify::Riemann {
+                    left,
+                    right,
+                    x0,
+                    interval,
+                },
+            ) => {
+                let state = |p: &Primitive| isothermal::State {
+                    density: p.density,
+                    velocity: p.velocity,
+                };
+                return Ok(Some(Check {
+                    exact: Exact::IsothermalRiemann {
+                        solution: IsothermalRiemann::new(state(left), state(right), c_s),
+                        x0: *x0,
+                    },
+                    interval: *interval,
+                    gamma: s.gamma,
+                    bins: None,
+                    shells: None,
+                    flat: None,
+                }));
+            }
+            (Some(eos), _) => {
+                return Err(format!(
+                    "verify has exact solutions for the ideal gas, and Riemann for the \
+                     isothermal gas too, not for a {} gas",
+                    eos.name()
+                ));
+            }
+        }
         Ok(Some(match v {
             Verify::Riemann {
                 left,
@@ -178,6 +228,7 @@ impl Check {
     pub fn name(&self) -> &'static str {
         match self.exact {
             Exact::Riemann { .. } => "exact Riemann solution",
+            Exact::IsothermalRiemann { .. } => "exact isothermal Riemann solution",
             Exact::VacuumFan(_) => "exact vacuum fan (y-averaged)",
             Exact::Sedov { .. } => "Sedov-Taylor similarity solution",
         }
@@ -188,6 +239,8 @@ impl Check {
     fn finite_u(&self, e: &Primitive) -> bool {
         match &self.exact {
             Exact::Sedov { solution, .. } => e.density >= 0.01 * solution.rho0,
+            // No energy equation: `u` is not a state of the solution.
+            Exact::IsothermalRiemann { .. } => false,
             _ => true,
         }
     }
@@ -231,7 +284,9 @@ impl Check {
                     .filter(|_| V::D > 1)
                     .map(|band| spread(&inside, &samples, band)),
             ),
-            Exact::Riemann { .. } | Exact::Sedov { .. } => (None, None),
+            Exact::Riemann { .. } | Exact::IsothermalRiemann { .. } | Exact::Sedov { .. } => {
+                (None, None)
+            }
         };
         VerifyReport {
             solution: self.name(),

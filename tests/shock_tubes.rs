@@ -279,7 +279,6 @@ fn the_isothermal_sod_tube_matches_the_exact_isothermal_solution() {
         "sod.ron",
         &[
             "eos=Some(Isothermal(c_s: 1.0))",
-            "verify=null",
             "outputs.profile_plot=false",
             "outputs.every=null",
         ],
@@ -318,6 +317,13 @@ fn the_isothermal_sod_tube_matches_the_exact_isothermal_solution() {
         l1_rho < 7.5e-3 && l1_v < 1.6e-2,
         "L1 rho {l1_rho}, v {l1_v}"
     );
+    // `verify: Riemann` measures the same against the same solution.
+    let v = r.verify.expect("verify solves the isothermal tube");
+    assert_eq!(v.solution, "exact isothermal Riemann solution");
+    assert!(
+        (v.l1.rho - l1_rho).abs() < 1e-15 && (v.l1.v - l1_v).abs() < 1e-15,
+        "{v:?}"
+    );
 }
 
 #[test]
@@ -329,14 +335,14 @@ fn a_gas_without_an_energy_equation_refuses_what_changes_u() {
         )
         .unwrap(),
         &[
-            "eos=Some(Isothermal(c_s: -1.0))".into(),
+            "eos=Some(Polytropic(k: -1.0, gamma: 2.0))".into(),
             "hydro.conductivity=Some((alpha_u: 1.0, signal: Velocity))".into(),
         ],
     )
     .unwrap_err()
     .to_string();
     for expect in [
-        "c_s must be > 0",
+        "k must be > 0",
         "conduction diffuses u",
         "verify's exact solutions",
     ] {

@@ -15,8 +15,9 @@
 //! alone, the hydro force's `du/dt` is dropped ([`crate::systems::freeze_energy`]) and `u`
 //! keeps its initial value. Such a gas exchanges energy with the bath that holds it at its
 //! law, which nothing logs: its diagnostics' `e_int` stays constant and `e_tot` (and the run
-//! report's energy drift) is not a conserved quantity. Conduction, cooling and `verify`
-//! (the ideal gas's exact solutions) need `u`, and are refused with such a law.
+//! report's energy drift) is not a conserved quantity. Conduction and cooling need `u`, and
+//! are refused with such a law; of `verify`'s exact solutions only the Riemann problem of the
+//! isothermal gas is solved ([`crate::exact::isothermal`]).
 //!
 //! A scenario names the law in `eos: Some(Isothermal(c_s: 1.0))`; without it the gas is
 //! ideal with the top-level `gamma`, and `eos: Some(IdealGas(gamma: g))` is the same as

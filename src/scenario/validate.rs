@@ -28,7 +28,7 @@ fn eos_problems(s: &Scenario, out: &mut Vec<Problem>) {
     if s.hydro.conductivity.is_some() {
         out.push(Problem {
             path: root.field("hydro").field("conductivity"),
-            message: format!("conduction diffuses u, and a {name} gas has no energy equation"),
+            message: format!("conduction diffuses u, and the {name} gas has no energy equation"),
         });
     }
     for (k, p) in s.physics.iter().enumerate() {
@@ -36,17 +36,22 @@ fn eos_problems(s: &Scenario, out: &mut Vec<Problem>) {
             out.push(Problem {
                 path: root.field("physics").index(k),
                 message: format!(
-                    "{} changes u, and a {name} gas has no energy equation",
+                    "{} changes u, and the {name} gas has no energy equation",
                     p.name()
                 ),
             });
         }
     }
-    if s.verify.is_some() {
+    let isothermal_riemann = matches!(
+        (eos, &s.verify),
+        (Eos::Isothermal { .. }, Some(Verify::Riemann { .. }))
+    );
+    if s.verify.is_some() && !isothermal_riemann {
         out.push(Problem {
             path: root.field("verify"),
             message: format!(
-                "verify's exact solutions are the ideal gas's, and this gas is {name}"
+                "verify's exact solutions are the ideal gas's (and Riemann the isothermal \
+                 gas's too), and this gas is {name}"
             ),
         });
     }
