@@ -74,6 +74,27 @@ pub enum Exact {
 }
 
 impl Exact {
+    /// The Riemann problem of `left | right` at `x0`: the isothermal gas's for that law, else
+    /// the ideal gas's of `gamma`.
+    fn riemann(law: Eos, (left, right): (Primitive, Primitive), x0: f64, gamma: f64) -> Exact {
+        match law {
+            Eos::Isothermal { c_s } => {
+                let state = |p: Primitive| isothermal::State {
+                    density: p.density,
+                    velocity: p.velocity,
+                };
+                Exact::IsothermalRiemann {
+                    solution: IsothermalRiemann::new(state(left), state(right), c_s),
+                    x0,
+                }
+            }
+            _ => Exact::Riemann {
+                solution: Riemann::new(left, right, gamma),
+                x0,
+            },
+        }
+    }
+
     pub fn at(&self, x: f64, t: f64) -> Primitive {
         match self {
             Exact::Riemann { solution, x0 } => solution.at(x, *x0, t),
@@ -122,40 +143,15 @@ impl Check {
     /// The check a scenario asks for, or why it cannot be made.
     pub fn of(s: &Scenario) -> Result<Option<Check>, String> {
         let Some(v) = &s.verify else { return Ok(None) };
-        match (s.eos, v) {
-            (None | Some(Eos::IdealGas { .. }), _) => {}
-            (
-                Some(Eos::Isothermal { c_s }),
-                Verify::Riemann {
-                    left,
-                    right,
-                    x0,
-                    interval,
-                },
-            ) => {
-                let state = |p: &Primitive| isothermal::State {
-                    density: p.density,
-                    velocity: p.velocity,
-                };
-                return Ok(Some(Check {
-                    exact: Exact::IsothermalRiemann {
-                        solution: IsothermalRiemann::new(state(left), state(right), c_s),
-                        x0: *x0,
-                    },
-                    interval: *interval,
-                    gamma: s.gamma,
-                    bins: None,
-                    shells: None,
-                    flat: None,
-                }));
-            }
-            (Some(eos), _) => {
-                return Err(format!(
-                    "verify has exact solutions for the ideal gas, and Riemann for the \
-                     isothermal gas too, not for a {} gas",
-                    eos.name()
-                ));
-            }
+        let law = crate::scenario::EquationOfState::of(s).law;
+        let isothermal_riemann =
+            matches!((law, v), (Eos::Isothermal { .. }, Verify::Riemann { .. }));
+        if !law.evolves_energy() && !isothermal_riemann {
+            return Err(format!(
+                "verify has exact solutions for the ideal gas, and Riemann for the \
+                 isothermal gas too, not for a {} gas",
+                law.name()
+            ));
         }
         Ok(Some(match v {
             Verify::Riemann {
@@ -164,10 +160,7 @@ impl Check {
                 x0,
                 interval,
             } => Check {
-                exact: Exact::Riemann {
-                    solution: Riemann::new(*left, *right, s.gamma),
-                    x0: *x0,
-                },
+                exact: Exact::riemann(law, (*left, *right), *x0, s.gamma),
                 interval: *interval,
                 gamma: s.gamma,
                 bins: None,

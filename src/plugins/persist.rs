@@ -136,8 +136,8 @@ fn save_column<C: Component<Mutability = Mutable> + Persist + Copy>(
     w: &mut Writer,
 ) {
     let mut q = world.query_filtered::<&C, Gas>();
-    let rows: Vec<C> = one_table(q.contiguous_iter(world)).map_or_else(Vec::new, |c| c.to_vec());
-    w.list(&rows, |w, c| c.save(w));
+    let rows: &[C] = one_table(q.contiguous_iter(world)).unwrap_or(&[]);
+    w.list(rows, |w, c| c.save(w));
 }
 
 fn load_column<C: Component<Mutability = Mutable> + Persist + Copy>(

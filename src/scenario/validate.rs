@@ -7,6 +7,36 @@ use super::schema::*;
 /// The longest scenario name: a file name's limit on every common file system.
 pub const MAX_NAME: usize = 255;
 
+/// The name names the output folder: a file name's characters and length.
+fn name_problems(s: &Scenario, out: &mut Vec<Problem>) {
+    if s.name.len() > MAX_NAME {
+        out.push(Problem {
+            path: Path::default().field("name"),
+            message: format!(
+                "name is {} bytes long, at most {MAX_NAME} (it names the output folder and the \
+                 pictures' titles): {:?}...",
+                s.name.len(),
+                s.name.chars().take(40).collect::<String>()
+            ),
+        });
+    } else if !s
+        .name
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+        || s.name.is_empty()
+        || s.name.starts_with('.')
+    {
+        out.push(Problem {
+            path: Path::default().field("name"),
+            message: format!(
+                "name {:?} must be letters, digits, '-', '_' or '.', not starting with '.' \
+                 (it names the output folder)",
+                s.name
+            ),
+        });
+    }
+}
+
 /// The `eos` section's constants, and what needs an energy equation when its law has none:
 /// conduction (it diffuses `u`), cooling (it takes `u` away) and the exact solutions of
 /// `verify` (the ideal gas's).
@@ -176,32 +206,7 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             message: "no regions: the scenario has no gas".into(),
         });
     }
-    if s.name.len() > MAX_NAME {
-        out.push(Problem {
-            path: root.field("name"),
-            message: format!(
-                "name is {} bytes long, at most {MAX_NAME} (it names the output folder and the \
-                 pictures' titles): {:?}...",
-                s.name.len(),
-                s.name.chars().take(40).collect::<String>()
-            ),
-        });
-    } else if !s
-        .name
-        .chars()
-        .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
-        || s.name.is_empty()
-        || s.name.starts_with('.')
-    {
-        out.push(Problem {
-            path: root.field("name"),
-            message: format!(
-                "name {:?} must be letters, digits, '-', '_' or '.', not starting with '.' \
-                 (it names the output folder)",
-                s.name
-            ),
-        });
-    }
+    name_problems(s, &mut out);
     let defs = match Definitions::new(&s.definitions) {
         Ok(d) => d,
         Err(e) => {
