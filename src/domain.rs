@@ -13,6 +13,36 @@
 
 use crate::dim::Vector;
 use bevy_ecs::prelude::Resource;
+use serde::{Deserialize, Serialize};
+
+/// The scenario's `boundaries` section: one condition per axis.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Boundaries {
+    #[serde(default)]
+    pub x: Boundary,
+    #[serde(default)]
+    pub y: Boundary,
+    #[serde(default)]
+    pub z: Boundary,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub enum Boundary {
+    /// Nothing: gas may stream out into vacuum.
+    #[default]
+    Open,
+    /// Periodic over `[min, max)`.
+    Periodic { min: f64, max: f64 },
+    /// Reflecting walls at `min` and/or `max`.
+    Wall {
+        #[serde(default)]
+        min: Option<f64>,
+        #[serde(default)]
+        max: Option<f64>,
+    },
+}
 
 /// Bits of a neighbour entry that hold the particle slot.
 pub const INDEX_BITS: u32 = 26;

@@ -18,20 +18,25 @@ pub mod components;
 pub mod dim;
 pub mod domain;
 pub mod exact;
+pub mod expression;
 pub mod gravity;
 pub mod hydro;
+pub mod integrator;
 pub mod io;
 pub mod kernel;
 pub mod lanes;
 pub mod measure;
 pub mod pairs;
 pub mod plugins;
+pub mod problem;
 pub mod resources;
 pub mod run;
 pub mod scenario;
 pub mod schedule;
 pub mod sets;
 pub mod table;
+#[cfg(test)]
+pub(crate) mod testing;
 pub mod tree;
 pub mod verify;
 

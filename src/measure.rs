@@ -3,8 +3,9 @@
 //! Each is taken at every snapshot and written to `measurements.csv` and `summary.json`.
 
 use crate::dim::Vector;
+use crate::expression::Expression;
 use crate::io::snapshot::Row;
-use crate::scenario::expression::Expression;
+use crate::problem::{MAX_BINS, Path, Problem, ordered, positive};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -35,7 +36,7 @@ pub enum Measure {
     Central { centre: (f64, f64), radius: f64 },
     /// A radial profile against an exact one: `L1 = sum_i |q_i - exact(r_i, t)| / N` over the
     /// `N` particles with `r_i < r_max` about `centre`, `exact` an expression of `r` and `t`
-    /// ([`crate::scenario::expression`]). With `front`, also the outer edge of the region where
+    /// ([`crate::expression`]). With `front`, also the outer edge of the region where
     /// the profile (in bins of `r_max / 200`) reaches `front`: a shock's radius.
     Radial {
         centre: (f64, f64),
@@ -94,7 +95,7 @@ pub fn radial_exact(text: &str) -> Result<Expression, String> {
         _ => None,
     })
     .map_err(|e| {
-        let shown = crate::scenario::expression::clipped(text);
+        let shown = crate::expression::clipped(text);
         format!("cannot read the expression \"{shown}\" (of r and t): {e}")
     })
 }
@@ -325,6 +326,59 @@ impl Measure {
                         ("central_particles".into(), inner.len() as f64),
                     ],
                     rings: Vec::new(),
+                }
+            }
+        }
+    }
+}
+
+/// Most modes a `Modes` measurement may ask for.
+const MAX_MODES: u32 = 1000;
+impl Measure {
+    /// What is wrong with the measurement at `at`: positive radii, ordered ranges, bin and
+    /// mode counts in range, an exact profile that parses.
+    pub fn problems(&self, at: &Path, out: &mut Vec<Problem>) {
+        match *self {
+            Measure::Isotropy {
+                radius,
+                rings,
+                sectors,
+                ..
+            } => {
+                positive(out, at.field("radius"), "radius", radius);
+                if rings == 0 || sectors == 0 || rings.saturating_mul(sectors) > MAX_BINS {
+                    out.push(Problem {
+                        path: at.clone(),
+                        message: format!(
+                            "rings and sectors must be at least 1, rings x sectors at most {MAX_BINS}, got {rings} x {sectors}"
+                        ),
+                    });
+                }
+            }
+            Measure::Modes {
+                r_min,
+                r_max,
+                m_max,
+                ..
+            } => {
+                ordered(out, at.clone(), "(r_min, r_max)", (r_min, r_max));
+                if !(1..=MAX_MODES).contains(&m_max) {
+                    out.push(Problem {
+                        path: at.field("m_max"),
+                        message: format!("m_max must be in 1..={MAX_MODES}, got {m_max}"),
+                    });
+                }
+            }
+            Measure::Central { radius, .. } => positive(out, at.field("radius"), "radius", radius),
+            Measure::Radial {
+                ref exact, r_max, ..
+            } => {
+                positive(out, at.field("r_max"), "r_max", r_max);
+                if let Err(e) = radial_exact(exact) {
+                    out.push(Problem {
+                        path: at.field("exact"),
+                        message: e,
+                    });
                 }
             }
         }

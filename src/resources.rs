@@ -268,19 +268,6 @@ pub struct EnergyLedger {
     pub radiated: f64,
 }
 
-impl crate::plugins::persist::Persist for EnergyLedger {
-    const SECTION: &'static str = "energy ledger";
-    const VERSION: u32 = 1;
-
-    fn save(&self, w: &mut crate::io::binary::Writer) {
-        w.f64(self.radiated);
-    }
-
-    fn load(r: &mut crate::io::binary::Reader) -> Result<Self, String> {
-        r.f64().map(|radiated| EnergyLedger { radiated })
-    }
-}
-
 /// One particle a numerical guard acted on.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct GuardEvent {

@@ -10,23 +10,18 @@
 //! The kernel is a type parameter of the pair-loop systems; [`install`] instantiates them for
 //! the scenario's kernel once.
 
-use crate::blocks::BlockClock;
-use crate::components::ViscosityAlpha;
 use crate::dim::Vector;
 use crate::domain::Domain;
-use crate::io::fields::{FieldInfo, OutputField, OutputFields, scalars};
+use crate::hydro::settings::SwitchKind;
+use crate::hydro::settings::Viscosity;
+use crate::integrator::Integrator;
 use crate::kernel::{Kernel, KernelKind};
 use crate::plugins::persist::Kept;
 use crate::plugins::{App, Plugin};
-use crate::resources::{
-    GuardLog, Health, NeighbourList, PotentialEnergy, SimTime, StepLimit, Timings, healthy,
-};
-use crate::scenario::{EquationOfState, Hydro, Integrator, SwitchKind, Viscosity};
+use crate::resources::{PotentialEnergy, Timings, healthy};
 use crate::sets::{Derivatives, Finish, Phase, Step, StepPhase};
-use crate::systems::density::DensityClock;
 use crate::systems::*;
 use crate::table::ParticleColumns;
-use crate::tree::Tree;
 use crate::with_kernel;
 use bevy_ecs::prelude::*;
 
@@ -170,43 +165,6 @@ pub const CORE_SYSTEMS: [&str; 20] = [
     block_drift::NAME,
     block_kick::NAME,
 ];
-
-/// Insert the resources the core systems need: the settings of the scenario's sections and
-/// the run's empty state (clock, tree, lists, timings, health, the plug-ins' registries).
-pub fn insert_core_resources<V: Vector>(
-    world: &mut World,
-    domain: Domain<V>,
-    eos: EquationOfState,
-    hydro: &Hydro,
-    integrator: &Integrator,
-) {
-    world.insert_resource(domain);
-    world.insert_resource(eos);
-    world.insert_resource(hydro.clone());
-    world.insert_resource(hydro.viscosity.clone());
-    world.insert_resource(integrator.clone());
-    world.insert_resource(BlockClock::new(integrator.is_block()));
-    world.insert_resource(SimTime::default());
-    world.insert_resource(StepLimit::new(integrator.is_block()));
-    world.insert_resource(Tree::<V>::default());
-    world.insert_resource(NeighbourList::default());
-    world.insert_resource(DensityClock::default());
-    world.insert_resource(Timings::default());
-    world.insert_resource(Health::default());
-    world.insert_resource(GuardLog::default());
-    let mut fields = OutputFields::default();
-    if hydro.viscosity.switch.time_dependent().is_some() {
-        fields.add(OutputField {
-            info: FieldInfo {
-                name: "ViscosityParameters",
-                description: "The time-dependent switch's viscosity alpha_i of the particles",
-                units: (0.0, 0.0, 0.0),
-            },
-            read: scalars::<ViscosityAlpha>,
-        });
-    }
-    world.insert_resource(fields);
-}
 
 /// Build the plug-ins into both schedules, add the schedules to `world`, and register every
 /// system's name for the timings. The world must hold the particles and the core resources.

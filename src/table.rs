@@ -194,7 +194,7 @@ fn permute<C: Component<Mutability = Mutable> + Copy>(world: &mut World, order: 
 mod tests {
     use super::*;
     use crate::dim::DVec1;
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::testing::{lattice_1d, world_with};
 
     #[test]
     fn reorder_moves_every_column_with_its_particle() {

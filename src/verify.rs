@@ -143,7 +143,7 @@ impl Check {
     /// The check a scenario asks for, or why it cannot be made.
     pub fn of(s: &Scenario) -> Result<Option<Check>, String> {
         let Some(v) = &s.verify else { return Ok(None) };
-        let law = crate::scenario::EquationOfState::of(s).law;
+        let law = s.equation_of_state().law;
         let isothermal_riemann =
             matches!((law, v), (Eos::Isothermal { .. }, Verify::Riemann { .. }));
         if !law.evolves_energy() && !isothermal_riemann {

@@ -81,7 +81,7 @@ mod tests {
     use super::*;
     use crate::blocks::length;
     use crate::dim::DVec1;
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::testing::{lattice_1d, world_with};
 
     #[test]
     fn drifts_with_the_steps_half_kicked_velocity_and_predicts_the_rest() {

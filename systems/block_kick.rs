@@ -55,7 +55,7 @@ mod tests {
     use super::*;
     use crate::blocks::length;
     use crate::dim::DVec1;
-    use crate::systems::testing::{lattice_1d, set_rates, world_with};
+    use crate::testing::{lattice_1d, set_rates, world_with};
 
     #[test]
     fn kicks_only_the_particles_whose_step_ends_by_half_its_length() {

@@ -25,9 +25,9 @@ use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::{Domain, decode};
 use crate::hydro::viscosity::pair_signal_speed;
+use crate::integrator::Integrator;
 use crate::pairs::{PairContext, par_map};
 use crate::resources::{Health, NeighbourList, SimTime, StepLimit, Timings, Unphysical};
-use crate::scenario::Integrator;
 use crate::systems::timestep::{self, below_min_dt, own_dt, particle_dt};
 use crate::table::{Gas, column, one_table, raw};
 use bevy_ecs::prelude::*;
@@ -250,8 +250,8 @@ mod tests {
     use crate::dim::DVec1;
     use crate::domain::Domain;
     use crate::kernel::CubicSpline;
-    use crate::systems::testing::{block_leapfrog, lattice_1d, world_with};
     use crate::systems::{neighbours::neighbours, tree_rebuild::tree_rebuild};
+    use crate::testing::{block_leapfrog, lattice_1d, world_with};
 
     fn block() -> Integrator {
         block_leapfrog(0.5, 2)

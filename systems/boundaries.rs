@@ -41,7 +41,7 @@ pub fn boundaries<V: Vector>(
 mod tests {
     use super::*;
     use crate::domain::AxisBoundary;
-    use crate::systems::testing::{lattice_2d, world_with};
+    use crate::testing::{lattice_2d, world_with};
     use glam::DVec2;
 
     #[test]

@@ -6,8 +6,8 @@
 //! `SimTime` (`t, stable_dt`), `Collapse`. Writes: `Health` (a `limit` stop).
 
 use crate::components::{Density, ParticleId};
+use crate::gravity::settings::Collapse;
 use crate::resources::{Health, SimTime, Timings, Unphysical};
-use crate::scenario::Collapse;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 

@@ -17,11 +17,12 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
+use crate::hydro::settings::SwitchKind;
+use crate::hydro::settings::Viscosity;
 use crate::hydro::switches;
 use crate::kernel::Kernel;
 use crate::pairs::{PairContext, par_fill2};
 use crate::resources::{NeighbourList, Timings};
-use crate::scenario::{SwitchKind, Viscosity};
 use crate::systems::density::DensityClock;
 use crate::systems::viscosity_switch;
 use crate::table::{Gas, column, one_table};
@@ -117,10 +118,10 @@ mod tests {
     use crate::domain::AxisBoundary;
     use crate::kernel::CubicSpline;
     use crate::sets::Derivatives;
-    use crate::systems::testing::{lattice_2d, world_with};
     use crate::systems::{
         density::density, eos::eos, neighbours::neighbours, tree_rebuild::tree_rebuild,
     };
+    use crate::testing::{lattice_2d, world_with};
     use glam::DVec2;
 
     /// A periodic 24 x 24 lattice moving with `vel` with the Cullen-Dehnen switch, and the

@@ -40,11 +40,13 @@ use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
 use crate::hydro::density::{density_pair, grad_h_factor, velocity_gradient_pair};
+use crate::hydro::settings::Hydro;
+use crate::hydro::settings::SwitchKind;
+use crate::hydro::settings::Viscosity;
 use crate::kernel::Kernel;
 use crate::lanes::{LANES, with_avx};
 use crate::pairs::{PairBlock, PairContext, par_map_with};
 use crate::resources::{GuardEvent, GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
-use crate::scenario::{Hydro, SwitchKind, Viscosity};
 use crate::systems::neighbours;
 use crate::table::{Gas, column, one_table};
 use crate::tree::Tree;
@@ -484,8 +486,8 @@ mod tests {
     use crate::dim::DVec1;
     use crate::domain::AxisBoundary;
     use crate::kernel::CubicSpline;
-    use crate::systems::testing::{Table, block_mid_cycle, lattice_1d, lattice_2d, world_with};
     use crate::systems::tree_rebuild::tree_rebuild;
+    use crate::testing::{Table, block_mid_cycle, lattice_1d, lattice_2d, world_with};
     use glam::DVec2;
 
     fn run<V: Vector>(world: &mut World) {

@@ -8,9 +8,10 @@
 //! a negative or non-finite internal energy.
 
 use crate::components::*;
+use crate::hydro::settings::EquationOfState;
+use crate::hydro::settings::Hydro;
 use crate::pairs::par_fill2;
 use crate::resources::{GuardLog, Health, SimTime, Timings, Unphysical};
-use crate::scenario::{EquationOfState, Hydro};
 use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -72,8 +73,8 @@ mod tests {
     use crate::dim::DVec1;
     use crate::domain::Domain;
     use crate::kernel::CubicSpline;
-    use crate::systems::testing::{lattice_1d, world_with};
     use crate::systems::{density::density, neighbours::neighbours, tree_rebuild::tree_rebuild};
+    use crate::testing::{lattice_1d, world_with};
 
     fn run(u: f64) -> World {
         run_with(u, None)

@@ -14,8 +14,8 @@
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
+use crate::gravity::external::{External, Law};
 use crate::pairs::par_map;
-use crate::plugins::potentials::{External, Law};
 use crate::resources::{PotentialEnergy, Timings};
 use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
@@ -79,9 +79,8 @@ pub fn external_potential<V: Vector, P: Law>(
 mod tests {
     use super::*;
     use crate::domain::Domain;
-    use crate::plugins::potentials::nfw::Nfw;
     use crate::systems::reset_forces::reset_forces;
-    use crate::systems::testing::{at_rest, world_with};
+    use crate::testing::{Kepler, at_rest, world_with};
     use glam::{DVec2, DVec3};
 
     #[test]
@@ -89,10 +88,9 @@ mod tests {
         let points = [DVec2::new(1.0, 0.0), DVec2::new(0.0, -2.0)];
         let init = at_rest(0, &points, |k| 0.5 + k as f64);
         let mut world = world_with(&init, Domain::open());
-        let law = Nfw {
-            mass: 2.0,
-            scale_radius: 0.5,
-            centre: vec![],
+        let law = Kepler {
+            gm: 2.0,
+            softening: 0.5,
             timestep: None,
         };
         world.insert_resource(External {
@@ -129,7 +127,7 @@ mod tests {
             a.0 = DVec2::new(10.0, 0.0);
         }
         let mut schedule = Schedule::default();
-        schedule.add_systems((reset_forces::<DVec2>, external_potential::<DVec2, Nfw>).chain());
+        schedule.add_systems((reset_forces::<DVec2>, external_potential::<DVec2, Kepler>).chain());
         schedule.run(&mut world);
         let mut e = 0.0;
         let mut q = world.query_filtered::<(

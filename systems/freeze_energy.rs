@@ -16,7 +16,7 @@ use std::time::Instant;
 pub const NAME: &str = "freeze_energy";
 
 /// Run condition: the law does not evolve `u`.
-pub fn frozen(eos: Res<crate::scenario::EquationOfState>) -> bool {
+pub fn frozen(eos: Res<crate::hydro::settings::EquationOfState>) -> bool {
     !eos.law.evolves_energy()
 }
 
@@ -33,8 +33,9 @@ mod tests {
     use super::*;
     use crate::dim::DVec1;
     use crate::domain::Domain;
-    use crate::scenario::{Eos, EquationOfState};
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::hydro::eos::Eos;
+    use crate::hydro::settings::EquationOfState;
+    use crate::testing::{lattice_1d, world_with};
 
     #[test]
     fn rates_are_dropped_for_a_law_of_the_density_only() {

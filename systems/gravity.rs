@@ -246,8 +246,8 @@ mod tests {
     use crate::components::ParticleInit;
     use crate::domain::Domain;
     use crate::gravity::Params;
-    use crate::systems::testing::world_with;
     use crate::systems::tree_rebuild::tree_rebuild;
+    use crate::testing::world_with;
     use glam::{DVec2, DVec3};
 
     #[test]
@@ -340,8 +340,8 @@ mod tests {
     fn with_individual_steps_only_the_active_particles_are_evaluated() {
         use crate::blocks::{BlockClock, BlockStep};
         use crate::kernel::CubicSpline;
-        use crate::systems::testing::lattice_2d;
         use crate::systems::{density::density, neighbours::neighbours};
+        use crate::testing::lattice_2d;
         // A disk-like patch with adaptive softening: every particle, then every third one.
         let init = lattice_2d(24, 1.0 / 24.0, 1.0, 2.5, |x| -x);
         let mut world = world_with(&init, Domain::<DVec2>::open());

@@ -5,7 +5,7 @@
 //! vector lanes, added in list order: [`crate::lanes`]).
 //!
 //! The signal speed for the Courant condition is the integrator's choice
-//! ([`crate::scenario::CourantSignal`]): `v_sig,i = c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)`
+//! ([`crate::integrator::CourantSignal`]): `v_sig,i = c_i + 1.2 (alpha c_i + beta max_j |mu_ij|)`
 //! (Monaghan 1992) or `max_j (c_i + c_j - 3 min(0, w_ij))` (Monaghan 1997).
 //!
 //! With individual time steps ([`crate::blocks`]) only the active particles' sums are taken
@@ -27,12 +27,16 @@ use crate::hydro::conductivity::{Conduction, EnergyDiffusion, NoConduction};
 use crate::hydro::force::{
     ForceTerms, GradH as GradHForm, KernelAverage, PressureForm, TermLanes, force_pair,
 };
+use crate::hydro::settings::EquationOfState;
+use crate::hydro::settings::Hydro;
+use crate::hydro::settings::Viscosity;
 use crate::hydro::viscosity::{Monaghan, pair_signal_speed};
+use crate::integrator::CourantSignal;
+use crate::integrator::Integrator;
 use crate::kernel::Kernel;
 use crate::lanes::{LANES, with_avx};
 use crate::pairs::{PairBlock, PairContext, par_fill3};
 use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
-use crate::scenario::{CourantSignal, EquationOfState, Hydro, Integrator, Viscosity};
 use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -286,11 +290,11 @@ mod tests {
     use crate::dim::DVec1;
     use crate::domain::AxisBoundary;
     use crate::kernel::CubicSpline;
-    use crate::systems::testing::{Table, lattice_1d, lattice_2d, world_with};
     use crate::systems::{
         density::density, eos::eos, neighbours::neighbours, tree_rebuild::tree_rebuild,
         viscosity_switch::viscosity_switch,
     };
+    use crate::testing::{Table, lattice_1d, lattice_2d, world_with};
     use glam::DVec2;
 
     fn derivatives<V: Vector>(world: &mut World) {

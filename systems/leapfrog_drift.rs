@@ -59,7 +59,7 @@ pub fn open_and_drift<V: Vector, F: QueryFilter>(query: &mut Query<State<V>, F>,
 mod tests {
     use super::*;
     use crate::dim::DVec1;
-    use crate::systems::testing::{lattice_1d, set_rates, world_with};
+    use crate::testing::{lattice_1d, set_rates, world_with};
 
     #[test]
     fn drifts_with_the_half_kicked_velocity_and_predicts_v_and_u() {

@@ -60,7 +60,7 @@ mod tests {
     use crate::components::{ParticleInit, spawn_particles};
     use crate::dim::DVec1;
     use crate::systems::leapfrog_drift::leapfrog_drift;
-    use crate::systems::testing::{oscillator, oscillator_force, run_oscillator, set_rates};
+    use crate::testing::{oscillator, oscillator_force, run_oscillator, set_rates};
 
     /// Harmonic oscillator `a = -x` through the two leapfrog systems, `steps` steps to t = 1:
     /// the position error and the energy error.

@@ -29,5 +29,51 @@ pub mod timestep;
 pub mod tree_rebuild;
 pub mod viscosity_switch;
 
-#[cfg(test)]
-pub(crate) mod testing;
+use crate::blocks::BlockClock;
+use crate::components::ViscosityAlpha;
+use crate::dim::Vector;
+use crate::domain::Domain;
+use crate::hydro::settings::{EquationOfState, Hydro};
+use crate::integrator::Integrator;
+use crate::io::fields::{FieldInfo, OutputField, OutputFields, scalars};
+use crate::resources::{GuardLog, Health, NeighbourList, SimTime, StepLimit, Timings};
+use crate::tree::Tree;
+use bevy_ecs::prelude::World;
+use density::DensityClock;
+
+/// Insert the resources the core systems need: the settings of the scenario's sections and
+/// the run's empty state (clock, tree, lists, timings, health, the plug-ins' registries).
+pub fn insert_core_resources<V: Vector>(
+    world: &mut World,
+    domain: Domain<V>,
+    eos: EquationOfState,
+    hydro: &Hydro,
+    integrator: &Integrator,
+) {
+    world.insert_resource(domain);
+    world.insert_resource(eos);
+    world.insert_resource(hydro.clone());
+    world.insert_resource(hydro.viscosity.clone());
+    world.insert_resource(integrator.clone());
+    world.insert_resource(BlockClock::new(integrator.is_block()));
+    world.insert_resource(SimTime::default());
+    world.insert_resource(StepLimit::new(integrator.is_block()));
+    world.insert_resource(Tree::<V>::default());
+    world.insert_resource(NeighbourList::default());
+    world.insert_resource(DensityClock::default());
+    world.insert_resource(Timings::default());
+    world.insert_resource(Health::default());
+    world.insert_resource(GuardLog::default());
+    let mut fields = OutputFields::default();
+    if hydro.viscosity.switch.time_dependent().is_some() {
+        fields.add(OutputField {
+            info: FieldInfo {
+                name: "ViscosityParameters",
+                description: "The time-dependent switch's viscosity alpha_i of the particles",
+                units: (0.0, 0.0, 0.0),
+            },
+            read: scalars::<ViscosityAlpha>,
+        });
+    }
+    world.insert_resource(fields);
+}

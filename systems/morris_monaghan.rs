@@ -7,10 +7,10 @@
 //! (`interval`). Writes: `ViscosityAlpha, SwitchFactor`.
 
 use crate::components::*;
+use crate::hydro::settings::Viscosity;
 use crate::hydro::switches;
 use crate::pairs::par_fill2;
 use crate::resources::Timings;
-use crate::scenario::Viscosity;
 use crate::systems::density::DensityClock;
 use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
@@ -61,8 +61,8 @@ mod tests {
     use super::*;
     use crate::dim::DVec1;
     use crate::domain::Domain;
-    use crate::scenario::SwitchKind;
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::hydro::settings::SwitchKind;
+    use crate::testing::{lattice_1d, world_with};
 
     /// `(alpha_i, f_i)` of every particle after one run of the system with `div v`, `c = 2`,
     /// `h = 0.1` and `dt` since the last evaluation.

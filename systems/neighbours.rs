@@ -17,9 +17,10 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{Position, SmoothingLength, values};
 use crate::dim::Vector;
 use crate::domain::{Domain, MAX_PARTICLES, decode, encode};
+use crate::hydro::settings::Hydro;
+use crate::integrator::Integrator;
 use crate::kernel::Kernel;
 use crate::resources::{NeighbourList, Timings};
-use crate::scenario::{Hydro, Integrator};
 use crate::table::{Gas, one_table};
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
@@ -171,8 +172,8 @@ mod tests {
     use crate::components::{ParticleId, ParticleInit};
     use crate::domain::AxisBoundary;
     use crate::kernel::CubicSpline;
-    use crate::systems::testing::{block_mid_cycle, world_with};
     use crate::systems::tree_rebuild::tree_rebuild;
+    use crate::testing::{block_mid_cycle, world_with};
     use glam::DVec2;
 
     fn random_set(n: usize, seed: u64) -> Vec<ParticleInit<DVec2>> {

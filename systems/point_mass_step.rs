@@ -9,8 +9,9 @@
 
 use crate::components::{Acceleration, Mass, ParticleId, PointMass, Position};
 use crate::dim::Vector;
+use crate::gravity::settings::Gravity;
+use crate::integrator::Integrator;
 use crate::resources::{StepLimit, Timings};
-use crate::scenario::{Gravity, Integrator};
 use crate::table::Gas;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -54,7 +55,7 @@ mod tests {
     use super::*;
     use crate::components::spawn_point_mass;
     use crate::domain::Domain;
-    use crate::systems::testing::{at_rest, world_with};
+    use crate::testing::{at_rest, world_with};
     use glam::{DVec2, DVec3};
 
     #[test]

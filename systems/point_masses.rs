@@ -20,10 +20,10 @@
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
+use crate::gravity::settings::Gravity;
 use crate::gravity::softening::softened;
 use crate::pairs::par_map;
 use crate::resources::{PotentialEnergy, Timings};
-use crate::scenario::Gravity;
 use crate::table::{Gas, column, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -140,8 +140,8 @@ mod tests {
     use super::*;
     use crate::components::spawn_point_mass;
     use crate::domain::Domain;
-    use crate::systems::testing::{at_rest, world_with};
     use crate::systems::tree_rebuild::tree_rebuild;
+    use crate::testing::{at_rest, world_with};
     use glam::{DVec2, DVec3};
 
     #[test]

@@ -9,9 +9,9 @@
 
 use crate::components::{ParticleId, PointMass, Position};
 use crate::dim::Vector;
-use crate::plugins::potentials::{External, Law};
+use crate::gravity::external::{External, Law};
+use crate::integrator::Integrator;
 use crate::resources::{StepLimit, Timings};
-use crate::scenario::Integrator;
 use crate::table::Gas;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -45,8 +45,7 @@ pub fn potential_step<V: Vector, P: Law>(
 mod tests {
     use super::*;
     use crate::domain::Domain;
-    use crate::plugins::potentials::isothermal_sphere::IsothermalSphere;
-    use crate::systems::testing::{at_rest, world_with};
+    use crate::testing::{Kepler, at_rest, world_with};
     use glam::DVec2;
 
     #[test]
@@ -54,20 +53,19 @@ mod tests {
         let points = [3.0, 0.5, 0.01].map(|r| DVec2::new(0.0, r));
         let init = at_rest(10, &points, |_| 1.0);
         let mut world = world_with(&init, Domain::open());
-        let law = IsothermalSphere {
-            velocity: 2.0,
-            core_radius: 0.1,
-            centre: vec![],
+        let law = Kepler {
+            gm: 2.0,
+            softening: 0.1,
             timestep: Some(0.05),
         };
         world.insert_resource(External { law, g: 1.0 });
         let mut schedule = Schedule::default();
-        schedule.add_systems(potential_step::<DVec2, IsothermalSphere>);
+        schedule.add_systems(potential_step::<DVec2, Kepler>);
         schedule.run(&mut world);
-        // Inside the core, t_dyn at r_c: sqrt(2 r_c^2) / v.
+        // Inside the softening, t_dyn at s: sqrt(s^3 / gm).
         let limit = world.resource::<StepLimit>().clone();
         assert!(
-            (limit.dt - 0.05 * (0.02f64).sqrt() / 2.0).abs() < 1e-15,
+            (limit.dt - 0.05 * (0.001f64 / 2.0).sqrt()).abs() < 1e-15,
             "{}",
             limit.dt
         );

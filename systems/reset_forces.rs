@@ -58,7 +58,7 @@ mod tests {
     use super::*;
     use crate::dim::DVec1;
     use crate::domain::Domain;
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::testing::{lattice_1d, world_with};
 
     #[test]
     fn sums_started_from_the_reset_keep_the_bits_of_their_first_term() {

@@ -44,7 +44,7 @@ mod tests {
     use crate::dim::DVec1;
     use crate::systems::rk2_predict::rk2_predict;
     use crate::systems::save_state::save_state;
-    use crate::systems::testing::{oscillator, oscillator_force, run_oscillator};
+    use crate::testing::{oscillator, oscillator_force, run_oscillator};
 
     /// Harmonic oscillator `a = -x` through the real RK2 systems; returns the error at t = 1.
     fn oscillator_error(steps: u32) -> f64 {

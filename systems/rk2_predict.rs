@@ -42,7 +42,7 @@ pub fn rk2_predict<V: Vector>(
 mod tests {
     use super::*;
     use crate::dim::DVec1;
-    use crate::systems::testing::{lattice_1d, set_rates, world_with};
+    use crate::testing::{lattice_1d, set_rates, world_with};
 
     #[test]
     fn moves_half_a_step_from_the_saved_state() {

@@ -33,7 +33,7 @@ pub fn save_state<V: Vector>(mut query: Query<State<V>>, mut timings: ResMut<Tim
 mod tests {
     use super::*;
     use crate::dim::DVec1;
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::testing::{lattice_1d, world_with};
 
     #[test]
     fn remembers_every_particles_state() {

@@ -24,9 +24,10 @@ use crate::components::{
     point_mass_bundle,
 };
 use crate::dim::Vector;
+use crate::gravity::settings::Collapse;
+use crate::gravity::settings::Gravity;
 use crate::gravity::softening::potential_factor;
 use crate::resources::{SimTime, Timings};
-use crate::scenario::{Collapse, Gravity};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -214,7 +215,7 @@ pub fn sinks<V: Vector>(
 mod tests {
     use super::*;
     use crate::components::{ParticleInit, spawn_particles, spawn_point_mass};
-    use crate::scenario::Sinks;
+    use crate::gravity::settings::Sinks;
     use glam::{DVec2, DVec3};
 
     fn world(gas: &[(DVec2, DVec2, f64)], rule: Option<Sinks>) -> World {

@@ -16,8 +16,8 @@ use crate::components::{
     Acceleration, EnergyRate, InternalEnergy, ParticleId, SignalSpeed, SmoothingLength,
 };
 use crate::dim::Vector;
+use crate::integrator::Integrator;
 use crate::resources::{Health, SimTime, StepLimit, Timings, Unphysical};
-use crate::scenario::Integrator;
 use crate::table::Gas;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -126,7 +126,7 @@ pub fn timestep<V: Vector>(
 mod tests {
     use super::*;
     use crate::dim::DVec1;
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::testing::{lattice_1d, world_with};
 
     #[test]
     fn courant_and_acceleration_limits() {

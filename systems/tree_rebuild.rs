@@ -103,7 +103,7 @@ mod tests {
     use super::*;
     use crate::components::ParticleId;
     use crate::dim::DVec1;
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::testing::{lattice_1d, world_with};
 
     #[test]
     fn sorts_every_particle_into_tree_order() {

@@ -47,10 +47,10 @@ mod tests {
     use super::*;
     use crate::domain::{AxisBoundary, Domain};
     use crate::kernel::CubicSpline;
-    use crate::systems::testing::{Table, lattice_2d, world_with};
     use crate::systems::{
         density::density, eos::eos, neighbours::neighbours, tree_rebuild::tree_rebuild,
     };
+    use crate::testing::{Table, lattice_2d, world_with};
     use glam::DVec2;
 
     /// `(f, div v, |curl v|)` of the particle nearest the centre of a 30 x 30 lattice.

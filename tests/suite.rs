@@ -8,6 +8,7 @@ mod cooling;
 mod engine;
 mod fuzz;
 mod gravity;
+mod layers;
 mod potentials;
 mod shock_tubes;
 mod stress;

@@ -3,6 +3,7 @@
 pub mod isothermal;
 pub mod riemann;
 pub mod sedov;
+pub mod settings;
 pub mod vacuum;
 
 pub use riemann::Riemann;

@@ -4,7 +4,7 @@
 //! faster than `2 (c_L + c_R) / (gamma - 1)` open a vacuum between two rarefactions whose
 //! fronts move at `u_L + 2 c_L / (gamma - 1)` and `u_R - 2 c_R / (gamma - 1)` (Toro 4.6).
 
-use crate::scenario::Primitive;
+use crate::exact::settings::Primitive;
 
 /// The star region between the left and right waves.
 #[derive(Copy, Clone, Debug, PartialEq)]

@@ -25,7 +25,7 @@
 //! (`sigma_j = 2, 2 pi, 4 pi`), and the mass integral `j int_0^1 G lambda^(j-1) dlambda = 1`
 //! checks the profile.
 
-use crate::scenario::Primitive;
+use crate::exact::settings::Primitive;
 
 /// Step in `s = ln lambda` of the tabulated profile.
 const STEP: f64 = 1e-3;

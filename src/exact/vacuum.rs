@@ -7,7 +7,7 @@
 //! `rho = rho0 (c/c0)^(2/(gamma-1))`, `p = p0 (c/c0)^(2 gamma/(gamma-1))`; vacuum beyond.
 //! A wall behind the gas (at `x < x0`) is first felt at `t = (x0 - x_wall) / c0`.
 
-use crate::scenario::Primitive;
+use crate::exact::settings::Primitive;
 
 #[derive(Copy, Clone, Debug)]
 pub struct VacuumFan {

@@ -26,6 +26,7 @@
 //! ([`lanes`]).
 
 pub mod expansion;
+pub mod external;
 pub mod fmm;
 pub mod lanes;
 pub mod multipole;

@@ -13,7 +13,9 @@
 //! The force loop takes the conduction as a type ([`EnergyDiffusion`]), so a run without it
 //! costs nothing per pair.
 
-use crate::scenario::{ConductionSignal, Conductivity};
+use crate::hydro::settings::ConductionSignal;
+
+use crate::hydro::settings::Conductivity;
 
 /// What conduction adds to a pair's `du_i/dt` term.
 pub trait EnergyDiffusion: Send + Sync {

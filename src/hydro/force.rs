@@ -193,8 +193,9 @@ pub fn force_pair<K: Kernel, V: Vector, P: PressureForm, C: EnergyDiffusion>(
 mod tests {
     use super::*;
     use crate::hydro::conductivity::{Conduction, NoConduction};
+    use crate::hydro::settings::ConductionSignal;
+    use crate::hydro::settings::Conductivity;
     use crate::kernel::{CubicSpline, QuinticSpline};
-    use crate::scenario::{ConductionSignal, Conductivity};
     use approx::assert_relative_eq;
     use glam::DVec2;
 

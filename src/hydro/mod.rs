@@ -17,5 +17,6 @@ pub mod conductivity;
 pub mod density;
 pub mod eos;
 pub mod force;
+pub mod settings;
 pub mod switches;
 pub mod viscosity;

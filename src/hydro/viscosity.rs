@@ -9,7 +9,7 @@
 //! fastest pairwise signal `max_j (c_i + c_j - 3 min(0, w_ij))`, `w_ij = v_ij . x_ij / r_ij`
 //! (Monaghan 1997; SWIFT's `beta = 3`).
 
-use crate::scenario::Viscosity;
+use crate::hydro::settings::Viscosity;
 
 /// The viscosity's parameters, fixed for a run.
 #[derive(Copy, Clone, Debug, PartialEq)]

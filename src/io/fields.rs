@@ -77,7 +77,7 @@ pub fn vectors<V: Vector, C: Column<Value = V>>(world: &mut World) -> FieldValue
 mod tests {
     use super::*;
     use crate::components::{Acceleration, InternalEnergy};
-    use crate::systems::testing::{lattice_2d, world_with};
+    use crate::testing::{lattice_2d, world_with};
     use glam::DVec2;
 
     #[test]

@@ -29,8 +29,9 @@
 use super::fields::{FieldInfo as Field, FieldValues};
 use super::snapshot::{Extras, Row};
 use crate::dim::Vector;
-use crate::scenario::Scenario;
-use crate::scenario::units::Units;
+use crate::domain::{Boundaries, Boundary};
+use crate::hydro::settings::Hydro;
+use crate::io::units::Units;
 use hdf5_pure::{AttrValue, FileBuilder};
 
 const BODY_FIELDS: [&str; 4] = ["Coordinates", "Velocities", "Masses", "ParticleIDs"];
@@ -127,27 +128,107 @@ fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, String)>)
     }
 }
 
+/// What a snapshot records of the run besides its particles: its name, units, boundaries and
+/// scheme, and every setting (`/Parameters`).
+pub struct RunInfo<'a> {
+    pub name: &'a str,
+    pub units: Option<&'a Units>,
+    pub boundaries: &'a Boundaries,
+    pub self_gravity: bool,
+    pub hydro: &'a Hydro,
+    pub gamma: f64,
+    /// The resolved scenario as JSON, flattened into `/Parameters`.
+    pub settings: serde_json::Value,
+}
+
 /// The snapshot of `rows` at time `t` as HDF5 bytes.
 pub fn to_hdf5<V: Vector>(
     rows: &[Row<V>],
     extras: &Extras<V>,
     t: f64,
-    scenario: &Scenario,
+    run: &RunInfo,
 ) -> Result<Vec<u8>, String> {
-    let d = V::D;
-    let n = rows.len() as u64;
-    let units = scenario.units.as_ref();
     let mut file = FileBuilder::new();
+    let (size, shift) = box_and_shift(rows, run.boundaries);
+    header::<V>(
+        &mut file,
+        rows.len(),
+        extras.bodies.len(),
+        t,
+        (size, shift),
+        run.name,
+    );
+    for group in ["Units", "InternalCodeUnits"] {
+        let mut g = file.create_group(group);
+        unit_attrs(&mut g, run.units);
+        file.add_group(g.finish());
+    }
+    scheme::<V>(&mut file, run);
+    parameters::<V>(&mut file, run);
+    let kernel_gamma = run.hydro.kernel.gamma(V::D);
+    let vec3 = |v: &mut dyn Iterator<Item = V>, offset: [f64; 3]| -> Column {
+        Column::Vectors(
+            v.flat_map(|v| [0, 1, 2].map(|a| if a < V::D { v.get(a) + offset[a] } else { 0.0 }))
+                .collect(),
+        )
+    };
+    let mut gas = file.create_group("PartType0");
+    let h_scale = run.hydro.kernel.support(V::D) / kernel_gamma;
+    for field in &FIELDS {
+        let column = match field.name {
+            "Coordinates" => vec3(&mut rows.iter().map(|r| r.x), shift),
+            "Velocities" => vec3(&mut rows.iter().map(|r| r.v), [0.0; 3]),
+            "Masses" => Column::Scalars(rows.iter().map(|r| r.m).collect()),
+            "Densities" => Column::Scalars(rows.iter().map(|r| r.rho).collect()),
+            "InternalEnergies" => Column::Scalars(rows.iter().map(|r| r.u).collect()),
+            "SmoothingLengths" => Column::Scalars(rows.iter().map(|r| r.h * h_scale).collect()),
+            "Pressures" => Column::Scalars(rows.iter().map(|r| r.p).collect()),
+            _ => Column::Ids(rows.iter().map(|r| r.id).collect()),
+        };
+        add_dataset(&mut gas, field, column, kernel_gamma, run.units);
+    }
+    for (field, values) in &extras.fields {
+        let column = match values {
+            FieldValues::Scalars(v) => Column::Scalars(v.clone()),
+            FieldValues::Vectors(v) => Column::Vectors(v.iter().flatten().copied().collect()),
+        };
+        add_dataset(&mut gas, field, column, kernel_gamma, run.units);
+    }
+    file.add_group(gas.finish());
+    if !extras.bodies.is_empty() {
+        let b = &extras.bodies;
+        let mut sinks = file.create_group("PartType3");
+        for field in FIELDS.iter().filter(|f| BODY_FIELDS.contains(&f.name)) {
+            let column = match field.name {
+                "Coordinates" => vec3(&mut b.iter().map(|r| r.x), shift),
+                "Velocities" => vec3(&mut b.iter().map(|r| r.v), [0.0; 3]),
+                "Masses" => Column::Scalars(b.iter().map(|r| r.m).collect()),
+                _ => Column::Ids(b.iter().map(|r| r.id).collect()),
+            };
+            add_dataset(&mut sinks, field, column, kernel_gamma, run.units);
+        }
+        file.add_group(sinks.finish());
+    }
+    file.finish().map_err(|e| e.to_string())
+}
 
+/// `/Header`: the time, the dimension, the box and the particle counts in SWIFT's layout.
+fn header<V: Vector>(
+    file: &mut FileBuilder,
+    gas: usize,
+    bodies: usize,
+    t: f64,
+    (size, shift): ([f64; 3], [f64; 3]),
+    name: &str,
+) {
     let mut header = file.create_group("Header");
     header.set_attr("Time", AttrValue::F64Array(vec![t]));
-    header.set_attr("Dimension", AttrValue::I32Array(vec![d as i32]));
-    let (size, shift) = box_and_shift(rows, scenario);
+    header.set_attr("Dimension", AttrValue::I32Array(vec![V::D as i32]));
     header.set_attr("BoxSize", AttrValue::F64Array(size.to_vec()));
     header.set_attr("Shift", AttrValue::F64Array(shift.to_vec()));
     let mut counts = vec![0u64; 7];
-    counts[0] = n;
-    counts[3] = extras.bodies.len() as u64;
+    counts[0] = gas as u64;
+    counts[3] = bodies as u64;
     header.set_attr("NumPart_ThisFile", AttrValue::U64Array(counts.clone()));
     header.set_attr("NumPart_Total", AttrValue::U64Array(counts));
     header.set_attr("NumPart_Total_HighWord", AttrValue::U64Array(vec![0; 7]));
@@ -164,127 +245,77 @@ pub fn to_hdf5<V: Vector>(
         "Producer",
         AttrValue::String(format!("nebula {}", env!("CARGO_PKG_VERSION"))),
     );
-    header.set_attr("RunName", AttrValue::String(scenario.name.clone()));
+    header.set_attr("RunName", AttrValue::String(name.to_string()));
     header.set_attr("OutputType", AttrValue::String("FullVolume".into()));
     header.set_attr("SelectOutput", AttrValue::String("Default".into()));
     header.set_attr("Virtual", AttrValue::I32Array(vec![0]));
     header.set_attr(
         "CanHaveTypes",
-        AttrValue::I32Array(vec![1, 0, 0, i32::from(!extras.bodies.is_empty()), 0, 0, 0]),
+        AttrValue::I32Array(vec![1, 0, 0, i32::from(bodies > 0), 0, 0, 0]),
     );
     header.set_attr(
         "PartTypeNames",
         AttrValue::String("Gas, DM, DMBackground, Sink, Stars, BH, Neutrino".into()),
     );
     file.add_group(header.finish());
+}
 
-    for group in ["Units", "InternalCodeUnits"] {
-        let mut g = file.create_group(group);
-        unit_attrs(&mut g, scenario.units.as_ref());
-        file.add_group(g.finish());
-    }
-
+/// `/Cosmology`, `/Policy`, `/SubgridScheme` and `/HydroScheme`: SWIFT's run policy and
+/// scheme groups, which yt's SWIFT frontend reads.
+fn scheme<V: Vector>(file: &mut FileBuilder, run: &RunInfo) {
     let mut cosmo = file.create_group("Cosmology");
     cosmo.set_attr("Cosmological run", AttrValue::I32Array(vec![0]));
     cosmo.set_attr("Redshift", AttrValue::F64Array(vec![0.0]));
     cosmo.set_attr("Scale-factor", AttrValue::F64Array(vec![1.0]));
     file.add_group(cosmo.finish());
-
-    // SWIFT's run policy and sub-grid groups, which yt's SWIFT frontend reads.
     let mut policy = file.create_group("Policy");
     policy.set_attr("cosmological integration", AttrValue::I32Array(vec![0]));
     policy.set_attr("hydro", AttrValue::I32Array(vec![1]));
-    let gravity = i32::from(scenario.gravity.is_some());
+    let gravity = i32::from(run.self_gravity);
     policy.set_attr("self gravity", AttrValue::I32Array(vec![gravity]));
     file.add_group(policy.finish());
     let subgrid = file.create_group("SubgridScheme");
     file.add_group(subgrid.finish());
-
+    let d = V::D;
     let mut hydro = file.create_group("HydroScheme");
-    let kernel = scenario.hydro.kernel;
-    let scheme = if scenario.hydro.grad_h {
+    let kernel = run.hydro.kernel;
+    let scheme = if run.hydro.grad_h {
         "nebula SPH with grad-h terms and Monaghan viscosity"
     } else {
         "nebula SPH, kernel-averaged pressure force (the paper's) and Monaghan viscosity"
     };
     hydro.set_attr("Scheme", AttrValue::String(scheme.into()));
     hydro.set_attr("Kernel function", AttrValue::String(kernel.name().into()));
-    hydro.set_attr("Adiabatic index", AttrValue::F64Array(vec![scenario.gamma]));
+    hydro.set_attr("Adiabatic index", AttrValue::F64Array(vec![run.gamma]));
     hydro.set_attr(
         "Kernel eta",
-        AttrValue::F64Array(vec![scenario.hydro.kernel_eta()]),
+        AttrValue::F64Array(vec![run.hydro.kernel_eta()]),
     );
     hydro.set_attr("Kernel gamma", AttrValue::F64Array(vec![kernel.gamma(d)]));
     hydro.set_attr("Dimension", AttrValue::I32Array(vec![d as i32]));
     file.add_group(hydro.finish());
+}
 
+/// `/Parameters`: every setting as a string, SWIFT's periodicity flag and the units.
+fn parameters<V: Vector>(file: &mut FileBuilder, run: &RunInfo) {
     let mut params = file.create_group("Parameters");
     let mut flat = Vec::new();
-    flatten(
-        "",
-        &serde_json::to_value(scenario).expect("plain data"),
-        &mut flat,
-    );
+    flatten("", &run.settings, &mut flat);
     // SWIFT's one periodicity flag: all axes in use periodic, or none treated so.
-    let b = &scenario.boundaries;
+    let b = run.boundaries;
     let periodic = [b.x, b.y, b.z]
         .iter()
-        .take(d)
-        .all(|a| matches!(a, crate::scenario::Boundary::Periodic { .. }));
+        .take(V::D)
+        .all(|a| matches!(a, Boundary::Periodic { .. }));
     flat.push((
         "InitialConditions:periodic".into(),
         i32::from(periodic).to_string(),
     ));
-    flat.extend(unit_parameters(units));
+    flat.extend(unit_parameters(run.units));
     for (k, v) in flat {
         params.set_attr(&k, AttrValue::String(v));
     }
     file.add_group(params.finish());
-
-    let vec3 = |v: &mut dyn Iterator<Item = V>, offset: [f64; 3]| -> Column {
-        Column::Vectors(
-            v.flat_map(|v| [0, 1, 2].map(|a| if a < d { v.get(a) + offset[a] } else { 0.0 }))
-                .collect(),
-        )
-    };
-    let mut gas = file.create_group("PartType0");
-    let h_scale = kernel.support(d) / kernel.gamma(d);
-    for field in &FIELDS {
-        let column = match field.name {
-            "Coordinates" => vec3(&mut rows.iter().map(|r| r.x), shift),
-            "Velocities" => vec3(&mut rows.iter().map(|r| r.v), [0.0; 3]),
-            "Masses" => Column::Scalars(rows.iter().map(|r| r.m).collect()),
-            "Densities" => Column::Scalars(rows.iter().map(|r| r.rho).collect()),
-            "InternalEnergies" => Column::Scalars(rows.iter().map(|r| r.u).collect()),
-            "SmoothingLengths" => Column::Scalars(rows.iter().map(|r| r.h * h_scale).collect()),
-            "Pressures" => Column::Scalars(rows.iter().map(|r| r.p).collect()),
-            _ => Column::Ids(rows.iter().map(|r| r.id).collect()),
-        };
-        add_dataset(&mut gas, field, column, kernel.gamma(d), units);
-    }
-    for (field, values) in &extras.fields {
-        let column = match values {
-            FieldValues::Scalars(v) => Column::Scalars(v.clone()),
-            FieldValues::Vectors(v) => Column::Vectors(v.iter().flatten().copied().collect()),
-        };
-        add_dataset(&mut gas, field, column, kernel.gamma(d), units);
-    }
-    file.add_group(gas.finish());
-    if !extras.bodies.is_empty() {
-        let b = &extras.bodies;
-        let mut sinks = file.create_group("PartType3");
-        for field in FIELDS.iter().filter(|f| BODY_FIELDS.contains(&f.name)) {
-            let column = match field.name {
-                "Coordinates" => vec3(&mut b.iter().map(|r| r.x), shift),
-                "Velocities" => vec3(&mut b.iter().map(|r| r.v), [0.0; 3]),
-                "Masses" => Column::Scalars(b.iter().map(|r| r.m).collect()),
-                _ => Column::Ids(b.iter().map(|r| r.id).collect()),
-            };
-            add_dataset(&mut sinks, field, column, kernel.gamma(d), units);
-        }
-        file.add_group(sinks.finish());
-    }
-    file.finish().map_err(|e| e.to_string())
 }
 
 /// The values of one dataset.
@@ -373,9 +404,8 @@ fn swift_attrs(
 /// periodic axis is its period, shifted by `-min`; an open or walled axis spans every particle
 /// and wall with 1% of the extent to spare on both sides (so the box follows an expanding gas
 /// from snapshot to snapshot); unused axes are 1 long, unshifted.
-pub fn box_and_shift<V: Vector>(rows: &[Row<V>], s: &Scenario) -> ([f64; 3], [f64; 3]) {
-    use crate::scenario::Boundary;
-    let axes = [s.boundaries.x, s.boundaries.y, s.boundaries.z];
+pub fn box_and_shift<V: Vector>(rows: &[Row<V>], b: &Boundaries) -> ([f64; 3], [f64; 3]) {
+    let axes = [b.x, b.y, b.z];
     let (mut size, mut shift) = ([1.0; 3], [0.0; 3]);
     for (a, bc) in axes.iter().enumerate().take(V::D) {
         let (lo, hi) = match *bc {

@@ -11,8 +11,10 @@
 
 use super::plot::{draw_png, plane_chart};
 use super::snapshot::Row;
+use crate::io::map_spec::Colours;
+use crate::io::map_spec::FieldKind;
+use crate::io::map_spec::MapSpec;
 use crate::kernel::{Kernel, KernelKind};
-use crate::scenario::{Colours, FieldKind, MapSpec};
 use crate::with_kernel;
 use glam::DVec2;
 use plotters::prelude::*;

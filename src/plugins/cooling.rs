@@ -203,11 +203,25 @@ impl<V: Vector> Plugin<V> for Cooling {
     }
 }
 
+/// The radiated energy survives a restart, so the energy budget still closes after it.
+impl super::persist::Persist for EnergyLedger {
+    const SECTION: &'static str = "energy ledger";
+    const VERSION: u32 = 1;
+
+    fn save(&self, w: &mut crate::io::binary::Writer) {
+        w.f64(self.radiated);
+    }
+
+    fn load(r: &mut crate::io::binary::Reader) -> Result<Self, String> {
+        r.f64().map(|radiated| EnergyLedger { radiated })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::dim::DVec1;
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::testing::{lattice_1d, world_with};
     use approx::assert_relative_eq;
 
     fn law(b: f64, a: f64, u_min: f64) -> Cooling {

@@ -160,7 +160,7 @@ fn load_column<C: Component<Mutability = Mutable> + Persist + Copy>(
 mod tests {
     use super::*;
     use crate::dim::DVec1;
-    use crate::systems::testing::{lattice_1d, world_with};
+    use crate::testing::{lattice_1d, world_with};
 
     #[derive(Resource, Clone, Debug, PartialEq)]
     struct Log(Vec<f64>);

@@ -22,6 +22,7 @@
 //! before it at the end. A checkpoint of
 //! another version or format, cut short, or changed, is refused with what is wrong.
 
+use super::diagnostics::Totals;
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{
     InternalEnergy, Mass, OpeningRates, ParticleId, ParticleInit, PointMass, Position,
@@ -29,7 +30,6 @@ use crate::components::{
 };
 use crate::dim::Vector;
 use crate::io::binary::{Reader, Writer, fnv1a};
-use crate::io::diagnostics::Totals;
 use crate::measure::{Record, Ring};
 use crate::plugins::persist::{Kept, Section};
 use crate::resources::{GuardEvent, GuardLog, SimTime};

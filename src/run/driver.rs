@@ -3,6 +3,7 @@
 //! scenario names one.
 
 use super::checkpoint::{self, Checkpoint, Ledger};
+use super::diagnostics::{Drift, Totals};
 use super::progress::Progress;
 use super::registry;
 use super::report::Report;
@@ -14,11 +15,10 @@ use crate::components::{
 };
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
-use crate::io::diagnostics::{Drift, Totals};
 use crate::io::snapshot::{self, Row};
 use crate::plugins::Plugin;
 use crate::resources::{GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
-use crate::scenario::{Boundary, CheckpointEvery, EquationOfState, Scenario, init};
+use crate::scenario::{Boundary, CheckpointEvery, Scenario, init};
 use crate::schedule;
 use crate::sets::{Derivatives, Finish, Step};
 use crate::systems::gravity::GravityStats;
@@ -70,10 +70,10 @@ impl<V: Vector> Simulation<V> {
         let mut world = World::new();
         spawn_particles(&mut world, particles, scenario.hydro.viscosity.alpha);
         let b = &scenario.boundaries;
-        schedule::insert_core_resources(
+        crate::systems::insert_core_resources(
             &mut world,
             Domain::<V>::new([axis(b.x), axis(b.y), axis(b.z)]),
-            EquationOfState::of(&scenario),
+            scenario.equation_of_state(),
             &scenario.hydro,
             &scenario.integrator,
         );

@@ -3,6 +3,7 @@
 //! ([`progress`]).
 
 pub mod checkpoint;
+pub mod diagnostics;
 pub mod driver;
 pub mod outputs;
 pub mod progress;

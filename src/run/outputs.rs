@@ -17,6 +17,20 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 impl<V: Vector> Simulation<V> {
+    /// What the HDF5 snapshots record of the scenario.
+    fn run_info(&self) -> hdf5::RunInfo<'_> {
+        let s = &self.scenario;
+        hdf5::RunInfo {
+            name: &s.name,
+            units: s.units.as_ref(),
+            boundaries: &s.boundaries,
+            self_gravity: s.gravity.is_some(),
+            hydro: &s.hydro,
+            gamma: s.gamma,
+            settings: serde_json::to_value(s).expect("plain data"),
+        }
+    }
+
     /// What a run writes at its end: `diagnostics.csv`, `measurements.csv`, `summary.json`
     /// and, in 1D, `profiles.png`.
     pub(super) fn final_outputs(
@@ -91,7 +105,7 @@ impl<V: Vector> Simulation<V> {
         if format != SnapshotFormat::Csv {
             let path = stem.with_extension("hdf5");
             let bytes =
-                hdf5::to_hdf5(rows, extras, self.time().t, &self.scenario).map_err(|error| {
+                hdf5::to_hdf5(rows, extras, self.time().t, &self.run_info()).map_err(|error| {
                     RunError::Output {
                         path: path.clone(),
                         error,

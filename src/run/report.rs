@@ -1,7 +1,7 @@
 //! The report of a finished (or stopped) run: the summary printed for people and written to
 //! `summary.json`.
 
-use crate::io::diagnostics::Drift;
+use super::diagnostics::Drift;
 use crate::measure::Record;
 use crate::resources::{GuardLog, SystemStat, Unphysical};
 use crate::systems::sinks::SinkLog;

@@ -1,45 +1,7 @@
 //! Find where a setting sits in a RON source, so that a semantic error (a negative density,
 //! say) can name the line and column as a syntax error does.
 
-use std::fmt;
-
-/// One step of a path into the scenario: a field name or a list index.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Key {
-    Field(&'static str),
-    Index(usize),
-}
-
-/// A path such as `regions[1].state.density`.
-#[derive(Clone, Debug, PartialEq, Default)]
-pub struct Path(pub Vec<Key>);
-
-impl Path {
-    pub fn field(&self, name: &'static str) -> Path {
-        let mut p = self.clone();
-        p.0.push(Key::Field(name));
-        p
-    }
-
-    pub fn index(&self, i: usize) -> Path {
-        let mut p = self.clone();
-        p.0.push(Key::Index(i));
-        p
-    }
-}
-
-impl fmt::Display for Path {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        for (k, key) in self.0.iter().enumerate() {
-            match key {
-                Key::Field(name) if k == 0 => write!(f, "{name}")?,
-                Key::Field(name) => write!(f, ".{name}")?,
-                Key::Index(i) => write!(f, "[{i}]")?,
-            }
-        }
-        Ok(())
-    }
-}
+pub use crate::problem::{Key, Path};
 
 /// 1-based line and column of the value at `path`, or of the deepest part of it that the
 /// source spells out.

@@ -1,6 +1,5 @@
 //! Scenarios: the RON schema, loading with clear errors, overrides and initial conditions.
 
-pub mod expression;
 pub mod init;
 pub mod locate;
 pub mod overrides;
@@ -8,9 +7,10 @@ pub mod profile;
 pub mod quantity;
 pub mod ron_value;
 pub mod schema;
-pub mod units;
 pub mod validate;
 
+pub use crate::expression;
+pub use crate::io::units;
 pub use schema::*;
 
 use locate::locate;
@@ -182,6 +182,11 @@ fn round12(t: f64) -> f64 {
 }
 
 impl Scenario {
+    /// The scenario's `eos`, or the ideal gas of its `gamma`.
+    pub fn equation_of_state(&self) -> EquationOfState {
+        EquationOfState::new(self.gamma, self.eos)
+    }
+
     /// The resolved scenario as RON, every default filled in: a run can be repeated from it.
     pub fn to_ron(&self) -> String {
         let config = ron::ser::PrettyConfig::new().struct_names(true);

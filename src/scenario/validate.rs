@@ -1,8 +1,9 @@
 //! Refuse unphysical or inconsistent scenarios before anything runs.
 
-use super::locate::Path;
 use super::profile::{Definitions, Profile};
 use super::schema::*;
+pub use crate::problem::{MAX_BINS, Path, Problem, num};
+use crate::problem::{below, length, non_negative, positive};
 
 /// The longest scenario name: a file name's limit on every common file system.
 pub const MAX_NAME: usize = 255;
@@ -87,68 +88,8 @@ fn eos_problems(s: &Scenario, out: &mut Vec<Problem>) {
     }
 }
 
-/// One thing wrong with a scenario, at a path into it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Problem {
-    pub path: Path,
-    pub message: String,
-}
-
-/// A number as a message shows it: plain when moderate, in exponent form otherwise (so that
-/// 1e308 is not printed with 300 digits).
-pub fn num(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&v.abs()) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
-}
-
-/// `a < b`, false when either is NaN.
-fn below(a: f64, b: f64) -> bool {
-    a < b
-}
-
-fn positive(out: &mut Vec<Problem>, path: Path, what: &str, value: f64) {
-    if !(value.is_finite() && value > 0.0) {
-        out.push(Problem {
-            path,
-            message: format!("{what} must be > 0, got {}", num(value)),
-        });
-    }
-}
-
-fn non_negative(out: &mut Vec<Problem>, path: Path, what: &str, value: f64) {
-    if !(value.is_finite() && value >= 0.0) {
-        out.push(Problem {
-            path,
-            message: format!("{what} must be >= 0, got {}", num(value)),
-        });
-    }
-}
-
-fn length(out: &mut Vec<Problem>, path: Path, what: &str, got: usize, dim: usize) -> bool {
-    if got != dim {
-        out.push(Problem {
-            path,
-            message: format!("{what} needs {dim} entries (dimension {dim}), got {got}"),
-        });
-        return false;
-    }
-    true
-}
-
-/// The range of `hydro.eta` (in the cubic spline's units; another kernel scales it by its
-/// `ETA_SCALE`): below 0.8 a particle has too few neighbours for a positive density
-/// derivative and the forces go NaN (0.6 does at t = 0), above 3 the neighbour lists grow
-/// past a thousand in 3D for no gain in accuracy.
-pub const ETA_RANGE: (f64, f64) = (0.8, 3.0);
-
 /// Most snapshot times a scenario may ask for.
 pub const MAX_OUTPUTS: f64 = 100_000.0;
-/// Most bins, rings x sectors, or modes a measurement may ask for.
-const MAX_BINS: usize = 1_000_000;
-const MAX_MODES: u32 = 1000;
 
 /// An upper estimate of the particles a region makes, from its bounding box and spacing (a
 /// file's count from its header), before any is generated (infinite when the box is not
@@ -192,21 +133,63 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
         });
         return out;
     }
+    scalars(s, &mut out);
+    regions(s, &mut out);
+    boundaries(&mut out, root.field("boundaries"), &s.boundaries, dim);
+    if let Some(g) = &s.gravity {
+        gravity(&mut out, root.field("gravity"), g, s);
+    }
+    collapse(
+        &mut out,
+        root.field("collapse"),
+        &s.collapse,
+        s.gravity.is_some(),
+    );
+    s.hydro.problems(&root.field("hydro"), &mut out);
+    s.integrator.problems(&root.field("integrator"), &mut out);
+    block_steps_and_switch(s, &mut out);
+    outputs_times(s, &mut out);
+    if let Some(verify) = &s.verify {
+        verify.problems(&root.field("verify"), dim, s.gamma, &mut out);
+    }
+    outputs_pictures(s, &mut out);
+    measurements(s, &mut out);
+    outputs_checkpoints(s, &mut out);
+    units_and_physics(s, &mut out);
+    if s.outputs.profile_plot && dim != 1 {
+        out.push(Problem {
+            path: Path::default().field("outputs").field("profile_plot"),
+            message: "profile plots are drawn for dimension 1 only".into(),
+        });
+    }
+    out
+}
+
+/// The top-level numbers, the equation of state, the name, and that there is gas at all.
+fn scalars(s: &Scenario, out: &mut Vec<Problem>) {
+    let root = Path::default();
     if !(s.gamma.is_finite() && s.gamma > 1.0) {
         out.push(Problem {
             path: root.field("gamma"),
             message: format!("gamma must be > 1, got {}", num(s.gamma)),
         });
     }
-    positive(&mut out, root.field("end_time"), "end_time", s.end_time);
-    eos_problems(s, &mut out);
+    positive(out, root.field("end_time"), "end_time", s.end_time);
+    eos_problems(s, out);
     if s.regions.is_empty() {
         out.push(Problem {
             path: root.field("regions"),
             message: "no regions: the scenario has no gas".into(),
         });
     }
-    name_problems(s, &mut out);
+    name_problems(s, out);
+}
+
+/// Each region, its place inside the boundaries and beside the others, and the particle
+/// count they make together (estimated once every region is sound).
+fn regions(s: &Scenario, out: &mut Vec<Problem>) {
+    let root = Path::default();
+    let dim = s.dimension as usize;
     let defs = match Definitions::new(&s.definitions) {
         Ok(d) => d,
         Err(e) => {
@@ -223,8 +206,8 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
     };
     for (k, r) in s.regions.iter().enumerate() {
         let path = root.field("regions").index(k);
-        region(&mut out, path.clone(), r, s, &defs);
-        inside_boundaries(&mut out, path.field("shape"), r, &s.boundaries, dim);
+        region(out, path.clone(), r, s, &defs);
+        inside_boundaries(out, path.field("shape"), r, &s.boundaries, dim);
         if let Some(j) = s.regions[..k]
             .iter()
             .position(|q| !(q.superpose || r.superpose) && q.shape.overlaps(&r.shape))
@@ -255,272 +238,29 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             });
         }
     }
-    boundaries(&mut out, root.field("boundaries"), &s.boundaries, dim);
-    if let Some(g) = &s.gravity {
-        gravity(&mut out, root.field("gravity"), g, s);
-    }
-    collapse(
-        &mut out,
-        root.field("collapse"),
-        &s.collapse,
-        s.gravity.is_some(),
-    );
-    let h = root.field("hydro");
-    let (lo, hi) = ETA_RANGE;
-    if !(lo..=hi).contains(&s.hydro.eta) {
-        let scale = s.hydro.kernel.eta_scale();
-        out.push(Problem {
-            path: h.field("eta"),
-            message: format!(
-                "eta must be in [{lo}, {hi}] (for the {} kernel, whose eta is scaled by {scale}: \
-                 h from {:.3} to {:.3} (m/rho)^(1/D)), got {}",
-                s.hydro.kernel.name(),
-                lo * scale,
-                hi * scale,
-                num(s.hydro.eta)
-            ),
-        });
-    }
-    positive(
-        &mut out,
-        h.field("h_tolerance"),
-        "h_tolerance",
-        s.hydro.h_tolerance,
-    );
-    non_negative(
-        &mut out,
-        h.field("neighbour_margin"),
-        "neighbour_margin",
-        s.hydro.neighbour_margin,
-    );
-    if let Some(u) = s.hydro.u_min {
-        positive(&mut out, h.field("u_min"), "u_min", u);
-    }
-    if let Some(rho) = s.hydro.rho_min {
-        positive(&mut out, h.field("rho_min"), "rho_min", rho);
-    }
-    let v = h.field("viscosity");
-    non_negative(&mut out, v.field("alpha"), "alpha", s.hydro.viscosity.alpha);
-    non_negative(&mut out, v.field("beta"), "beta", s.hydro.viscosity.beta);
-    positive(
-        &mut out,
-        v.field("epsilon"),
-        "epsilon",
-        s.hydro.viscosity.epsilon,
-    );
-    if let Some((alpha_min, decay)) = s.hydro.viscosity.switch.time_dependent() {
-        let alpha = s.hydro.viscosity.alpha;
-        if alpha.is_nan() || alpha <= 0.0 {
-            out.push(Problem {
-                path: v.field("alpha"),
-                message: format!(
-                    "a time-dependent switch needs alpha > 0 (its full strength), got {}",
-                    num(alpha)
-                ),
-            });
-        }
-        let sw = v.field("switch");
-        if !(alpha_min >= 0.0 && alpha_min <= alpha) {
-            out.push(Problem {
-                path: sw.field("alpha_min"),
-                message: format!(
-                    "alpha_min must be in [0, alpha = {}], got {}",
-                    num(alpha),
-                    num(alpha_min)
-                ),
-            });
-        }
-        positive(&mut out, sw.field("decay"), "decay", decay);
-    }
-    if let Some(c) = s.hydro.conductivity {
-        non_negative(
-            &mut out,
-            h.field("conductivity").field("alpha_u"),
-            "alpha_u",
-            c.alpha_u,
-        );
-    }
-    let integrator = &s.integrator;
-    let (courant, acceleration) = (integrator.courant(), integrator.acceleration());
-    let (energy, min_dt) = (integrator.energy(), integrator.min_dt());
-    let i = root.field("integrator");
-    positive(&mut out, i.field("courant"), "courant", courant);
-    if courant > 1.0 {
-        out.push(Problem {
-            path: i.field("courant"),
-            message: format!("courant must be <= 1 for stability, got {}", num(courant)),
-        });
-    }
-    positive(
-        &mut out,
-        i.field("acceleration"),
-        "acceleration",
-        acceleration,
-    );
-    positive(&mut out, i.field("energy"), "energy", energy);
-    if energy >= 1.0 {
-        out.push(Problem {
-            path: i.field("energy"),
-            message: format!(
-                "energy must be < 1 (a step may not take all of a particle's u), got {}",
-                num(energy)
-            ),
-        });
-    }
-    positive(&mut out, i.field("min_dt"), "min_dt", min_dt);
-    if integrator.is_block()
+}
+
+/// Individual time steps refuse the Morris-Monaghan switch.
+fn block_steps_and_switch(s: &Scenario, out: &mut Vec<Problem>) {
+    let root = Path::default();
+    if s.integrator.is_block()
         && matches!(s.hydro.viscosity.switch, SwitchKind::MorrisMonaghan { .. })
     {
         // Its alpha grows only as fast as its particle's steps come to an end, so it lags the
         // shocks: on Toro 5 at 800, L1 rho 0.143 against 0.059 with global steps.
         out.push(Problem {
-            path: i.field("block"),
+            path: root.field("integrator").field("block"),
             message: "individual time steps (block: true) lag the Morris-Monaghan switch behind \
                 shocks: use CullenDehnen(...), which works with them, or block: false"
                 .to_string(),
         });
     }
-    let o = root.field("outputs");
-    if let Some(every) = s.outputs.every {
-        positive(&mut out, o.field("every"), "outputs.every", every);
-        let count = s.end_time / every;
-        if every > 0.0 && (count.is_nan() || count > MAX_OUTPUTS) {
-            out.push(Problem {
-                path: o.field("every"),
-                message: format!(
-                    "outputs.every {every:e} asks for {count:.3e} snapshots: at most {MAX_OUTPUTS} are written"
-                ),
-            });
-        }
-    }
-    for (k, &t) in s.outputs.times.iter().enumerate() {
-        if !(t.is_finite() && t >= 0.0 && t <= s.end_time) {
-            out.push(Problem {
-                path: o.field("times").index(k),
-                message: format!("output time {t} is outside [0, end_time = {}]", s.end_time),
-            });
-        }
-    }
-    let vpath = root.field("verify");
-    match &s.verify {
-        None => {}
-        Some(Verify::Riemann {
-            left,
-            right,
-            interval,
-            ..
-        }) => {
-            for (side, st) in [("left", left), ("right", right)] {
-                positive(
-                    &mut out,
-                    vpath.field(side).field("density"),
-                    "density",
-                    st.density,
-                );
-                non_negative(
-                    &mut out,
-                    vpath.field(side).field("pressure"),
-                    "pressure",
-                    st.pressure,
-                );
-                if !st.velocity.is_finite() {
-                    out.push(Problem {
-                        path: vpath.field(side).field("velocity"),
-                        message: format!("velocity must be finite, got {}", num(st.velocity)),
-                    });
-                }
-            }
-            ordered(&mut out, vpath.field("interval"), "interval", *interval);
-            let exact = crate::exact::Riemann::new(*left, *right, s.gamma);
-            let star = exact.star;
-            let finite = exact.vacuum.map_or(
-                star.p.is_finite()
-                    && star.u.is_finite()
-                    && star.rho_left.is_finite()
-                    && star.rho_right.is_finite(),
-                |(a, b)| a.is_finite() && b.is_finite(),
-            );
-            if out.is_empty() && !finite {
-                out.push(Problem {
-                    path: vpath.clone(),
-                    message: "the exact solution of these states is not finite (a value overflows)"
-                        .into(),
-                });
-            }
-        }
-        Some(Verify::VacuumFan {
-            density,
-            pressure,
-            interval,
-            bins,
-            flat,
-            ..
-        }) => {
-            positive(&mut out, vpath.field("density"), "density", *density);
-            positive(&mut out, vpath.field("pressure"), "pressure", *pressure);
-            ordered(&mut out, vpath.field("interval"), "interval", *interval);
-            if let Some(band) = flat {
-                ordered(&mut out, vpath.field("flat"), "flat", *band);
-            }
-            bins_in_range(&mut out, vpath.field("bins"), *bins);
-        }
-        Some(Verify::Sedov {
-            energy,
-            density,
-            centre,
-            interval,
-            bins,
-        }) => {
-            positive(&mut out, vpath.field("energy"), "energy", *energy);
-            positive(&mut out, vpath.field("density"), "density", *density);
-            if centre.len() != dim || !centre.iter().all(|c| c.is_finite()) {
-                out.push(Problem {
-                    path: vpath.field("centre"),
-                    message: format!(
-                        "centre must be {dim} finite coordinates, got {}",
-                        centre.len()
-                    ),
-                });
-            }
-            ordered(&mut out, vpath.field("interval"), "interval", *interval);
-            if interval.0 < 0.0 {
-                out.push(Problem {
-                    path: vpath.field("interval"),
-                    message: format!("a distance from the centre cannot be {}", interval.0),
-                });
-            }
-            bins_in_range(&mut out, vpath.field("bins"), *bins);
-            if out.is_empty()
-                && let Err(e) = crate::exact::Sedov::new(s.gamma, dim, *energy, *density)
-            {
-                out.push(Problem {
-                    path: vpath.clone(),
-                    message: e,
-                });
-            }
-        }
-    }
-    if !s.outputs.maps.is_empty() && dim != 2 {
-        out.push(Problem {
-            path: root.field("outputs").field("maps"),
-            message: "maps are drawn for dimension 2 only".into(),
-        });
-    }
-    for (k, m) in s.outputs.maps.iter().enumerate() {
-        let mp = root.field("outputs").field("maps").index(k);
-        if m.pixels == 0 || m.pixels > 8192 {
-            out.push(Problem {
-                path: mp.field("pixels"),
-                message: format!("pixels must be in 1..=8192, got {}", m.pixels),
-            });
-        }
-        for (name, w) in [("window", m.window), ("particle_window", m.particle_window)] {
-            if let Some([x0, x1, y0, y1]) = w {
-                ordered(&mut out, mp.field(name), name, (x0, x1));
-                ordered(&mut out, mp.field(name), name, (y0, y1));
-            }
-        }
-    }
+}
+
+/// `measure`: dimension 2, and each measurement's own settings.
+fn measurements(s: &Scenario, out: &mut Vec<Problem>) {
+    let root = Path::default();
+    let dim = s.dimension as usize;
     for (k, m) in s.measure.iter().enumerate() {
         let mp = root.field("measure").index(k);
         if dim != 2 {
@@ -529,68 +269,13 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
                 message: "measurements are taken in dimension 2 only".into(),
             });
         }
-        match *m {
-            crate::measure::Measure::Isotropy {
-                radius,
-                rings,
-                sectors,
-                ..
-            } => {
-                positive(&mut out, mp.field("radius"), "radius", radius);
-                if rings == 0 || sectors == 0 || rings.saturating_mul(sectors) > MAX_BINS {
-                    out.push(Problem {
-                        path: mp,
-                        message: format!(
-                            "rings and sectors must be at least 1, rings x sectors at most {MAX_BINS}, got {rings} x {sectors}"
-                        ),
-                    });
-                }
-            }
-            crate::measure::Measure::Modes {
-                r_min,
-                r_max,
-                m_max,
-                ..
-            } => {
-                ordered(&mut out, mp.clone(), "(r_min, r_max)", (r_min, r_max));
-                if !(1..=MAX_MODES).contains(&m_max) {
-                    out.push(Problem {
-                        path: mp.field("m_max"),
-                        message: format!("m_max must be in 1..={MAX_MODES}, got {m_max}"),
-                    });
-                }
-            }
-            crate::measure::Measure::Central { radius, .. } => {
-                positive(&mut out, mp.field("radius"), "radius", radius)
-            }
-            crate::measure::Measure::Radial {
-                ref exact, r_max, ..
-            } => {
-                positive(&mut out, mp.field("r_max"), "r_max", r_max);
-                if let Err(e) = crate::measure::radial_exact(exact) {
-                    out.push(Problem {
-                        path: mp.field("exact"),
-                        message: e,
-                    });
-                }
-            }
-        }
+        m.problems(&mp, out);
     }
-    match s.outputs.checkpoint_every {
-        Some(CheckpointEvery::Time(dt)) => positive(
-            &mut out,
-            root.field("outputs").field("checkpoint_every"),
-            "checkpoint_every Time",
-            dt,
-        ),
-        Some(CheckpointEvery::WallMinutes(m)) => positive(
-            &mut out,
-            root.field("outputs").field("checkpoint_every"),
-            "checkpoint_every WallMinutes",
-            m,
-        ),
-        None => {}
-    }
+}
+
+/// `units` and the `physics` plug-ins: each once, each checking its own settings.
+fn units_and_physics(s: &Scenario, out: &mut Vec<Problem>) {
+    let root = Path::default();
     if let Some(u) = &s.units {
         for (field, message) in u.problems() {
             out.push(Problem {
@@ -614,30 +299,66 @@ pub fn validate(s: &Scenario) -> Vec<Problem> {
             });
         }
     }
-    if s.outputs.profile_plot && dim != 1 {
-        out.push(Problem {
-            path: root.field("outputs").field("profile_plot"),
-            message: "profile plots are drawn for dimension 1 only".into(),
-        });
-    }
-    out
 }
 
-fn bins_in_range(out: &mut Vec<Problem>, path: Path, bins: usize) {
-    if !(1..=MAX_BINS).contains(&bins) {
-        out.push(Problem {
-            path,
-            message: format!("bins must be in 1..={MAX_BINS}, got {bins}"),
-        });
+/// `outputs.every` and `outputs.times`: snapshot times a run can write, within the run.
+fn outputs_times(s: &Scenario, out: &mut Vec<Problem>) {
+    let o = Path::default().field("outputs");
+    if let Some(every) = s.outputs.every {
+        positive(out, o.field("every"), "outputs.every", every);
+        let count = s.end_time / every;
+        if every > 0.0 && (count.is_nan() || count > MAX_OUTPUTS) {
+            out.push(Problem {
+                path: o.field("every"),
+                message: format!(
+                    "outputs.every {every:e} asks for {count:.3e} snapshots: at most {MAX_OUTPUTS} are written"
+                ),
+            });
+        }
+    }
+    for (k, &t) in s.outputs.times.iter().enumerate() {
+        if !(t.is_finite() && t >= 0.0 && t <= s.end_time) {
+            out.push(Problem {
+                path: o.field("times").index(k),
+                message: format!("output time {t} is outside [0, end_time = {}]", s.end_time),
+            });
+        }
     }
 }
 
-fn ordered(out: &mut Vec<Problem>, path: Path, what: &str, (lo, hi): (f64, f64)) {
-    if !(below(lo, hi) && (hi - lo).is_finite()) {
+/// `outputs.maps` (dimension 2) and each map's own settings.
+fn outputs_pictures(s: &Scenario, out: &mut Vec<Problem>) {
+    let dim = s.dimension as usize;
+    if !s.outputs.maps.is_empty() && dim != 2 {
         out.push(Problem {
-            path,
-            message: format!("{what} must be finite with min < max, got ({lo}, {hi})"),
+            path: Path::default().field("outputs").field("maps"),
+            message: "maps are drawn for dimension 2 only".into(),
         });
+    }
+    for (k, m) in s.outputs.maps.iter().enumerate() {
+        m.problems(
+            &Path::default().field("outputs").field("maps").index(k),
+            out,
+        );
+    }
+}
+
+/// `outputs.checkpoint_every`: a positive interval.
+fn outputs_checkpoints(s: &Scenario, out: &mut Vec<Problem>) {
+    match s.outputs.checkpoint_every {
+        Some(CheckpointEvery::Time(dt)) => positive(
+            out,
+            Path::default().field("outputs").field("checkpoint_every"),
+            "checkpoint_every Time",
+            dt,
+        ),
+        Some(CheckpointEvery::WallMinutes(m)) => positive(
+            out,
+            Path::default().field("outputs").field("checkpoint_every"),
+            "checkpoint_every WallMinutes",
+            m,
+        ),
+        None => {}
     }
 }
 
@@ -792,14 +513,30 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, s: &Scenario, defs: &D
             ),
         });
     }
-    let shape = path.field("shape");
+    if !lattice_shape(out, path.field("shape"), r, spacing, dim) {
+        return;
+    }
+    if let Some(rot) = &state.rotation {
+        rotation(out, st.field("rotation"), rot, dim);
+    }
+}
+
+/// A lattice region's shape: finite bounds (false if not: nothing more can be checked), the
+/// dimension's coordinates, and room for at least one particle at `spacing`.
+fn lattice_shape(
+    out: &mut Vec<Problem>,
+    shape: Path,
+    r: &Region,
+    spacing: f64,
+    dim: usize,
+) -> bool {
     let (lo, hi) = r.shape.bounds().expect("a lattice shape has bounds");
     if lo.iter().chain(&hi).any(|c| !c.is_finite()) {
         out.push(Problem {
             path: shape,
             message: format!("the shape's bounds must be finite, got {lo:?} to {hi:?}"),
         });
-        return;
+        return false;
     }
     match &r.shape {
         Shape::Box { min, max } => {
@@ -880,31 +617,33 @@ fn region(out: &mut Vec<Problem>, path: Path, r: &Region, s: &Scenario, defs: &D
         // Checked by `file_region`.
         Shape::FromFile { .. } => {}
     }
-    if let Some(rot) = &state.rotation {
-        let rp = st.field("rotation");
-        if dim < 2 {
-            out.push(Problem {
-                path: rp.clone(),
-                message: "a rotation needs dimension 2 or 3".into(),
-            });
-        }
-        if !rot.omega.is_finite() {
-            out.push(Problem {
-                path: rp.field("omega"),
-                message: format!("omega must be finite, got {}", num(rot.omega)),
-            });
-        }
-        if !rot.centre.is_empty() {
-            length(out, rp.field("centre"), "centre", rot.centre.len(), dim);
-        }
-        if let Some(p) = rot.perturbation {
-            non_negative(
-                out,
-                rp.field("perturbation").field("amplitude"),
-                "amplitude",
-                p.amplitude,
-            );
-        }
+    true
+}
+
+/// A region's rotation: a plane to turn in, a finite rate, a centre of the dimension.
+fn rotation(out: &mut Vec<Problem>, at: Path, rot: &Rotation, dim: usize) {
+    if dim < 2 {
+        out.push(Problem {
+            path: at.clone(),
+            message: "a rotation needs dimension 2 or 3".into(),
+        });
+    }
+    if !rot.omega.is_finite() {
+        out.push(Problem {
+            path: at.field("omega"),
+            message: format!("omega must be finite, got {}", num(rot.omega)),
+        });
+    }
+    if !rot.centre.is_empty() {
+        length(out, at.field("centre"), "centre", rot.centre.len(), dim);
+    }
+    if let Some(p) = rot.perturbation {
+        non_negative(
+            out,
+            at.field("perturbation").field("amplitude"),
+            "amplitude",
+            p.amplitude,
+        );
     }
 }
 

@@ -8,7 +8,8 @@
 //! (`z = 0`), as the gravity of the paper's disks is. `G` is the scenario's
 //! `gravity.constant` (1 without a `gravity` section), read where the plug-in is built.
 //!
-//! To add one: a file here with its settings (a struct deriving serde), its [`Law`] and a
+//! To add one: a file here with its settings (a struct deriving serde), its [`Law`]
+//! ([`crate::gravity::external`]) and a
 //! [`PhysicsSettings`] for its validation, and one line in [`super::physics`].
 
 pub mod disk_patch;
@@ -19,32 +20,10 @@ pub mod point_mass;
 
 use super::{App, PhysicsSettings, Plugin};
 use crate::dim::Vector;
+pub use crate::gravity::external::{External, Law, offset, orbital_time, radial};
 use crate::sets::{Phase, StepPhase};
 use crate::systems::{external_potential, potential_step};
 use bevy_ecs::prelude::*;
-
-/// An external potential's field.
-pub trait Law: Clone + Send + Sync + 'static {
-    /// The plug-in's name in the run log.
-    const NAME: &'static str;
-
-    /// `(a, phi)` at `x` for the gravitational constant `g`.
-    fn field<V: Vector>(&self, x: V, g: f64) -> (V, f64);
-
-    /// The time in which the field turns a particle at `x` around (an orbit's `1/Omega`).
-    fn dynamical_time<V: Vector>(&self, x: V, g: f64) -> f64;
-
-    /// The step's fraction of [`Self::dynamical_time`], when the scenario sets one (else the
-    /// integrator's `acceleration` factor, as for point masses).
-    fn timestep(&self) -> Option<f64>;
-}
-
-/// A potential in the world, with the `G` it was built with.
-#[derive(Resource, Clone)]
-pub struct External<P: Law> {
-    pub law: P,
-    pub g: f64,
-}
 
 /// Install potential `law`: its resource, the gravitational fields and energy, its systems.
 pub fn build<V: Vector, P: Law>(law: &P, app: &mut App<V>) {
@@ -77,29 +56,6 @@ impl<V: Vector, P: Law + PhysicsSettings> Plugin<V> for P {
     fn build(&self, app: &mut App<V>) {
         build(self, app)
     }
-}
-
-/// `x - centre` from a centre of one entry per dimension (missing ones 0).
-pub fn offset<V: Vector>(x: V, centre: &[f64]) -> V {
-    x - V::from_fn(|a| centre.get(a).copied().unwrap_or(0.0))
-}
-
-/// `(a, phi)` of a spherical field whose inward pull at radius `r` is `pull(r).0` and whose
-/// potential is `pull(r).1`, at offset `d` from its centre (no pull at the centre itself).
-pub fn radial<V: Vector>(d: V, pull: impl Fn(f64) -> (f64, f64)) -> (V, f64) {
-    let r = d.norm2().sqrt();
-    let (g, phi) = pull(r);
-    if r > 0.0 {
-        (d * (-g / r), phi)
-    } else {
-        (V::ZERO, phi)
-    }
-}
-
-/// `sqrt(r / g(r))` (`1/Omega` of a circular orbit) at `max(r, scale)`.
-pub fn orbital_time(r: f64, scale: f64, pull: impl Fn(f64) -> f64) -> f64 {
-    let r = r.max(scale);
-    (r / pull(r)).sqrt()
 }
 
 /// What is wrong with a law's settings: each of `positives` must be finite and > 0, the

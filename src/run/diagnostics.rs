@@ -4,9 +4,9 @@
 //! radiated by source terms (cooling), so `e_tot` stays conserved. Sums run in a fixed order
 //! (the table's tree order, or snapshot rows by id), so the log is deterministic.
 
-use super::snapshot::Row;
 use crate::components::{Density, InternalEnergy, Mass, PointMass, Position, Velocity};
 use crate::dim::Vector;
+use crate::io::snapshot::Row;
 use crate::resources::{EnergyLedger, PotentialEnergy};
 use bevy_ecs::prelude::World;
 use std::fmt::Write;

@@ -3,9 +3,11 @@
 use crate::components::*;
 use crate::dim::{DVec1, Vector};
 use crate::domain::Domain;
+use crate::hydro::settings::EquationOfState;
+use crate::hydro::settings::Hydro;
+use crate::integrator::Integrator;
 use crate::resources::{SimTime, Timings};
-use crate::scenario::{EquationOfState, Hydro, Integrator};
-use crate::schedule::insert_core_resources;
+use crate::systems::insert_core_resources;
 use crate::table::ParticleColumns;
 use bevy_ecs::prelude::*;
 use glam::DVec2;
@@ -51,7 +53,7 @@ pub fn block_leapfrog(courant: f64, limiter: u32) -> Integrator {
         acceleration: 0.25,
         energy: 0.3,
         min_dt: 1e-12,
-        signal: crate::scenario::CourantSignal::Pairwise,
+        signal: crate::integrator::CourantSignal::Pairwise,
         block: true,
         limiter,
     }
@@ -238,5 +240,34 @@ pub fn set_rates<V: Vector>(world: &mut World, a: V, du: f64) {
     {
         acc.0 = a;
         rate.0 = du;
+    }
+}
+
+/// A softened Kepler field of `gm` about the origin, the external law of the systems' tests:
+/// `a = -gm d / (r^2 + s^2)^(3/2)`, `phi = -gm / sqrt(r^2 + s^2)`, and the orbital time
+/// `sqrt(r^3 / gm)` at `max(r, s)`.
+#[derive(Clone)]
+pub struct Kepler {
+    pub gm: f64,
+    pub softening: f64,
+    pub timestep: Option<f64>,
+}
+
+impl crate::gravity::external::Law for Kepler {
+    const NAME: &'static str = "kepler";
+
+    fn field<V: Vector>(&self, x: V, g: f64) -> (V, f64) {
+        let r2 = x.norm2() + self.softening * self.softening;
+        let gm = g * self.gm;
+        (x * (-gm / (r2 * r2.sqrt())), -gm / r2.sqrt())
+    }
+
+    fn dynamical_time<V: Vector>(&self, x: V, g: f64) -> f64 {
+        let r = x.norm2().sqrt().max(self.softening);
+        (r * r * r / (g * self.gm)).sqrt()
+    }
+
+    fn timestep(&self) -> Option<f64> {
+        self.timestep
     }
 }
