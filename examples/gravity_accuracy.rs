@@ -15,7 +15,7 @@
 use clap::Parser;
 use glam::{DVec2, DVec3};
 use nebula::dim::Vector;
-use nebula::gravity::{self, Opening, Params, Softening, Sources, multipole};
+use nebula::gravity::{self, Opening, Softening, Solver, Sources, multipole};
 use nebula::tree::Tree;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -126,7 +126,7 @@ fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening, openings:
         m: &p.m,
         h: &p.h,
     };
-    let base = Params {
+    let base = Solver {
         g: 1.0,
         opening: Opening::Geometric { theta: 0.5 },
         quadrupole: true,
@@ -158,7 +158,7 @@ fn table<V: Vector>(name: &str, p: &Prepared<V>, softening: Softening, openings:
     }
     for (given, quadrupole) in cases {
         let opening = given.for_dimension(V::D);
-        let params = Params {
+        let params = Solver {
             opening,
             quadrupole,
             ..base
@@ -212,7 +212,7 @@ fn scaling(ns: &[usize], opening: Opening, model: &str) -> Result<(), String> {
     for &n in ns {
         let raw = generate(n, &mut rng);
         let eps = 0.5 * (4.0 / 3.0 * std::f64::consts::PI / n as f64).cbrt();
-        let params = Params {
+        let params = Solver {
             g: 1.0,
             opening,
             quadrupole: true,

@@ -4,9 +4,9 @@
 
 use glam::DVec2;
 use nebula::io::render::{draw_particles, extent, render};
-use nebula::io::snapshot::read_csv;
+use nebula::io::snapshot::{Row, read_csv};
 use nebula::kernel::KernelKind;
-use nebula::scenario::{self, Colours, FieldKind, MapSpec};
+use nebula::scenario::{self, Colours, FieldKind, MapSpec, Scenario};
 
 /// The command's arguments.
 #[derive(clap::Args, Debug, Clone)]
@@ -41,6 +41,69 @@ pub struct Request {
 /// Render a snapshot; the run's `scenario.ron` beside `snapshots/`, when present, gives the
 /// periodic box and the exact solution for the cut. Returns the PNG written.
 pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
+    let spec = spec_of(req)?;
+    let field = spec.field;
+    let (rows, file_time) = read_snapshot(&req.snapshot)?;
+    if rows.is_empty() {
+        return Err(format!("{}: no particles", req.snapshot.display()));
+    }
+    let run_dir = req.snapshot.parent().and_then(|d| d.parent());
+    let scenario = run_dir
+        .map(|d| d.join("scenario.ron"))
+        .filter(|p| p.exists())
+        .and_then(|p| scenario::load(&p, &[]).ok());
+    let (periods, default_window, time) = run_context(&req.snapshot, scenario.as_ref());
+    let time = file_time.or(time);
+    let check = scenario
+        .as_ref()
+        .and_then(|s| nebula::verify::Check::of(s).ok().flatten())
+        .filter(|c| c.along_x());
+    let exact = match (check, time) {
+        (Some(c), Some(t)) if field == FieldKind::Density => {
+            Some(move |x: f64| c.exact.at(x, t).density)
+        }
+        _ => None,
+    };
+    let out = req
+        .out
+        .clone()
+        .unwrap_or_else(|| req.snapshot.with_extension("png"));
+    let title = format!(
+        "{}{}",
+        req.snapshot
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default(),
+        time.map(|t| format!(", t = {t}")).unwrap_or_default()
+    );
+    if req.particles {
+        let window = spec
+            .window
+            .or(default_window)
+            .unwrap_or_else(|| extent(&rows));
+        draw_particles(&out, &rows, window, &title)?;
+    } else {
+        let overlay = exact.as_ref().map(|f| f as &dyn Fn(f64) -> f64);
+        let kernel = scenario
+            .as_ref()
+            .map_or(KernelKind::CubicSpline, |s| s.hydro.kernel);
+        render(
+            &rows,
+            kernel,
+            &spec,
+            default_window,
+            periods,
+            &title,
+            overlay,
+            &out,
+            &out,
+        )?;
+    }
+    Ok(out)
+}
+
+/// The map the options ask for, or why they cannot be drawn.
+fn spec_of(req: &Request) -> Result<MapSpec, String> {
     let field = FieldKind::parse(&req.field)
         .ok_or_else(|| format!("--field {}: expected rho, p, u, vx or vy", req.field))?;
     let colours = match req.colours.as_str() {
@@ -93,34 +156,38 @@ pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
     if spec.pixels == 0 || spec.pixels > 8192 {
         return Err(format!("--pixels {}: expected 1..=8192", spec.pixels));
     }
-    let (rows, file_time) = if nebula::io::ics::is_hdf5(&req.snapshot)
-        .map_err(|e| format!("{}: {e}", req.snapshot.display()))?
-    {
-        let gas = nebula::io::ics::read::<DVec2>(&req.snapshot)
-            .map_err(|e| format!("{}: {e}", req.snapshot.display()))?;
+    Ok(spec)
+}
+
+/// A snapshot's rows and, for HDF5, its time: CSV, or an HDF5 snapshot (nebula's or
+/// SWIFT's) holding the densities a run computed.
+fn read_snapshot(snapshot: &std::path::Path) -> Result<(Vec<Row<DVec2>>, Option<f64>), String> {
+    if nebula::io::ics::is_hdf5(snapshot).map_err(|e| format!("{}: {e}", snapshot.display()))? {
+        let gas = nebula::io::ics::read::<DVec2>(snapshot)
+            .map_err(|e| format!("{}: {e}", snapshot.display()))?;
         if !gas.has_density {
             return Err(format!(
                 "{}: no PartType0/Densities and Pressures: initial conditions, not a snapshot \
                  (render interpolates with the densities a run computed)",
-                req.snapshot.display()
+                snapshot.display()
             ));
         }
-        (gas.rows, gas.time)
+        Ok((gas.rows, gas.time))
     } else {
-        (read_csv::<DVec2>(&req.snapshot)?, None)
-    };
-    if rows.is_empty() {
-        return Err(format!("{}: no particles", req.snapshot.display()));
+        Ok((read_csv::<DVec2>(snapshot)?, None))
     }
-    let run_dir = req.snapshot.parent().and_then(|d| d.parent());
-    let scenario = run_dir
-        .map(|d| d.join("scenario.ron"))
-        .filter(|p| p.exists())
-        .and_then(|p| scenario::load(&p, &[]).ok());
+}
+
+/// What the run's scenario says about its snapshot: the periods of its periodic axes, the
+/// periodic box as the default window, and the snapshot's time from its number.
+fn run_context(
+    snapshot: &std::path::Path,
+    scenario: Option<&Scenario>,
+) -> ([f64; 2], Option<[f64; 4]>, Option<f64>) {
     let mut periods = [0.0; 2];
     let mut default_window = None;
     let mut time = None;
-    if let Some(s) = &scenario {
+    if let Some(s) = scenario {
         use nebula::scenario::Boundary;
         let axes = [s.boundaries.x, s.boundaries.y];
         for (a, bc) in axes.iter().enumerate() {
@@ -136,8 +203,7 @@ pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
             default_window = Some([x0, x1, y0, y1]);
         }
         // snap_NNNN is the NNNN-th output: t = 0, then the output times in order.
-        let index = req
-            .snapshot
+        let index = snapshot
             .file_stem()
             .and_then(|s| s.to_str())
             .and_then(|s| s.strip_prefix("snap_"))
@@ -150,51 +216,5 @@ pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
             }
         });
     }
-    let time = file_time.or(time);
-    let check = scenario
-        .as_ref()
-        .and_then(|s| nebula::verify::Check::of(s).ok().flatten())
-        .filter(|c| c.along_x());
-    let exact = match (check, time) {
-        (Some(c), Some(t)) if field == FieldKind::Density => {
-            Some(move |x: f64| c.exact.at(x, t).density)
-        }
-        _ => None,
-    };
-    let out = req
-        .out
-        .clone()
-        .unwrap_or_else(|| req.snapshot.with_extension("png"));
-    let title = format!(
-        "{}{}",
-        req.snapshot
-            .file_name()
-            .map(|n| n.to_string_lossy().to_string())
-            .unwrap_or_default(),
-        time.map(|t| format!(", t = {t}")).unwrap_or_default()
-    );
-    if req.particles {
-        let window = spec
-            .window
-            .or(default_window)
-            .unwrap_or_else(|| extent(&rows));
-        draw_particles(&out, &rows, window, &title)?;
-    } else {
-        let overlay = exact.as_ref().map(|f| f as &dyn Fn(f64) -> f64);
-        let kernel = scenario
-            .as_ref()
-            .map_or(KernelKind::CubicSpline, |s| s.hydro.kernel);
-        render(
-            &rows,
-            kernel,
-            &spec,
-            default_window,
-            periods,
-            &title,
-            overlay,
-            &out,
-            &out,
-        )?;
-    }
-    Ok(out)
+    (periods, default_window, time)
 }

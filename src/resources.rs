@@ -1,7 +1,8 @@
 //! Global state of a run: time, neighbour lists, step limits, timings and health. The
 //! physics settings are the scenario's sections, each its own resource ([`crate::scenario`]).
 
-use bevy_ecs::prelude::Resource;
+use bevy_ecs::prelude::{Res, ResMut, Resource};
+use bevy_ecs::system::SystemParam;
 use std::time::{Duration, Instant};
 
 /// Simulation clock.
@@ -254,6 +255,15 @@ impl Health {
             self.0 = Some(failure);
         }
     }
+}
+
+/// What a system reports to: the health a failure goes to, stamped with the time, and the
+/// timings its run is recorded in.
+#[derive(SystemParam)]
+pub struct Reporting<'w> {
+    pub time: Res<'w, SimTime>,
+    pub health: ResMut<'w, Health>,
+    pub timings: ResMut<'w, Timings>,
 }
 
 /// Run condition: nothing has gone unphysical yet.

@@ -12,8 +12,8 @@
 
 use crate::dim::Vector;
 use crate::domain::Domain;
+use crate::hydro::settings::Hydro;
 use crate::hydro::settings::SwitchKind;
-use crate::hydro::settings::Viscosity;
 use crate::integrator::Integrator;
 use crate::kernel::{Kernel, KernelKind};
 use crate::plugins::persist::Kept;
@@ -33,16 +33,16 @@ fn bounded<V: Vector>(domain: Res<Domain<V>>) -> bool {
     domain.is_bounded()
 }
 
-fn balsara(viscosity: Res<Viscosity>) -> bool {
-    viscosity.switch == SwitchKind::Balsara
+fn balsara(hydro: Res<Hydro>) -> bool {
+    hydro.viscosity.switch == SwitchKind::Balsara
 }
 
-fn morris_monaghan(viscosity: Res<Viscosity>) -> bool {
-    matches!(viscosity.switch, SwitchKind::MorrisMonaghan { .. })
+fn morris_monaghan(hydro: Res<Hydro>) -> bool {
+    matches!(hydro.viscosity.switch, SwitchKind::MorrisMonaghan { .. })
 }
 
-fn cullen_dehnen(viscosity: Res<Viscosity>) -> bool {
-    matches!(viscosity.switch, SwitchKind::CullenDehnen { .. })
+fn cullen_dehnen(hydro: Res<Hydro>) -> bool {
+    matches!(hydro.viscosity.switch, SwitchKind::CullenDehnen { .. })
 }
 
 fn leapfrog(integrator: Res<Integrator>) -> bool {

@@ -6,7 +6,7 @@
 //! ([`ParticleColumns::reorder`]): after it, row `i` of every column is the particle in tree
 //! slot `i`, and the tree's node ranges and the neighbour lists index the columns directly.
 //! A pair loop takes the columns it reads and writes as slices through bevy's contiguous query
-//! access ([`one_table`], [`raw`], [`column`]); nothing is gathered into a second copy and nothing is
+//! access ([`one_table`], [`component_slice`], [`value_slice`]); nothing is gathered into a second copy and nothing is
 //! scattered back. A particle is named by its `ParticleId`, which moves with its values; the
 //! `Entity` of a row is only a handle to the row.
 //!
@@ -49,13 +49,13 @@ pub fn one_table<I: Iterator>(chunks: Result<I, QueryNotDenseError>) -> Option<I
 
 /// A mutable column as a plain slice. The columns are the state itself, so bevy's change
 /// ticks (which no system reads) are not kept.
-pub fn raw<T>(column: ContiguousMut<'_, T>) -> &mut [T] {
+pub fn component_slice<T>(column: ContiguousMut<'_, T>) -> &mut [T] {
     ContiguousMut::bypass_change_detection_split(column).0
 }
 
-/// A mutable one-value column as the slice of its plain values (see [`raw`]).
-pub fn column<C: Column>(c: ContiguousMut<'_, C>) -> &mut [C::Value] {
-    values_mut(raw(c))
+/// A mutable one-value column as the slice of its plain values (see [`component_slice`]).
+pub fn value_slice<C: Column>(c: ContiguousMut<'_, C>) -> &mut [C::Value] {
+    values_mut(component_slice(c))
 }
 
 type Reorder = fn(&mut World, &[u32]);
@@ -181,7 +181,7 @@ fn permute<C: Component<Mutability = Mutable> + Copy>(world: &mut World, order: 
     let Some(column) = one_table(q.contiguous_iter_mut(world)) else {
         return;
     };
-    let column = raw(column);
+    let column = component_slice(column);
     let moved: Vec<C> = if order.len() < PARALLEL_MIN {
         order.iter().map(|&k| column[k as usize]).collect()
     } else {

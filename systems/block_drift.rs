@@ -25,7 +25,7 @@ use crate::components::*;
 use crate::dim::Vector;
 use crate::resources::{SimTime, Timings};
 use crate::systems::leapfrog_drift::{self, open_and_drift};
-use crate::table::{Gas, column, one_table};
+use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -56,7 +56,13 @@ pub fn block_drift<V: Vector>(
     let d = V::D as f64;
     let mut synchronised = true;
     if let Some((x, v, u, h, div_v, open, steps)) = one_table(gas.contiguous_iter_mut()) {
-        let (x, v, u, h, div_v) = (column(x), column(v), column(u), column(h), values(div_v));
+        let (x, v, u, h, div_v) = (
+            value_slice(x),
+            value_slice(v),
+            value_slice(u),
+            value_slice(h),
+            values(div_v),
+        );
         for i in 0..steps.len() {
             let (open, step) = (&open[i], &steps[i]);
             let lead = (0.5 * (step.start as f64 + step.end as f64) - now as f64) * per_tick;

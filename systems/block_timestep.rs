@@ -29,7 +29,7 @@ use crate::integrator::Integrator;
 use crate::pairs::{PairContext, par_map};
 use crate::resources::{Health, NeighbourList, SimTime, StepLimit, Timings, Unphysical};
 use crate::systems::timestep::{self, below_min_dt, own_dt, particle_dt};
-use crate::table::{Gas, column, one_table, raw};
+use crate::table::{Gas, component_slice, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -44,54 +44,46 @@ type Row<'a, V> = (
     ),
 );
 
-#[allow(clippy::too_many_arguments)]
+/// The columns the step reads: the limit's inputs, and the velocity and sound speed of the
+/// wake-up signal.
+struct Inputs<'c, V> {
+    id: &'c [u64],
+    h: &'c [f64],
+    vsig: &'c [f64],
+    a: &'c [V],
+    u: &'c [f64],
+    du: &'c [f64],
+    v: &'c [V],
+    c: &'c [f64],
+}
+
+/// The resources the step reads and writes.
+#[derive(bevy_ecs::system::SystemParam)]
+pub struct Clocks<'w> {
+    clock: ResMut<'w, BlockClock>,
+    limit: ResMut<'w, StepLimit>,
+    time: ResMut<'w, SimTime>,
+    health: ResMut<'w, Health>,
+    timings: ResMut<'w, Timings>,
+}
+
+/// The shortest limit so far, whose it is, and the first step no bin can hold.
+struct Stable {
+    dt: f64,
+    limiting: u64,
+    collapsed: Option<(u64, f64)>,
+}
+
 pub fn block_timestep<V: Vector>(
     mut gas: Query<Row<V>, Gas>,
     list: Res<NeighbourList>,
     domain: Res<Domain<V>>,
     integrator: Res<Integrator>,
-    mut clock: ResMut<BlockClock>,
-    mut limit: ResMut<StepLimit>,
-    mut time: ResMut<SimTime>,
-    mut health: ResMut<Health>,
-    mut timings: ResMut<Timings>,
+    mut r: Clocks,
 ) {
     let start = Instant::now();
-    // With no gas left (all accreted) the same plan runs on no rows: the point masses' limit
-    // or the stop sets the step.
-    type Columns<'c, V> = (
-        (
-            &'c [u64],
-            &'c [f64],
-            &'c [f64],
-            &'c [V],
-            &'c [f64],
-            &'c [f64],
-        ),
-        (&'c [V], &'c [f64]),
-        (&'c mut [BlockStep], &'c mut [OpeningRates<V>], &'c mut [V]),
-    );
-    let ((id, h, vsig, a, u, du), (v, c), (steps, open, x)): Columns<V> =
-        match one_table(gas.contiguous_iter_mut()) {
-            Some((((id, h, vsig, a, u, du), v, c), (steps, open, x))) => (
-                (
-                    values(id),
-                    values(h),
-                    values(vsig),
-                    values(a),
-                    values(u),
-                    values(du),
-                ),
-                (values(v), values(c)),
-                (raw(steps), raw(open), column(x)),
-            ),
-            None => (
-                (&[], &[], &[], &[], &[], &[]),
-                (&[], &[]),
-                (&mut [], &mut [], &mut []),
-            ),
-        };
-    let fresh = clock.tick >= TICKS;
+    let (inp, (steps, open, x)) = columns(&mut gas);
+    let fresh = r.clock.tick >= TICKS;
     if fresh {
         for s in steps.iter_mut() {
             *s = BlockStep {
@@ -101,60 +93,18 @@ pub fn block_timestep<V: Vector>(
             };
         }
     }
-    let now = if fresh { 0 } else { clock.tick };
-    let (cap, integrator) = (limit.dt, &*integrator);
+    let now = if fresh { 0 } else { r.clock.tick };
+    let integrator = &*integrator;
     let starters: Vec<usize> = (0..steps.len()).filter(|&i| steps[i].end == now).collect();
-    // Each starter's own limit.
-    let own: Vec<f64> = par_map(starters.len(), |k| {
-        let i = starters[k];
-        own_dt(h[i], vsig[i], a[i], (u[i], du[i]), integrator)
-            .min(cap)
-            .min(limit.of_row(i))
-    });
+    let own = own_limits(&inp, &starters, &r.limit, integrator);
     // The point masses' limit bounds the run's step (as if a particle of its bin).
-    let run = limit.run;
+    let run = r.limit.run;
     if fresh {
-        let range = own
-            .iter()
-            .fold((run, 0.0f64), |(lo, hi), &d| (lo.min(d), hi.max(d)));
-        *clock = BlockClock {
-            cycle_start: time.t,
-            cycle_end: blocks::cycle_end(time.t, time.next_stop, range),
-            tick: 0,
-            next: 0,
-            ..*clock
-        };
+        open_cycle(&mut r, &own, run);
     }
-    let cycle = clock.cycle_end - clock.cycle_start;
-    let (mut stable, mut limiting) = (f64::INFINITY, limit.particle);
-    let mut collapsed = None;
-    let run_bin = if run.is_finite() {
-        blocks::bin_for(run, cycle)
-    } else {
-        Some(0)
-    };
-    if run < stable || run_bin.is_none() {
-        stable = run;
-        limiting = 0;
-        if run_bin.is_none() {
-            collapsed = Some((0, run));
-        }
-    }
-    // Every particle's bin: the first within its limit for the starters, the current one else.
-    let mut bin: Vec<u32> = steps.iter().map(|s| s.bin).collect();
-    let mut starting = vec![false; steps.len()];
-    for (&i, &dt) in starters.iter().zip(&own) {
-        if dt < stable || dt.is_nan() {
-            stable = dt;
-            limiting = id[i];
-        }
-        let wanted = blocks::bin_for(dt, cycle);
-        if wanted.is_none() && collapsed.is_none() {
-            collapsed = Some((id[i], dt));
-        }
-        bin[i] = wanted.unwrap_or(blocks::MAX_BIN);
-        starting[i] = true;
-    }
+    let cycle = r.clock.cycle_end - r.clock.cycle_start;
+    let (run_bin, mut stable) = run_limit(run, cycle, r.limit.particle);
+    let (bin, starting) = wanted_bins(&inp, steps, &starters, &own, cycle, &mut stable);
     // Within `limiter` bins of the deepest neighbour, on a step that may start now.
     let limiter = integrator.limiter();
     let bins: Vec<u32> = par_map(starters.len(), |k| {
@@ -165,52 +115,32 @@ pub fn block_timestep<V: Vector>(
             bin[i].max(deepest.unwrap_or(0).saturating_sub(limiter)),
         )
     });
-    // The neighbours each starter wakes, with the bin they are allowed: within `limiter` bins
-    // of the starter's, and within the Courant limit of the signal between the two.
-    let wakes: Vec<Vec<(usize, u32)>> = {
-        let ctx = PairContext::new(&*x, v, &list, &domain);
-        par_map(starters.len(), |k| {
-            let i = starters[k];
-            let mut out = Vec::new();
-            ctx.for_each_pair(i, |pair| {
-                let j = pair.j;
-                if starting[j] {
-                    return;
-                }
-                let w = if pair.r > 0.0 {
-                    pair.dv.dot(pair.dx) / pair.r
-                } else {
-                    0.0
-                };
-                let signal = particle_dt(h[j], pair_signal_speed(c[i], c[j], w), 0.0, integrator);
-                let allowed = blocks::bin_for(signal, cycle)
-                    .unwrap_or(blocks::MAX_BIN)
-                    .max(bins[k].saturating_sub(limiter));
-                if allowed > steps[j].bin {
-                    out.push((j, allowed));
-                }
-            });
-            out
-        })
+    let woken = {
+        let ctx = PairContext::new(&*x, inp.v, &list, &domain);
+        let allowed = |k: usize| bins[k].saturating_sub(limiter);
+        wakes(
+            &ctx,
+            &inp,
+            steps,
+            (&starters, &starting),
+            allowed,
+            cycle,
+            integrator,
+        )
     };
-    let span = |from: u64, to: u64| clock.span(from, to);
+    let span = |from: u64, to: u64| r.clock.span(from, to);
     for (&i, &b) in starters.iter().zip(&bins) {
         steps[i] = BlockStep {
             start: now,
             end: now + blocks::length(b),
             bin: b,
         };
-        open[i] = OpeningRates { a: a[i], du: du[i] };
+        open[i] = OpeningRates {
+            a: inp.a[i],
+            du: inp.du[i],
+        };
     }
-    for &(j, allowed) in wakes.iter().flatten() {
-        let len = blocks::length(allowed);
-        let end = (now / len + 1) * len;
-        if steps[j].end > end {
-            let a0 = open[j].a;
-            blocks::cut_short(&mut steps[j], end, now, &mut x[j], a0, span);
-        }
-        steps[j].bin = steps[j].bin.max(allowed);
-    }
+    wake(steps, open, x, &woken, (now, span));
     let run_len = blocks::length(run_bin.unwrap_or(blocks::MAX_BIN));
     let next = steps
         .iter()
@@ -219,29 +149,216 @@ pub fn block_timestep<V: Vector>(
         .unwrap_or(TICKS)
         .min(TICKS)
         .min((now / run_len + 1) * run_len);
-    *limit = StepLimit::new(true);
-    let dt = clock.time_of(next) - time.t;
-    let min_dt = integrator.min_dt();
-    if let Some((particle, dt)) = collapsed {
-        health.fail(Unphysical {
+    *r.limit = StepLimit::new(true);
+    close_step(&mut r, next, stable, cycle, integrator.min_dt());
+    r.timings.record(NAME, start);
+}
+
+/// The gas columns the step reads and writes. With no gas left (all accreted) the same plan
+/// runs on no rows: the point masses' limit or the stop sets the step.
+#[allow(clippy::type_complexity)]
+fn columns<'c, V: Vector>(
+    gas: &'c mut Query<Row<V>, Gas>,
+) -> (
+    Inputs<'c, V>,
+    (&'c mut [BlockStep], &'c mut [OpeningRates<V>], &'c mut [V]),
+) {
+    match one_table(gas.contiguous_iter_mut()) {
+        Some((((id, h, vsig, a, u, du), v, c), (steps, open, x))) => (
+            Inputs {
+                id: values(id),
+                h: values(h),
+                vsig: values(vsig),
+                a: values(a),
+                u: values(u),
+                du: values(du),
+                v: values(v),
+                c: values(c),
+            },
+            (
+                component_slice(steps),
+                component_slice(open),
+                value_slice(x),
+            ),
+        ),
+        None => (
+            Inputs {
+                id: &[],
+                h: &[],
+                vsig: &[],
+                a: &[],
+                u: &[],
+                du: &[],
+                v: &[],
+                c: &[],
+            },
+            (&mut [][..], &mut [][..], &mut [][..]),
+        ),
+    }
+}
+
+/// A new cycle from now to the end its starters' limits and the run's limit `run` ask for.
+fn open_cycle(r: &mut Clocks, own: &[f64], run: f64) {
+    let range = own
+        .iter()
+        .fold((run, 0.0f64), |(lo, hi), &d| (lo.min(d), hi.max(d)));
+    *r.clock = BlockClock {
+        cycle_start: r.time.t,
+        cycle_end: blocks::cycle_end(r.time.t, r.time.next_stop, range),
+        tick: 0,
+        next: 0,
+        ..*r.clock
+    };
+}
+
+/// Cut the woken neighbours' steps to end on the next tick of the step length they are
+/// allowed, their positions corrected for the shorter drift.
+fn wake<V: Vector>(
+    steps: &mut [BlockStep],
+    open: &[OpeningRates<V>],
+    x: &mut [V],
+    woken: &[Vec<(usize, u32)>],
+    (now, span): (u64, impl Fn(u64, u64) -> f64 + Copy),
+) {
+    for &(j, allowed) in woken.iter().flatten() {
+        let len = blocks::length(allowed);
+        let end = (now / len + 1) * len;
+        if steps[j].end > end {
+            let a0 = open[j].a;
+            blocks::cut_short(&mut steps[j], end, now, &mut x[j], a0, span);
+        }
+        steps[j].bin = steps[j].bin.max(allowed);
+    }
+}
+
+/// Each starter's own limit: its Courant, acceleration and energy limits, the plug-ins' limit
+/// on the run and on its row.
+fn own_limits<V: Vector>(
+    inp: &Inputs<V>,
+    starters: &[usize],
+    limit: &StepLimit,
+    integrator: &Integrator,
+) -> Vec<f64> {
+    par_map(starters.len(), |k| {
+        let i = starters[k];
+        let (h, vsig, a, u, du) = (inp.h[i], inp.vsig[i], inp.a[i], inp.u[i], inp.du[i]);
+        own_dt(h, vsig, a, (u, du), integrator)
+            .min(limit.dt)
+            .min(limit.of_row(i))
+    })
+}
+
+/// The bin of the run's own limit `run` (the point masses'), and the shortest limit so far:
+/// `run` if it is below the plug-ins' (set by `particle`) or no bin holds it.
+fn run_limit(run: f64, cycle: f64, particle: u64) -> (Option<u32>, Stable) {
+    let run_bin = if run.is_finite() {
+        blocks::bin_for(run, cycle)
+    } else {
+        Some(0)
+    };
+    let mut stable = Stable {
+        dt: f64::INFINITY,
+        limiting: particle,
+        collapsed: None,
+    };
+    if run < stable.dt || run_bin.is_none() {
+        stable.dt = run;
+        stable.limiting = 0;
+        if run_bin.is_none() {
+            stable.collapsed = Some((0, run));
+        }
+    }
+    (run_bin, stable)
+}
+
+/// Every particle's bin: the first within its limit for the starters, the current one for the
+/// others; and which particles start. The starters' limits enter `stable`.
+fn wanted_bins<V>(
+    inp: &Inputs<V>,
+    steps: &[BlockStep],
+    starters: &[usize],
+    own: &[f64],
+    cycle: f64,
+    stable: &mut Stable,
+) -> (Vec<u32>, Vec<bool>) {
+    let mut bin: Vec<u32> = steps.iter().map(|s| s.bin).collect();
+    let mut starting = vec![false; steps.len()];
+    for (&i, &dt) in starters.iter().zip(own) {
+        if dt < stable.dt || dt.is_nan() {
+            stable.dt = dt;
+            stable.limiting = inp.id[i];
+        }
+        let wanted = blocks::bin_for(dt, cycle);
+        if wanted.is_none() && stable.collapsed.is_none() {
+            stable.collapsed = Some((inp.id[i], dt));
+        }
+        bin[i] = wanted.unwrap_or(blocks::MAX_BIN);
+        starting[i] = true;
+    }
+    (bin, starting)
+}
+
+/// The neighbours each starter `k` wakes, with the bin they are allowed: at least
+/// `floor(k)` (within `limiter` bins of the starter's), and within the Courant limit of the
+/// signal between the two.
+fn wakes<V: Vector>(
+    ctx: &PairContext<V>,
+    inp: &Inputs<V>,
+    steps: &[BlockStep],
+    (starters, starting): (&[usize], &[bool]),
+    floor: impl Fn(usize) -> u32 + Sync,
+    cycle: f64,
+    integrator: &Integrator,
+) -> Vec<Vec<(usize, u32)>> {
+    par_map(starters.len(), |k| {
+        let (i, floor) = (starters[k], floor(k));
+        let (h, c) = (inp.h, inp.c);
+        let mut out = Vec::new();
+        ctx.for_each_pair(i, |pair| {
+            let j = pair.j;
+            if starting[j] {
+                return;
+            }
+            let w = if pair.r > 0.0 {
+                pair.dv.dot(pair.dx) / pair.r
+            } else {
+                0.0
+            };
+            let signal = particle_dt(h[j], pair_signal_speed(c[i], c[j], w), 0.0, integrator);
+            let allowed = blocks::bin_for(signal, cycle)
+                .unwrap_or(blocks::MAX_BIN)
+                .max(floor);
+            if allowed > steps[j].bin {
+                out.push((j, allowed));
+            }
+        });
+        out
+    })
+}
+
+/// The run's step to tick `next`, what limited it, and a collapse if the step fell below
+/// `min_dt` or out of the deepest bin.
+fn close_step(r: &mut Clocks, next: u64, stable: Stable, cycle: f64, min_dt: f64) {
+    let dt = r.clock.time_of(next) - r.time.t;
+    if let Some((particle, dt)) = stable.collapsed {
+        r.health.fail(Unphysical {
             system: NAME,
             particle,
-            time: time.t,
+            time: r.time.t,
             what: format!(
                 "time step {dt:e} below the deepest bin (2^-{} of the cycle {cycle:e})",
                 blocks::MAX_BIN
             ),
             limit: false,
         });
-    } else if let Some(failure) = below_min_dt(NAME, limiting, time.t, stable, min_dt) {
-        health.fail(failure);
+    } else if let Some(failure) = below_min_dt(NAME, stable.limiting, r.time.t, stable.dt, min_dt) {
+        r.health.fail(failure);
     }
-    clock.next = next;
-    time.stable_dt = stable;
-    time.limiting = limiting;
-    time.lands = next == TICKS && clock.cycle_end == time.next_stop;
-    time.dt = dt;
-    timings.record(NAME, start);
+    r.clock.next = next;
+    r.time.stable_dt = stable.dt;
+    r.time.limiting = stable.limiting;
+    r.time.lands = next == TICKS && r.clock.cycle_end == r.time.next_stop;
+    r.time.dt = dt;
 }
 
 #[cfg(test)]

@@ -10,22 +10,22 @@
 //!
 //! Reads: `Position, Velocity, Mass, SmoothingLength, Density, VelocityDivergence,
 //! VelocityCurl, DivergenceRate, SoundSpeed, BlockStep`, `NeighbourList`, `Domain`,
-//! `Viscosity`, `DensityClock` (`interval`), `BlockClock`. Writes: `ViscosityAlpha,
+//! `Hydro` (`viscosity`), `DensityClock` (`interval`), `BlockClock`. Writes: `ViscosityAlpha,
 //! SwitchFactor`.
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
+use crate::hydro::settings::Hydro;
 use crate::hydro::settings::SwitchKind;
-use crate::hydro::settings::Viscosity;
 use crate::hydro::switches;
 use crate::kernel::Kernel;
 use crate::pairs::{PairContext, par_fill2};
 use crate::resources::{NeighbourList, Timings};
 use crate::systems::density::DensityClock;
 use crate::systems::viscosity_switch;
-use crate::table::{Gas, column, one_table};
+use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -70,12 +70,13 @@ pub fn cullen_dehnen<V: Vector, K: Kernel>(
     mut gas: Query<Row<V>, Gas>,
     list: Res<NeighbourList>,
     domain: Res<Domain<V>>,
-    viscosity: Res<Viscosity>,
+    hydro: Res<Hydro>,
     clock: Res<DensityClock>,
     blocks: Res<BlockClock>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
+    let viscosity = &hydro.viscosity;
     let SwitchKind::CullenDehnen {
         alpha_min,
         decay,
@@ -94,7 +95,7 @@ pub fn cullen_dehnen<V: Vector, K: Kernel>(
     let (m, h, rho, div) = (values(m), values(h), values(rho), values(div));
     let (curl, rate, c) = (values(curl), values(rate), values(c));
     let support = K::support(V::D);
-    par_fill2(column(alpha), column(f), |i, a, f| {
+    par_fill2(value_slice(alpha), value_slice(f), |i, a, f| {
         let Some(dt) = blocks.switch_interval(&steps[i], clock.interval) else {
             return;
         };
@@ -131,7 +132,7 @@ mod tests {
         let init = lattice_2d(n, 1.0 / n as f64, 1.0, 1.0, &vel);
         let periodic = AxisBoundary::Periodic { min: 0.0, max: 1.0 };
         let mut world = world_with(&init, Domain::new([periodic, periodic, AxisBoundary::Open]));
-        world.resource_mut::<Viscosity>().switch = SwitchKind::CullenDehnen {
+        world.resource_mut::<Hydro>().viscosity.switch = SwitchKind::CullenDehnen {
             alpha_min: 0.02,
             decay: 0.1,
             balsara: false,

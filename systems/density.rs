@@ -30,7 +30,7 @@
 //! Reads: `ParticleId, Position, Velocity, Mass`, `SmoothingLength` and
 //! `VelocityDivergence` (the last evaluation's, the starting guess), `NeighbourList` (its
 //! pairs, and the rows it lists), `Tree`,
-//! `Domain`, `Hydro`, `Viscosity` (`switch`), `SimTime`, `DensityClock`, `BlockClock`.
+//! `Domain`, `Hydro` (with the viscosity's `switch`), `SimTime`, `DensityClock`, `BlockClock`.
 //! Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl, DivergenceRate`,
 //! `DensityClock`, `GuardLog`, `NeighbourList` and `Tree` (`hmax`) when a list was outgrown,
 //! `Health` on a non-finite or non-positive density (or a flagged `h` under `h_strict`).
@@ -42,15 +42,15 @@ use crate::domain::Domain;
 use crate::hydro::density::{density_pair, grad_h_factor, velocity_gradient_pair};
 use crate::hydro::settings::Hydro;
 use crate::hydro::settings::SwitchKind;
-use crate::hydro::settings::Viscosity;
 use crate::kernel::Kernel;
 use crate::lanes::{LANES, with_avx};
 use crate::pairs::{PairBlock, PairContext, par_map_with};
-use crate::resources::{GuardEvent, GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
+use crate::resources::{GuardEvent, GuardLog, NeighbourList, Reporting, Unphysical};
 use crate::systems::neighbours;
-use crate::table::{Gas, column, one_table};
+use crate::table::{Gas, one_table, value_slice};
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemParam;
 use glam::DVec3;
 use std::time::Instant;
 
@@ -114,31 +114,39 @@ struct Inputs<'a, V: Vector> {
     since: f64,
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What the density pass reads besides the particles: the boundaries' images, the scheme
+/// (`eta`, the tolerance, the switch) and which particles are active.
+#[derive(SystemParam)]
+pub struct Settings<'w, V: Vector> {
+    domain: Res<'w, Domain<V>>,
+    hydro: Res<'w, Hydro>,
+    blocks: Res<'w, BlockClock>,
+}
+
 pub fn density<V: Vector, K: Kernel>(
     mut gas: Query<Row<V>, Gas>,
     mut list: ResMut<NeighbourList>,
     mut tree: ResMut<Tree<V>>,
-    domain: Res<Domain<V>>,
-    hydro: Res<Hydro>,
-    viscosity: Res<Viscosity>,
-    time: Res<SimTime>,
+    settings: Settings<V>,
     mut clock: ResMut<DensityClock>,
-    blocks: Res<BlockClock>,
     mut guards: ResMut<GuardLog>,
-    mut health: ResMut<Health>,
-    mut timings: ResMut<Timings>,
+    mut report: Reporting,
 ) {
     let start = Instant::now();
+    let (domain, hydro, blocks) = (&*settings.domain, &*settings.hydro, &*settings.blocks);
     let Some((id, x, v, m, h, rho, omega, div_v, curl_v, div_rate)) =
         one_table(gas.contiguous_iter_mut())
     else {
         return;
     };
     let (x, v, m) = (values(x), values(v), values(m));
-    let (h, rho, omega) = (column(h), column(rho), column(omega));
-    let (div_v, curl_v, div_rate) = (column(div_v), column(curl_v), column(div_rate));
-    let since = time.t - clock.evaluated_at;
+    let (h, rho, omega) = (value_slice(h), value_slice(rho), value_slice(omega));
+    let (div_v, curl_v, div_rate) = (
+        value_slice(div_v),
+        value_slice(curl_v),
+        value_slice(div_rate),
+    );
+    let since = report.time.t - clock.evaluated_at;
     // The listed rows only: with individual time steps, a few of the table's.
     let rows: Vec<usize> = match &list.rows {
         Some(listed) => (0..listed.len()).filter(|&i| listed[i]).collect(),
@@ -146,13 +154,13 @@ pub fn density<V: Vector, K: Kernel>(
     };
     let solved: Vec<Solved> = {
         let inputs = Inputs {
-            ctx: PairContext::new(x, v, &list, &domain),
+            ctx: PairContext::new(x, v, &list, domain),
             m,
             h,
             div_v,
             tree: &tree,
-            hydro: &hydro,
-            velocity_derivatives: viscosity.switch.needs_velocity_derivatives() || blocks.on,
+            hydro,
+            velocity_derivatives: hydro.viscosity.switch.needs_velocity_derivatives() || blocks.on,
             since: if blocks.on { 0.0 } else { since },
         };
         par_map_with(rows.len(), Neighbours::default, |pairs, k| {
@@ -163,11 +171,11 @@ pub fn density<V: Vector, K: Kernel>(
         })
     };
     *clock = DensityClock {
-        evaluated_at: time.t,
+        evaluated_at: report.time.t,
         interval: since,
     };
-    timings.count(NAME, rows.len() as u64);
-    let rate_wanted = matches!(viscosity.switch, SwitchKind::CullenDehnen { .. });
+    report.timings.count(NAME, rows.len() as u64);
+    let rate_wanted = matches!(hydro.viscosity.switch, SwitchKind::CullenDehnen { .. });
     for (&i, s) in rows.iter().zip(&solved) {
         h[i] = s.h;
         rho[i] = match hydro.rho_min {
@@ -184,7 +192,7 @@ pub fn density<V: Vector, K: Kernel>(
             };
             let event = GuardEvent {
                 particle: id[i].0,
-                time: time.t,
+                time: report.time.t,
                 what: format!("h = {:e} {what} (wanted {:e})", s.h, s.h * s.miss.exp()),
                 miss: s.miss,
             };
@@ -194,10 +202,10 @@ pub fn density<V: Vector, K: Kernel>(
                 guards.h_unconverged += 1;
             }
             if hydro.h_strict {
-                health.fail(Unphysical {
+                report.health.fail(Unphysical {
                     system: NAME,
                     particle: event.particle,
-                    time: time.t,
+                    time: report.time.t,
                     what: format!("{} (hydro.h_strict)", event.what),
                     limit: false,
                 });
@@ -215,10 +223,10 @@ pub fn density<V: Vector, K: Kernel>(
         div_v[i] = s.div_v;
         curl_v[i] = s.curl_v;
         if !(s.rho.is_finite() && s.rho > 0.0 && s.h.is_finite()) {
-            health.fail(Unphysical {
+            report.health.fail(Unphysical {
                 system: NAME,
                 particle: id[i].0,
-                time: time.t,
+                time: report.time.t,
                 what: format!("density {} with h = {}", s.rho, s.h),
                 limit: false,
             });
@@ -228,9 +236,9 @@ pub fn density<V: Vector, K: Kernel>(
         tree.update_hmax(h);
         let margin = hydro.neighbour_margin;
         let rows = list.rows.take();
-        neighbours::build::<V, K>((x, h), &tree, &domain, margin, rows.as_deref(), &mut list);
+        neighbours::build::<V, K>((x, h), &tree, domain, margin, rows.as_deref(), &mut list);
     }
-    timings.record(NAME, start);
+    report.timings.record(NAME, start);
 }
 
 /// `(r, m_j)` of every neighbour within the kernel support of `h`.
@@ -251,7 +259,7 @@ fn gather<V: Vector, K: Kernel>(
             if j != i || image != 0 {
                 let dx = ctx.domain.separation(ctx.x[i], ctx.x[j], image);
                 let dv = ctx.v[i] - ctx.domain.image_velocity(ctx.v[j], image);
-                out.push(&Near {
+                out.push(&Neighbour {
                     r: dx.norm2().sqrt(),
                     m: inp.m[j],
                     dx,
@@ -264,7 +272,7 @@ fn gather<V: Vector, K: Kernel>(
 
 /// A neighbour as the iteration needs it.
 #[derive(Copy, Clone, Debug)]
-pub struct Near<V: Vector> {
+pub struct Neighbour<V: Vector> {
     r: f64,
     m: f64,
     dx: V,
@@ -325,7 +333,7 @@ fn sums<V: Vector, K: Kernel>(m_i: f64, pairs: &Neighbours, h: f64, velocity: bo
 /// are those of a pair-by-pair loop, bit for bit).
 #[derive(Default)]
 struct Neighbours {
-    blocks: Vec<NearLanes>,
+    blocks: Vec<NeighbourLanes>,
 }
 
 impl Neighbours {
@@ -336,7 +344,7 @@ impl Neighbours {
     /// Append a block of pairs with the neighbours' masses.
     #[inline(always)]
     fn push_block(&mut self, b: &PairBlock, m: &[f64]) {
-        self.blocks.push(NearLanes {
+        self.blocks.push(NeighbourLanes {
             r: b.r,
             m: b.j.map(|j| m[j]),
             dx: b.dx,
@@ -346,11 +354,11 @@ impl Neighbours {
     }
 
     /// Append one neighbour; the spare lanes of the last block repeat it.
-    fn push<V: Vector>(&mut self, near: &Near<V>) {
+    fn push<V: Vector>(&mut self, near: &Neighbour<V>) {
         let start = match self.blocks.last() {
             Some(b) if b.n < LANES => b.n,
             _ => {
-                self.blocks.push(NearLanes::default());
+                self.blocks.push(NeighbourLanes::default());
                 0
             }
         };
@@ -370,7 +378,7 @@ impl Neighbours {
 /// Up to [`LANES`] neighbours side by side, one array per quantity, `n` of them real and the
 /// spare lanes repeating the last.
 #[derive(Default)]
-struct NearLanes {
+struct NeighbourLanes {
     r: [f64; LANES],
     m: [f64; LANES],
     dx: [[f64; LANES]; 3],
@@ -378,10 +386,10 @@ struct NearLanes {
     n: usize,
 }
 
-impl NearLanes {
+impl NeighbourLanes {
     #[inline(always)]
-    fn near<V: Vector>(&self, l: usize) -> Near<V> {
-        Near {
+    fn near<V: Vector>(&self, l: usize) -> Neighbour<V> {
+        Neighbour {
             r: self.r[l],
             m: self.m[l],
             dx: V::from_fn(|a| self.dx[a][l]),
@@ -486,6 +494,7 @@ mod tests {
     use crate::dim::DVec1;
     use crate::domain::AxisBoundary;
     use crate::kernel::CubicSpline;
+    use crate::resources::{Health, Timings};
     use crate::systems::tree_rebuild::tree_rebuild;
     use crate::testing::{Table, block_mid_cycle, lattice_1d, lattice_2d, world_with};
     use glam::DVec2;
@@ -533,7 +542,7 @@ mod tests {
     fn neighbours_pushed_one_at_a_time_fill_blocks_in_order() {
         let mut list = Neighbours::default();
         for k in 0..6 {
-            list.push(&Near {
+            list.push(&Neighbour {
                 r: k as f64,
                 m: 10.0 + k as f64,
                 dx: DVec2::new(k as f64, -(k as f64)),

@@ -12,7 +12,7 @@ use crate::hydro::settings::EquationOfState;
 use crate::hydro::settings::Hydro;
 use crate::pairs::par_fill2;
 use crate::resources::{GuardLog, Health, SimTime, Timings, Unphysical};
-use crate::table::{Gas, column, one_table};
+use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -40,7 +40,7 @@ pub fn eos(
     let Some((id, rho, m, u, p, c)) = one_table(gas.contiguous_iter_mut()) else {
         return;
     };
-    let (rho, m, u) = (values(rho), values(m), column(u));
+    let (rho, m, u) = (values(rho), values(m), value_slice(u));
     if let Some(floor) = hydro.u_min {
         for (u, m) in u.iter_mut().zip(m) {
             // A NaN stays NaN, for the check below.
@@ -52,7 +52,7 @@ pub fn eos(
         }
     }
     let u = &*u;
-    let (p, c) = (column(p), column(c));
+    let (p, c) = (value_slice(p), value_slice(c));
     let law = eos.law;
     par_fill2(p, c, |i, p, c| (*p, *c) = law.pressure(rho[i], u[i]));
     if let Some(i) = u.iter().position(|u| !(u.is_finite() && *u >= 0.0)) {

@@ -17,7 +17,7 @@ use crate::dim::Vector;
 use crate::gravity::external::{External, Law};
 use crate::pairs::par_map;
 use crate::resources::{PotentialEnergy, Timings};
-use crate::table::{Gas, column, one_table};
+use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -54,7 +54,7 @@ pub fn external_potential<V: Vector, P: Law>(
         let (x, m) = (values(x), values(m));
         let field = par_map(x.len(), |i| law.field(x[i], g));
         let active = clock.active_rows(steps);
-        let (acc, grav, pot) = (column(acc), column(grav), column(pot));
+        let (acc, grav, pot) = (value_slice(acc), value_slice(grav), value_slice(pot));
         for (i, &(a, phi)) in field.iter().enumerate() {
             external += m[i] * phi;
             if active.as_ref().is_none_or(|act| act[i]) {

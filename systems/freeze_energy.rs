@@ -9,7 +9,7 @@
 
 use crate::components::EnergyRate;
 use crate::resources::Timings;
-use crate::table::{Gas, column, one_table};
+use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -23,7 +23,7 @@ pub fn frozen(eos: Res<crate::hydro::settings::EquationOfState>) -> bool {
 pub fn freeze_energy(mut gas: Query<&mut EnergyRate, Gas>, mut timings: ResMut<Timings>) {
     let start = Instant::now();
     if let Some(du) = one_table(gas.contiguous_iter_mut()) {
-        column(du).fill(0.0);
+        value_slice(du).fill(0.0);
     }
     timings.record(NAME, start);
 }

@@ -22,7 +22,7 @@
 //!
 //! Reads: `ParticleId, Position, Mass, SmoothingLength, Density, GradH, BlockStep`,
 //! `PreviousGravity` (`|g|` of the last evaluation, for the relative opening criterion and the
-//! FMM), `Tree` (with the `hmax` of the solved `h`), `NeighbourList`, `gravity::Params`,
+//! FMM), `Tree` (with the `hmax` of the solved `h`), `NeighbourList`, `gravity::Solver`,
 //! `BlockClock`, `SimTime`.
 //! Writes: `Acceleration`, `GravityAcceleration`, `Potential` (adds), `SofteningZeta` (sets),
 //! `PotentialEnergy` (`self_gravity = 1/2 sum m phi`), `GravityStats`, `Health` on a
@@ -35,13 +35,14 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::decode;
-use crate::gravity::{self, Opening, Params, Softening, Sources, WalkStats, multipole, softening};
+use crate::gravity::{self, Opening, Softening, Solver, Sources, WalkStats, multipole, softening};
 use crate::kernel::Kernel;
 use crate::pairs::par_map;
-use crate::resources::{Health, NeighbourList, PotentialEnergy, SimTime, Timings, Unphysical};
-use crate::table::{Gas, column, one_table};
+use crate::resources::{NeighbourList, PotentialEnergy, Reporting, Unphysical};
+use crate::table::{Gas, one_table, value_slice};
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemParam;
 use std::time::Instant;
 
 pub const NAME: &str = "gravity";
@@ -72,7 +73,7 @@ type Row<'a, V> = (
 );
 
 /// What the softening correction reads.
-struct Near<'a, V: Vector> {
+struct SofteningInputs<'a, V: Vector> {
     x: &'a [V],
     m: &'a [f64],
     h: &'a [f64],
@@ -98,28 +99,32 @@ pub fn remember_gravity<V: Vector>(
     mut gas: Query<(&GravityAcceleration<V>, &mut PreviousGravity), Gas>,
 ) {
     if let Some((g, previous)) = one_table(gas.contiguous_iter_mut()) {
-        for (g, p) in values(g).iter().zip(column(previous)) {
+        for (g, p) in values(g).iter().zip(value_slice(previous)) {
             *p = g.norm2().sqrt();
         }
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What the walk reads besides the particles: the tree, the neighbour lists (for the
+/// softening term), which particles are active, and how gravity is solved.
+#[derive(SystemParam)]
+pub struct Walk<'w, V: Vector> {
+    tree: Res<'w, Tree<V>>,
+    list: Res<'w, NeighbourList>,
+    clock: Res<'w, BlockClock>,
+    solver: Res<'w, Solver>,
+}
+
 pub fn gravity<V: Vector, K: Kernel>(
     mut gas: Query<Row<V>, Gas>,
     previous: Query<&PreviousGravity, Gas>,
-    tree: Res<Tree<V>>,
-    list: Res<NeighbourList>,
-    params: Res<Params>,
-    clock: Res<BlockClock>,
-    time: Res<SimTime>,
+    walk: Walk<V>,
     mut energy: ResMut<PotentialEnergy>,
     mut stats: ResMut<GravityStats>,
-    mut health: ResMut<Health>,
-    mut timings: ResMut<Timings>,
+    mut report: Reporting,
 ) {
     let start = Instant::now();
-    let params = *params;
+    let (tree, list, clock, params) = (&*walk.tree, &*walk.list, &*walk.clock, *walk.solver);
     let Some(((id, x, m, h, rho, omega, steps), (acc, grav, pot, zeta))) =
         one_table(gas.contiguous_iter_mut())
     else {
@@ -129,28 +134,33 @@ pub fn gravity<V: Vector, K: Kernel>(
     let active = active.as_deref();
     let wanted = |i: usize| active.is_none_or(|a| a[i]);
     let (x, m, h) = (values(x), values(m), values(h));
-    let (acc, grav, pot, zeta) = (column(acc), column(grav), column(pot), column(zeta));
+    let (acc, grav, pot, zeta) = (
+        value_slice(acc),
+        value_slice(grav),
+        value_slice(pot),
+        value_slice(zeta),
+    );
     let a_old = one_table(previous.contiguous_iter()).map_or(&[][..], values);
     // The fast multipole method takes its own expansions.
     let moments = if matches!(params.opening, Opening::Fmm { .. }) {
         Vec::new()
     } else {
-        multipole::moments(&tree, x, m)
+        multipole::moments(tree, x, m)
     };
     let src = Sources { x, m, h };
     let (mut a, mut phi, walk) =
-        gravity::accelerations_of(&tree, &moments, src, &params, a_old, active);
+        gravity::accelerations_of(tree, &moments, src, &params, a_old, active);
     for ((f, m), h) in phi.iter_mut().zip(m).zip(h) {
         *f += params.g * m * softening::potential_factor(0.0) / params.softening.length(*h);
     }
     if params.softening == Softening::Adaptive {
-        let near = Near {
+        let near = SofteningInputs {
             x,
             m,
             h,
             rho: values(rho),
             omega: values(omega),
-            list: &list,
+            list,
             active,
         };
         for (a, c) in a
@@ -175,10 +185,10 @@ pub fn gravity<V: Vector, K: Kernel>(
         .iter()
         .find(|&&i| !(a[i].norm2().is_finite() && phi[i].is_finite()))
     {
-        health.fail(Unphysical {
+        report.health.fail(Unphysical {
             system: NAME,
             particle: id[i].0,
-            time: time.t,
+            time: report.time.t,
             what: format!(
                 "gravitational acceleration {:?}, potential {}",
                 a[i], phi[i]
@@ -186,7 +196,7 @@ pub fn gravity<V: Vector, K: Kernel>(
             limit: false,
         });
     }
-    timings.record(NAME, start);
+    report.timings.record(NAME, start);
 }
 
 /// The real (not mirrored) neighbours of slot `i` with their separations `x_i - x_j`.
@@ -206,7 +216,11 @@ fn real_neighbours<'a, V: Vector>(
 
 /// The adaptive-softening term of the acceleration of every active slot (zero for the others),
 /// setting their `zeta / Omega` in `zeta`.
-fn softening_correction<V: Vector, K: Kernel>(p: &Near<V>, zeta: &mut [f64], g: f64) -> Vec<V> {
+fn softening_correction<V: Vector, K: Kernel>(
+    p: &SofteningInputs<V>,
+    zeta: &mut [f64],
+    g: f64,
+) -> Vec<V> {
     let d = V::D as f64;
     let wanted = |i: usize| p.active.is_none_or(|a| a[i]);
     let fresh = par_map(p.x.len(), |i| {
@@ -245,7 +259,7 @@ mod tests {
     use super::*;
     use crate::components::ParticleInit;
     use crate::domain::Domain;
-    use crate::gravity::Params;
+    use crate::gravity::Solver;
     use crate::systems::tree_rebuild::tree_rebuild;
     use crate::testing::world_with;
     use glam::{DVec2, DVec3};
@@ -268,7 +282,7 @@ mod tests {
             })
             .collect();
         let mut world = world_with(&init, Domain::open());
-        let params = Params {
+        let params = Solver {
             g: 2.0,
             opening: Opening::Geometric { theta: 0.3 },
             quadrupole: true,
@@ -345,7 +359,7 @@ mod tests {
         // A disk-like patch with adaptive softening: every particle, then every third one.
         let init = lattice_2d(24, 1.0 / 24.0, 1.0, 2.5, |x| -x);
         let mut world = world_with(&init, Domain::<DVec2>::open());
-        world.insert_resource(Params {
+        world.insert_resource(Solver {
             g: 1.0,
             opening: Opening::Geometric { theta: 0.5 },
             quadrupole: true,

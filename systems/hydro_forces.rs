@@ -13,7 +13,7 @@
 //!
 //! Reads: `ParticleId, Position, Velocity, Mass, InternalEnergy, SmoothingLength, Density,
 //! GradH, Pressure, SoundSpeed, SwitchFactor, BlockStep`, `NeighbourList`, `Domain`, `Hydro`
-//! (`grad_h`, `conductivity`), `Viscosity`, `EquationOfState`, `Integrator` (`signal`),
+//! (`grad_h`, `conductivity`, `viscosity`), `EquationOfState`, `Integrator` (`signal`),
 //! `SimTime`, `BlockClock`.
 //! Writes: `Acceleration`,
 //! `EnergyRate`, `SignalSpeed` (the first force system: later ones add to the first two),
@@ -29,16 +29,16 @@ use crate::hydro::force::{
 };
 use crate::hydro::settings::EquationOfState;
 use crate::hydro::settings::Hydro;
-use crate::hydro::settings::Viscosity;
 use crate::hydro::viscosity::{Monaghan, pair_signal_speed};
 use crate::integrator::CourantSignal;
 use crate::integrator::Integrator;
 use crate::kernel::Kernel;
 use crate::lanes::{LANES, with_avx};
 use crate::pairs::{PairBlock, PairContext, par_fill3};
-use crate::resources::{Health, NeighbourList, SimTime, Timings, Unphysical};
-use crate::table::{Gas, column, one_table};
+use crate::resources::{NeighbourList, Reporting, Unphysical};
+use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemParam;
 use std::time::Instant;
 
 pub const NAME: &str = "hydro_forces";
@@ -233,20 +233,23 @@ fn fill_chosen<V: Vector, K: Kernel>(
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The settings the force loop reads.
+#[derive(SystemParam)]
+pub struct Settings<'w> {
+    hydro: Res<'w, Hydro>,
+    eos: Res<'w, EquationOfState>,
+    integrator: Res<'w, Integrator>,
+}
+
 pub fn hydro_forces<V: Vector, K: Kernel>(
     mut gas: Query<Row<V>, Gas>,
     list: Res<NeighbourList>,
     domain: Res<Domain<V>>,
-    hydro: Res<Hydro>,
-    viscosity: Res<Viscosity>,
-    eos: Res<EquationOfState>,
-    integrator: Res<Integrator>,
-    time: Res<SimTime>,
+    settings: Settings,
     clock: Res<BlockClock>,
-    mut health: ResMut<Health>,
-    mut timings: ResMut<Timings>,
+    mut report: Reporting,
 ) {
+    let (hydro, eos, integrator) = (&*settings.hydro, &*settings.eos, &*settings.integrator);
     let start = Instant::now();
     let Some(((id, x, v, m, u, h, rho, omega, p, c, f, steps), (acc, du, vsig))) =
         one_table(gas.contiguous_iter_mut())
@@ -255,8 +258,8 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     };
     let active = clock.active_rows(steps);
     let ctx = PairContext::new(values(x), values(v), &list, &domain);
-    let visc = Monaghan::from(&*viscosity);
-    let (acc, du, vsig) = (column(acc), column(du), column(vsig));
+    let visc = Monaghan::from(&hydro.viscosity);
+    let (acc, du, vsig) = (value_slice(acc), value_slice(du), value_slice(vsig));
     let cols = Columns {
         m: values(m),
         u: values(u),
@@ -270,17 +273,17 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     };
     let out = (&mut *acc, &mut *du, &mut *vsig);
     let signal = integrator.signal();
-    fill_chosen::<V, K>(&ctx, &cols, (&visc, signal), (&hydro, eos.gamma), out);
+    fill_chosen::<V, K>(&ctx, &cols, (&visc, signal), (hydro, eos.gamma), out);
     if let Some(i) = (0..acc.len()).find(|&i| !(acc[i].norm2().is_finite() && du[i].is_finite())) {
-        health.fail(Unphysical {
+        report.health.fail(Unphysical {
             system: NAME,
             particle: id[i].0,
-            time: time.t,
+            time: report.time.t,
             what: format!("acceleration {:?}, energy rate {}", acc[i], du[i]),
             limit: false,
         });
     }
-    timings.record(NAME, start);
+    report.timings.record(NAME, start);
 }
 
 #[cfg(test)]
@@ -378,7 +381,7 @@ mod tests {
             world.resource::<NeighbourList>(),
             world.resource::<Domain<DVec2>>(),
         );
-        let visc = Monaghan::from(world.resource::<Viscosity>());
+        let visc = Monaghan::from(&world.resource::<Hydro>().viscosity);
         let cols = Columns {
             m: &p.m,
             u: &p.u,

@@ -53,7 +53,6 @@ pub fn insert_core_resources<V: Vector>(
     world.insert_resource(domain);
     world.insert_resource(eos);
     world.insert_resource(hydro.clone());
-    world.insert_resource(hydro.viscosity.clone());
     world.insert_resource(integrator.clone());
     world.insert_resource(BlockClock::new(integrator.is_block()));
     world.insert_resource(SimTime::default());

@@ -3,16 +3,16 @@
 //! integrated exactly over the time since the last evaluation with this evaluation's `div v`,
 //! `c` and `h`; then `f_i = alpha_i / alpha`. Runs only with `switch: MorrisMonaghan(...)`.
 //!
-//! Reads: `VelocityDivergence, SoundSpeed, SmoothingLength`, `Viscosity`, `DensityClock`
+//! Reads: `VelocityDivergence, SoundSpeed, SmoothingLength`, `Hydro` (`viscosity`), `DensityClock`
 //! (`interval`). Writes: `ViscosityAlpha, SwitchFactor`.
 
 use crate::components::*;
-use crate::hydro::settings::Viscosity;
+use crate::hydro::settings::Hydro;
 use crate::hydro::switches;
 use crate::pairs::par_fill2;
 use crate::resources::Timings;
 use crate::systems::density::DensityClock;
-use crate::table::{Gas, column, one_table};
+use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -28,11 +28,12 @@ type Row<'a> = (
 
 pub fn morris_monaghan(
     mut gas: Query<Row, Gas>,
-    viscosity: Res<Viscosity>,
+    hydro: Res<Hydro>,
     clock: Res<DensityClock>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
+    let viscosity = &hydro.viscosity;
     let Some((alpha_min, decay)) = viscosity.switch.time_dependent() else {
         return;
     };
@@ -40,7 +41,7 @@ pub fn morris_monaghan(
     let dt = clock.interval;
     if let Some((div, c, h, alpha, f)) = one_table(gas.contiguous_iter_mut()) {
         let (div, c, h) = (values(div), values(c), values(h));
-        par_fill2(column(alpha), column(f), |i, a, f| {
+        par_fill2(value_slice(alpha), value_slice(f), |i, a, f| {
             if dt > 0.0 {
                 *a = switches::morris_monaghan(
                     *a,
@@ -69,8 +70,8 @@ mod tests {
     fn after(div_v: f64, dt: f64) -> Vec<(f64, f64)> {
         let init = lattice_1d(4, 0.1, 1.0, 1.0);
         let mut world = world_with(&init, Domain::<DVec1>::open());
-        world.resource_mut::<Viscosity>().alpha = 2.0;
-        world.resource_mut::<Viscosity>().switch = SwitchKind::MorrisMonaghan {
+        world.resource_mut::<Hydro>().viscosity.alpha = 2.0;
+        world.resource_mut::<Hydro>().viscosity.switch = SwitchKind::MorrisMonaghan {
             alpha_min: 0.1,
             decay: 0.1,
         };

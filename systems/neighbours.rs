@@ -24,6 +24,7 @@ use crate::resources::{NeighbourList, Timings};
 use crate::table::{Gas, one_table};
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemParam;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -33,11 +34,16 @@ pub const NAME: &str = "neighbours";
 /// not depend on the thread count.
 const LEAVES_PER_TASK: usize = 32;
 
-#[allow(clippy::too_many_arguments)]
+/// Where the neighbours are searched: the tree and the boundaries' images.
+#[derive(SystemParam)]
+pub struct Space<'w, V: Vector> {
+    tree: Res<'w, Tree<V>>,
+    domain: Res<'w, Domain<V>>,
+}
+
 pub fn neighbours<V: Vector, K: Kernel>(
     gas: Query<(&Position<V>, &SmoothingLength, &BlockStep), Gas>,
-    tree: Res<Tree<V>>,
-    domain: Res<Domain<V>>,
+    space: Space<V>,
     hydro: Res<Hydro>,
     clock: Res<BlockClock>,
     integrator: Res<Integrator>,
@@ -45,14 +51,15 @@ pub fn neighbours<V: Vector, K: Kernel>(
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
+    let (tree, domain) = (&*space.tree, &*space.domain);
     let (x, h, steps) = one_table(gas.contiguous_iter()).unwrap_or((&[], &[], &[]));
     let (x, h) = (values(x), values(h));
     let margin = hydro.neighbour_margin;
     let active = clock.active_rows(steps);
-    build::<V, K>((x, h), &tree, &domain, margin, active.as_deref(), &mut list);
+    build::<V, K>((x, h), tree, domain, margin, active.as_deref(), &mut list);
     if let Some(active) = active.filter(|_| integrator.refreshes_neighbours()) {
         let rows = with_neighbours(active, &list);
-        build::<V, K>((x, h), &tree, &domain, margin, Some(&rows), &mut list);
+        build::<V, K>((x, h), tree, domain, margin, Some(&rows), &mut list);
     }
     timings.record(NAME, start);
 }

@@ -24,7 +24,7 @@ use crate::gravity::settings::Gravity;
 use crate::gravity::softening::softened;
 use crate::pairs::par_map;
 use crate::resources::{PotentialEnergy, Timings};
-use crate::table::{Gas, column, one_table};
+use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -122,7 +122,7 @@ pub fn point_masses<V: Vector>(
         a.0 += pull;
     }
     if let Some((_, (acc, grav, pot))) = table {
-        let (acc, grav, pot) = (column(acc), column(grav), column(pot));
+        let (acc, grav, pot) = (value_slice(acc), value_slice(grav), value_slice(pot));
         for (i, &(ga, phi)) in field.iter().enumerate() {
             if active.as_ref().is_some_and(|a| !a[i]) {
                 continue;

@@ -17,7 +17,7 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::resources::{PotentialEnergy, Timings};
-use crate::table::{Gas, column, one_table};
+use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -39,7 +39,7 @@ pub fn reset_forces<V: Vector>(
     let zero = V::from_fn(|_| -0.0);
     if let Some((steps, (g, phi))) = one_table(gas.contiguous_iter_mut()) {
         let active = clock.active_rows(steps);
-        for (i, (g, phi)) in column(g).iter_mut().zip(column(phi)).enumerate() {
+        for (i, (g, phi)) in value_slice(g).iter_mut().zip(value_slice(phi)).enumerate() {
             if active.as_ref().is_none_or(|a| a[i]) {
                 *g = zero;
                 *phi = -0.0;

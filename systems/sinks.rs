@@ -15,7 +15,8 @@
 //! once per step, after the corrector (RK2) or the drift (leapfrog, whose velocities are then
 //! the predicted ones): a merged body's `OpeningRates` become the members' mass-weighted mean
 //! acceleration, so the closing kick `(a_n+1 - a_n) dt/2` corrects the momentum they brought.
-//! Reads: `ParticleId, Position, Velocity, Mass, Density, OpeningRates` of the gas, `Gravity`
+//! Reads: `ParticleId, Position, Velocity, Mass, Density, InternalEnergy, OpeningRates` of the
+//! gas, `Gravity`
 //! (`constant`), `Collapse` (`sinks`). Writes: the bodies' `PointMass, Position, Velocity, Mass,
 //! OpeningRates`, `SinkLog`; despawns accreted gas and spawns sinks (commands).
 

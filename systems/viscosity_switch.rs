@@ -8,7 +8,7 @@
 use crate::components::*;
 use crate::pairs::par_fill;
 use crate::resources::Timings;
-use crate::table::{Gas, column, one_table};
+use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -37,7 +37,9 @@ pub fn viscosity_switch(mut gas: Query<Row, Gas>, mut timings: ResMut<Timings>) 
     let start = Instant::now();
     if let Some((div, curl, c, h, f)) = one_table(gas.contiguous_iter_mut()) {
         let (div, curl, c, h) = (values(div), values(curl), values(c), values(h));
-        par_fill(column(f), |i, f| *f = balsara(div[i], curl[i], c[i], h[i]));
+        par_fill(value_slice(f), |i, f| {
+            *f = balsara(div[i], curl[i], c[i], h[i])
+        });
     }
     timings.record(NAME, start);
 }

@@ -9,6 +9,7 @@ mod engine;
 mod fuzz;
 mod gravity;
 mod layers;
+mod manifest;
 mod potentials;
 mod shock_tubes;
 mod stress;

@@ -41,7 +41,7 @@
 
 use super::expansion::{self, Coefficients, ORDER, TERMS};
 use super::lanes::{self, padded};
-use super::{Params, Sources, WalkStats, within_softening};
+use super::{Solver, Sources, WalkStats, within_softening};
 use crate::dim::Vector;
 use crate::lanes::{LANES, with_avx};
 use crate::tree::Tree;
@@ -159,7 +159,7 @@ struct Lists {
 /// The acceptance test's settings, and what it reads of each node.
 struct Walk<'a, V: Vector> {
     tree: &'a Tree<V>,
-    params: &'a Params,
+    params: &'a Solver,
     cells: &'a Cells,
     theta: f64,
     alpha: f64,
@@ -203,7 +203,7 @@ impl<'a, V: Vector> Walk<'a, V> {
     /// The walk's view of the nodes: `a_old` read only with `alpha > 0`.
     fn new(
         tree: &'a Tree<V>,
-        params: &'a Params,
+        params: &'a Solver,
         cells: &'a Cells,
         (theta, alpha): (f64, f64),
         a_old: &[f64],
@@ -514,7 +514,7 @@ const NEAR_STRETCH: usize = 128;
 fn near_field<V: Vector>(
     tree: &Tree<V>,
     src: Sources<V>,
-    params: &Params,
+    params: &Solver,
     near: &mut [(u32, u32)],
     wanted: &(impl Fn(usize) -> bool + Sync),
     (acc, phi): (&mut [V], &mut [f64]),
@@ -586,7 +586,7 @@ fn near_field<V: Vector>(
 pub fn accelerations<V: Vector>(
     tree: &Tree<V>,
     src: Sources<V>,
-    params: &Params,
+    params: &Solver,
     (theta, alpha): (f64, f64),
     a_old: &[f64],
     active: Option<&[bool]>,
@@ -672,8 +672,8 @@ mod tests {
     use crate::gravity::{Opening, Softening, direct, quantile, relative_errors};
     use glam::DVec3;
 
-    fn params(softening: Softening) -> Params {
-        Params {
+    fn params(softening: Softening) -> Solver {
+        Solver {
             g: 1.0,
             opening: Opening::Fmm {
                 alpha: 0.001,
@@ -700,7 +700,7 @@ mod tests {
     }
 
     /// The exact field's magnitudes, as a run's previous accelerations.
-    fn exact_magnitudes<V: Vector>(set: &Setup<V>, p: &Params) -> Vec<f64> {
+    fn exact_magnitudes<V: Vector>(set: &Setup<V>, p: &Solver) -> Vec<f64> {
         direct(set.src(), p)
             .0
             .iter()
@@ -709,7 +709,7 @@ mod tests {
     }
 
     /// p99 of the relative error against the direct sum, with `a_old` the exact field.
-    fn p99<V: Vector>(set: &Setup<V>, p: &Params, opening: (f64, f64)) -> f64 {
+    fn p99<V: Vector>(set: &Setup<V>, p: &Solver, opening: (f64, f64)) -> f64 {
         let (exact, _) = direct(set.src(), p);
         let a_old: Vec<f64> = exact.iter().map(|a| a.norm2().sqrt()).collect();
         let (acc, _, _) = accelerations(&set.tree, set.src(), p, opening, &a_old, None);

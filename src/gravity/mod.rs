@@ -107,9 +107,10 @@ impl Softening {
     }
 }
 
-/// Everything the walk needs besides the particles: the self-gravity plug-in's settings.
+/// How self-gravity is solved, everything the walk or the FMM needs besides the particles: `G`,
+/// the opening rule (`Auto` resolved for the dimension), the multipoles' order, the softening.
 #[derive(bevy_ecs::prelude::Resource, Clone, Copy, Debug, PartialEq)]
-pub struct Params {
+pub struct Solver {
     pub g: f64,
     pub opening: Opening,
     pub quadrupole: bool,
@@ -202,7 +203,7 @@ pub fn accelerations<V: Vector>(
     tree: &Tree<V>,
     moments: &[Moments<V>],
     src: Sources<V>,
-    params: &Params,
+    params: &Solver,
     a_old: &[f64],
 ) -> (Vec<V>, Vec<f64>, WalkStats) {
     accelerations_of(tree, moments, src, params, a_old, None)
@@ -214,17 +215,17 @@ pub fn accelerations_of<V: Vector>(
     tree: &Tree<V>,
     moments: &[Moments<V>],
     src: Sources<V>,
-    params: &Params,
+    params: &Solver,
     a_old: &[f64],
     active: Option<&[bool]>,
 ) -> (Vec<V>, Vec<f64>, WalkStats) {
-    let resolved = Params {
+    let resolved = Solver {
         opening: params.opening.for_dimension(V::D),
         ..*params
     };
     let params = &resolved;
     // The tree walk, with the `params` and `a_old` it has settled on.
-    let walk = |params: &Params, a_old: &[f64]| {
+    let walk = |params: &Solver, a_old: &[f64]| {
         let groups = groups(tree);
         let per_group: Vec<GroupField<V>> = groups
             .par_iter()
@@ -265,7 +266,7 @@ pub fn accelerations_of<V: Vector>(
         );
     }
     if matches!(params.opening, Opening::Relative { .. }) {
-        let first = Params {
+        let first = Solver {
             opening: Opening::Geometric { theta: FIRST_THETA },
             ..*params
         };
@@ -296,7 +297,7 @@ type GroupField<V> = (Vec<usize>, Vec<(V, f64)>, WalkStats);
 
 /// Whether some particle of `node` may be within softening reach of one of `group`.
 fn within_softening<V: Vector>(
-    params: &Params,
+    params: &Solver,
     node: &crate::tree::Node<V>,
     group: &crate::tree::Node<V>,
 ) -> bool {
@@ -306,7 +307,7 @@ fn within_softening<V: Vector>(
 
 /// Whether a node beyond softening reach of `group` may stand for its particles.
 fn accept<V: Vector>(
-    params: &Params,
+    params: &Solver,
     mom: &Moments<V>,
     group: &crate::tree::Node<V>,
     a_min: f64,
@@ -329,7 +330,7 @@ fn group_field<V: Vector>(
     tree: &Tree<V>,
     moments: &[Moments<V>],
     src: Sources<V>,
-    params: &Params,
+    params: &Solver,
     a_old: &[f64],
     g: usize,
     targets: &[usize],
@@ -383,7 +384,7 @@ fn group_field<V: Vector>(
 }
 
 /// Direct summation of the same softened field, `O(N^2)`: the reference for the tree.
-pub fn direct<V: Vector>(src: Sources<V>, params: &Params) -> (Vec<V>, Vec<f64>) {
+pub fn direct<V: Vector>(src: Sources<V>, params: &Solver) -> (Vec<V>, Vec<f64>) {
     (0..src.x.len())
         .into_par_iter()
         .map(|i| direct_on(src, params, i))
@@ -391,7 +392,7 @@ pub fn direct<V: Vector>(src: Sources<V>, params: &Params) -> (Vec<V>, Vec<f64>)
 }
 
 /// The direct sum on particle `i` alone, `O(N)`: a reference for a sample of a large set.
-pub fn direct_on<V: Vector>(src: Sources<V>, params: &Params, i: usize) -> (V, f64) {
+pub fn direct_on<V: Vector>(src: Sources<V>, params: &Solver, i: usize) -> (V, f64) {
     let mut acc = V::ZERO;
     let mut phi = 0.0;
     src.add_pairs(params.softening, i, 0..src.x.len(), &mut acc, &mut phi);
@@ -487,8 +488,8 @@ mod tests {
         }
     }
 
-    fn params(theta: f64, quadrupole: bool) -> Params {
-        Params {
+    fn params(theta: f64, quadrupole: bool) -> Solver {
+        Solver {
             g: 1.0,
             opening: Opening::Geometric { theta },
             quadrupole,
@@ -586,7 +587,7 @@ mod tests {
         let geo = params(0.5, true);
         let (exact, _) = direct(set.src(), &geo);
         let a_old: Vec<f64> = exact.iter().map(|a| a.length()).collect();
-        let rel = Params {
+        let rel = Solver {
             opening: Opening::Relative { alpha: 0.001 },
             ..geo
         };
@@ -621,8 +622,8 @@ mod tests {
         assert_eq!(acc, again);
     }
 
-    fn params_with(opening: Opening) -> Params {
-        Params {
+    fn params_with(opening: Opening) -> Solver {
+        Solver {
             opening,
             ..params(0.5, true)
         }

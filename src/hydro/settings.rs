@@ -171,8 +171,8 @@ impl Hydro {
     }
 }
 
-/// The artificial viscosity ([`crate::hydro::viscosity`]).
-#[derive(Resource, Serialize, Deserialize, Clone, Debug, PartialEq)]
+/// The artificial viscosity ([`crate::hydro::viscosity`]), read through [`Hydro`].
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Viscosity {
     pub alpha: f64,

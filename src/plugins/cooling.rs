@@ -27,7 +27,7 @@ use crate::dim::Vector;
 use crate::io::fields::{FieldInfo, FieldValues, OutputField, by_id};
 use crate::resources::{EnergyLedger, SimTime, StepLimit, Timings};
 use crate::sets::StepPhase;
-use crate::table::{Gas, one_table, raw};
+use crate::table::{Gas, component_slice, one_table};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -132,7 +132,7 @@ pub fn cooling(
 ) {
     let start = Instant::now();
     if let Some((rho, m, u)) = one_table(gas.contiguous_iter_mut()) {
-        for ((rho, m), u) in rho.iter().zip(m).zip(raw(u)) {
+        for ((rho, m), u) in rho.iter().zip(m).zip(component_slice(u)) {
             let next = settings.cool(rho.0, u.0, time.dt);
             ledger.radiated += m.0 * (u.0 - next);
             u.0 = next;

@@ -1,7 +1,7 @@
 //! Self-gravity of the gas: the tree walk of [`crate::systems::gravity`] in `Phase::Gravity`,
 //! with the potential and gravitational acceleration in every HDF5 snapshot.
 //!
-//! Resources: `gravity::Params` (from the scenario's `gravity` section, an `Opening::Auto`
+//! Resources: `gravity::Solver` (from the scenario's `gravity` section, an `Opening::Auto`
 //! resolved for the run's dimension), `PotentialEnergy`, `GravityStats`. With an opening that
 //! scales by the last acceleration (relative, FMM), the column `PreviousGravity`, set in
 //! `Phase::Remember` and kept in checkpoints.
@@ -10,7 +10,7 @@ use super::persist::Persist;
 use super::{App, Plugin};
 use crate::components::{GravityAcceleration, Potential};
 use crate::dim::Vector;
-use crate::gravity::{Opening, Params};
+use crate::gravity::{Opening, Solver};
 use crate::io::binary::{Reader, Writer};
 use crate::io::fields::{FieldInfo, OutputField, scalars, vectors};
 use crate::resources::PotentialEnergy;
@@ -20,7 +20,7 @@ use crate::with_kernel;
 use bevy_ecs::prelude::*;
 
 pub struct SelfGravity {
-    pub params: Params,
+    pub params: Solver,
 }
 
 impl Persist for PreviousGravity {
@@ -65,7 +65,7 @@ impl<V: Vector> Plugin<V> for SelfGravity {
     }
 
     fn build(&self, app: &mut App<V>) {
-        let params = Params {
+        let params = Solver {
             opening: self.params.opening.for_dimension(V::D),
             ..self.params
         };

@@ -271,106 +271,11 @@ impl<V: Vector> Checkpoint<V> {
             pos,
         };
         let scenario = r.str()?;
-        let mut time = SimTime {
-            t: r.f64()?,
-            dt: r.f64()?,
-            next_stop: r.f64()?,
-            step_start: r.f64()?,
-            stable_dt: r.f64()?,
-            ..SimTime::default()
-        };
-        time.step = r.u64()?;
-        time.limiting = r.u64()?;
-        time.lands = r.u64()? != 0;
-        let density_clock = r.f64()?;
-        let block_clock = BlockClock {
-            on: r.u64()? != 0,
-            cycle_start: r.f64()?,
-            cycle_end: r.f64()?,
-            tick: r.u64()?,
-            next: r.u64()?,
-            synchronised: r.u64()? != 0,
-        };
-        let mut guards = GuardLog {
-            h_unconverged: r.u64()?,
-            h_limited: r.u64()?,
-            u_floored: r.u64()?,
-            rho_floored: r.u64()?,
-            ..GuardLog::default()
-        };
-        guards.u_floor_energy = r.f64()?;
-        guards.worst_h = r.opt(|r| {
-            Ok(GuardEvent {
-                particle: r.u64()?,
-                time: r.f64()?,
-                what: r.str()?,
-                miss: r.f64()?,
-            })
-        })?;
-        let next = r.u64()? as usize;
-        let snapshots = r.list(|r| r.str().map(PathBuf::from))?;
-        let log = r.list(|r| r.str())?;
-        let measurements = r.list(|r| {
-            Ok(Record {
-                t: r.f64()?,
-                values: r.list(|r| Ok((r.str()?, r.f64()?)))?,
-                rings: r.list(|r| {
-                    Ok(Ring {
-                        r_in: r.f64()?,
-                        r_out: r.f64()?,
-                        mean: r.f64()?,
-                        spread: r.f64()?,
-                        rms: r.f64()?,
-                    })
-                })?,
-            })
-        })?;
-        let first = r.totals()?;
-        let ledger = Ledger {
-            next,
-            snapshots,
-            log,
-            measurements,
-            first,
-            momentum_scale: r.f64()?,
-            wall_before: r.f64()?,
-        };
-        let bodies = r.list(|r| {
-            let body = PointMass {
-                id: r.u64()?,
-                softening: r.f64()?,
-                live: r.u64()? != 0,
-                accretion_radius: r.opt(|r| r.f64())?,
-                spin: glam::DVec3::new(r.f64()?, r.f64()?, r.f64()?),
-            };
-            Ok(BodyState {
-                body,
-                x: r.vector()?,
-                v: r.vector()?,
-                m: r.f64()?,
-                opening: opening(r)?,
-            })
-        })?;
-        let gas = r.list(|r| {
-            Ok(GasState {
-                init: ParticleInit {
-                    id: r.u64()?,
-                    x: r.vector()?,
-                    v: r.vector()?,
-                    m: r.f64()?,
-                    u: r.f64()?,
-                    h: r.f64()?,
-                },
-                alpha: r.f64()?,
-                div_v: r.f64()?,
-                opening: opening(r)?,
-                step: BlockStep {
-                    start: r.u64()?,
-                    end: r.u64()?,
-                    bin: r.u64()? as u32,
-                },
-            })
-        })?;
+        let (time, density_clock, block_clock) = clocks(r)?;
+        let guards = guards(r)?;
+        let ledger = ledger(r)?;
+        let bodies = r.list(body)?;
+        let gas = r.list(gas)?;
         let sections = r.list(|r| {
             Ok(Section {
                 name: r.str()?,
@@ -393,6 +298,124 @@ impl<V: Vector> Checkpoint<V> {
             sections,
         })
     }
+}
+
+/// The run's clocks: the time and step, the density's last solve, the block steps' cycle.
+fn clocks(r: &mut Reader) -> Result<(SimTime, f64, BlockClock), String> {
+    let mut time = SimTime {
+        t: r.f64()?,
+        dt: r.f64()?,
+        next_stop: r.f64()?,
+        step_start: r.f64()?,
+        stable_dt: r.f64()?,
+        ..SimTime::default()
+    };
+    time.step = r.u64()?;
+    time.limiting = r.u64()?;
+    time.lands = r.u64()? != 0;
+    let density_clock = r.f64()?;
+    let block_clock = BlockClock {
+        on: r.u64()? != 0,
+        cycle_start: r.f64()?,
+        cycle_end: r.f64()?,
+        tick: r.u64()?,
+        next: r.u64()?,
+        synchronised: r.u64()? != 0,
+    };
+    Ok((time, density_clock, block_clock))
+}
+
+/// What the numerical guards did so far.
+fn guards(r: &mut Reader) -> Result<GuardLog, String> {
+    let mut guards = GuardLog {
+        h_unconverged: r.u64()?,
+        h_limited: r.u64()?,
+        u_floored: r.u64()?,
+        rho_floored: r.u64()?,
+        ..GuardLog::default()
+    };
+    guards.u_floor_energy = r.f64()?;
+    guards.worst_h = r.opt(|r| {
+        Ok(GuardEvent {
+            particle: r.u64()?,
+            time: r.f64()?,
+            what: r.str()?,
+            miss: r.f64()?,
+        })
+    })?;
+    Ok(guards)
+}
+
+/// What the run has written and measured so far, and the totals the drifts are taken from.
+fn ledger<V: Vector>(r: &mut Reader) -> Result<Ledger<V>, String> {
+    let next = r.u64()? as usize;
+    let snapshots = r.list(|r| r.str().map(PathBuf::from))?;
+    let log = r.list(|r| r.str())?;
+    let measurements = r.list(|r| {
+        Ok(Record {
+            t: r.f64()?,
+            values: r.list(|r| Ok((r.str()?, r.f64()?)))?,
+            rings: r.list(|r| {
+                Ok(Ring {
+                    r_in: r.f64()?,
+                    r_out: r.f64()?,
+                    mean: r.f64()?,
+                    spread: r.f64()?,
+                    rms: r.f64()?,
+                })
+            })?,
+        })
+    })?;
+    let first = r.totals()?;
+    Ok(Ledger {
+        next,
+        snapshots,
+        log,
+        measurements,
+        first,
+        momentum_scale: r.f64()?,
+        wall_before: r.f64()?,
+    })
+}
+
+/// One point mass.
+fn body<V: Vector>(r: &mut Reader) -> Result<BodyState<V>, String> {
+    let body = PointMass {
+        id: r.u64()?,
+        softening: r.f64()?,
+        live: r.u64()? != 0,
+        accretion_radius: r.opt(|r| r.f64())?,
+        spin: glam::DVec3::new(r.f64()?, r.f64()?, r.f64()?),
+    };
+    Ok(BodyState {
+        body,
+        x: r.vector()?,
+        v: r.vector()?,
+        m: r.f64()?,
+        opening: opening(r)?,
+    })
+}
+
+/// One gas particle.
+fn gas<V: Vector>(r: &mut Reader) -> Result<GasState<V>, String> {
+    Ok(GasState {
+        init: ParticleInit {
+            id: r.u64()?,
+            x: r.vector()?,
+            v: r.vector()?,
+            m: r.f64()?,
+            u: r.f64()?,
+            h: r.f64()?,
+        },
+        alpha: r.f64()?,
+        div_v: r.f64()?,
+        opening: opening(r)?,
+        step: BlockStep {
+            start: r.u64()?,
+            end: r.u64()?,
+            bin: r.u64()? as u32,
+        },
+    })
 }
 
 fn opening<V: Vector>(r: &mut Reader) -> Result<OpeningRates<V>, String> {

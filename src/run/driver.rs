@@ -210,63 +210,15 @@ impl<V: Vector> Simulation<V> {
                 let rows = self.after_step(&mut book, &stops, out, check, &mut progress)?;
                 (book, rows)
             }
-            None => {
-                if let Some(dir) = out {
-                    let text = format!(
-                        "// resolved by nebula {}\n{}\n",
-                        env!("CARGO_PKG_VERSION"),
-                        self.scenario.to_ron()
-                    );
-                    write(&dir.join("scenario.ron"), text.as_bytes())?;
-                }
-                self.evaluate();
-                let rows = self.rows();
-                let extras = self.extras();
-                let first = Totals::<V>::of_world(&mut self.world, 0.0, 0.0, 0);
-                let mut book = Ledger {
-                    next: 0,
-                    snapshots: Vec::new(),
-                    log: vec![Totals::<V>::header(), first.csv_row()],
-                    measurements: Vec::new(),
-                    momentum_scale: first.momentum_scale,
-                    first,
-                    wall_before: 0.0,
-                };
-                self.snapshot(out, &rows, &extras, check, &mut book.snapshots)?;
-                self.measure(&rows, &mut book.measurements);
-                (book, rows)
-            }
+            None => self.start(out, check)?,
         };
         let mut last_checkpoint = Instant::now();
         let mut checkpoint_t = self.time().t;
         while self.failure().is_none() && book.next < stops.len() {
             self.step(stops[book.next]);
             let step = self.time().step;
-            let signal = opts
-                .interrupt
-                .as_ref()
-                .map_or(0, |s| s.load(Ordering::SeqCst));
-            let stop = if signal != 0 {
-                Some(format!(
-                    "interrupted by {}",
-                    if signal == SIGTERM as usize {
-                        "SIGTERM"
-                    } else {
-                        "SIGINT"
-                    }
-                ))
-            } else if opts.max_steps.is_some_and(|n| step >= n) {
-                Some(format!("step limit reached: {step} steps (--max-steps)"))
-            } else {
-                None
-            };
-            let due = match self.scenario.outputs.checkpoint_every {
-                Some(CheckpointEvery::Time(every)) => self.time().t >= checkpoint_t + every,
-                Some(CheckpointEvery::WallMinutes(m)) => {
-                    last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m
-                }
-                None => false,
-            };
+            let stop = stop_asked(opts, step);
+            let due = self.checkpoint_due(checkpoint_t, last_checkpoint);
             // With individual time steps a checkpoint or a stop waits for the end of the cycle
             // (a step that ends every particle's), so that the run goes on as if it had not.
             let clock = self.world.resource::<BlockClock>();
@@ -298,8 +250,70 @@ impl<V: Vector> Simulation<V> {
         }
         progress.finish();
 
-        let verify = check.map(|c| c.measure(&rows, end));
-        let report = Report {
+        let report = self.report(&book, &rows, check, wall);
+        if let Some(dir) = out {
+            self.final_outputs(dir, &book.log, &report, &rows, check)?;
+        }
+        if report.failure.as_ref().is_some_and(|f| !f.limit) {
+            return Err(RunError::Unphysical(Box::new(report)));
+        }
+        Ok(report)
+    }
+
+    /// The first outputs of a fresh run: the resolved scenario, the evaluation at `t = 0`, its
+    /// snapshot and measurements, and the ledger they start.
+    fn start(
+        &mut self,
+        out: Option<&std::path::Path>,
+        check: Option<&Check>,
+    ) -> Result<(Ledger<V>, Vec<Row<V>>), RunError> {
+        if let Some(dir) = out {
+            let text = format!(
+                "// resolved by nebula {}\n{}\n",
+                env!("CARGO_PKG_VERSION"),
+                self.scenario.to_ron()
+            );
+            write(&dir.join("scenario.ron"), text.as_bytes())?;
+        }
+        self.evaluate();
+        let rows = self.rows();
+        let extras = self.extras();
+        let first = Totals::<V>::of_world(&mut self.world, 0.0, 0.0, 0);
+        let mut book = Ledger {
+            next: 0,
+            snapshots: Vec::new(),
+            log: vec![Totals::<V>::header(), first.csv_row()],
+            measurements: Vec::new(),
+            momentum_scale: first.momentum_scale,
+            first,
+            wall_before: 0.0,
+        };
+        self.snapshot(out, &rows, &extras, check, &mut book.snapshots)?;
+        self.measure(&rows, &mut book.measurements);
+        Ok((book, rows))
+    }
+
+    /// Whether `outputs.checkpoint_every` has come round since the last checkpoint.
+    fn checkpoint_due(&self, checkpoint_t: f64, last_checkpoint: Instant) -> bool {
+        match self.scenario.outputs.checkpoint_every {
+            Some(CheckpointEvery::Time(every)) => self.time().t >= checkpoint_t + every,
+            Some(CheckpointEvery::WallMinutes(m)) => {
+                last_checkpoint.elapsed().as_secs_f64() >= 60.0 * m
+            }
+            None => false,
+        }
+    }
+
+    /// The run's summary at its end (or stop).
+    fn report(
+        &mut self,
+        book: &Ledger<V>,
+        rows: &[Row<V>],
+        check: Option<&Check>,
+        wall: Instant,
+    ) -> Report {
+        let verify = check.map(|c| c.measure(rows, self.scenario.end_time));
+        Report {
             name: self.scenario.name.clone(),
             dimension: V::D,
             particles: rows.len(),
@@ -326,14 +340,7 @@ impl<V: Vector> Simulation<V> {
             kernel: self.scenario.hydro.kernel.name(),
             plugins: self.plugins.clone(),
             guards: self.world.resource::<GuardLog>().clone(),
-        };
-        if let Some(dir) = out {
-            self.final_outputs(dir, &book.log, &report, &rows, check)?;
         }
-        if report.failure.as_ref().is_some_and(|f| !f.limit) {
-            return Err(RunError::Unphysical(Box::new(report)));
-        }
-        Ok(report)
     }
 
     /// The totals of the current state (after an evaluation).
@@ -404,5 +411,27 @@ impl<V: Vector> Simulation<V> {
         };
         let c = Checkpoint::of(&mut self.world, self.scenario.to_ron(), ledger);
         write(&dir.join(checkpoint::FILE), &c.to_bytes())
+    }
+}
+
+/// Why the run must stop after this step, if it must: a signal, or `--max-steps`.
+fn stop_asked(opts: &RunOptions, step: u64) -> Option<String> {
+    let signal = opts
+        .interrupt
+        .as_ref()
+        .map_or(0, |s| s.load(Ordering::SeqCst));
+    if signal != 0 {
+        Some(format!(
+            "interrupted by {}",
+            if signal == SIGTERM as usize {
+                "SIGTERM"
+            } else {
+                "SIGINT"
+            }
+        ))
+    } else if opts.max_steps.is_some_and(|n| step >= n) {
+        Some(format!("step limit reached: {step} steps (--max-steps)"))
+    } else {
+        None
     }
 }

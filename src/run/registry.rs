@@ -3,7 +3,7 @@
 //! accrete) sinks and the collapse guard, and the `physics` list the rest.
 
 use crate::dim::Vector;
-use crate::gravity::Params;
+use crate::gravity::Solver;
 use crate::plugins::Plugin;
 use crate::plugins::collapse_guard::CollapseGuard;
 use crate::plugins::point_masses::PointMasses;
@@ -22,7 +22,7 @@ pub fn plugins<V: Vector>(s: &Scenario) -> Vec<Box<dyn Plugin<V>>> {
     if let Some(g) = &s.gravity {
         if g.self_gravity {
             out.push(Box::new(SelfGravity {
-                params: Params {
+                params: Solver {
                     g: g.constant,
                     opening: g.opening,
                     quadrupole: g.quadrupole,

@@ -127,53 +127,14 @@ impl Report {
             self.plugins.join(", ")
         };
         writeln!(s, "  kernel {}; plug-ins: {plugins}", self.kernel).unwrap();
-        writeln!(s, "  system              calls     seconds").unwrap();
-        for st in &self.systems {
-            if st.calls == 0 {
-                writeln!(s, "  {:<18} skipped", st.name).unwrap();
-            } else {
-                writeln!(
-                    s,
-                    "  {:<18} {:>6} {:>11.4}",
-                    st.name,
-                    st.calls,
-                    st.time.as_secs_f64()
-                )
-                .unwrap();
-            }
-        }
+        self.systems_table(&mut s);
         writeln!(
             s,
             "  drift: energy {:.3e}, momentum {:.3e}, angular momentum {:.3e}, mass {:.1e}",
             self.drift.energy, self.drift.momentum, self.drift.angular_momentum, self.drift.mass
         )
         .unwrap();
-        let g = &self.guards;
-        if g.acted() {
-            write!(
-                s,
-                "  guards: h unconverged {}, h held at the 0.5-2x bound {} (particle-evaluations)",
-                g.h_unconverged, g.h_limited
-            )
-            .unwrap();
-            if g.u_floored + g.rho_floored > 0 {
-                write!(
-                    s,
-                    "; u floor {} (energy added {:.3e}), rho floor {}",
-                    g.u_floored, g.u_floor_energy, g.rho_floored
-                )
-                .unwrap();
-            }
-            writeln!(s).unwrap();
-            if let Some(w) = &g.worst_h {
-                writeln!(
-                    s,
-                    "  worst h: particle {} at t = {:.6e}: {}",
-                    w.particle, w.time, w.what
-                )
-                .unwrap();
-            }
-        }
+        self.guards_text(&mut s);
         if let Some((nodes, pairs)) = self.gravity_interactions {
             writeln!(
                 s,
@@ -201,47 +162,94 @@ impl Report {
             writeln!(s, "  t = {:<8} {}", rec.t, values.join(", ")).unwrap();
         }
         if let Some(v) = &self.verify {
-            writeln!(
-                s,
-                "  L1 vs {} on [{}, {}] ({} particles): rho {:.4e}  v {:.4e}  p {:.4e}  u {:.4e}",
-                v.solution,
-                v.interval.0,
-                v.interval.1,
-                v.particles,
-                v.l1.rho,
-                v.l1.v,
-                v.l1.p,
-                v.l1.u
-            )
-            .unwrap();
-            if let Some(h) = &v.head {
+            verify_text(v, &mut s);
+        }
+        s
+    }
+
+    /// The time spent in each system.
+    fn systems_table(&self, s: &mut String) {
+        writeln!(s, "  system              calls     seconds").unwrap();
+        for st in &self.systems {
+            if st.calls == 0 {
+                writeln!(s, "  {:<18} skipped", st.name).unwrap();
+            } else {
                 writeln!(
                     s,
-                    "  rarefaction head (density {:.0}% down) at x = {:.4}, exact {:.4} (kink at {:.4})",
-                    h.drop * 100.0,
-                    h.measured,
-                    h.exact,
-                    h.exact_kink
-                )
-                .unwrap();
-            }
-            if let Some(shock) = &v.shock {
-                writeln!(
-                    s,
-                    "  shock (peak of the shell-averaged density) at r = {:.4}, exact {:.4}",
-                    shock.measured, shock.exact
-                )
-                .unwrap();
-            }
-            if let Some(spread) = v.y_spread {
-                writeln!(
-                    s,
-                    "  density spread across y in the flat band: {:.3}%",
-                    spread * 100.0
+                    "  {:<18} {:>6} {:>11.4}",
+                    st.name,
+                    st.calls,
+                    st.time.as_secs_f64()
                 )
                 .unwrap();
             }
         }
-        s
+    }
+
+    /// What the numerical guards did, if anything.
+    fn guards_text(&self, s: &mut String) {
+        let g = &self.guards;
+        if g.acted() {
+            write!(
+                s,
+                "  guards: h unconverged {}, h held at the 0.5-2x bound {} (particle-evaluations)",
+                g.h_unconverged, g.h_limited
+            )
+            .unwrap();
+            if g.u_floored + g.rho_floored > 0 {
+                write!(
+                    s,
+                    "; u floor {} (energy added {:.3e}), rho floor {}",
+                    g.u_floored, g.u_floor_energy, g.rho_floored
+                )
+                .unwrap();
+            }
+            writeln!(s).unwrap();
+            if let Some(w) = &g.worst_h {
+                writeln!(
+                    s,
+                    "  worst h: particle {} at t = {:.6e}: {}",
+                    w.particle, w.time, w.what
+                )
+                .unwrap();
+            }
+        }
+    }
+}
+
+/// The errors against the exact solution, and the features it measures.
+fn verify_text(v: &VerifyReport, s: &mut String) {
+    writeln!(
+        s,
+        "  L1 vs {} on [{}, {}] ({} particles): rho {:.4e}  v {:.4e}  p {:.4e}  u {:.4e}",
+        v.solution, v.interval.0, v.interval.1, v.particles, v.l1.rho, v.l1.v, v.l1.p, v.l1.u
+    )
+    .unwrap();
+    if let Some(h) = &v.head {
+        writeln!(
+            s,
+            "  rarefaction head (density {:.0}% down) at x = {:.4}, exact {:.4} (kink at {:.4})",
+            h.drop * 100.0,
+            h.measured,
+            h.exact,
+            h.exact_kink
+        )
+        .unwrap();
+    }
+    if let Some(shock) = &v.shock {
+        writeln!(
+            s,
+            "  shock (peak of the shell-averaged density) at r = {:.4}, exact {:.4}",
+            shock.measured, shock.exact
+        )
+        .unwrap();
+    }
+    if let Some(spread) = v.y_spread {
+        writeln!(
+            s,
+            "  density spread across y in the flat band: {:.3}%",
+            spread * 100.0
+        )
+        .unwrap();
     }
 }
