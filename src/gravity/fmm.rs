@@ -14,8 +14,8 @@
 //!   symmetric M2L);
 //! * with `alpha > 0`, each end's local expansion must also converge over its own particles
 //!   against the mass around the other end: `G M_B* r_A^p / (R - rho)^(p+2)` within
-//!   [`COHERENT_SHARE`] `alpha |a_old|`, with `B*` the smallest node over `B` as large as
-//!   `A` ([`Walk::coherent`]). A leaf that fails only this takes `B` particle by particle:
+//!   `COHERENT_SHARE` `alpha |a_old|`, with `B*` the smallest node over `B` as large as
+//!   `A` (`Walk::coherent`). A leaf that fails only this takes `B` particle by particle:
 //!   each particle is a cell of radius 0 in a symmetric M2L with `B`, accepted when `B` is
 //!   within `theta` and the tolerance from every particle;
 //! * two leaves (or a leaf with itself) are summed pair by pair with the softened kernel;

@@ -1,5 +1,5 @@
 //! The scenario's `physics` list: every optional physics a scenario can name, one line each in
-//! the [`physics!`] invocation below. An entry is a variant holding the plug-in's own settings
+//! the `physics!` invocation below. An entry is a variant holding the plug-in's own settings
 //! (a type that is its [`Plugin`] and [`PhysicsSettings`]), written as a struct variant:
 //! `physics: [Cooling(lambda: 2.0, u_min: 0.01)]`.
 
