@@ -57,6 +57,9 @@ struct Inputs<'c, V> {
     c: &'c [f64],
 }
 
+/// The columns the step writes: the steps, the rates they open with, the positions.
+type Written<'c, V> = (&'c mut [BlockStep], &'c mut [OpeningRates<V>], &'c mut [V]);
+
 /// The resources the step reads and writes.
 #[derive(bevy_ecs::system::SystemParam)]
 pub struct Clocks<'w> {
@@ -156,13 +159,7 @@ pub fn block_timestep<V: Vector>(
 
 /// The gas columns the step reads and writes. With no gas left (all accreted) the same plan
 /// runs on no rows: the point masses' limit or the stop sets the step.
-#[allow(clippy::type_complexity)]
-fn columns<'c, V: Vector>(
-    gas: &'c mut Query<Row<V>, Gas>,
-) -> (
-    Inputs<'c, V>,
-    (&'c mut [BlockStep], &'c mut [OpeningRates<V>], &'c mut [V]),
-) {
+fn columns<'c, V: Vector>(gas: &'c mut Query<Row<V>, Gas>) -> (Inputs<'c, V>, Written<'c, V>) {
     match one_table(gas.contiguous_iter_mut()) {
         Some((((id, h, vsig, a, u, du), v, c), (steps, open, x))) => (
             Inputs {

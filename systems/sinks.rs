@@ -128,13 +128,7 @@ pub fn sinks<V: Vector>(
         };
         let mut merge = Merge::default();
         merge.add(m.0, x.0, v.0, &open);
-        // In id order, so the result does not depend on the table's row order.
-        let mut near: Vec<_> = gas
-            .iter()
-            .filter(|row| (row.2.0 - x.0).norm2() < r_acc * r_acc)
-            .collect();
-        near.sort_by_key(|row| row.1.0);
-        for (e, _, xi, vi, mi, _, ui, oi) in near {
+        for (e, _, xi, vi, mi, _, ui, oi) in within(&gas, x.0, r_acc) {
             let r = (xi.0 - x.0).norm2().sqrt();
             if r >= r_acc || taken.contains(&e) {
                 continue;
@@ -167,14 +161,8 @@ pub fn sinks<V: Vector>(
                     .is_some_and(|r| (xb.0 - xc.0).norm2() < r * r)
             })
         {
-            let centre = xc.0;
             let mut merge = Merge::default();
-            let mut near: Vec<_> = gas
-                .iter()
-                .filter(|row| (row.2.0 - centre).norm2() < rule.radius * rule.radius)
-                .collect();
-            near.sort_by_key(|row| row.1.0);
-            for (e, _, xi, vi, mi, _, ui, oi) in near {
+            for (e, _, xi, vi, mi, _, ui, oi) in within(&gas, xc.0, rule.radius) {
                 if taken.insert(e) {
                     merge.add(mi.0, xi.0, vi.0, oi);
                     log.accreted_energy += mi.0 * ui.0;
@@ -210,6 +198,21 @@ pub fn sinks<V: Vector>(
         commands.entity(e).despawn();
     }
     timings.record(NAME, start);
+}
+
+/// The gas within `radius` of `centre`, in id order, so that what is taken does not depend on
+/// the table's row order.
+fn within<'a, V: Vector>(
+    gas: &'a Query<GasRow<V>, Without<PointMass>>,
+    centre: V,
+    radius: f64,
+) -> Vec<GasRow<'a, V>> {
+    let mut near: Vec<_> = gas
+        .iter()
+        .filter(|row| (row.2.0 - centre).norm2() < radius * radius)
+        .collect();
+    near.sort_by_key(|row| row.1.0);
+    near
 }
 
 #[cfg(test)]

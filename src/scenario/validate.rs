@@ -2,8 +2,7 @@
 
 use super::profile::{Definitions, Profile};
 use super::schema::*;
-pub use crate::problem::{MAX_BINS, Path, Problem, num};
-use crate::problem::{below, length, non_negative, positive};
+use crate::problem::{Path, Problem, below, length, non_negative, num, positive};
 
 /// The longest scenario name: a file name's limit on every common file system.
 pub const MAX_NAME: usize = 255;
