@@ -290,7 +290,7 @@ fn main() {
     }
     if !args.scaling.is_empty() {
         if openings.is_empty() {
-            openings.push(nebula::gravity::settings::Gravity::default().opening);
+            openings.push(Opening::Auto);
         }
         for &opening in &openings {
             if let Err(e) = scaling(&args.scaling, opening, &args.model) {

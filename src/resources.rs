@@ -271,12 +271,21 @@ pub fn healthy(health: bevy_ecs::prelude::Res<Health>) -> bool {
     health.is_ok()
 }
 
-/// Energy that left the gas through source terms (cooling), so the energy budget of the
-/// diagnostics still closes. A plug-in that adds to it keeps it in checkpoints.
+/// Energy that left the gas through plug-ins, so the energy budget of the diagnostics still
+/// closes: `accreted`, carried into point masses with accreted gas (its internal energy, its
+/// kinetic energy relative to the body and its potential energy in the body's field), and
+/// `radiated`, taken by source terms (cooling). A plug-in that adds to it keeps it in
+/// checkpoints ([`crate::plugins::App::keep`]).
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnergyLedger {
+    pub accreted: f64,
     pub radiated: f64,
 }
+
+/// The gravitational constant `G`: the scenario's `gravity.constant`, 1 without gravity. Its
+/// one home: self-gravity, point masses, sinks and external potentials all read it here.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct GravitationalConstant(pub f64);
 
 /// One particle a numerical guard acted on.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]

@@ -15,7 +15,7 @@ use crate::domain::Domain;
 use crate::hydro::settings::Hydro;
 use crate::hydro::settings::SwitchKind;
 use crate::integrator::Integrator;
-use crate::kernel::{Kernel, KernelKind};
+use crate::kernel::Kernel;
 use crate::plugins::persist::Kept;
 use crate::plugins::{App, Plugin};
 use crate::resources::{PotentialEnergy, Timings, healthy};
@@ -171,11 +171,8 @@ pub const CORE_SYSTEMS: [&str; 20] = [
 ///
 /// Panics if a plug-in left a component in the particle table that it did not register as a
 /// column (it would not move with its particle).
-pub fn install<V: Vector>(
-    world: &mut World,
-    (kernel, g): (KernelKind, f64),
-    plugins: &[Box<dyn Plugin<V>>],
-) {
+pub fn install<V: Vector>(world: &mut World, plugins: &[Box<dyn Plugin<V>>]) {
+    let kernel = world.resource::<Hydro>().kernel;
     let columns = ParticleColumns::core::<V>(world);
     world.insert_resource(columns);
     world.init_resource::<Kept>();
@@ -187,9 +184,6 @@ pub fn install<V: Vector>(
             world,
             derivatives: &mut derivatives,
             step: &mut step,
-            kernel,
-            block_steps,
-            g,
             _dim: std::marker::PhantomData,
         });
     }

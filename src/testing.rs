@@ -24,6 +24,7 @@ pub fn world_with<V: Vector>(init: &[ParticleInit<V>], domain: Domain<V>) -> Wor
         EquationOfState::default(),
         &Hydro::default(),
         &Integrator::default(),
+        1.0,
     );
     world
 }

@@ -3,25 +3,31 @@
 //! The driver then writes the final snapshot and the report, and the run ends with status 0.
 //!
 //! Runs once per step, after the corrector and the sinks. Reads: `ParticleId, Density`,
-//! `SimTime` (`t, stable_dt`), `Collapse`. Writes: `Health` (a `limit` stop).
+//! `SimTime` (`t, stable_dt`), `Bounds`. Writes: `Health` (a `limit` stop).
 
 use crate::components::{Density, ParticleId};
-use crate::gravity::settings::Collapse;
 use crate::resources::{Health, SimTime, Timings, Unphysical};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
 pub const NAME: &str = "collapse_guard";
 
+/// The bounds of the scenario's `collapse` section.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    pub max_density: Option<f64>,
+    pub min_dt: Option<f64>,
+}
+
 pub fn collapse_guard(
     gas: Query<(&ParticleId, &Density)>,
-    collapse: Res<Collapse>,
+    bounds: Res<Bounds>,
     time: Res<SimTime>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let c = *collapse;
+    let c = *bounds;
     if let Some(max) = c.max_density
         && let Some((id, rho)) = gas.iter().max_by(|a, b| a.1.0.total_cmp(&b.1.0))
         && rho.0 > max
@@ -62,10 +68,9 @@ mod tests {
         let mut world = World::new();
         world.spawn((ParticleId(7), Density(rho)));
         world.spawn((ParticleId(8), Density(1.0)));
-        world.insert_resource(Collapse {
+        world.insert_resource(Bounds {
             max_density: Some(100.0),
             min_dt: Some(1e-6),
-            sinks: None,
         });
         world.insert_resource(SimTime {
             t: 0.25,

@@ -8,7 +8,7 @@
 //! at its drifted position.
 //!
 //! Reads: `Position, Mass, BlockStep` (gas), `PointMass, Position, Mass` (bodies),
-//! `External<P>`, `BlockClock`. Writes (adds): `Acceleration`, `GravityAcceleration`,
+//! `External<P>`, `GravitationalConstant`, `BlockClock`. Writes (adds): `Acceleration`, `GravityAcceleration`,
 //! `Potential` (gas), `Acceleration` (live bodies), `PotentialEnergy` (`external`).
 
 use crate::blocks::{BlockClock, BlockStep};
@@ -16,7 +16,7 @@ use crate::components::*;
 use crate::dim::Vector;
 use crate::gravity::external::{External, Law};
 use crate::pairs::par_map;
-use crate::resources::{PotentialEnergy, Timings};
+use crate::resources::{GravitationalConstant, PotentialEnergy, Timings};
 use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -42,13 +42,13 @@ type Body<'a, V> = (
 pub fn external_potential<V: Vector, P: Law>(
     mut gas: Query<GasRow<V>, Gas>,
     mut bodies: Query<Body<V>>,
-    potential: Res<External<P>>,
+    (potential, g): (Res<External<P>>, Res<GravitationalConstant>),
     clock: Res<BlockClock>,
     mut energy: ResMut<PotentialEnergy>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let (law, g) = (&potential.law, potential.g);
+    let (law, g) = (&potential.law, g.0);
     let mut external = 0.0;
     if let Some(((x, m, steps), (acc, grav, pot))) = one_table(gas.contiguous_iter_mut()) {
         let (x, m) = (values(x), values(m));
@@ -93,10 +93,8 @@ mod tests {
             softening: 0.5,
             timestep: None,
         };
-        world.insert_resource(External {
-            law: law.clone(),
-            g: 1.5,
-        });
+        world.insert_resource(External { law: law.clone() });
+        world.insert_resource(GravitationalConstant(1.5));
         world.insert_resource(PotentialEnergy::default());
         let body = |live| PointMass {
             id: 0,

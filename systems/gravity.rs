@@ -22,8 +22,8 @@
 //!
 //! Reads: `ParticleId, Position, Mass, SmoothingLength, Density, GradH, BlockStep`,
 //! `PreviousGravity` (`|g|` of the last evaluation, for the relative opening criterion and the
-//! FMM), `Tree` (with the `hmax` of the solved `h`), `NeighbourList`, `gravity::Solver`,
-//! `BlockClock`, `SimTime`.
+//! FMM), `Tree` (with the `hmax` of the solved `h`), `NeighbourList`, `gravity::Method`,
+//! `GravitationalConstant`, `BlockClock`, `SimTime`.
 //! Writes: `Acceleration`, `GravityAcceleration`, `Potential` (adds), `SofteningZeta` (sets),
 //! `PotentialEnergy` (`self_gravity = 1/2 sum m phi`), `GravityStats`, `Health` on a
 //! non-finite result.
@@ -35,10 +35,14 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::decode;
-use crate::gravity::{self, Opening, Softening, Solver, Sources, WalkStats, multipole, softening};
+use crate::gravity::{
+    self, Method, Opening, Softening, Solver, Sources, WalkStats, multipole, softening,
+};
 use crate::kernel::Kernel;
 use crate::pairs::par_map;
-use crate::resources::{NeighbourList, PotentialEnergy, Reporting, Unphysical};
+use crate::resources::{
+    GravitationalConstant, NeighbourList, PotentialEnergy, Reporting, Unphysical,
+};
 use crate::table::{Gas, one_table, value_slice};
 use crate::tree::Tree;
 use bevy_ecs::prelude::*;
@@ -112,7 +116,8 @@ pub struct Walk<'w, V: Vector> {
     tree: Res<'w, Tree<V>>,
     list: Res<'w, NeighbourList>,
     clock: Res<'w, BlockClock>,
-    solver: Res<'w, Solver>,
+    method: Res<'w, Method>,
+    g: Res<'w, GravitationalConstant>,
 }
 
 pub fn gravity<V: Vector, K: Kernel>(
@@ -124,7 +129,8 @@ pub fn gravity<V: Vector, K: Kernel>(
     mut report: Reporting,
 ) {
     let start = Instant::now();
-    let (tree, list, clock, params) = (&*walk.tree, &*walk.list, &*walk.clock, *walk.solver);
+    let (tree, list, clock) = (&*walk.tree, &*walk.list, &*walk.clock);
+    let params = Solver::new(walk.g.0, *walk.method);
     let Some(((id, x, m, h, rho, omega, steps), (acc, grav, pot, zeta))) =
         one_table(gas.contiguous_iter_mut())
     else {
@@ -282,13 +288,14 @@ mod tests {
             })
             .collect();
         let mut world = world_with(&init, Domain::open());
-        let params = Solver {
-            g: 2.0,
+        let method = Method {
             opening: Opening::Geometric { theta: 0.3 },
             quadrupole: true,
             softening: Softening::Fixed(0.04),
         };
-        world.insert_resource(params);
+        world.insert_resource(method);
+        world.insert_resource(GravitationalConstant(2.0));
+        let params = Solver::new(2.0, method);
         world.insert_resource(PotentialEnergy::default());
         world.insert_resource(GravityStats::default());
         let mut schedule = Schedule::default();
@@ -359,8 +366,7 @@ mod tests {
         // A disk-like patch with adaptive softening: every particle, then every third one.
         let init = lattice_2d(24, 1.0 / 24.0, 1.0, 2.5, |x| -x);
         let mut world = world_with(&init, Domain::<DVec2>::open());
-        world.insert_resource(Solver {
-            g: 1.0,
+        world.insert_resource(Method {
             opening: Opening::Geometric { theta: 0.5 },
             quadrupole: true,
             softening: Softening::Adaptive,

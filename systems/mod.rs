@@ -6,6 +6,8 @@ pub mod block_kick;
 pub mod block_timestep;
 pub mod boundaries;
 pub mod collapse_guard;
+pub mod cooling;
+pub mod cooling_step;
 pub mod cullen_dehnen;
 pub mod density;
 pub mod eos;
@@ -36,21 +38,28 @@ use crate::domain::Domain;
 use crate::hydro::settings::{EquationOfState, Hydro};
 use crate::integrator::Integrator;
 use crate::io::fields::{FieldInfo, OutputField, OutputFields, scalars};
-use crate::resources::{GuardLog, Health, NeighbourList, SimTime, StepLimit, Timings};
+use crate::resources::{
+    EnergyLedger, GravitationalConstant, GuardLog, Health, NeighbourList, SimTime, StepLimit,
+    Timings,
+};
 use crate::tree::Tree;
 use bevy_ecs::prelude::World;
 use density::DensityClock;
 
-/// Insert the resources the core systems need: the settings of the scenario's sections and
-/// the run's empty state (clock, tree, lists, timings, health, the plug-ins' registries).
+/// Insert the resources the core systems need: the settings of the scenario's sections, `G`
+/// (`g`), and the run's empty state (clock, tree, lists, timings, health, the energy ledger,
+/// the plug-ins' registries).
 pub fn insert_core_resources<V: Vector>(
     world: &mut World,
     domain: Domain<V>,
     eos: EquationOfState,
     hydro: &Hydro,
     integrator: &Integrator,
+    g: f64,
 ) {
     world.insert_resource(domain);
+    world.insert_resource(GravitationalConstant(g));
+    world.insert_resource(EnergyLedger::default());
     world.insert_resource(eos);
     world.insert_resource(hydro.clone());
     world.insert_resource(integrator.clone());

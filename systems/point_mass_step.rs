@@ -5,13 +5,12 @@
 //! particles' own limits and the second the run's step ([`StepLimit`]).
 //!
 //! Reads: `ParticleId, Position` of the gas, `PointMass, Position, Mass, Acceleration` of the
-//! bodies, `Gravity` (`constant`), `Integrator` (`C_acc`). Writes: `StepLimit` (lowers).
+//! bodies, `GravitationalConstant`, `Integrator` (`C_acc`). Writes: `StepLimit` (lowers).
 
 use crate::components::{Acceleration, Mass, ParticleId, PointMass, Position};
 use crate::dim::Vector;
-use crate::gravity::settings::Gravity;
 use crate::integrator::Integrator;
-use crate::resources::{StepLimit, Timings};
+use crate::resources::{GravitationalConstant, StepLimit, Timings};
 use crate::table::Gas;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -21,7 +20,7 @@ pub const NAME: &str = "point_mass_step";
 pub fn point_mass_step<V: Vector>(
     gas: Query<(&ParticleId, &Position<V>), Gas>,
     bodies: Query<(&PointMass, &Position<V>, &Mass, &Acceleration<V>)>,
-    gravity: Res<Gravity>,
+    g: Res<GravitationalConstant>,
     integrator: Res<Integrator>,
     mut limit: ResMut<StepLimit>,
     mut timings: ResMut<Timings>,
@@ -36,7 +35,7 @@ pub fn point_mass_step<V: Vector>(
             if b.live && ab > 0.0 {
                 body_dt = body_dt.min(c_acc * (b.softening / ab).sqrt());
             }
-            (x.0, gravity.constant * m.0, b.softening)
+            (x.0, g.0 * m.0, b.softening)
         })
         .collect();
     limit.lower_run(body_dt);
@@ -62,7 +61,6 @@ mod tests {
     fn gas_near_a_body_and_a_pulled_live_body_limit_the_step() {
         let init = at_rest(10, &[DVec2::new(2.0, 0.0), DVec2::new(0.5, 0.0)], |_| 1.0);
         let mut world = world_with(&init, Domain::open());
-        world.insert_resource(Gravity::default());
         world.insert_resource(StepLimit::default());
         let body = PointMass {
             id: 0,

@@ -13,17 +13,16 @@
 //! particle at its drifted position, but only the active gas particles' rows are written.
 //!
 //! Reads: `Position, Mass, BlockStep` of the gas, `PointMass, Position, Mass` of the bodies,
-//! `Gravity` (`constant`), `BlockClock`.
+//! `GravitationalConstant`, `BlockClock`.
 //! Writes (adds): `Acceleration` (gas and bodies), `GravityAcceleration`, `Potential`,
 //! `PotentialEnergy` (`external`).
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
-use crate::gravity::settings::Gravity;
 use crate::gravity::softening::softened;
 use crate::pairs::par_map;
-use crate::resources::{PotentialEnergy, Timings};
+use crate::resources::{GravitationalConstant, PotentialEnergy, Timings};
 use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -55,13 +54,13 @@ type Body<'a, V> = (
 pub fn point_masses<V: Vector>(
     mut gas: Query<GasRow<V>, Gas>,
     mut bodies: Query<Body<V>>,
-    gravity: Res<Gravity>,
+    g: Res<GravitationalConstant>,
     clock: Res<BlockClock>,
     mut energy: ResMut<PotentialEnergy>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let g = gravity.constant;
+    let g = g.0;
     let list: Vec<(V, f64, f64, bool)> = bodies
         .iter()
         .map(|(b, x, m, _)| (x.0, m.0, b.softening, b.live))
@@ -149,10 +148,7 @@ mod tests {
         let points = [DVec2::new(1.0, 0.0), DVec2::new(0.0, -2.0)];
         let init = at_rest(0, &points, |k| 0.5 + k as f64);
         let mut world = world_with(&init, Domain::open());
-        world.insert_resource(Gravity {
-            constant: 2.0,
-            ..Gravity::default()
-        });
+        world.insert_resource(GravitationalConstant(2.0));
         world.insert_resource(PotentialEnergy::default());
         let body = PointMass {
             id: 0,

@@ -4,14 +4,14 @@
 //! and `f` its `timestep` (default the integrator's `acceleration` factor `C_acc`). With
 //! individual time steps the gas limits are the particles' own ([`StepLimit`]).
 //!
-//! Reads: `ParticleId, Position` (gas), `PointMass, Position` (bodies), `External<P>`,
+//! Reads: `ParticleId, Position` (gas), `PointMass, Position` (bodies), `External<P>`, `GravitationalConstant`,
 //! `Integrator`. Writes: `StepLimit` (lowers).
 
 use crate::components::{ParticleId, PointMass, Position};
 use crate::dim::Vector;
 use crate::gravity::external::{External, Law};
 use crate::integrator::Integrator;
-use crate::resources::{StepLimit, Timings};
+use crate::resources::{GravitationalConstant, StepLimit, Timings};
 use crate::table::Gas;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -21,13 +21,13 @@ pub const NAME: &str = "potential_step";
 pub fn potential_step<V: Vector, P: Law>(
     gas: Query<(&ParticleId, &Position<V>), Gas>,
     bodies: Query<(&PointMass, &Position<V>)>,
-    potential: Res<External<P>>,
+    (potential, g): (Res<External<P>>, Res<GravitationalConstant>),
     integrator: Res<Integrator>,
     mut limit: ResMut<StepLimit>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    let (law, g) = (&potential.law, potential.g);
+    let (law, g) = (&potential.law, g.0);
     let f = law.timestep().unwrap_or_else(|| integrator.acceleration());
     for (body, x) in &bodies {
         if body.live {
@@ -58,7 +58,7 @@ mod tests {
             softening: 0.1,
             timestep: Some(0.05),
         };
-        world.insert_resource(External { law, g: 1.0 });
+        world.insert_resource(External { law });
         let mut schedule = Schedule::default();
         schedule.add_systems(potential_step::<DVec2, Kepler>);
         schedule.run(&mut world);

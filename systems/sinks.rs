@@ -6,7 +6,7 @@
 //! mass; their angular momentum about it joins the body's spin: mass, momentum, angular
 //! momentum and the centre of mass are conserved.
 //!
-//! Formation (with a sink rule): when the densest gas particle is denser than `density` and
+//! Formation (with a [`Formation`] rule): when the densest gas particle is denser than `density` and
 //! outside every existing body's accretion radius, it and all gas within `radius` become one
 //! live sink (softening and accretion radius `radius`) at their centre of mass, with their
 //! momentum.
@@ -16,20 +16,21 @@
 //! the predicted ones): a merged body's `OpeningRates` become the members' mass-weighted mean
 //! acceleration, so the closing kick `(a_n+1 - a_n) dt/2` corrects the momentum they brought.
 //! Reads: `ParticleId, Position, Velocity, Mass, Density, InternalEnergy, OpeningRates` of the
-//! gas, `Gravity`
-//! (`constant`), `Collapse` (`sinks`). Writes: the bodies' `PointMass, Position, Velocity, Mass,
-//! OpeningRates`, `SinkLog`; despawns accreted gas and spawns sinks (commands).
+//! gas, `GravitationalConstant`, `Formation`. Writes: the bodies' `PointMass, Position,
+//! Velocity, Mass, OpeningRates`, `SinkLog`, `EnergyLedger` (`accreted`: the gas taken's
+//! `m u + mu |v - v_b|^2 / 2 + m phi_b`, `mu` the reduced mass; a new sink's gas counts with its
+//! internal and kinetic energy about the sink's centre of mass); despawns accreted gas and
+//! spawns sinks (commands).
 
 use crate::components::{
     Density, InternalEnergy, Mass, OpeningRates, ParticleId, PointMass, Position, Velocity,
     point_mass_bundle,
 };
 use crate::dim::Vector;
-use crate::gravity::settings::Collapse;
-use crate::gravity::settings::Gravity;
 use crate::gravity::softening::potential_factor;
-use crate::resources::{SimTime, Timings};
+use crate::resources::{EnergyLedger, GravitationalConstant, SimTime, Timings};
 use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemParam;
 use std::time::Instant;
 
 pub const NAME: &str = "sinks";
@@ -40,10 +41,30 @@ pub struct SinkLog {
     pub formed: Vec<(f64, u64)>,
     pub accreted_particles: u64,
     pub accreted_mass: f64,
-    /// Energy the accreted gas took along: `m u + mu |v - v_b|^2 / 2 + m phi_b`, `mu` the
-    /// reduced mass (a new sink's gas counts with its internal and kinetic energy about the
-    /// sink's centre of mass).
-    pub accreted_energy: f64,
+}
+
+/// The rule of sink formation (the scenario's `collapse.sinks`): gas denser than `density`
+/// becomes a sink with the gas within `radius`.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct Formation {
+    pub density: f64,
+    pub radius: f64,
+}
+
+/// What the sinks record: their log, and the energy the gas they take carries away.
+#[derive(SystemParam)]
+pub struct Books<'w> {
+    log: ResMut<'w, SinkLog>,
+    ledger: ResMut<'w, EnergyLedger>,
+    timings: ResMut<'w, Timings>,
+}
+
+impl Books<'_> {
+    fn take(&mut self, mass: f64, energy: f64) {
+        self.ledger.accreted += energy;
+        self.log.accreted_mass += mass;
+        self.log.accreted_particles += 1;
+    }
 }
 
 type GasRow<'a, V> = (
@@ -108,19 +129,20 @@ impl<V: Vector> Merge<V> {
     }
 }
 
-#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+#[allow(clippy::type_complexity)]
 pub fn sinks<V: Vector>(
     mut commands: Commands,
     gas: Query<GasRow<V>, Without<PointMass>>,
     mut bodies: Query<BodyRow<V>>,
-    gravity: Res<Gravity>,
-    collapse: Res<Collapse>,
-    time: Res<SimTime>,
-    mut log: ResMut<SinkLog>,
-    mut timings: ResMut<Timings>,
+    (g, formation, time): (
+        Res<GravitationalConstant>,
+        Option<Res<Formation>>,
+        Res<SimTime>,
+    ),
+    mut books: Books,
 ) {
     let start = Instant::now();
-    let g = gravity.constant;
+    let g = g.0;
     let mut taken = std::collections::HashSet::new();
     for (mut body, mut x, mut v, mut m, mut open) in bodies.iter_mut() {
         let Some(r_acc) = body.accretion_radius else {
@@ -138,10 +160,10 @@ pub fn sinks<V: Vector>(
                 taken.insert(e);
                 merge.add(mi.0, xi.0, vi.0, oi);
                 let reduced = mi.0 * m.0 / (mi.0 + m.0);
-                log.accreted_energy +=
-                    mi.0 * ui.0 + 0.5 * reduced * (vi.0 - v.0).norm2() + mi.0 * phi;
-                log.accreted_mass += mi.0;
-                log.accreted_particles += 1;
+                books.take(
+                    mi.0,
+                    mi.0 * ui.0 + 0.5 * reduced * (vi.0 - v.0).norm2() + mi.0 * phi,
+                );
             }
         }
         let spin;
@@ -149,7 +171,7 @@ pub fn sinks<V: Vector>(
         *open = merge.opening(m.0);
         body.spin += spin;
     }
-    if let Some(rule) = collapse.sinks {
+    if let Some(rule) = formation.as_deref() {
         let densest = gas
             .iter()
             .filter(|row| !taken.contains(&row.0))
@@ -165,14 +187,12 @@ pub fn sinks<V: Vector>(
             for (e, _, xi, vi, mi, _, ui, oi) in within(&gas, xc.0, rule.radius) {
                 if taken.insert(e) {
                     merge.add(mi.0, xi.0, vi.0, oi);
-                    log.accreted_energy += mi.0 * ui.0;
-                    log.accreted_mass += mi.0;
-                    log.accreted_particles += 1;
+                    books.take(mi.0, mi.0 * ui.0);
                 }
             }
             let id = bodies.iter().map(|b| b.0.id + 1).max().unwrap_or(0);
             let (mass, x, v, spin) = merge.finish();
-            log.accreted_energy += merge
+            books.ledger.accreted += merge
                 .joined
                 .iter()
                 .map(|&(m, _, vi)| 0.5 * m * (vi - v).norm2())
@@ -191,13 +211,13 @@ pub fn sinks<V: Vector>(
                     mass,
                 ))
                 .insert(merge.opening(mass));
-            log.formed.push((time.t, id));
+            books.log.formed.push((time.t, id));
         }
     }
     for e in taken {
         commands.entity(e).despawn();
     }
-    timings.record(NAME, start);
+    books.timings.record(NAME, start);
 }
 
 /// The gas within `radius` of `centre`, in id order, so that what is taken does not depend on
@@ -219,10 +239,9 @@ fn within<'a, V: Vector>(
 mod tests {
     use super::*;
     use crate::components::{ParticleInit, spawn_particles, spawn_point_mass};
-    use crate::gravity::settings::Sinks;
     use glam::{DVec2, DVec3};
 
-    fn world(gas: &[(DVec2, DVec2, f64)], rule: Option<Sinks>) -> World {
+    fn world(gas: &[(DVec2, DVec2, f64)], rule: Option<Formation>) -> World {
         let mut world = World::new();
         let init: Vec<ParticleInit<DVec2>> = gas
             .iter()
@@ -241,11 +260,11 @@ mod tests {
         for (id, mut rho) in q.iter_mut(&mut world) {
             rho.0 = gas[id.0 as usize].2;
         }
-        world.insert_resource(Gravity::default());
-        world.insert_resource(Collapse {
-            sinks: rule,
-            ..Collapse::default()
-        });
+        world.insert_resource(GravitationalConstant(1.0));
+        world.insert_resource(EnergyLedger::default());
+        if let Some(rule) = rule {
+            world.insert_resource(rule);
+        }
         world.insert_resource(SimTime::default());
         world.insert_resource(SinkLog::default());
         world.insert_resource(Timings::default());
@@ -320,6 +339,7 @@ mod tests {
         assert_eq!(open.du, 0.0);
         let after = totals(&mut w);
         let log = w.resource::<SinkLog>().clone();
+        let accreted = w.resource::<EnergyLedger>().accreted;
         assert_eq!(log.accreted_particles, 2);
         assert!((log.accreted_mass - 0.2).abs() < 1e-15);
         assert!((before.0 - after.0).abs() < 1e-14);
@@ -334,11 +354,7 @@ mod tests {
                     - 0.1 / x.length()
             })
             .sum();
-        assert!(
-            (log.accreted_energy - expect).abs() < 1e-14,
-            "{}",
-            log.accreted_energy
-        );
+        assert!((accreted - expect).abs() < 1e-14, "{accreted}");
         let mut q = w.query::<&ParticleId>();
         let mut left: Vec<u64> = q.iter(&w).map(|id| id.0).collect();
         left.sort();
@@ -352,7 +368,7 @@ mod tests {
             (DVec2::new(0.03, 0.0), DVec2::new(0.0, 1.0), 40.0),
             (DVec2::new(0.3, 0.0), DVec2::ZERO, 45.0),
         ];
-        let rule = Sinks {
+        let rule = Formation {
             density: 30.0,
             radius: 0.05,
         };

@@ -29,6 +29,14 @@ const CLOUD: &str = r#"Scenario(
 )"#;
 
 /// Total momentum drift over sum m |v| and angular momentum drift of a run.
+/// Gas particles the sinks took, as the run reports it.
+fn accreted_particles(report: &nebula::run::Report) -> u64 {
+    report
+        .entry("accreted_particles")
+        .and_then(|n| n.as_u64())
+        .unwrap_or(0)
+}
+
 fn drift(sets: &[&str]) -> (f64, f64, f64) {
     let report = run_scenario(parse(CLOUD, sets), &quiet(None)).unwrap();
     (
@@ -223,18 +231,22 @@ fn sink_run(integrator: &str) {
     assert!(report.failure.is_none(), "{integrator}");
     assert_eq!(report.end_time, 0.6);
     assert_eq!(
-        report.sinks.formed.len(),
-        1,
+        report
+            .entry("sinks_formed")
+            .and_then(|f| f.as_array())
+            .map(Vec::len),
+        Some(1),
         "{integrator}: one central sink: {:?}",
-        report.sinks
+        report.summaries
     );
-    assert!(report.sinks.accreted_particles > 0);
+    assert!(accreted_particles(&report) > 0);
     let mut q = sim.world.query::<(&PointMass, &Mass)>();
     let sink_mass: f64 = q.iter(&sim.world).map(|(_, m)| m.0).sum();
     let left: f64 = sim.rows().iter().map(|r| r.m).sum();
     assert!((left + sink_mass - gas_mass).abs() < 1e-12 * gas_mass);
-    assert!((sink_mass - report.sinks.accreted_mass).abs() < 1e-12 * gas_mass);
-    let drift = report.drift;
+    let accreted_mass = report.entry("accreted_mass").and_then(|m| m.as_f64());
+    assert!((sink_mass - accreted_mass.unwrap()).abs() < 1e-12 * gas_mass);
+    let drift = report.drift.clone();
     // Individual steps exchange momentum exactly only between particles active together, and
     // gas accreted mid-step brings its predicted velocity without its closing kick: measured
     // momentum 9e-6 and angular momentum 5.3e-5 with global leapfrog steps, 5.4e-4 and 9.8e-4
@@ -256,7 +268,10 @@ fn sink_run(integrator: &str) {
     );
     println!(
         "{integrator}: {} steps, momentum drift {:e}, angular momentum {:e}, accreted {}",
-        report.steps, drift.momentum, drift.angular_momentum, report.sinks.accreted_particles
+        report.steps,
+        drift.momentum,
+        drift.angular_momentum,
+        accreted_particles(&report)
     );
 }
 
@@ -379,7 +394,7 @@ fn a_run_whose_gas_is_all_accreted_goes_on_to_the_end() {
             report.failure
         );
         assert_eq!(report.end_time, 0.1, "{integrator}");
-        assert_eq!((report.particles, report.sinks.accreted_particles), (0, 80));
+        assert_eq!((report.particles, accreted_particles(&report)), (0, 80));
         assert!(report.steps < 10, "{integrator}: {} steps", report.steps);
     }
 }

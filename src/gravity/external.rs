@@ -22,11 +22,11 @@ pub trait Law: Clone + Send + Sync + 'static {
     fn timestep(&self) -> Option<f64>;
 }
 
-/// A potential in the world, with the `G` it was built with.
+/// A potential in the world (its `G` is the run's
+/// [`crate::resources::GravitationalConstant`]).
 #[derive(Resource, Clone)]
 pub struct External<P: Law> {
     pub law: P,
-    pub g: f64,
 }
 
 /// `x - centre` from a centre of one entry per dimension (missing ones 0).

@@ -30,7 +30,6 @@ pub mod external;
 pub mod fmm;
 pub mod lanes;
 pub mod multipole;
-pub mod settings;
 pub mod softening;
 
 use crate::dim::Vector;
@@ -107,14 +106,34 @@ impl Softening {
     }
 }
 
-/// How self-gravity is solved, everything the walk or the FMM needs besides the particles: `G`,
-/// the opening rule (`Auto` resolved for the dimension), the multipoles' order, the softening.
+/// How the self-gravity plug-in solves: the opening rule (`Auto` resolved for the dimension),
+/// the multipoles' order, the softening. `G` is not here: it is the run's
+/// [`crate::resources::GravitationalConstant`].
 #[derive(bevy_ecs::prelude::Resource, Clone, Copy, Debug, PartialEq)]
+pub struct Method {
+    pub opening: Opening,
+    pub quadrupole: bool,
+    pub softening: Softening,
+}
+
+/// Everything the walk or the FMM needs besides the particles: `G` and the [`Method`].
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Solver {
     pub g: f64,
     pub opening: Opening,
     pub quadrupole: bool,
     pub softening: Softening,
+}
+
+impl Solver {
+    pub fn new(g: f64, method: Method) -> Self {
+        Solver {
+            g,
+            opening: method.opening,
+            quadrupole: method.quadrupole,
+            softening: method.softening,
+        }
+    }
 }
 
 /// How many interactions a walk did.
@@ -601,7 +620,7 @@ mod tests {
     /// same field as when the geometric first pass's accelerations are handed in.
     fn default_opening_holds_its_tolerance<V: Vector>(raw: &[V], h: f64, expected: Opening) {
         let set = setup(raw, 1.0 / raw.len() as f64, h);
-        let default = settings::Gravity::default().opening;
+        let default = Opening::Auto;
         assert_eq!(default.for_dimension(V::D), expected);
         let params = params_with(default);
         let (exact, _) = direct(set.src(), &params);

@@ -11,29 +11,21 @@
 //! time steps every particle cools over each step of the run (as it drifts), and the limit is
 //! each particle's own: it sets that particle's bin, not everyone's.
 //!
-//! Systems: `cooling` (`StepPhase::Sources`; reads `Density, Mass`, `SimTime` (`dt`); writes
-//! `InternalEnergy`, `EnergyLedger` (`radiated`)) and, when asked, `cooling_step`
-//! (`StepPhase::Limit`; reads `ParticleId, Density, InternalEnergy`; writes `StepLimit`, the
-//! run's limit or the rows').
-//! Snapshots gain `CoolingRates`, `du/dt` of the cooling at the particle; checkpoints keep the
-//! `EnergyLedger`.
-//!
-//! This file is the worked example of a plug-in: its settings, its systems, its field and one
-//! line in [`super::physics`].
+//! Systems: [`crate::systems::cooling`] (`StepPhase::Sources`) and, with a `timestep`,
+//! [`crate::systems::cooling_step`] (`StepPhase::Limit`), both generic over the law, so another
+//! cooling law is one more file like this one. Snapshots gain `CoolingRates`, `du/dt` of the
+//! cooling at the particle; checkpoints keep the `EnergyLedger`.
 
 use super::{App, PhysicsSettings, Plugin};
-use crate::components::{Density, InternalEnergy, Mass, ParticleId};
+use crate::components::{Density, InternalEnergy};
 use crate::dim::Vector;
 use crate::io::fields::{FieldInfo, FieldValues, OutputField, by_id};
-use crate::resources::{EnergyLedger, SimTime, StepLimit, Timings};
+use crate::resources::EnergyLedger;
 use crate::sets::StepPhase;
-use crate::table::{Gas, component_slice, one_table};
+use crate::systems::cooling::{self, CoolingLaw};
+use crate::systems::cooling_step;
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::time::Instant;
-
-pub const NAME: &str = "cooling";
-pub const STEP_NAME: &str = "cooling_step";
 
 /// `physics: [Cooling(lambda: ..., density_exponent: ..., energy_exponent: ..., u_min: ...,
 /// timestep: ...)]`.
@@ -60,17 +52,16 @@ fn one() -> f64 {
     1.0
 }
 
-impl Cooling {
-    /// `du/dt` of the cooling at `(rho, u)`: zero at and below the floor.
-    pub fn rate(&self, rho: f64, u: f64) -> f64 {
+impl CoolingLaw for Cooling {
+    /// Zero at and below the floor.
+    fn rate(&self, rho: f64, u: f64) -> f64 {
         if u <= self.u_min {
             return 0.0;
         }
         -self.lambda * rho.powf(self.density_exponent) * u.powf(self.energy_exponent)
     }
 
-    /// `u` after cooling for `dt` at density `rho`, integrated exactly.
-    pub fn cool(&self, rho: f64, u: f64, dt: f64) -> f64 {
+    fn cool(&self, rho: f64, u: f64, dt: f64) -> f64 {
         if u <= self.u_min || dt <= 0.0 {
             return u;
         }
@@ -85,10 +76,8 @@ impl Cooling {
         if next > self.u_min { next } else { self.u_min }
     }
 
-    /// The cooling time `u / |du/dt|` (infinite at the floor).
-    pub fn time(&self, rho: f64, u: f64) -> f64 {
-        let rate = self.rate(rho, u);
-        if rate < 0.0 { u / -rate } else { f64::INFINITY }
+    fn timestep(&self) -> Option<f64> {
+        self.timestep
     }
 }
 
@@ -122,44 +111,6 @@ impl PhysicsSettings for Cooling {
     }
 }
 
-/// Cool every gas particle over the step just taken.
-pub fn cooling(
-    mut gas: Query<(&Density, &Mass, &mut InternalEnergy), Gas>,
-    settings: Res<Cooling>,
-    time: Res<SimTime>,
-    mut ledger: ResMut<EnergyLedger>,
-    mut timings: ResMut<Timings>,
-) {
-    let start = Instant::now();
-    if let Some((rho, m, u)) = one_table(gas.contiguous_iter_mut()) {
-        for ((rho, m), u) in rho.iter().zip(m).zip(component_slice(u)) {
-            let next = settings.cool(rho.0, u.0, time.dt);
-            ledger.radiated += m.0 * (u.0 - next);
-            u.0 = next;
-        }
-    }
-    timings.record(NAME, start);
-}
-
-/// Keep the step below `timestep` times the cooling time: the run's step below the shortest,
-/// or with individual time steps each particle's own.
-pub fn cooling_step(
-    gas: Query<(&ParticleId, &Density, &InternalEnergy), Gas>,
-    settings: Res<Cooling>,
-    mut limit: ResMut<StepLimit>,
-    mut timings: ResMut<Timings>,
-) {
-    let start = Instant::now();
-    let factor = settings.timestep.unwrap_or(f64::INFINITY);
-    if let Some((id, rho, u)) = one_table(gas.contiguous_iter()) {
-        for i in 0..id.len() {
-            let dt = factor * settings.time(rho[i].0, u[i].0);
-            limit.lower_row(i, id.len(), dt, id[i].0);
-        }
-    }
-    timings.record(STEP_NAME, start);
-}
-
 fn cooling_rates(world: &mut World) -> FieldValues {
     let settings = world.resource::<Cooling>().clone();
     let (rho, u) = (by_id::<Density>(world), by_id::<InternalEnergy>(world));
@@ -177,16 +128,15 @@ impl<V: Vector> Plugin<V> for Cooling {
     }
 
     fn systems(&self) -> Vec<&'static str> {
-        let mut names = vec![NAME];
+        let mut names = vec![cooling::NAME];
         if self.timestep.is_some() {
-            names.push(STEP_NAME);
+            names.push(cooling_step::NAME);
         }
         names
     }
 
     fn build(&self, app: &mut App<V>) {
         app.world.insert_resource(self.clone());
-        app.world.init_resource::<EnergyLedger>();
         app.keep::<EnergyLedger>();
         app.field(OutputField {
             info: FieldInfo {
@@ -196,32 +146,18 @@ impl<V: Vector> Plugin<V> for Cooling {
             },
             read: cooling_rates,
         });
-        app.step.add_systems(cooling.in_set(StepPhase::Sources));
+        app.step
+            .add_systems(cooling::cooling::<Cooling>.in_set(StepPhase::Sources));
         if self.timestep.is_some() {
-            app.step.add_systems(cooling_step.in_set(StepPhase::Limit));
+            app.step
+                .add_systems(cooling_step::cooling_step::<Cooling>.in_set(StepPhase::Limit));
         }
-    }
-}
-
-/// The radiated energy survives a restart, so the energy budget still closes after it.
-impl super::persist::Persist for EnergyLedger {
-    const SECTION: &'static str = "energy ledger";
-    const VERSION: u32 = 1;
-
-    fn save(&self, w: &mut crate::io::binary::Writer) {
-        w.f64(self.radiated);
-    }
-
-    fn load(r: &mut crate::io::binary::Reader) -> Result<Self, String> {
-        r.f64().map(|radiated| EnergyLedger { radiated })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dim::DVec1;
-    use crate::testing::{lattice_1d, world_with};
     use approx::assert_relative_eq;
 
     fn law(b: f64, a: f64, u_min: f64) -> Cooling {
@@ -289,66 +225,5 @@ mod tests {
         let fields: Vec<&str> = c.problems().iter().map(|p| p.0).collect();
         assert_eq!(fields, vec!["lambda", "u_min", "timestep"]);
         assert!(law(1.0, 0.0, 0.0).problems().is_empty());
-    }
-
-    #[test]
-    fn systems_cool_the_table_and_count_the_energy() {
-        let init = lattice_1d(10, 0.1, 1.0, 2.0);
-        let mut world = world_with(&init, crate::domain::Domain::<DVec1>::open());
-        for mut rho in world.query::<&mut Density>().iter_mut(&mut world) {
-            rho.0 = 1.0;
-        }
-        let mut c = law(1.0, 0.0, 0.0);
-        c.timestep = Some(0.1);
-        world.insert_resource(c);
-        world.insert_resource(EnergyLedger::default());
-        world.insert_resource(StepLimit::default());
-        world.resource_mut::<SimTime>().dt = 0.25;
-        let mut schedule = Schedule::default();
-        schedule.add_systems((cooling_step, cooling).chain());
-        schedule.run(&mut world);
-        for u in world.query::<&InternalEnergy>().iter(&world) {
-            assert_relative_eq!(u.0, 2.0 * (-0.5f64).exp(), max_relative = 1e-15);
-        }
-        // Mass 0.1 each, 10 particles: the energy lost is 2 (1 - e^-0.5).
-        assert_relative_eq!(
-            world.resource::<EnergyLedger>().radiated,
-            2.0 * (1.0 - (-0.5f64).exp()),
-            max_relative = 1e-13
-        );
-        // The cooling time is 1/2: dt <= 0.05.
-        assert_relative_eq!(world.resource::<StepLimit>().dt, 0.05, max_relative = 1e-15);
-    }
-
-    #[test]
-    fn with_individual_steps_each_particle_gets_its_own_limit() {
-        let init = lattice_1d(6, 0.1, 1.0, 2.0);
-        let mut world = world_with(&init, crate::domain::Domain::<DVec1>::open());
-        for (k, mut rho) in world
-            .query::<&mut Density>()
-            .iter_mut(&mut world)
-            .enumerate()
-        {
-            rho.0 = 1.0 + k as f64;
-        }
-        // du/dt = -2 rho u: the cooling time is 1 / (2 rho).
-        let mut c = law(1.0, 1.0, 0.0);
-        c.timestep = Some(0.1);
-        world.insert_resource(c);
-        world.insert_resource(StepLimit::new(true));
-        let mut schedule = Schedule::default();
-        schedule.add_systems(cooling_step);
-        schedule.run(&mut world);
-        let rho: Vec<f64> = world
-            .query::<&Density>()
-            .iter(&world)
-            .map(|r| r.0)
-            .collect();
-        let limit = world.resource::<StepLimit>();
-        assert_eq!((limit.dt, limit.run), (f64::INFINITY, f64::INFINITY));
-        assert_eq!(limit.rows.len(), 6);
-        for (row, rho) in rho.iter().enumerate() {
-            assert_relative_eq!(limit.of_row(row), 0.1 / (2.0 * rho), max_relative = 1e-15);
-        }
     }
 }

@@ -2,11 +2,14 @@
 //!
 //! A plug-in is a value built from the scenario ([`crate::run::registry`], one line per
 //! plug-in). Its [`Plugin::build`] gets an [`App`]: the world (holding the particles and the
-//! core resources), both schedules, the dimension, the kernel and whether individual time
-//! steps are on. There it inserts its resources and entities and declares, through the `App`:
+//! core resources) and both schedules, and through them the dimension, the kernel, `G` and
+//! whether individual time steps are on, each read from its one home among the core
+//! resources. There it inserts its resources and entities and declares, through the `App`:
 //! * its per-particle columns ([`App::column`], [`App::derived_column`]), so the tree rebuild
 //!   moves them with their particles;
 //! * its snapshot fields ([`App::field`]);
+//! * what it adds to the end-of-run report ([`App::summary`]: lines for people, entries of
+//!   `summary.json`);
 //! * the state that must survive a restart ([`App::keep`] for a resource, [`App::keep_column`]
 //!   for a column): each is a versioned section of the checkpoint that it writes and reads
 //!   itself ([`persist::Persist`]);
@@ -35,8 +38,11 @@ pub mod self_gravity;
 pub mod sinks;
 
 use crate::dim::Vector;
+use crate::hydro::settings::Hydro;
+use crate::integrator::Integrator;
 use crate::io::fields::{OutputField, OutputFields};
 use crate::kernel::KernelKind;
+use crate::resources::GravitationalConstant;
 use crate::table::{Gas, ParticleColumns};
 use bevy_ecs::component::{Component, Mutable};
 use bevy_ecs::prelude::{Entity, Resource, Schedule, World};
@@ -48,12 +54,6 @@ pub struct App<'a, V: Vector> {
     pub world: &'a mut World,
     pub derivatives: &'a mut Schedule,
     pub step: &'a mut Schedule,
-    /// The hydro kernel, for systems that take it as a type.
-    pub kernel: KernelKind,
-    /// Individual time steps are on: only the active particles are evaluated.
-    pub block_steps: bool,
-    /// The gravitational constant `G`: the scenario's `gravity.constant`, 1 without gravity.
-    pub g: f64,
     pub(crate) _dim: std::marker::PhantomData<V>,
 }
 
@@ -61,6 +61,21 @@ impl<V: Vector> App<'_, V> {
     /// The dimension of the run.
     pub fn dimension(&self) -> usize {
         V::D
+    }
+
+    /// The hydro kernel (the scenario's `hydro.kernel`), for systems that take it as a type.
+    pub fn kernel(&self) -> KernelKind {
+        self.world.resource::<Hydro>().kernel
+    }
+
+    /// Individual time steps are on: only the active particles are evaluated.
+    pub fn block_steps(&self) -> bool {
+        self.world.resource::<Integrator>().is_block()
+    }
+
+    /// The gravitational constant `G`.
+    pub fn g(&self) -> f64 {
+        self.world.resource::<GravitationalConstant>().0
     }
 
     /// Give every gas particle the column `C`, starting at `value`, moved with its particle.
@@ -101,6 +116,14 @@ impl<V: Vector> App<'_, V> {
         self.world.get_resource_or_init::<OutputFields>().add(field);
     }
 
+    /// Add `summary`'s lines and entries to the end-of-run report (in plug-in order).
+    pub fn summary(&mut self, summary: fn(&mut World) -> Summary) {
+        self.world
+            .get_resource_or_init::<Summaries>()
+            .0
+            .push(summary);
+    }
+
     /// Keep the resource `R` in the checkpoint, as its own section.
     pub fn keep<R: Resource + Persist>(&mut self) {
         self.world.get_resource_or_init::<Kept>().resource::<R>();
@@ -109,6 +132,29 @@ impl<V: Vector> App<'_, V> {
     /// Keep the column `C` of every gas particle in the checkpoint, as its own section.
     pub fn keep_column<C: Component<Mutability = Mutable> + Persist + Copy>(&mut self) {
         self.world.get_resource_or_init::<Kept>().column::<C>();
+    }
+}
+
+/// A plug-in's part of the end-of-run report: lines for people (without indent) and entries
+/// of `summary.json`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Summary {
+    pub lines: Vec<String>,
+    pub entries: Vec<(&'static str, serde_json::Value)>,
+}
+
+/// The plug-ins' report hooks ([`App::summary`]), in the order they were added.
+#[derive(Resource, Clone, Default)]
+pub struct Summaries(pub Vec<fn(&mut World) -> Summary>);
+
+impl Summaries {
+    /// Every plug-in's part of the report on `world`.
+    pub fn of(world: &mut World) -> Vec<Summary> {
+        let hooks = world
+            .get_resource::<Summaries>()
+            .cloned()
+            .unwrap_or_default();
+        hooks.0.iter().map(|f| f(world)).collect()
     }
 }
 

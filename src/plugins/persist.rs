@@ -8,6 +8,7 @@
 //! read back exactly, is refused with its name.
 
 use crate::io::binary::{Reader, Writer};
+use crate::resources::EnergyLedger;
 use crate::table::{Gas, one_table};
 use bevy_ecs::component::{Component, Mutable};
 use bevy_ecs::prelude::{Resource, World};
@@ -20,6 +21,25 @@ pub trait Persist: Sized {
     const VERSION: u32;
     fn save(&self, w: &mut Writer);
     fn load(r: &mut Reader) -> Result<Self, String>;
+}
+
+/// The energy that left the gas survives a restart, so the energy budget still closes after
+/// it (a core resource, kept by the plug-ins that add to it).
+impl Persist for EnergyLedger {
+    const SECTION: &'static str = "energy ledger";
+    const VERSION: u32 = 2;
+
+    fn save(&self, w: &mut Writer) {
+        w.f64(self.accreted);
+        w.f64(self.radiated);
+    }
+
+    fn load(r: &mut Reader) -> Result<Self, String> {
+        Ok(EnergyLedger {
+            accreted: r.f64()?,
+            radiated: r.f64()?,
+        })
+    }
 }
 
 /// One section of a checkpoint.

@@ -2,22 +2,60 @@
 //! where the gas collapses past `collapse.sinks.density` ([`crate::systems::sinks`],
 //! `StepPhase::Accretion`).
 //!
-//! Resources: `Collapse`, `SinkLog` (kept in checkpoints); reads `Gravity`.
+//! Resources: `Formation` (from `collapse.sinks`), `SinkLog` and `EnergyLedger` (both kept in
+//! checkpoints); reads
+//! `GravitationalConstant`.
 
+use super::collapse_guard::Collapse;
 use super::persist::Persist;
-use super::{App, Plugin};
+use super::{App, Plugin, Summary};
 use crate::dim::Vector;
-use crate::gravity::settings::Collapse;
 use crate::io::binary::{Reader, Writer};
+use crate::problem::{Path, Problem, positive};
+use crate::resources::EnergyLedger;
 use crate::sets::StepPhase;
-use crate::systems::sinks::{self, SinkLog};
+use crate::systems::sinks::{self, Formation, SinkLog};
 use bevy_ecs::prelude::*;
+use serde::{Deserialize, Serialize};
 
+/// Gas denser than `density` becomes a sink (a live point mass) with the gas within `radius`;
+/// the sink accretes bound gas within `radius` from then on.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct Sinks {
+    pub density: f64,
+    pub radius: f64,
+}
+
+impl Sinks {
+    pub fn problems(&self, at: &Path, out: &mut Vec<Problem>) {
+        positive(out, at.field("density"), "density", self.density);
+        positive(out, at.field("radius"), "radius", self.radius);
+    }
+}
+
+pub struct SinkParticles {
     pub collapse: Collapse,
 }
 
-impl<V: Vector> Plugin<V> for Sinks {
+fn summary(world: &mut World) -> Summary {
+    let log = world.resource::<SinkLog>();
+    Summary {
+        lines: vec![format!(
+            "{} sinks formed; {} gas particles ({:.4e} in mass) accreted",
+            log.formed.len(),
+            log.accreted_particles,
+            log.accreted_mass
+        )],
+        entries: vec![
+            ("sinks_formed", serde_json::json!(log.formed)),
+            ("accreted_particles", log.accreted_particles.into()),
+            ("accreted_mass", log.accreted_mass.into()),
+        ],
+    }
+}
+
+impl<V: Vector> Plugin<V> for SinkParticles {
     fn name(&self) -> &'static str {
         "sinks"
     }
@@ -27,9 +65,16 @@ impl<V: Vector> Plugin<V> for Sinks {
     }
 
     fn build(&self, app: &mut App<V>) {
-        app.world.insert_resource(self.collapse);
+        if let Some(rule) = self.collapse.sinks {
+            app.world.insert_resource(Formation {
+                density: rule.density,
+                radius: rule.radius,
+            });
+        }
         app.world.init_resource::<SinkLog>();
         app.keep::<SinkLog>();
+        app.keep::<EnergyLedger>();
+        app.summary(summary);
         app.step
             .add_systems(sinks::sinks::<V>.in_set(StepPhase::Accretion));
     }
@@ -37,7 +82,7 @@ impl<V: Vector> Plugin<V> for Sinks {
 
 impl Persist for SinkLog {
     const SECTION: &'static str = "sinks";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
 
     fn save(&self, w: &mut Writer) {
         w.list(&self.formed, |w, (t, id)| {
@@ -46,7 +91,6 @@ impl Persist for SinkLog {
         });
         w.u64(self.accreted_particles);
         w.f64(self.accreted_mass);
-        w.f64(self.accreted_energy);
     }
 
     fn load(r: &mut Reader) -> Result<Self, String> {
@@ -54,7 +98,6 @@ impl Persist for SinkLog {
             formed: r.list(|r| Ok((r.f64()?, r.u64()?)))?,
             accreted_particles: r.u64()?,
             accreted_mass: r.f64()?,
-            accreted_energy: r.f64()?,
         })
     }
 }

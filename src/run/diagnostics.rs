@@ -65,10 +65,8 @@ impl<V: Vector> Totals<V> {
         if let Some(e) = world.get_resource::<PotentialEnergy>() {
             tot.e_pot = e.total();
         }
-        if let Some(log) = world.get_resource::<crate::systems::sinks::SinkLog>() {
-            tot.e_acc = log.accreted_energy;
-        }
         if let Some(ledger) = world.get_resource::<EnergyLedger>() {
+            tot.e_acc = ledger.accreted;
             tot.e_rad = ledger.radiated;
         }
         tot

@@ -16,13 +16,11 @@ use crate::components::{
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
 use crate::io::snapshot::{self, Row};
-use crate::plugins::Plugin;
+use crate::plugins::{Plugin, Summaries};
 use crate::resources::{GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{Boundary, CheckpointEvery, Scenario, init};
 use crate::schedule;
 use crate::sets::{Derivatives, Finish, Step};
-use crate::systems::gravity::GravityStats;
-use crate::systems::sinks::SinkLog;
 use crate::verify::Check;
 use bevy_ecs::prelude::World;
 use signal_hook::consts::SIGTERM;
@@ -76,11 +74,11 @@ impl<V: Vector> Simulation<V> {
             scenario.equation_of_state(),
             &scenario.hydro,
             &scenario.integrator,
+            scenario.gravity.as_ref().map_or(1.0, |g| g.constant),
         );
         let mut plugins = registry::plugins::<V>(&scenario);
         plugins.extend(extra);
-        let g = scenario.gravity.as_ref().map_or(1.0, |g| g.constant);
-        schedule::install::<V>(&mut world, (scenario.hydro.kernel, g), &plugins);
+        schedule::install::<V>(&mut world, &plugins);
         Ok(Simulation {
             world,
             scenario,
@@ -326,16 +324,7 @@ impl<V: Vector> Simulation<V> {
             verify,
             failure: self.failure(),
             snapshots: book.snapshots.clone(),
-            bodies: self.world.query::<&PointMass>().iter(&self.world).count(),
-            sinks: self
-                .world
-                .get_resource::<SinkLog>()
-                .cloned()
-                .unwrap_or_default(),
-            gravity_interactions: self.world.get_resource::<GravityStats>().map(|g| {
-                let n = g.particles.max(1) as f64;
-                (g.last.nodes as f64 / n, g.last.pairs as f64 / n)
-            }),
+            summaries: Summaries::of(&mut self.world),
             measurements: book.measurements.clone(),
             kernel: self.scenario.hydro.kernel.name(),
             plugins: self.plugins.clone(),

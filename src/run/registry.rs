@@ -3,12 +3,12 @@
 //! accrete) sinks and the collapse guard, and the `physics` list the rest.
 
 use crate::dim::Vector;
-use crate::gravity::Solver;
+use crate::gravity::Method;
 use crate::plugins::Plugin;
 use crate::plugins::collapse_guard::CollapseGuard;
 use crate::plugins::point_masses::PointMasses;
 use crate::plugins::self_gravity::SelfGravity;
-use crate::plugins::sinks::Sinks;
+use crate::plugins::sinks::SinkParticles;
 use crate::scenario::Scenario;
 
 /// The plug-ins `s` asks for.
@@ -22,8 +22,7 @@ pub fn plugins<V: Vector>(s: &Scenario) -> Vec<Box<dyn Plugin<V>>> {
     if let Some(g) = &s.gravity {
         if g.self_gravity {
             out.push(Box::new(SelfGravity {
-                params: Solver {
-                    g: g.constant,
+                method: Method {
                     opening: g.opening,
                     quadrupole: g.quadrupole,
                     softening: g.softening,
@@ -31,11 +30,13 @@ pub fn plugins<V: Vector>(s: &Scenario) -> Vec<Box<dyn Plugin<V>>> {
             }));
         }
         if !g.point_masses.is_empty() || sinks {
-            out.push(Box::new(PointMasses { gravity: g.clone() }));
+            out.push(Box::new(PointMasses {
+                bodies: g.point_masses.clone(),
+            }));
         }
     }
     if sinks {
-        out.push(Box::new(Sinks {
+        out.push(Box::new(SinkParticles {
             collapse: s.collapse,
         }));
     }

@@ -3,8 +3,8 @@
 
 use super::diagnostics::Drift;
 use crate::measure::Record;
+use crate::plugins::Summary;
 use crate::resources::{GuardLog, SystemStat, Unphysical};
-use crate::systems::sinks::SinkLog;
 use crate::verify::VerifyReport;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -26,11 +26,8 @@ pub struct Report {
     pub snapshots: Vec<PathBuf>,
     /// The scenario's measurements at every snapshot.
     pub measurements: Vec<Record>,
-    /// Point masses at the end, sinks formed, gas accreted.
-    pub bodies: usize,
-    pub sinks: SinkLog,
-    /// Tree interactions per particle in the last gravity walk (nodes, pairs).
-    pub gravity_interactions: Option<(f64, f64)>,
+    /// What the plug-ins report (point masses, sinks, the gravity walk...), in plug-in order.
+    pub summaries: Vec<Summary>,
     /// The kernel and the plug-ins of the run, as the log names them.
     pub kernel: &'static str,
     pub plugins: Vec<&'static str>,
@@ -53,6 +50,14 @@ impl Report {
             .map_or(0, |s| s.particles)
     }
 
+    /// The value a plug-in reported under `key`.
+    pub fn entry(&self, key: &str) -> Option<&serde_json::Value> {
+        self.summaries
+            .iter()
+            .flat_map(|s| &s.entries)
+            .find_map(|(k, v)| (*k == key).then_some(v))
+    }
+
     pub fn summary_json(&self) -> serde_json::Value {
         let systems: serde_json::Map<String, serde_json::Value> = self
             .systems
@@ -64,7 +69,7 @@ impl Report {
                 )
             })
             .collect();
-        serde_json::json!({
+        let mut json = serde_json::json!({
             "name": self.name,
             "dimension": self.dimension,
             "status": match &self.failure {
@@ -82,15 +87,14 @@ impl Report {
             "conservation_drift": self.drift,
             "verify": self.verify,
             "measurements": self.measurements,
-            "point_masses": self.bodies,
-            "sinks_formed": self.sinks.formed,
-            "accreted_particles": self.sinks.accreted_particles,
-            "accreted_mass": self.sinks.accreted_mass,
-            "gravity_interactions_per_particle": self.gravity_interactions,
             "kernel": self.kernel,
             "plugins": self.plugins,
             "guards": self.guards,
-        })
+        });
+        for (k, v) in self.summaries.iter().flat_map(|s| &s.entries) {
+            json[*k] = v.clone();
+        }
+        json
     }
 
     /// The end-of-run summary for people.
@@ -135,23 +139,8 @@ impl Report {
         )
         .unwrap();
         self.guards_text(&mut s);
-        if let Some((nodes, pairs)) = self.gravity_interactions {
-            writeln!(
-                s,
-                "  gravity: {nodes:.0} nodes and {pairs:.0} particles per particle in the last walk"
-            )
-            .unwrap();
-        }
-        if self.bodies > 0 {
-            writeln!(
-                s,
-                "  {} point masses at the end; {} sinks formed; {} gas particles ({:.4e} in mass) accreted",
-                self.bodies,
-                self.sinks.formed.len(),
-                self.sinks.accreted_particles,
-                self.sinks.accreted_mass
-            )
-            .unwrap();
+        for line in self.summaries.iter().flat_map(|s| &s.lines) {
+            writeln!(s, "  {line}").unwrap();
         }
         for rec in &self.measurements {
             let values: Vec<String> = rec

@@ -8,7 +8,6 @@ use std::collections::BTreeMap;
 pub use super::quantity::Quantity;
 pub use crate::domain::{Boundaries, Boundary};
 pub use crate::exact::settings::{Primitive, Verify};
-pub use crate::gravity::settings::{Collapse, Gravity, PointMassSpec, Sinks};
 pub use crate::hydro::eos::Eos;
 pub use crate::hydro::settings::{
     ConductionSignal, Conductivity, EquationOfState, Hydro, SwitchKind, Viscosity, default_gamma,
@@ -16,7 +15,11 @@ pub use crate::hydro::settings::{
 pub use crate::integrator::{CourantSignal, Integrator};
 pub use crate::io::map_spec::{Colours, FieldKind, MapSpec};
 pub use crate::kernel::KernelKind;
+pub use crate::plugins::collapse_guard::Collapse;
 pub use crate::plugins::physics::Physics;
+pub use crate::plugins::point_masses::PointMassSpec;
+pub use crate::plugins::self_gravity::Gravity;
+pub use crate::plugins::sinks::Sinks;
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]

@@ -684,35 +684,9 @@ fn inside_boundaries(out: &mut Vec<Problem>, path: Path, r: &Region, b: &Boundar
     }
 }
 
-/// The opening's `theta`, refused unless finite and `inside` the interval `shown`.
-fn opening_angle(out: &mut Vec<Problem>, path: &Path, theta: f64, inside: bool, shown: &str) {
-    if !(theta.is_finite() && inside) {
-        out.push(Problem {
-            path: path.field("opening"),
-            message: format!("theta must be in {shown}, got {}", num(theta)),
-        });
-    }
-}
-
+/// The checks of the `gravity` section that look beyond it: no periodic axis.
 fn gravity(out: &mut Vec<Problem>, path: Path, g: &Gravity, s: &Scenario) {
-    let dim = s.dimension as usize;
-    positive(out, path.field("constant"), "constant", g.constant);
-    match g.opening {
-        crate::gravity::Opening::Auto => {}
-        crate::gravity::Opening::Geometric { theta } => {
-            opening_angle(out, &path, theta, (0.0..=1.0).contains(&theta), "[0, 1]")
-        }
-        crate::gravity::Opening::Relative { alpha } => {
-            positive(out, path.field("opening"), "alpha", alpha)
-        }
-        crate::gravity::Opening::Fmm { alpha, theta } => {
-            positive(out, path.field("opening"), "alpha", alpha);
-            opening_angle(out, &path, theta, theta > 0.0 && theta < 1.0, "(0, 1)");
-        }
-    }
-    if let crate::gravity::Softening::Fixed(e) = g.softening {
-        positive(out, path.field("softening"), "softening length", e);
-    }
+    g.problems(&path, s.dimension as usize, out);
     let b = &s.boundaries;
     for (name, bc) in [("x", b.x), ("y", b.y), ("z", b.z)] {
         if matches!(bc, Boundary::Periodic { .. }) {
@@ -724,55 +698,16 @@ fn gravity(out: &mut Vec<Problem>, path: Path, g: &Gravity, s: &Scenario) {
             });
         }
     }
-    for (k, pm) in g.point_masses.iter().enumerate() {
-        let pp = path.field("point_masses").index(k);
-        positive(out, pp.field("mass"), "mass", pm.mass);
-        positive(out, pp.field("softening"), "softening", pm.softening);
-        length(
-            out,
-            pp.field("position"),
-            "position",
-            pm.position.len(),
-            dim,
-        );
-        if !pm.velocity.is_empty() {
-            length(
-                out,
-                pp.field("velocity"),
-                "velocity",
-                pm.velocity.len(),
-                dim,
-            );
-            if !pm.live && pm.velocity.iter().any(|&v| v != 0.0) {
-                out.push(Problem {
-                    path: pp.field("velocity"),
-                    message: "a fixed point mass (live: false) must be at rest".into(),
-                });
-            }
-        }
-        if let Some(r) = pm.accretion_radius {
-            positive(out, pp.field("accretion_radius"), "accretion_radius", r);
-        }
-    }
 }
 
+/// The checks of the `collapse` section that look beyond it: sinks need gravity.
 fn collapse(out: &mut Vec<Problem>, path: Path, c: &Collapse, has_gravity: bool) {
-    if let Some(rho) = c.max_density {
-        positive(out, path.field("max_density"), "max_density", rho);
-    }
-    if let Some(dt) = c.min_dt {
-        positive(out, path.field("min_dt"), "min_dt", dt);
-    }
-    if let Some(sinks) = c.sinks {
-        let sp = path.field("sinks");
-        positive(out, sp.field("density"), "density", sinks.density);
-        positive(out, sp.field("radius"), "radius", sinks.radius);
-        if !has_gravity {
-            out.push(Problem {
-                path: sp,
-                message: "sinks need gravity (a `gravity` section)".into(),
-            });
-        }
+    c.problems(&path, out);
+    if c.sinks.is_some() && !has_gravity {
+        out.push(Problem {
+            path: path.field("sinks"),
+            message: "sinks need gravity (a `gravity` section)".into(),
+        });
     }
 }
 

@@ -6,7 +6,8 @@
 //!
 //! The fields are three-dimensional; a 1D or 2D run is a line or a sheet through the centre
 //! (`z = 0`), as the gravity of the paper's disks is. `G` is the scenario's
-//! `gravity.constant` (1 without a `gravity` section), read where the plug-in is built.
+//! `gravity.constant` (1 without a `gravity` section), the run's
+//! [`crate::resources::GravitationalConstant`].
 //!
 //! To add one: a file here with its settings (a struct deriving serde), its [`Law`]
 //! ([`crate::gravity::external`]) and a
@@ -27,10 +28,7 @@ use bevy_ecs::prelude::*;
 
 /// Install potential `law`: its resource, the gravitational fields and energy, its systems.
 pub fn build<V: Vector, P: Law>(law: &P, app: &mut App<V>) {
-    app.world.insert_resource(External {
-        law: law.clone(),
-        g: app.g,
-    });
+    app.world.insert_resource(External { law: law.clone() });
     super::self_gravity::gravitating(app);
     app.derivatives
         .add_systems(external_potential::external_potential::<V, P>.in_set(Phase::External));
