@@ -496,3 +496,22 @@ fn a_polytrope_in_hydrostatic_equilibrium_keeps_its_radius() {
         "with a quarter of the pressure it must contract: {s0} -> {s1}"
     );
 }
+
+#[test]
+fn a_barotropic_gas_far_above_rho_crit_holds_the_polytrope() {
+    // p = c_s^2 rho + (c_s^2 / rho_crit) rho^2 with gamma = 2: the n = 1 polytrope's
+    // `k = c_s^2 / rho_crit`, plus an isothermal term 1e-4 / rho of it.
+    let polytrope = "Polytropic(k: 0.6366197723675814, gamma: 2.0)";
+    let barotropic = |rho_crit: &str| {
+        POLYTROPE.replace(
+            polytrope,
+            &format!("Barotropic(c_s: 0.007978845608028654, rho_crit: {rho_crit}, gamma: 2.0)"),
+        )
+    };
+    let (r0, r1) = half_mass_radius(&barotropic("1e-4"));
+    // rho_crit 4 times higher is a quarter of the stiff branch's pressure.
+    let (s0, s1) = half_mass_radius(&barotropic("4e-4"));
+    eprintln!("barotropic: half-mass radius {r0:.4} -> {r1:.4}; rho_crit x 4: {s0:.4} -> {s1:.4}");
+    assert!((r1 - r0).abs() < 0.02 * r0, "{r0} -> {r1}");
+    assert!(s1 < 0.9 * s0, "{s0} -> {s1}");
+}

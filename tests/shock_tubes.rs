@@ -272,17 +272,21 @@ fn the_cullen_dehnen_switch_works_under_individual_time_steps() {
     );
 }
 
-#[test]
-fn the_isothermal_sod_tube_matches_the_exact_isothermal_solution() {
+/// The Sod tube with the gas law `eos` (of the density alone): its report and its L1 errors
+/// in `rho` and `v` against the exact isothermal solution at `c_s = 1` over `0 <= x <= 1`.
+fn sod_against_the_isothermal_solution(
+    eos: &str,
+    sets: &[&str],
+) -> (nebula::run::Report, f64, f64) {
     use nebula::exact::isothermal::{IsothermalRiemann, State};
-    let s = common::shipped(
-        "sod.ron",
-        &[
-            "eos=Some(Isothermal(c_s: 1.0))",
-            "outputs.profile_plot=false",
-            "outputs.every=null",
-        ],
-    );
+    let eos = format!("eos=Some({eos})");
+    let mut all = vec![
+        eos.as_str(),
+        "outputs.profile_plot=false",
+        "outputs.every=null",
+    ];
+    all.extend(sets);
+    let s = common::shipped("sod.ron", &all);
     let mut sim = nebula::run::Simulation::<nebula::dim::DVec1>::new(s, Vec::new()).unwrap();
     let r = sim.run(&quiet(None)).unwrap();
     assert!(r.drift.momentum < 1e-12, "{:?}", r.drift);
@@ -311,7 +315,13 @@ fn the_isothermal_sod_tube_matches_the_exact_isothermal_solution() {
         assert!((row.u - u0).abs() < 1e-12, "u = {} at {x}", row.u);
     }
     let (l1_rho, l1_v) = (l1_rho / n as f64, l1_v / n as f64);
-    eprintln!("isothermal Sod: L1 rho {l1_rho:.3e}, v {l1_v:.3e} over {n} particles");
+    eprintln!("{eos}: L1 rho {l1_rho:.3e}, v {l1_v:.3e} over {n} particles");
+    (r, l1_rho, l1_v)
+}
+
+#[test]
+fn the_isothermal_sod_tube_matches_the_exact_isothermal_solution() {
+    let (r, l1_rho, l1_v) = sod_against_the_isothermal_solution("Isothermal(c_s: 1.0)", &[]);
     // Measured: 5.97e-3 and 1.24e-2 (the ideal-gas tube: 4.3e-3 and 8.6e-3).
     assert!(
         l1_rho < 7.5e-3 && l1_v < 1.6e-2,
@@ -323,6 +333,20 @@ fn the_isothermal_sod_tube_matches_the_exact_isothermal_solution() {
     assert!(
         (v.l1.rho - l1_rho).abs() < 1e-15 && (v.l1.v - l1_v).abs() < 1e-15,
         "{v:?}"
+    );
+}
+
+#[test]
+fn a_barotropic_tube_far_below_rho_crit_is_the_isothermal_tube() {
+    // p = c_s^2 rho [1 + (rho / rho_crit)^0.4]: at rho <= 1 the stiff term is at most 1e-4 of
+    // the pressure. `verify` has no barotropic solution, so it is off.
+    let law = "Barotropic(c_s: 1.0, rho_crit: 1e10)";
+    let (r, l1_rho, l1_v) = sod_against_the_isothermal_solution(law, &["verify=null"]);
+    let (_, iso_rho, iso_v) = sod_against_the_isothermal_solution("Isothermal(c_s: 1.0)", &[]);
+    assert!(r.verify.is_none());
+    assert!(
+        (l1_rho - iso_rho).abs() < 0.01 * iso_rho && (l1_v - iso_v).abs() < 0.01 * iso_v,
+        "barotropic L1 rho {l1_rho}, v {l1_v}; isothermal {iso_rho}, {iso_v}"
     );
 }
 
