@@ -3,7 +3,7 @@
 //! exact solution for the cut.
 
 use glam::DVec2;
-use nebula::io::render::{draw_particles, extent, render};
+use nebula::io::render::{Picture, draw_particles, extent, render};
 use nebula::io::snapshot::{Row, read_csv};
 use nebula::kernel::KernelKind;
 use nebula::scenario::{self, Colours, FieldKind, MapSpec, Scenario};
@@ -93,10 +93,12 @@ pub fn command(req: &Request) -> Result<std::path::PathBuf, String> {
             &spec,
             default_window,
             periods,
-            &title,
-            overlay,
-            &out,
-            &out,
+            &Picture {
+                title: &title,
+                exact_y: overlay,
+                map_path: &out,
+                particles_path: &out,
+            },
         )?;
     }
     Ok(out)

@@ -127,6 +127,15 @@ pub fn bounds<V: Vector>(x: &[V]) -> (V, V) {
     (lo, hi)
 }
 
+/// How far [`Tree::walk_box`] reaches from its box for particle `j`: `max(radius, scale * h_j)`.
+/// `scale = 0` is a plain gather search; `scale = 2` (times a margin) also finds the particles
+/// whose own kernel reaches the box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reach {
+    pub radius: f64,
+    pub scale: f64,
+}
+
 impl<V: Vector> Tree<V> {
     /// The order in which to lay out `x`: `order[slot]` is the index into `x` of the particle
     /// that goes to `slot`, with the sorted keys. `previous` (a permutation of the indices, such
@@ -250,19 +259,14 @@ impl<V: Vector> Tree<V> {
         out
     }
 
-    /// Call `found(j)` for every particle `j` within `max(radius, scale * h_j)` of the box
-    /// `[lo, hi]`, in a fixed order: all that a particle inside the box may need. A point
-    /// (`lo = hi = q`) gives the neighbours of `q`; `scale = 0` a plain gather search, `scale = 2`
-    /// (times a margin) also the particles whose own kernel reaches the box.
-    #[allow(clippy::too_many_arguments)]
+    /// Call `found(j)` for every particle `j` (positions `x`, smoothing lengths `h`) within
+    /// `reach` of the box `[lo, hi]`, in a fixed order: all that a particle inside the box may
+    /// need. A point (`lo = hi = q`) gives the neighbours of `q`.
     pub fn walk_box(
         &self,
-        x: &[V],
-        h: &[f64],
-        lo: V,
-        hi: V,
-        radius: f64,
-        scale: f64,
+        (x, h): (&[V], &[f64]),
+        (lo, hi): (V, V),
+        Reach { radius, scale }: Reach,
         mut found: impl FnMut(usize),
     ) {
         if self.nodes.is_empty() {
@@ -396,7 +400,11 @@ mod tests {
     ) {
         for i in (0..x.len()).step_by(step) {
             let mut found = Vec::new();
-            tree.walk_box(x, h, x[i], x[i], 2.0 * h[i], 2.0, |j| found.push(j));
+            let reach = Reach {
+                radius: 2.0 * h[i],
+                scale: 2.0,
+            };
+            tree.walk_box((x, h), (x[i], x[i]), reach, |j| found.push(j));
             found.sort();
             let brute: Vec<usize> = (0..x.len())
                 .filter(|&j| (x[i] - x[j]).length() < 2.0 * h[i].max(h[j]))

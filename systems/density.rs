@@ -48,7 +48,7 @@ use crate::pairs::{PairBlock, PairContext, par_map_with};
 use crate::resources::{GuardEvent, GuardLog, NeighbourList, Reporting, Unphysical};
 use crate::systems::neighbours;
 use crate::table::{Gas, one_table, value_slice};
-use crate::tree::Tree;
+use crate::tree::{Reach, Tree};
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemParam;
 use glam::DVec3;
@@ -255,7 +255,8 @@ fn gather<V: Vector, K: Kernel>(
     let mut points = Vec::new();
     ctx.domain.query_points(ctx.x[i], radius, &mut points);
     for &(q, image) in &points {
-        inp.tree.walk_box(ctx.x, inp.h, q, q, radius, 0.0, |j| {
+        let gather = Reach { radius, scale: 0.0 };
+        inp.tree.walk_box((ctx.x, inp.h), (q, q), gather, |j| {
             if j != i || image != 0 {
                 let dx = ctx.domain.separation(ctx.x[i], ctx.x[j], image);
                 let dv = ctx.v[i] - ctx.domain.image_velocity(ctx.v[j], image);

@@ -22,7 +22,7 @@ use crate::integrator::Integrator;
 use crate::kernel::Kernel;
 use crate::resources::{NeighbourList, Timings};
 use crate::table::{Gas, one_table};
-use crate::tree::Tree;
+use crate::tree::{Reach, Tree};
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemParam;
 use rayon::prelude::*;
@@ -122,7 +122,11 @@ pub fn build<V: Vector, K: Kernel>(
                 candidates.clear();
                 for &(q, image) in &points {
                     // The image of the leaf's box: shifted or mirrored, it keeps its extent.
-                    tree.walk_box(x, h, q - half, q + half, reach, scale, |j| {
+                    let box_reach = Reach {
+                        radius: reach,
+                        scale,
+                    };
+                    tree.walk_box((x, h), (q - half, q + half), box_reach, |j| {
                         candidates.push(encode(j, image))
                     });
                 }

@@ -245,6 +245,13 @@ pub fn accelerations_of<V: Vector>(
     let params = &resolved;
     // The tree walk, with the `params` and `a_old` it has settled on.
     let walk = |params: &Solver, a_old: &[f64]| {
+        let field = Field {
+            tree,
+            moments,
+            src,
+            params,
+            a_old,
+        };
         let groups = groups(tree);
         let per_group: Vec<GroupField<V>> = groups
             .par_iter()
@@ -257,8 +264,7 @@ pub fn accelerations_of<V: Vector>(
                 if targets.is_empty() {
                     return (targets, Vec::new(), WalkStats::default());
                 }
-                let (field, stats) =
-                    group_field(tree, moments, src, params, a_old, g, &targets, lists);
+                let (field, stats) = field.of_group(g, &targets, lists);
                 (targets, field, stats)
             })
             .collect();
@@ -343,63 +349,79 @@ fn accept<V: Vector>(
     }
 }
 
-/// The field on `targets`, particles of group node `g`, from the group's walk.
-#[allow(clippy::too_many_arguments)]
-fn group_field<V: Vector>(
-    tree: &Tree<V>,
-    moments: &[Moments<V>],
-    src: Sources<V>,
-    params: &Solver,
-    a_old: &[f64],
-    g: usize,
-    targets: &[usize],
-    lists: &mut Lists<V>,
-) -> (Vec<(V, f64)>, WalkStats) {
-    let group = &tree.nodes[g];
-    let a_min = if a_old.is_empty() {
-        0.0
-    } else {
-        targets.iter().fold(f64::INFINITY, |a, &i| a.min(a_old[i]))
-    };
-    lists.nodes.clear();
-    lists.ranges.clear();
-    lists.stack.clear();
-    lists.stack.push(0);
-    while let Some(k) = lists.stack.pop() {
-        let node = &tree.nodes[k as usize];
-        if moments[k as usize].mass == 0.0 {
-            continue;
-        }
-        let soft = within_softening(params, node, group);
-        if !soft && accept(params, &moments[k as usize], group, a_min) {
-            lists.nodes.push(moments[k as usize]);
-        } else if node.is_leaf() {
-            lists.ranges.push((node.start, node.end, soft));
+/// What every group's walk reads: the tree and its moments, the particles, how gravity is
+/// solved, and the previous accelerations (for the relative criterion; empty on a first
+/// evaluation).
+#[derive(Clone, Copy)]
+struct Field<'a, V: Vector> {
+    tree: &'a Tree<V>,
+    moments: &'a [Moments<V>],
+    src: Sources<'a, V>,
+    params: &'a Solver,
+    a_old: &'a [f64],
+}
+
+impl<V: Vector> Field<'_, V> {
+    /// The field on `targets`, particles of group node `g`, from the group's walk.
+    fn of_group(
+        &self,
+        g: usize,
+        targets: &[usize],
+        lists: &mut Lists<V>,
+    ) -> (Vec<(V, f64)>, WalkStats) {
+        let Field {
+            tree,
+            moments,
+            src,
+            params,
+            a_old,
+        } = *self;
+        let group = &tree.nodes[g];
+        let a_min = if a_old.is_empty() {
+            0.0
         } else {
-            lists.stack.push(node.right);
-            lists.stack.push(node.left);
+            targets.iter().fold(f64::INFINITY, |a, &i| a.min(a_old[i]))
+        };
+        lists.nodes.clear();
+        lists.ranges.clear();
+        lists.stack.clear();
+        lists.stack.push(0);
+        while let Some(k) = lists.stack.pop() {
+            let node = &tree.nodes[k as usize];
+            if moments[k as usize].mass == 0.0 {
+                continue;
+            }
+            let soft = within_softening(params, node, group);
+            if !soft && accept(params, &moments[k as usize], group, a_min) {
+                lists.nodes.push(moments[k as usize]);
+            } else if node.is_leaf() {
+                lists.ranges.push((node.start, node.end, soft));
+            } else {
+                lists.stack.push(node.right);
+                lists.stack.push(node.left);
+            }
         }
+        let pairs: u64 = lists.ranges.iter().map(|(s, e, _)| (e - s) as u64).sum();
+        let stats = WalkStats {
+            nodes: lists.nodes.len() as u64 * targets.len() as u64,
+            pairs: pairs * targets.len() as u64,
+        };
+        let mut field = Vec::with_capacity(targets.len());
+        let group = lanes::Group {
+            nodes: &lists.nodes,
+            ranges: &lists.ranges,
+            src,
+            softening: params.softening,
+            quadrupole: params.quadrupole,
+            targets,
+        };
+        lanes::group_field(&group, &mut field);
+        for (a, p) in &mut field {
+            *a = *a * params.g;
+            *p *= params.g;
+        }
+        (field, stats)
     }
-    let pairs: u64 = lists.ranges.iter().map(|(s, e, _)| (e - s) as u64).sum();
-    let stats = WalkStats {
-        nodes: lists.nodes.len() as u64 * targets.len() as u64,
-        pairs: pairs * targets.len() as u64,
-    };
-    let mut field = Vec::with_capacity(targets.len());
-    let group = lanes::Group {
-        nodes: &lists.nodes,
-        ranges: &lists.ranges,
-        src,
-        softening: params.softening,
-        quadrupole: params.quadrupole,
-        targets,
-    };
-    lanes::group_field(&group, &mut field);
-    for (a, p) in &mut field {
-        *a = *a * params.g;
-        *p *= params.g;
-    }
-    (field, stats)
 }
 
 /// Direct summation of the same softened field, `O(N^2)`: the reference for the tree.

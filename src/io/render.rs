@@ -363,20 +363,33 @@ pub fn extent(rows: &[Row<DVec2>]) -> [f64; 4] {
     [w[0] - px, w[1] + px, w[2] - py, w[3] + py]
 }
 
-/// Draw what `spec` asks for into `stem_map.png` (and `stem_particles.png`), interpolating with
-/// `kernel`; returns the files.
-#[allow(clippy::too_many_arguments)]
+/// Where a map goes and what it shows besides the field: its title, the exact solution on the
+/// horizontal cut, and the files of the map and of the particles' picture.
+#[derive(Clone, Copy)]
+pub struct Picture<'a> {
+    pub title: &'a str,
+    pub exact_y: Option<&'a dyn Fn(f64) -> f64>,
+    pub map_path: &'a Path,
+    pub particles_path: &'a Path,
+}
+
+/// Draw what `spec` asks for into `picture`'s files, interpolating with `kernel` over
+/// `spec.window` (else `default_window`, else the particles' extent) with periods `periods`;
+/// returns the files.
 pub fn render(
     rows: &[Row<DVec2>],
     kernel: KernelKind,
     spec: &MapSpec,
     default_window: Option<[f64; 4]>,
     periods: [f64; 2],
-    title: &str,
-    exact_y: Option<&dyn Fn(f64) -> f64>,
-    map_path: &Path,
-    particles_path: &Path,
+    picture: &Picture,
 ) -> Result<Vec<std::path::PathBuf>, String> {
+    let Picture {
+        title,
+        exact_y,
+        map_path,
+        particles_path,
+    } = *picture;
     let window = spec
         .window
         .or(default_window)

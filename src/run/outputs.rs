@@ -163,10 +163,12 @@ impl<V: Vector> Simulation<V> {
                 spec,
                 None,
                 periods,
-                &title,
-                overlay,
-                &map_path,
-                &particles_path,
+                &render::Picture {
+                    title: &title,
+                    exact_y: overlay,
+                    map_path: &map_path,
+                    particles_path: &particles_path,
+                },
             )
             .map_err(|error| RunError::Output {
                 path: map_path.clone(),
