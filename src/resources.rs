@@ -39,53 +39,50 @@ impl SimTime {
     }
 }
 
-/// The smallest step the plug-ins allow this step, and the particle that sets it: their
-/// limit systems lower it before the time-step system runs, which then resets it.
-///
-/// With individual time steps (`individual`) a gas particle's limit stays its own (`rows`, by
-/// gas row, empty when no plug-in set one) and a limit that is no gas particle's, a point
-/// mass's, bounds the run's step (`run`): the bins of the others are not cut by them.
+/// The steps the plug-ins allow this step: their limit systems lower it before the time-step
+/// system runs, which then resets it. It keeps each limit both ways, so it needs no mode:
+/// * `dt`, the smallest of them all, and the `particle` that set it (0 for a limit that is no
+///   gas particle's): the run's step with global time steps;
+/// * for individual time steps, the limits on every particle (`every`, set by
+///   `every_particle`), each gas row's own (`rows`, by gas row, empty when no plug-in set one),
+///   and those that are no gas particle's, a point mass's (`run`), which bound the run's step
+///   but cut no other particle's bin.
 #[derive(Resource, Clone, Debug, PartialEq)]
 pub struct StepLimit {
     pub dt: f64,
     pub particle: u64,
-    pub individual: bool,
+    pub every: f64,
+    pub every_particle: u64,
     pub rows: Vec<f64>,
     pub run: f64,
 }
 
 impl Default for StepLimit {
     fn default() -> Self {
-        StepLimit::new(false)
-    }
-}
-
-impl StepLimit {
-    /// No limit yet, for global (`individual: false`) or individual time steps.
-    pub fn new(individual: bool) -> Self {
         StepLimit {
             dt: f64::INFINITY,
             particle: 0,
-            individual,
+            every: f64::INFINITY,
+            every_particle: 0,
             rows: Vec::new(),
             run: f64::INFINITY,
         }
     }
+}
 
-    /// Lower the limit to `dt` (set by `particle`) if that is smaller.
+impl StepLimit {
+    /// Lower every particle's limit to `dt` (set by `particle`) if that is smaller.
     pub fn lower(&mut self, dt: f64, particle: u64) {
-        if dt < self.dt {
-            self.dt = dt;
-            self.particle = particle;
+        self.lower_least(dt, particle);
+        if dt < self.every {
+            self.every = dt;
+            self.every_particle = particle;
         }
     }
 
-    /// Lower the limit of gas row `row` (of `rows`, particle `particle`) to `dt`: the run's
-    /// limit with global steps.
+    /// Lower the limit of gas row `row` (of `rows`, particle `particle`) to `dt`.
     pub fn lower_row(&mut self, row: usize, rows: usize, dt: f64, particle: u64) {
-        if !self.individual {
-            return self.lower(dt, particle);
-        }
+        self.lower_least(dt, particle);
         if self.rows.len() != rows {
             self.rows = vec![f64::INFINITY; rows];
         }
@@ -94,10 +91,14 @@ impl StepLimit {
 
     /// Lower the limit that is no gas particle's (reported as particle 0 with global steps).
     pub fn lower_run(&mut self, dt: f64) {
-        if self.individual {
-            self.run = self.run.min(dt);
-        } else {
-            self.lower(dt, 0);
+        self.lower_least(dt, 0);
+        self.run = self.run.min(dt);
+    }
+
+    fn lower_least(&mut self, dt: f64, particle: u64) {
+        if dt < self.dt {
+            self.dt = dt;
+            self.particle = particle;
         }
     }
 

@@ -106,7 +106,7 @@ pub fn block_timestep<V: Vector>(
         open_cycle(&mut r, &own, run);
     }
     let cycle = r.clock.cycle_end - r.clock.cycle_start;
-    let (run_bin, mut stable) = run_limit(run, cycle, r.limit.particle);
+    let (run_bin, mut stable) = run_limit(run, cycle, r.limit.every_particle);
     let (bin, starting) = wanted_bins(&inp, steps, &starters, &own, cycle, &mut stable);
     // Within `limiter` bins of the deepest neighbour, on a step that may start now.
     let limiter = integrator.limiter();
@@ -152,7 +152,7 @@ pub fn block_timestep<V: Vector>(
         .unwrap_or(TICKS)
         .min(TICKS)
         .min((now / run_len + 1) * run_len);
-    *r.limit = StepLimit::new(true);
+    *r.limit = StepLimit::default();
     close_step(&mut r, next, stable, cycle, integrator.min_dt());
     r.timings.record(NAME, start);
 }
@@ -240,7 +240,7 @@ fn own_limits<V: Vector>(
         let i = starters[k];
         let (h, vsig, a, u, du) = (inp.h[i], inp.vsig[i], inp.a[i], inp.u[i], inp.du[i]);
         own_dt(h, vsig, a, (u, du), integrator)
-            .min(limit.dt)
+            .min(limit.every)
             .min(limit.of_row(i))
     })
 }
@@ -447,7 +447,7 @@ mod tests {
             .position(|id| id.0 == 5)
             .unwrap();
         // dt = 0.06 for all; particle 5's own limit 0.06 / 16, a point mass's 0.06 / 32.
-        let mut limit = StepLimit::new(true);
+        let mut limit = StepLimit::default();
         limit.lower_row(row, 40, 0.06 / 16.0, 5);
         limit.lower_run(0.06 / 32.0);
         world.insert_resource(limit);
@@ -468,7 +468,7 @@ mod tests {
         let time = world.resource::<SimTime>().clone();
         assert!((time.dt - 0.06 / 32.0).abs() < 1e-15);
         assert_eq!(time.limiting, 0);
-        assert_eq!(*world.resource::<StepLimit>(), StepLimit::new(true));
+        assert_eq!(*world.resource::<StepLimit>(), StepLimit::default());
     }
 
     #[test]

@@ -84,14 +84,13 @@ mod tests {
         }
         // du/dt = -2 rho u: the cooling time is 1 / (2 rho).
         world.insert_resource(law(1.0));
-        world.insert_resource(StepLimit::new(true));
         let rho: Vec<f64> = world
             .query::<&Density>()
             .iter(&world)
             .map(|r| r.0)
             .collect();
         let limit = limit_of(&mut world);
-        assert_eq!((limit.dt, limit.run), (f64::INFINITY, f64::INFINITY));
+        assert_eq!((limit.every, limit.run), (f64::INFINITY, f64::INFINITY));
         assert_eq!(limit.rows.len(), 6);
         for (row, rho) in rho.iter().enumerate() {
             assert_relative_eq!(limit.of_row(row), 0.1 / (2.0 * rho), max_relative = 1e-15);

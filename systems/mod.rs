@@ -65,7 +65,7 @@ pub fn insert_core_resources<V: Vector>(
     world.insert_resource(integrator.clone());
     world.insert_resource(BlockClock::new(integrator.is_block()));
     world.insert_resource(SimTime::default());
-    world.insert_resource(StepLimit::new(integrator.is_block()));
+    world.insert_resource(StepLimit::default());
     world.insert_resource(Tree::<V>::default());
     world.insert_resource(NeighbourList::default());
     world.insert_resource(DensityClock::default());

@@ -175,15 +175,9 @@ mod tests {
         let t = step_of(1.0, StepLimit::default(), 1.0);
         assert!((t.stable_dt - 0.009).abs() < 1e-15);
         assert_eq!((t.limiting, t.dt, t.lands), (3, t.stable_dt, false));
-        let t = step_of(
-            1.0,
-            StepLimit {
-                dt: 0.001,
-                particle: 77,
-                ..StepLimit::default()
-            },
-            1.0,
-        );
+        let mut limit = StepLimit::default();
+        limit.lower_row(2, 4, 0.001, 77);
+        let t = step_of(1.0, limit, 1.0);
         assert_eq!((t.stable_dt, t.limiting), (0.001, 77));
     }
 
@@ -199,11 +193,9 @@ mod tests {
     fn a_collapsing_step_is_reported() {
         let init = lattice_1d(2, 0.1, 1.0, 1.0);
         let mut world = world_with(&init, crate::domain::Domain::<DVec1>::open());
-        world.insert_resource(StepLimit {
-            dt: 1e-20,
-            particle: 5,
-            ..StepLimit::default()
-        });
+        let mut limit = StepLimit::default();
+        limit.lower(1e-20, 5);
+        world.insert_resource(limit);
         let mut schedule = Schedule::default();
         schedule.add_systems(timestep::<DVec1>);
         schedule.run(&mut world);
