@@ -84,7 +84,8 @@ impl StepLimit {
     pub fn lower_row(&mut self, row: usize, rows: usize, dt: f64, particle: u64) {
         self.lower_least(dt, particle);
         if self.rows.len() != rows {
-            self.rows = vec![f64::INFINITY; rows];
+            self.rows.clear();
+            self.rows.resize(rows, f64::INFINITY);
         }
         self.rows[row] = self.rows[row].min(dt);
     }
@@ -93,6 +94,16 @@ impl StepLimit {
     pub fn lower_run(&mut self, dt: f64) {
         self.lower_least(dt, 0);
         self.run = self.run.min(dt);
+    }
+
+    /// No limit, for the next step; the rows' buffer is kept for the next plug-in to fill.
+    pub fn reset(&mut self) {
+        let mut rows = std::mem::take(&mut self.rows);
+        rows.clear();
+        *self = StepLimit {
+            rows,
+            ..StepLimit::default()
+        };
     }
 
     fn lower_least(&mut self, dt: f64, particle: u64) {

@@ -152,7 +152,7 @@ pub fn block_timestep<V: Vector>(
         .unwrap_or(TICKS)
         .min(TICKS)
         .min((now / run_len + 1) * run_len);
-    *r.limit = StepLimit::default();
+    r.limit.reset();
     close_step(&mut r, next, stable, cycle, integrator.min_dt());
     r.timings.record(NAME, start);
 }

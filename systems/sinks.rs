@@ -43,9 +43,11 @@ pub struct SinkLog {
     pub accreted_mass: f64,
 }
 
-/// The rule of sink formation (the scenario's `collapse.sinks`): gas denser than `density`
-/// becomes a sink with the gas within `radius`.
-#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+/// The rule of sink formation, the scenario's `collapse.sinks` (validated by
+/// [`crate::plugins::sinks`]): gas denser than `density` becomes a sink (a live point mass) with
+/// the gas within `radius`; the sink accretes bound gas within `radius` from then on.
+#[derive(Resource, serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct Formation {
     pub density: f64,
     pub radius: f64,

@@ -103,7 +103,7 @@ pub fn timestep<V: Vector>(
             limiting = id.0;
         }
     }
-    *limit = StepLimit::default();
+    limit.reset();
     let min_dt = integrator.min_dt();
     if let Some(failure) = below_min_dt(NAME, limiting, time.t, dt, min_dt) {
         health.fail(failure);

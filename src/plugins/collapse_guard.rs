@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 /// What to do when a collapse runs away: stop cleanly (final snapshot, exit status 0) when a
 /// bound is crossed, and/or hand the densest gas to a sink.
-#[derive(Resource, Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Collapse {
     pub max_density: Option<f64>,

@@ -14,18 +14,11 @@ use crate::io::binary::{Reader, Writer};
 use crate::problem::{Path, Problem, positive};
 use crate::resources::EnergyLedger;
 use crate::sets::StepPhase;
-use crate::systems::sinks::{self, Formation, SinkLog};
+use crate::systems::sinks::{self, SinkLog};
 use bevy_ecs::prelude::*;
-use serde::{Deserialize, Serialize};
 
-/// Gas denser than `density` becomes a sink (a live point mass) with the gas within `radius`;
-/// the sink accretes bound gas within `radius` from then on.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Sinks {
-    pub density: f64,
-    pub radius: f64,
-}
+/// The scenario's `collapse.sinks`: the rule the sinks system reads.
+pub use crate::systems::sinks::Formation as Sinks;
 
 impl Sinks {
     pub fn problems(&self, at: &Path, out: &mut Vec<Problem>) {
@@ -66,10 +59,7 @@ impl<V: Vector> Plugin<V> for SinkParticles {
 
     fn build(&self, app: &mut App<V>) {
         if let Some(rule) = self.collapse.sinks {
-            app.world.insert_resource(Formation {
-                density: rule.density,
-                radius: rule.radius,
-            });
+            app.world.insert_resource(rule);
         }
         app.world.init_resource::<SinkLog>();
         app.keep::<SinkLog>();
