@@ -233,6 +233,28 @@ impl<V: Vector> Domain<V> {
         }
     }
 
+    /// The position of `x_j`'s image `image` (mirrored), shifted by a period on each periodic
+    /// axis where that brings it nearer `centre`: `x_j` itself, unless an image is asked for.
+    /// Near any point of its reach the same image, with the same bits.
+    #[inline(always)]
+    pub fn image_near(&self, centre: V, xj: V, image: u32) -> V {
+        let mut p = if image != 0 {
+            self.mirror(xj, image)
+        } else {
+            xj
+        };
+        if self.any_periodic {
+            for axis in 0..V::D {
+                let (l, a) = (self.periods[axis], p.get(axis));
+                let d = centre.get(axis) - a;
+                if l > 0.0 && d.abs() > 0.5 * l {
+                    p.set(axis, a + l.copysign(d));
+                }
+            }
+        }
+        p
+    }
+
     /// Whether any axis is periodic (so that [`Domain::minimum_image`] can change a
     /// separation).
     #[inline(always)]

@@ -3,6 +3,7 @@
 mod render_command;
 
 use clap::{Parser, Subcommand};
+use nebula::ranks::Ranks;
 use nebula::run::{ProgressMode, RunError, RunOptions, run_scenario};
 use nebula::scenario::{self, init};
 use signal_hook::consts::{SIGINT, SIGTERM};
@@ -185,14 +186,41 @@ fn finish(
     input: &std::path::Path,
 ) -> ExitCode {
     let out = opts.out.as_deref().unwrap_or(std::path::Path::new("."));
+    let ranks = Ranks::default();
+    let signal = opts
+        .interrupt
+        .as_ref()
+        .map_or(0, |s| s.load(Ordering::SeqCst));
+    if !ranks.is_root() {
+        // The first rank prints for all of them, and every rank gives the same status.
+        return match result {
+            Ok(report) if signal != 0 && report.failure.is_some() => {
+                ExitCode::from(128 + signal as u8)
+            }
+            Ok(_) => ExitCode::SUCCESS,
+            Err(RunError::Region(_) | RunError::Input(_)) => ExitCode::from(BAD_INPUT),
+            Err(RunError::Unphysical(_) | RunError::Setup(_)) => ExitCode::FAILURE,
+            Err(e) => {
+                eprintln!("error: rank {}: {e}", ranks.rank());
+                ranks.0.abort(1)
+            }
+        };
+    }
+    if ranks.shared()
+        && let Err(e @ RunError::Output { .. }) = &result
+    {
+        // An output the first rank cannot write stops the others, which wait for it.
+        eprintln!("error: {e}");
+        ranks.0.abort(1)
+    }
     match result {
         Ok(report) => {
             print!("{}", report.text());
             println!("  outputs in {}", out.display());
-            let signal = opts
-                .interrupt
-                .as_ref()
-                .map_or(0, |s| s.load(Ordering::SeqCst));
+            if signal != 0 && report.failure.is_some() && ranks.shared() {
+                println!("  no checkpoint: checkpoints are not written on several ranks yet");
+                return ExitCode::from(128 + signal as u8);
+            }
             if signal != 0 && report.failure.is_some() {
                 println!(
                     "  checkpoint in {}: `nebula resume {}` goes on",
@@ -225,6 +253,14 @@ fn finish(
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    #[cfg(feature = "mpi")]
+    let _universe = match nebula::mpi::start() {
+        Ok(u) => u,
+        Err(e) => {
+            eprintln!("error: MPI: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
     match cli.command {
         Command::Render(request) => match render_command::command(&request) {
             Ok(path) => {
@@ -297,8 +333,17 @@ fn main() -> ExitCode {
                 return code;
             }
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&s.name));
-            if let Err(e) = nebula::run::prepare_output(&out, overwrite) {
+            // The first rank writes the outputs, so it alone prepares their folder.
+            let ranks = Ranks::default();
+            let prepared = if ranks.is_root() {
+                nebula::run::prepare_output(&out, overwrite)
+            } else {
+                Ok(())
+            };
+            if let Err(e) = &prepared {
                 eprintln!("error: {e}");
+            }
+            if ranks.any(prepared.is_err()) {
                 return ExitCode::from(BAD_INPUT);
             }
             let opts = options(&out, quiet, max_steps);
@@ -312,6 +357,10 @@ fn main() -> ExitCode {
         } => {
             if let Err(code) = start_threads(threads) {
                 return code;
+            }
+            if Ranks::default().shared() {
+                eprintln!("error: resume: checkpoints are not written on several ranks yet");
+                return ExitCode::from(BAD_INPUT);
             }
             let opts = options(&dir, quiet, max_steps);
             let file = dir.join(nebula::run::checkpoint::FILE);

@@ -251,6 +251,7 @@ mod tests {
                 entries,
                 reach_h: vec![1.0],
                 rows: None,
+                outgrown: false,
             };
             let ctx = PairContext::new(&x, &v, &list, &domain);
             let mut pairs = Vec::new();

@@ -143,6 +143,9 @@ pub struct NeighbourList {
     pub reach_h: Vec<f64>,
     /// The rows whose lists were built (`None`: every row); the others' lists are empty.
     pub rows: Option<Vec<bool>>,
+    /// A particle outgrew its list in the density iteration, and the lists are to be searched
+    /// again once the ghosts hold their owners' new `h` (several ranks only).
+    pub outgrown: bool,
 }
 
 impl NeighbourList {

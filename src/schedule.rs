@@ -7,17 +7,23 @@
 //! [`Health`](crate::resources::Health) records an unphysical state, and a system the scenario
 //! does not need is not added, or has a run condition that keeps it from running.
 //!
+//! With several ranks ([`crate::halo`]) the domain exchange runs before the tree rebuild and
+//! the halo exchange after the density and after the viscosity switch, outside the sets:
+//! every rank takes them, healthy or not, and they make the ranks' `Health` agree.
+//!
 //! The kernel is a type parameter of the pair-loop systems; [`install`] instantiates them for
 //! the scenario's kernel once.
 
 use crate::dim::Vector;
 use crate::domain::Domain;
+use crate::halo::Halo;
 use crate::hydro::settings::Hydro;
 use crate::hydro::settings::SwitchKind;
 use crate::integrator::Integrator;
 use crate::kernel::Kernel;
 use crate::plugins::persist::Kept;
 use crate::plugins::{App, Plugin};
+use crate::ranks::Ranks;
 use crate::resources::{PotentialEnergy, Timings, healthy};
 use crate::sets::{Derivatives, Finish, Phase, Step, StepPhase};
 use crate::systems::*;
@@ -189,6 +195,23 @@ pub fn install<V: Vector>(world: &mut World, plugins: &[Box<dyn Plugin<V>>]) {
     }
     if block_steps {
         world.resource_mut::<ParticleColumns>().move_all();
+    }
+    if world.resource::<Ranks>().shared() {
+        world.insert_resource(Halo::default());
+        with_kernel!(kernel, K => derivatives.add_systems((
+            exchange_domains::exchange_domains::<V, K>
+                .after(Phase::Boundaries)
+                .before(Phase::TreeRebuild),
+            exchange_halo::exchange_halo::<V, K>
+                .after(Phase::Density)
+                .before(Phase::Eos),
+            exchange_halo::exchange_halo::<V, K>
+                .after(Phase::ViscositySwitch)
+                .before(Phase::HydroForces),
+        )));
+        let mut timings = world.resource_mut::<Timings>();
+        timings.register(exchange_domains::NAME);
+        timings.register(exchange_halo::NAME);
     }
     let unregistered = world.resource::<ParticleColumns>().clone().check(world);
     assert!(

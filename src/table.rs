@@ -23,11 +23,13 @@
 
 use crate::components::*;
 use crate::dim::Vector;
+use crate::ranks::{Bytes, push_values, value_at};
 use bevy_ecs::change_detection::ContiguousMut;
 use bevy_ecs::component::{Component, ComponentId, Mutable};
 use bevy_ecs::prelude::*;
 use bevy_ecs::query::QueryNotDenseError;
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// The query filter of gas particles (point masses have no smoothing length; the `Without`
 /// lets a system hold gas and body queries that both write a shared component).
@@ -59,12 +61,18 @@ pub fn value_slice<C: Column>(c: ContiguousMut<'_, C>) -> &mut [C::Value] {
 }
 
 type Reorder = fn(&mut World, &[u32]);
+type Pack = fn(&mut World, &[u32], &mut Bytes);
+type Unpack = fn(&mut World, &[u32], &[MaybeUninit<u8>]) -> usize;
 
 /// One registered column.
 #[derive(Clone)]
 struct Registered {
     id: ComponentId,
     reorder: Reorder,
+    pack: Pack,
+    unpack: Unpack,
+    /// Bytes of one value.
+    size: usize,
     /// Recomputed by every evaluation before it is read: not moved by a reorder.
     derived: bool,
 }
@@ -137,6 +145,9 @@ impl ParticleColumns {
             self.columns.push(Registered {
                 id,
                 reorder: permute::<C>,
+                pack: pack::<C>,
+                unpack: unpack::<C>,
+                size: std::mem::size_of::<C>(),
                 derived,
             });
         }
@@ -148,6 +159,30 @@ impl ParticleColumns {
         for c in self.columns.iter().filter(|c| !c.derived) {
             (c.reorder)(world, order);
         }
+    }
+
+    /// Every column's values of `rows` (derived ones too), column by column: what a particle
+    /// takes to another rank, or a ghost of it holds there.
+    pub fn pack(&self, world: &mut World, rows: &[u32]) -> Bytes {
+        let mut out = Bytes::new();
+        for c in &self.columns {
+            (c.pack)(world, rows, &mut out);
+        }
+        out
+    }
+
+    /// Bytes [`Self::pack`] takes per row.
+    pub fn row_bytes(&self) -> usize {
+        self.columns.iter().map(|c| c.size).sum()
+    }
+
+    /// Write what [`Self::pack`] packed into `rows` (as many as were packed).
+    pub fn unpack(&self, world: &mut World, rows: &[u32], bytes: &[MaybeUninit<u8>]) {
+        let mut at = 0;
+        for c in &self.columns {
+            at += (c.unpack)(world, rows, &bytes[at..]);
+        }
+        assert_eq!(at, bytes.len(), "packed with other columns");
     }
 
     /// The gas table's components that are not registered (empty when the table is sound),
@@ -188,6 +223,30 @@ fn permute<C: Component<Mutability = Mutable> + Copy>(world: &mut World, order: 
         order.par_iter().map(|&k| column[k as usize]).collect()
     };
     column.copy_from_slice(&moved);
+}
+
+fn pack<C: Component<Mutability = Mutable> + Copy>(
+    world: &mut World,
+    rows: &[u32],
+    out: &mut Bytes,
+) {
+    let mut q = world.query_filtered::<&C, Gas>();
+    let column = one_table(q.contiguous_iter(world)).unwrap_or(&[]);
+    let values: Vec<C> = rows.iter().map(|&r| column[r as usize]).collect();
+    push_values(out, &values);
+}
+
+fn unpack<C: Component<Mutability = Mutable> + Copy>(
+    world: &mut World,
+    rows: &[u32],
+    bytes: &[MaybeUninit<u8>],
+) -> usize {
+    let mut q = world.query_filtered::<&mut C, Gas>();
+    let column = one_table(q.contiguous_iter_mut(world)).map_or(&mut [][..], component_slice);
+    for (k, &r) in rows.iter().enumerate() {
+        column[r as usize] = value_at(bytes, k);
+    }
+    rows.len() * std::mem::size_of::<C>()
 }
 
 #[cfg(test)]

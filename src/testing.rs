@@ -272,3 +272,79 @@ impl crate::gravity::external::Law for Kepler {
         self.timestep
     }
 }
+
+/// Ranks that are threads of one test, exchanging through shared memory: the collective
+/// operations of several processes, without MPI.
+pub struct ThreadRanks {
+    rank: usize,
+    size: usize,
+    hub: std::sync::Arc<Hub>,
+}
+
+pub struct Hub {
+    barrier: std::sync::Barrier,
+    slots: std::sync::Mutex<Vec<Vec<crate::ranks::Bytes>>>,
+}
+
+impl ThreadRanks {
+    /// `size` ranks, to be handed one to each thread.
+    pub fn team(size: usize) -> Vec<crate::ranks::Ranks> {
+        let hub = std::sync::Arc::new(Hub {
+            barrier: std::sync::Barrier::new(size),
+            slots: std::sync::Mutex::new(vec![Vec::new(); size]),
+        });
+        (0..size)
+            .map(|rank| {
+                crate::ranks::Ranks(std::sync::Arc::new(ThreadRanks {
+                    rank,
+                    size,
+                    hub: hub.clone(),
+                }))
+            })
+            .collect()
+    }
+}
+
+impl crate::ranks::Collective for ThreadRanks {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+    fn size(&self) -> usize {
+        self.size
+    }
+    fn all_gather(&self, mine: &[std::mem::MaybeUninit<u8>]) -> Vec<crate::ranks::Bytes> {
+        self.all_to_all(vec![mine.to_vec(); self.size])
+    }
+    fn all_to_all(&self, to: Vec<crate::ranks::Bytes>) -> Vec<crate::ranks::Bytes> {
+        self.hub.slots.lock().unwrap()[self.rank] = to;
+        self.hub.barrier.wait();
+        let got = {
+            let slots = self.hub.slots.lock().unwrap();
+            (0..self.size)
+                .map(|r| slots[r][self.rank].clone())
+                .collect()
+        };
+        self.hub.barrier.wait();
+        got
+    }
+    fn abort(&self, code: i32) -> ! {
+        panic!("rank {} aborted with {code}", self.rank)
+    }
+}
+
+/// Run `each(rank, ranks)` on a thread per rank of a team of `size`; the results by rank.
+pub fn on_ranks<T: Send>(
+    size: usize,
+    each: impl Fn(usize, crate::ranks::Ranks) -> T + Sync,
+) -> Vec<T> {
+    let team = ThreadRanks::team(size);
+    std::thread::scope(|s| {
+        let each = &each;
+        let jobs: Vec<_> = team
+            .into_iter()
+            .enumerate()
+            .map(|(r, ranks)| s.spawn(move || each(r, ranks)))
+            .collect();
+        jobs.into_iter().map(|j| j.join().unwrap()).collect()
+    })
+}

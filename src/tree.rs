@@ -157,6 +157,19 @@ impl<V: Vector> Tree<V> {
         pairs.into_iter().map(|(k, i)| (i, k)).unzip()
     }
 
+    /// The order of `x` by `(Morton key in the box (lo, hi), id)`: `order[slot]` is the index
+    /// into `x` of the particle that goes to `slot`, with the sorted keys. The ids break ties,
+    /// so the order is a function of the particles alone, whichever rows they start in (and
+    /// whichever of them a rank holds, given the bounds of all). Starting from the last
+    /// layout, the input is nearly sorted and the stable sort takes linear time.
+    pub fn global_order(x: &[V], ids: &[u64], (lo, hi): (V, V)) -> (Vec<u32>, Vec<u64>) {
+        let keys = morton_keys(x, lo, hi);
+        let mut pairs: Vec<(u64, u64, u32)> =
+            (0..x.len()).map(|i| (keys[i], ids[i], i as u32)).collect();
+        pairs.sort_by_key(|p| (p.0, p.1));
+        pairs.into_iter().map(|(k, _, i)| (i, k)).unzip()
+    }
+
     /// Build the tree over positions already in sort order, with their sorted keys.
     pub fn build(&mut self, x: &[V], keys: &[u64]) {
         self.nodes.clear();

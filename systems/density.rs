@@ -19,7 +19,8 @@
 //! counted in `GuardLog` (and stops the run under `hydro.h_strict`). With `hydro.rho_min` set, a
 //! smaller density is raised to it and counted. A particle whose `h` outgrows its neighbour
 //! list gathers afresh from the tree, and the lists are then rebuilt for everyone so that the
-//! force loop sees every pair.
+//! force loop sees every pair (with several ranks, by `exchange_halo` once the ghosts hold
+//! the new `h`).
 //!
 //! With individual time steps ([`crate::blocks`]) the rows solved are those the neighbour
 //! search listed, from the `h` their drift predicted: the active particles, and with
@@ -30,15 +31,16 @@
 //! Reads: `ParticleId, Position, Velocity, Mass`, `SmoothingLength` and
 //! `VelocityDivergence` (the last evaluation's, the starting guess), `NeighbourList` (its
 //! pairs, and the rows it lists), `Tree`,
-//! `Domain`, `Hydro` (with the viscosity's `switch`), `SimTime`, `DensityClock`, `BlockClock`.
-//! Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl, DivergenceRate`,
+//! `Domain`, `Hydro` (with the viscosity's `switch`), `SimTime`, `DensityClock`, `BlockClock`,
+//! `Halo` (whether there are ranks). Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl, DivergenceRate`,
 //! `DensityClock`, `GuardLog`, `NeighbourList` and `Tree` (`hmax`) when a list was outgrown,
-//! `Health` on a non-finite or non-positive density (or a flagged `h` under `h_strict`).
+//! `NeighbourList::outgrown` instead with several ranks, `Health` on a non-finite or non-positive density (or a flagged `h` under `h_strict`).
 
 use crate::blocks::BlockClock;
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
+use crate::halo::Halo;
 use crate::hydro::density::{density_pair, grad_h_factor, velocity_gradient_pair};
 use crate::hydro::settings::Hydro;
 use crate::hydro::settings::SwitchKind;
@@ -121,6 +123,8 @@ pub struct Settings<'w, V: Vector> {
     domain: Res<'w, Domain<V>>,
     hydro: Res<'w, Hydro>,
     blocks: Res<'w, BlockClock>,
+    /// Several ranks: the second search waits for the ghosts' new `h` (`exchange_halo`).
+    halo: Option<Res<'w, Halo>>,
 }
 
 pub fn density<V: Vector, K: Kernel>(
@@ -233,10 +237,12 @@ pub fn density<V: Vector, K: Kernel>(
         }
     }
     if solved.iter().any(|s| s.outgrew_list) {
-        tree.update_hmax(h);
-        let margin = hydro.neighbour_margin;
-        let rows = list.rows.take();
-        neighbours::build::<V, K>((x, h), &tree, domain, margin, rows.as_deref(), &mut list);
+        if settings.halo.is_some() {
+            list.outgrown = true;
+        } else {
+            let margin = hydro.neighbour_margin;
+            neighbours::search_again::<V, K>((x, h), &mut tree, domain, margin, &mut list);
+        }
     }
     report.timings.record(NAME, start);
 }

@@ -11,6 +11,8 @@ pub mod cooling_step;
 pub mod cullen_dehnen;
 pub mod density;
 pub mod eos;
+pub mod exchange_domains;
+pub mod exchange_halo;
 pub mod external_potential;
 pub mod freeze_energy;
 pub mod gravity;
@@ -71,6 +73,7 @@ pub fn insert_core_resources<V: Vector>(
     world.insert_resource(DensityClock::default());
     world.insert_resource(Timings::default());
     world.insert_resource(Health::default());
+    world.insert_resource(crate::ranks::Ranks::default());
     world.insert_resource(GuardLog::default());
     let mut fields = OutputFields::default();
     if hydro.viscosity.switch.time_dependent().is_some() {

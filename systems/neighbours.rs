@@ -10,13 +10,21 @@
 //! and with `limiter: 0` their neighbours too: the density solves every listed row, the forces
 //! and kicks only the active ones.
 //!
+//! Which particles a list holds, and in what order, does not depend on the tree: each
+//! candidate is tested at its image nearest the leaf ([`Domain::image_near`]), which is the
+//! same point from any leaf it may be a neighbour in, and the lists run in row order. So a
+//! rank holding a part of the particles and their ghosts ([`crate::halo`]) lists the same
+//! neighbours as one process.
+//!
 //! Reads: `Position, SmoothingLength, BlockStep`, `Tree`, `Domain`, `Hydro`
-//! (`neighbour_margin`), `BlockClock`, `Integrator` (`limiter`). Writes: `NeighbourList`.
+//! (`neighbour_margin`), `BlockClock`, `Integrator` (`limiter`), `Halo` (`owned`, several
+//! ranks). Writes: `NeighbourList`.
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{Position, SmoothingLength, values};
 use crate::dim::Vector;
 use crate::domain::{Domain, MAX_PARTICLES, decode, encode};
+use crate::halo::{Halo, owned_mask};
 use crate::hydro::settings::Hydro;
 use crate::integrator::Integrator;
 use crate::kernel::Kernel;
@@ -39,6 +47,22 @@ const LEAVES_PER_TASK: usize = 32;
 pub struct Space<'w, V: Vector> {
     tree: Res<'w, Tree<V>>,
     domain: Res<'w, Domain<V>>,
+    /// Several ranks: the lists are built for this rank's own rows only.
+    halo: Option<Res<'w, Halo>>,
+}
+
+/// The second search of an evaluation, for the `h` the density found when some particle
+/// outgrew its list: the tree's `hmax` refreshed, the same rows listed.
+pub fn search_again<V: Vector, K: Kernel>(
+    (x, h): (&[V], &[f64]),
+    tree: &mut Tree<V>,
+    domain: &Domain<V>,
+    margin: f64,
+    list: &mut NeighbourList,
+) {
+    tree.update_hmax(h);
+    let rows = list.rows.take();
+    build::<V, K>((x, h), tree, domain, margin, rows.as_deref(), list);
 }
 
 pub fn neighbours<V: Vector, K: Kernel>(
@@ -55,7 +79,13 @@ pub fn neighbours<V: Vector, K: Kernel>(
     let (x, h, steps) = one_table(gas.contiguous_iter()).unwrap_or((&[], &[], &[]));
     let (x, h) = (values(x), values(h));
     let margin = hydro.neighbour_margin;
-    let active = clock.active_rows(steps);
+    let active = match (clock.active_rows(steps), owned_mask(space.halo.as_deref())) {
+        (active, None) => active,
+        (None, Some(owned)) => Some(owned.to_vec()),
+        (Some(active), Some(owned)) => {
+            Some(active.iter().zip(owned).map(|(a, o)| *a && *o).collect())
+        }
+    };
     build::<V, K>((x, h), tree, domain, margin, active.as_deref(), &mut list);
     if let Some(active) = active.filter(|_| integrator.refreshes_neighbours()) {
         let rows = with_neighbours(active, &list);
@@ -137,8 +167,7 @@ pub fn build<V: Vector, K: Kernel>(
                 resolved.clear();
                 resolved.extend(candidates.iter().map(|&c| {
                     let (j, image) = decode(c);
-                    let xj = centre - domain.separation(centre, x[j], image);
-                    (c, xj, scale * h[j])
+                    (c, domain.image_near(centre, x[j], image), scale * h[j])
                 }));
                 for i in rows {
                     if !wanted(i) {

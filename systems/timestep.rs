@@ -7,8 +7,11 @@
 //! a step before it is halved, to avoid a sliver. A step below `min_dt` marks the run as
 //! collapsed.
 //!
+//! With several ranks the step is the smallest of every rank's own particles' (ghosts left
+//! out), the same on all of them.
+//!
 //! Reads: `SmoothingLength, SignalSpeed, Acceleration, InternalEnergy, EnergyRate, ParticleId`
-//! of the gas, `Integrator`,
+//! of the gas, `Ranks`, `Halo` (`owned`), `Integrator`,
 //! `StepLimit`. Writes: `SimTime` (`dt`, `stable_dt`, `limiting`, `lands`), `StepLimit` (reset),
 //! `Health` when the step collapses.
 
@@ -16,6 +19,7 @@ use crate::components::{
     Acceleration, EnergyRate, InternalEnergy, ParticleId, SignalSpeed, SmoothingLength,
 };
 use crate::dim::Vector;
+use crate::halo::Share;
 use crate::integrator::Integrator;
 use crate::resources::{Health, SimTime, StepLimit, Timings, Unphysical};
 use crate::table::Gas;
@@ -88,6 +92,7 @@ pub type Row<'a, V> = (
 
 pub fn timestep<V: Vector>(
     gas: Query<Row<V>, Gas>,
+    share: Share,
     integrator: Res<Integrator>,
     mut limit: ResMut<StepLimit>,
     mut time: ResMut<SimTime>,
@@ -96,13 +101,17 @@ pub fn timestep<V: Vector>(
 ) {
     let start = Instant::now();
     let (mut dt, mut limiting) = (limit.dt, limit.particle);
-    for (id, h, vsig, a, u, dudt) in gas.iter() {
+    for (i, (id, h, vsig, a, u, dudt)) in gas.iter().enumerate() {
+        if !share.owns(i) {
+            continue;
+        }
         let dti = own_dt(h.0, vsig.0, a.0, (u.0, dudt.0), &integrator);
         if dti < dt {
             dt = dti;
             limiting = id.0;
         }
     }
+    (dt, limiting) = share.ranks.min_tagged((dt, limiting));
     limit.reset();
     let min_dt = integrator.min_dt();
     if let Some(failure) = below_min_dt(NAME, limiting, time.t, dt, min_dt) {

@@ -1,9 +1,11 @@
 //! Tree rebuild: put the particle table's rows in Morton order and build the spatial [`Tree`]
 //! over them.
 //!
-//! The rows are sorted by the Morton keys of their positions, starting from the current order
-//! (the last layout, so the stable sort is nearly linear; ties keep their order, so the layout
-//! is deterministic). When the order changed, every registered column moves with its particle
+//! The rows are sorted by the Morton keys of their positions, ties by id
+//! ([`Tree::global_order`]), starting from the current order (the last layout, so the stable
+//! sort is nearly linear). With several ranks the keys are taken over the bounds of all
+//! ranks' particles (`Halo::bounds`), so a rank's rows, its own and its ghosts, come in the
+//! order one process gives them. When the order changed, every registered column moves with its particle
 //! ([`ParticleColumns::reorder`]); then the tree is built over the sorted positions and each
 //! node's largest `h` (the `h` of the last evaluation, the density iteration's start) is set.
 //!
@@ -15,14 +17,16 @@
 //! a run resumed from a checkpoint (taken at a cycle's end) lays its rows out the same way.
 //!
 //! Reads: `Position`, `SmoothingLength`, `ParticleId`, `ParticleColumns`, `BlockClock` (`on`,
-//! `synchronised`). Writes: the row order of every particle column, `Tree` (nodes, `hmax`).
+//! `synchronised`), `Halo` (`bounds`). Writes: the row order of every particle column, `Tree`
+//! (nodes, `hmax`), `Halo` (its rows follow the reorder).
 
 use crate::blocks::BlockClock;
 use crate::components::{ParticleId, Position, SmoothingLength, values};
 use crate::dim::Vector;
+use crate::halo::Halo;
 use crate::resources::Timings;
 use crate::table::{Gas, ParticleColumns, one_table};
-use crate::tree::Tree;
+use crate::tree::{Tree, bounds as bounds_of};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -54,13 +58,23 @@ pub fn tree_rebuild<V: Vector>(world: &mut World, mut anchor: Local<Anchor<V>>) 
         world.resource_mut::<Timings>().record(NAME, start);
         return;
     }
+    let bounds = world.get_resource::<Halo>().map(|h| h.bounds);
     let (order, keys) = {
-        let mut q = world.query_filtered::<&Position<V>, Gas>();
-        let x = one_table(q.contiguous_iter(world)).unwrap_or(&[]);
-        Tree::sort_order(values(x), None)
+        let mut q = world.query_filtered::<(&Position<V>, &ParticleId), Gas>();
+        let (x, ids) = one_table(q.contiguous_iter(world)).unwrap_or((&[], &[]));
+        let x = values(x);
+        let ids = values(ids);
+        let bounds = bounds.map_or_else(
+            || bounds_of(x),
+            |(lo, hi)| (V::from_fn(|a| lo[a]), V::from_fn(|a| hi[a])),
+        );
+        Tree::global_order(x, ids, bounds)
     };
     if order.iter().enumerate().any(|(i, &k)| k as usize != i) {
         world.resource_scope(|world, columns: Mut<ParticleColumns>| columns.reorder(world, &order));
+        if let Some(mut halo) = world.get_resource_mut::<Halo>() {
+            halo.permute(&order);
+        }
     }
     world.resource_scope(|world, mut tree: Mut<Tree<V>>| {
         let mut q = world.query_filtered::<(&Position<V>, &SmoothingLength), Gas>();

@@ -11,6 +11,8 @@ mod gravity;
 mod layers;
 mod manifest;
 mod potentials;
+#[cfg(feature = "mpi")]
+mod ranks;
 mod shock_tubes;
 mod stress;
 mod vacuum;

@@ -5,12 +5,14 @@
 
 use crate::components::*;
 use crate::dim::Vector;
+use crate::halo::Halo;
 use crate::io::fields::{FieldInfo, FieldValues, OutputFields};
+use crate::ranks::Ranks;
 use bevy_ecs::prelude::World;
 use std::fmt::Write;
 
 /// One particle's state as written to a snapshot.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Row<V: Vector> {
     pub id: u64,
     pub x: V,
@@ -22,7 +24,7 @@ pub struct Row<V: Vector> {
     pub u: f64,
 }
 
-/// Every particle's state, sorted by id.
+/// Every particle's state, sorted by id (with several ranks, every rank's own particles).
 pub fn rows<V: Vector>(world: &mut World) -> Vec<Row<V>> {
     let mut q = world.query::<(
         &ParticleId,
@@ -34,9 +36,12 @@ pub fn rows<V: Vector>(world: &mut World) -> Vec<Row<V>> {
         &Pressure,
         &InternalEnergy,
     )>();
-    let mut out: Vec<Row<V>> = q
+    let halo = world.get_resource::<Halo>().cloned();
+    let mine: Vec<Row<V>> = q
         .iter(world)
-        .map(|(id, x, v, m, h, rho, p, u)| Row {
+        .enumerate()
+        .filter(|(i, _)| halo.as_ref().is_none_or(|h| h.owns(*i)))
+        .map(|(_, (id, x, v, m, h, rho, p, u))| Row {
             id: id.0,
             x: x.0,
             v: v.0,
@@ -47,6 +52,7 @@ pub fn rows<V: Vector>(world: &mut World) -> Vec<Row<V>> {
             u: u.0,
         })
         .collect();
+    let mut out = world.resource::<Ranks>().gather_all(&mine);
     out.sort_by_key(|r| r.id);
     out
 }

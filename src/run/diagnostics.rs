@@ -6,7 +6,9 @@
 
 use crate::components::{Density, InternalEnergy, Mass, PointMass, Position, Velocity};
 use crate::dim::Vector;
+use crate::halo::Halo;
 use crate::io::snapshot::Row;
+use crate::ranks::Ranks;
 use crate::resources::{EnergyLedger, PotentialEnergy};
 use bevy_ecs::prelude::World;
 use std::fmt::Write;
@@ -49,13 +51,23 @@ impl<V: Vector> Totals<V> {
     /// the potential energy of the last evaluation.
     pub fn of_world(world: &mut World, t: f64, dt: f64, step: u64) -> Self {
         let mut q = world.query::<(&Mass, &Position<V>, &Velocity<V>, &InternalEnergy, &Density)>();
-        let mut tot = Self::sum(
-            q.iter(world)
-                .map(|(m, x, v, u, rho)| (m.0, x.0, v.0, u.0, rho.0)),
-            t,
-            dt,
-            step,
-        );
+        let rows = q
+            .iter(world)
+            .map(|(m, x, v, u, rho)| (m.0, x.0, v.0, u.0, rho.0));
+        let mut tot = match world.get_resource::<Halo>() {
+            None => Self::sum(rows, t, dt, step),
+            Some(halo) => {
+                let mine: Vec<_> = rows
+                    .enumerate()
+                    .filter(|(i, _)| halo.owns(*i))
+                    .map(|(_, r)| r)
+                    .collect();
+                // Every rank's own rows in rank order: the global order, summed as one
+                // process sums it.
+                let all = world.resource::<Ranks>().gather_all(&mine);
+                Self::sum(all.into_iter(), t, dt, step)
+            }
+        };
         let mut bodies = world.query::<(&PointMass, &Mass, &Position<V>, &Velocity<V>)>();
         for (b, m, x, v) in bodies.iter(world) {
             tot.add_motion(m.0, x.0, v.0);

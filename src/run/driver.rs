@@ -2,6 +2,7 @@
 //! step, write the outputs, and measure the result against an exact solution when the
 //! scenario names one.
 
+use super::ProgressMode;
 use super::checkpoint::{self, Checkpoint, Ledger};
 use super::diagnostics::{Drift, Totals};
 use super::progress::Progress;
@@ -15,8 +16,10 @@ use crate::components::{
 };
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
+use crate::halo::agree_health;
 use crate::io::snapshot::{self, Row};
 use crate::plugins::{Plugin, Summaries};
+use crate::ranks::Ranks;
 use crate::resources::{GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::scenario::{Boundary, CheckpointEvery, Scenario, init};
 use crate::schedule;
@@ -65,8 +68,18 @@ impl<V: Vector> Simulation<V> {
                 particles.len()
             )));
         }
+        let ranks = Ranks::default();
+        let mut plugins = registry::plugins::<V>(&scenario);
+        plugins.extend(extra);
+        if ranks.shared() {
+            not_yet_shared(&scenario, &plugins, particles.len(), ranks.size())
+                .map_err(RunError::Setup)?;
+        }
+        // Each rank starts with an equal share; the first domain exchange sorts them out.
+        let (r, n, len) = (ranks.rank(), ranks.size(), particles.len());
+        let mine = &particles[r * len / n..(r + 1) * len / n];
         let mut world = World::new();
-        spawn_particles(&mut world, particles, scenario.hydro.viscosity.alpha);
+        spawn_particles(&mut world, mine, scenario.hydro.viscosity.alpha);
         let b = &scenario.boundaries;
         crate::systems::insert_core_resources(
             &mut world,
@@ -76,8 +89,6 @@ impl<V: Vector> Simulation<V> {
             &scenario.integrator,
             scenario.gravity.as_ref().map_or(1.0, |g| g.constant),
         );
-        let mut plugins = registry::plugins::<V>(&scenario);
-        plugins.extend(extra);
         schedule::install::<V>(&mut world, &plugins);
         Ok(Simulation {
             world,
@@ -90,6 +101,7 @@ impl<V: Vector> Simulation<V> {
     /// Evaluate the derivatives of the current state.
     pub fn evaluate(&mut self) {
         self.world.run_schedule(Derivatives);
+        agree_health(&mut self.world);
     }
 
     /// The evaluation at the end of a step, and what completes the step after it (the
@@ -97,6 +109,7 @@ impl<V: Vector> Simulation<V> {
     fn finish_step(&mut self) {
         self.world.run_schedule(Derivatives);
         self.world.run_schedule(Finish);
+        agree_health(&mut self.world);
     }
 
     /// One step towards `next_stop` (the derivatives at `t` must be current), up to the
@@ -104,6 +117,11 @@ impl<V: Vector> Simulation<V> {
     pub fn step(&mut self, next_stop: f64) {
         self.world.resource_mut::<SimTime>().next_stop = next_stop;
         self.world.run_schedule(Step);
+        agree_health(&mut self.world);
+    }
+
+    fn ranks(&self) -> Ranks {
+        self.world.resource::<Ranks>().clone()
     }
 
     pub fn time(&self) -> &SimTime {
@@ -195,13 +213,20 @@ impl<V: Vector> Simulation<V> {
         resumed: Option<Ledger<V>>,
     ) -> Result<Report, RunError> {
         let wall = Instant::now();
-        let out = opts.out.as_deref();
+        let ranks = self.ranks();
+        // The first rank writes the outputs and shows the progress.
+        let out = opts.out.as_deref().filter(|_| ranks.is_root());
+        let shown = if ranks.is_root() {
+            opts.progress
+        } else {
+            ProgressMode::Quiet
+        };
         let check_owned = Check::of(&self.scenario)
             .map_err(|e| RunError::Setup(format!("{}: {e}", self.scenario.name)))?;
         let check = check_owned.as_ref();
         let stops = self.scenario.output_times();
         let end = self.scenario.end_time;
-        let mut progress = Progress::new(opts.progress, end);
+        let mut progress = Progress::new(shown, end);
         let (mut book, mut rows) = match resumed {
             // The checkpoint was taken after a step, before its evaluation: finish that step.
             Some(mut book) => {
@@ -215,7 +240,7 @@ impl<V: Vector> Simulation<V> {
         while self.failure().is_none() && book.next < stops.len() {
             self.step(stops[book.next]);
             let step = self.time().step;
-            let stop = stop_asked(opts, step);
+            let stop = stop_asked(opts, step, &ranks);
             let due = self.checkpoint_due(checkpoint_t, last_checkpoint);
             // With individual time steps a checkpoint or a stop waits for the end of the cycle
             // (a step that ends every particle's), so that the run goes on as if it had not.
@@ -238,6 +263,7 @@ impl<V: Vector> Simulation<V> {
             let due = due || self.failure().is_some_and(|f| f.system == "driver");
             if let Some(dir) = out
                 && due
+                && !ranks.shared()
                 && self.time().t < end
             {
                 self.checkpoint(dir, &book, wall.elapsed().as_secs_f64())?;
@@ -403,12 +429,53 @@ impl<V: Vector> Simulation<V> {
     }
 }
 
-/// Why the run must stop after this step, if it must: a signal, or `--max-steps`.
-fn stop_asked(opts: &RunOptions, step: u64) -> Option<String> {
+/// What a run on several ranks cannot do yet, or `Ok`.
+fn not_yet_shared<V: Vector>(
+    s: &Scenario,
+    plugins: &[Box<dyn Plugin<V>>],
+    particles: usize,
+    ranks: usize,
+) -> Result<(), String> {
+    let name = &s.name;
+    if let Some(p) = plugins.first() {
+        return Err(format!(
+            "{name}: the plug-in `{}` does not run on several ranks yet: run it as one process",
+            p.name()
+        ));
+    }
+    if s.integrator.is_block() {
+        return Err(format!(
+            "{name}: individual time steps (integrator.block) do not run on several ranks yet"
+        ));
+    }
+    if s.outputs.checkpoint_every.is_some() {
+        return Err(format!(
+            "{name}: outputs.checkpoint_every: checkpoints are not written on several ranks yet"
+        ));
+    }
+    if particles < MIN_PER_RANK * ranks {
+        return Err(format!(
+            "{name}: {particles} particles on {ranks} ranks: at least {MIN_PER_RANK} a rank"
+        ));
+    }
+    Ok(())
+}
+
+/// The fewest particles a rank may start with.
+const MIN_PER_RANK: usize = 64;
+
+/// Why the run must stop after this step, if it must: a signal (to any rank), or
+/// `--max-steps`.
+fn stop_asked(opts: &RunOptions, step: u64, ranks: &Ranks) -> Option<String> {
     let signal = opts
         .interrupt
         .as_ref()
         .map_or(0, |s| s.load(Ordering::SeqCst));
+    let signal = if ranks.shared() {
+        ranks.gather_one(signal).into_iter().max().unwrap_or(0)
+    } else {
+        signal
+    };
     if signal != 0 {
         Some(format!(
             "interrupted by {}",

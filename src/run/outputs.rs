@@ -243,7 +243,7 @@ fn mirror_walls<V: Vector>(plane: &mut Vec<Row<DVec2>>, domain: &Domain<V>, reac
         for r in plane.iter() {
             for w in [min, max].into_iter().flatten() {
                 if (r.x[axis] - w).abs() < reach * r.h {
-                    let mut m = r.clone();
+                    let mut m = *r;
                     m.x[axis] = 2.0 * w - r.x[axis];
                     m.v[axis] = -r.v[axis];
                     images.push(m);

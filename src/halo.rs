@@ -1,0 +1,106 @@
+//! A rank's share of the particles when several processes run one scenario ([`crate::ranks`]).
+//!
+//! Each rank owns the particles of one contiguous range of the global order, `(Morton key,
+//! id)` with the keys taken over the bounds of all particles, and holds, as further rows of
+//! its table, ghosts of the other ranks' particles within reach of its own. The rows of both
+//! are sorted together in the global order, so every owned particle's neighbour list names
+//! the same particles in the same order as in one process, and every per-particle sum comes
+//! out with the same bits. [`Halo`] says which rows are ghosts and where each ghost's owner
+//! keeps it.
+
+use crate::ranks::Ranks;
+use crate::resources::{Health, SimTime, Unphysical};
+use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemParam;
+
+/// This rank's rows: its own particles and the ghosts of the others'.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct Halo {
+    /// By row: the particle is this rank's (false: a ghost of another rank's).
+    pub owned: Vec<bool>,
+    /// The bounds of every rank's particles, `(lo, hi)` by axis: the Morton keys' box.
+    pub bounds: ([f64; 3], [f64; 3]),
+    /// By rank: the rows of this rank's particles that rank holds ghosts of, in its order.
+    pub send: Vec<Vec<u32>>,
+    /// By rank: the rows of the ghosts of that rank's particles, in the order it sends them.
+    pub recv: Vec<Vec<u32>>,
+}
+
+impl Halo {
+    /// Whether row `i` is this rank's own particle.
+    pub fn owns(&self, i: usize) -> bool {
+        self.owned.get(i).copied().unwrap_or(true)
+    }
+
+    /// Follow a reorder of the rows: row `i` now holds what row `order[i]` held.
+    pub fn permute(&mut self, order: &[u32]) {
+        let mut new_of_old = vec![0u32; order.len()];
+        for (i, &k) in order.iter().enumerate() {
+            new_of_old[k as usize] = i as u32;
+        }
+        if self.owned.len() == order.len() {
+            self.owned = order.iter().map(|&k| self.owned[k as usize]).collect();
+        }
+        for rows in self.send.iter_mut().chain(self.recv.iter_mut()) {
+            for r in rows.iter_mut() {
+                *r = new_of_old[*r as usize];
+            }
+        }
+    }
+}
+
+/// What a system knows of the ranks: who they are, and which rows are this rank's own.
+#[derive(SystemParam)]
+pub struct Share<'w> {
+    pub ranks: Res<'w, Ranks>,
+    halo: Option<Res<'w, Halo>>,
+}
+
+impl Share<'_> {
+    /// Whether row `i` is this rank's own particle (every row is, alone).
+    pub fn owns(&self, i: usize) -> bool {
+        self.halo.as_ref().is_none_or(|h| h.owns(i))
+    }
+}
+
+/// The owned rows' mask, when some rows are ghosts.
+pub fn owned_mask(halo: Option<&Halo>) -> Option<&[bool]> {
+    halo.map(|h| &h.owned[..]).filter(|m| !m.is_empty())
+}
+
+/// Make every rank's `Health` agree: when some rank has failed, every other one records that
+/// rank's failure too, so all of them skip the same systems and stop at the same step.
+/// Whether the run is healthy. Every rank must call it at the same point.
+pub fn agree_health(world: &mut World) -> bool {
+    let ranks = world.resource::<Ranks>().clone();
+    let mine = world.resource::<Health>().0.clone();
+    if !ranks.shared() {
+        return mine.is_none();
+    }
+    let text = mine.as_ref().map_or(String::new(), |f| {
+        format!("{}\u{1}{}\u{1}{}", u8::from(f.limit), f.particle, f.what)
+    });
+    let mut bytes = crate::ranks::Bytes::new();
+    crate::ranks::push_values(&mut bytes, text.as_bytes());
+    let all = ranks.0.all_gather(&bytes);
+    let first = all.iter().enumerate().find(|(_, b)| !b.is_empty());
+    let Some((rank, b)) = first else {
+        return true;
+    };
+    if mine.is_none() {
+        let text = String::from_utf8_lossy(&crate::ranks::read_values::<u8>(b)).into_owned();
+        let mut parts = text.splitn(3, '\u{1}');
+        let limit = parts.next() == Some("1");
+        let particle = parts.next().and_then(|p| p.parse().ok()).unwrap_or(0);
+        let what = parts.next().unwrap_or("").to_string();
+        let time = world.resource::<SimTime>().t;
+        world.resource_mut::<Health>().fail(Unphysical {
+            system: "ranks",
+            particle,
+            time,
+            what: format!("rank {rank} stopped: {what}"),
+            limit,
+        });
+    }
+    false
+}

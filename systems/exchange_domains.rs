@@ -1,0 +1,342 @@
+//! Domain exchange (several ranks only): every particle goes to the rank whose range of the
+//! global order `(Morton key, id)` holds it, and every rank imports, as ghost rows, the other
+//! ranks' particles its own may have as neighbours ([`crate::halo`]).
+//!
+//! * The keys are taken over the bounds of all ranks' particles, as one process takes them
+//!   over its own, so the global order is one process's row order.
+//! * The ranges split the order into equal counts, from [`SAMPLES`] keys of each rank.
+//! * A particle moves with every registered column ([`ParticleColumns::pack`]), plug-ins'
+//!   included, and keeps its id.
+//! * Rank `r` gets a ghost of particle `j` when `j` lies within
+//!   `2 s_K (1 + margin) max(h_j, h_max,r)` of `r`'s box (periodic images included): the
+//!   neighbour search's reach, doubled because the density may double `h` in one evaluation
+//!   and search again. A mirror image is never nearer than its particle, so the walls need
+//!   nothing more.
+//!
+//! Reads: `Position`, `SmoothingLength`, `ParticleId` and every registered column, `Halo`
+//! (`owned`), `Domain`, `Hydro` (`neighbour_margin`), `Ranks`. Writes: the gas table's rows
+//! (leavers and old ghosts out, arrivals and new ghosts in), `Halo` (all of it), `Health`
+//! (agreed between the ranks).
+
+use crate::components::{ParticleId, Position, SmoothingLength, values};
+use crate::dim::Vector;
+use crate::domain::Domain;
+use crate::halo::{Halo, agree_health};
+use crate::hydro::settings::Hydro;
+use crate::kernel::Kernel;
+use crate::ranks::{Bytes, Ranks};
+use crate::resources::Timings;
+use crate::table::{Gas, ParticleColumns, one_table};
+use crate::tree::morton_keys;
+use bevy_ecs::prelude::*;
+use std::time::Instant;
+
+pub const NAME: &str = "exchange_domains";
+
+/// Keys each rank contributes to the choice of the ranges.
+pub const SAMPLES: usize = 256;
+
+/// The positions, smoothing lengths and ids of the table, in row order.
+fn table<V: Vector>(world: &mut World) -> (Vec<V>, Vec<f64>, Vec<u64>) {
+    let mut q = world.query_filtered::<(&Position<V>, &SmoothingLength, &ParticleId), Gas>();
+    let (x, h, id) = one_table(q.contiguous_iter(world)).unwrap_or((&[], &[], &[]));
+    (
+        values(x).to_vec(),
+        values(h).to_vec(),
+        id.iter().map(|i| i.0).collect(),
+    )
+}
+
+fn entities(world: &mut World) -> Vec<Entity> {
+    world.query_filtered::<Entity, Gas>().iter(world).collect()
+}
+
+/// The bounds of every rank's points.
+fn global_bounds<V: Vector>(ranks: &Ranks, x: &[V]) -> (V, V) {
+    let (lo, hi) = crate::tree::bounds(x);
+    let all = ranks.gather_one((
+        std::array::from_fn::<f64, 3, _>(|a| if a < V::D { lo.get(a) } else { 0.0 }),
+        std::array::from_fn::<f64, 3, _>(|a| if a < V::D { hi.get(a) } else { 0.0 }),
+    ));
+    let lo = V::from_fn(|a| all.iter().fold(f64::INFINITY, |m, b| m.min(b.0[a])));
+    let hi = V::from_fn(|a| all.iter().fold(f64::NEG_INFINITY, |m, b| m.max(b.1[a])));
+    (lo, hi)
+}
+
+/// The first `(key, id)` of every rank but the first: equal shares of the global order, from
+/// evenly spaced samples of each rank's sorted order, each standing for the particles up to
+/// the next.
+pub fn splitters(ranks: &Ranks, sorted: &[(u64, u64)]) -> Vec<(u64, u64)> {
+    let n = sorted.len();
+    let m = SAMPLES.min(n);
+    let at = |s: usize| s * n / m.max(1);
+    let mine: Vec<(u64, u64, u64)> = (0..m)
+        .map(|s| {
+            let (key, id) = sorted[at(s)];
+            (key, id, (at(s + 1) - at(s)) as u64)
+        })
+        .collect();
+    let mut all = ranks.gather_all(&mine);
+    all.sort_unstable();
+    let total: u64 = all.iter().map(|s| s.2).sum();
+    let size = ranks.size() as u64;
+    let mut out = Vec::with_capacity(ranks.size() - 1);
+    let mut before = 0u64;
+    let mut next = 1u64;
+    for &(key, id, w) in &all {
+        while next < size && before * size >= next * total {
+            out.push((key, id));
+            next += 1;
+        }
+        before += w;
+    }
+    while out.len() + 1 < ranks.size() {
+        out.push((u64::MAX, u64::MAX));
+    }
+    out
+}
+
+/// The squared distance from `x` to the box `(lo, hi)`, through the periodic axes' images.
+fn box_distance2<V: Vector>(domain: &Domain<V>, x: V, lo: &[f64; 3], hi: &[f64; 3]) -> f64 {
+    (0..V::D)
+        .map(|a| {
+            let gap = |p: f64| (lo[a] - p).max(p - hi[a]).max(0.0);
+            let p = x.get(a);
+            let d = match domain.period(a) {
+                Some(l) => gap(p).min(gap(p + l)).min(gap(p - l)),
+                None => gap(p),
+            };
+            d * d
+        })
+        .sum()
+}
+
+/// Rows into which `count` arrivals go: free ones first, then new rows cloned from a row.
+fn take_rows(world: &mut World, free: &mut Vec<Entity>, count: usize) -> Vec<Entity> {
+    let reused = count.min(free.len());
+    let mut rows: Vec<Entity> = free.drain(..reused).collect();
+    if rows.len() < count {
+        let template = entities(world)
+            .first()
+            .copied()
+            .expect("a rank keeps a row to clone");
+        for _ in rows.len()..count {
+            rows.push(world.entity_mut(template).clone_and_spawn());
+        }
+    }
+    rows
+}
+
+fn row_of(world: &World, e: Entity) -> u32 {
+    world
+        .entities()
+        .get(e)
+        .ok()
+        .flatten()
+        .expect("a live row")
+        .table_row
+        .index_u32()
+}
+
+/// Write what `from` sent into new rows; the rows' entities, by sending rank.
+fn receive(
+    world: &mut World,
+    columns: &ParticleColumns,
+    from: Vec<Bytes>,
+    free: &mut Vec<Entity>,
+) -> Vec<Vec<Entity>> {
+    let per_row = columns.row_bytes();
+    from.into_iter()
+        .map(|bytes| {
+            let count = bytes.len() / per_row;
+            let rows = take_rows(world, free, count);
+            let at: Vec<u32> = rows.iter().map(|&e| row_of(world, e)).collect();
+            columns.unpack(world, &at, &bytes);
+            rows
+        })
+        .collect()
+}
+
+pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World) {
+    let start = Instant::now();
+    if !agree_health(world) {
+        return;
+    }
+    let ranks = world.resource::<Ranks>().clone();
+    let (me, size) = (ranks.rank(), ranks.size());
+    let columns = world.resource::<ParticleColumns>().clone();
+    let (x, _, id) = table::<V>(world);
+    let rows = entities(world);
+    let owned: Vec<bool> = {
+        let halo = world.resource::<Halo>();
+        (0..x.len()).map(|i| halo.owns(i)).collect()
+    };
+    let mine: Vec<usize> = (0..x.len()).filter(|&i| owned[i]).collect();
+    let mine_x: Vec<V> = mine.iter().map(|&i| x[i]).collect();
+    let (lo, hi) = global_bounds(&ranks, &mine_x);
+    let keys = morton_keys(&mine_x, lo, hi);
+    let mut order: Vec<(u64, u64)> = mine.iter().zip(&keys).map(|(&i, &k)| (k, id[i])).collect();
+    order.sort_unstable();
+    let split = splitters(&ranks, &order);
+
+    // Migration: the leavers' and the old ghosts' rows are free for the arrivals.
+    let mut free: Vec<Entity> = (0..x.len())
+        .filter(|&i| !owned[i])
+        .map(|i| rows[i])
+        .collect();
+    let mut leaving: Vec<Vec<u32>> = vec![Vec::new(); size];
+    for (&i, &k) in mine.iter().zip(&keys) {
+        let to = split.partition_point(|s| *s <= (k, id[i]));
+        if to != me {
+            leaving[to].push(i as u32);
+            free.push(rows[i]);
+        }
+    }
+    let out: Vec<Bytes> = leaving.iter().map(|r| columns.pack(world, r)).collect();
+    let arrived = ranks.0.all_to_all(out);
+    receive(world, &columns, arrived, &mut free);
+
+    // The halo: this rank's particles near another's box go there as ghosts.
+    let (x, h, _) = table::<V>(world);
+    let rows = entities(world);
+    let spare: std::collections::HashSet<Entity> = free.iter().copied().collect();
+    let own: Vec<usize> = (0..x.len())
+        .filter(|&i| !spare.contains(&rows[i]))
+        .collect();
+    let own_x: Vec<V> = own.iter().map(|&i| x[i]).collect();
+    let (blo, bhi) = crate::tree::bounds(&own_x);
+    let hmax = own.iter().fold(0.0f64, |m, &i| m.max(h[i]));
+    let three = |v: V| std::array::from_fn::<f64, 3, _>(|a| if a < V::D { v.get(a) } else { 0.0 });
+    let boxes = ranks.gather_one((three(blo), three(bhi), hmax));
+    let margin = world.resource::<Hydro>().neighbour_margin;
+    let scale = 2.0 * K::support(V::D) * (1.0 + margin);
+    let domain = world.resource::<Domain<V>>().clone();
+    let send: Vec<Vec<u32>> = (0..size)
+        .map(|r| {
+            if r == me {
+                return Vec::new();
+            }
+            let (blo, bhi, hmax) = &boxes[r];
+            own.iter()
+                .filter(|&&i| {
+                    let reach = scale * h[i].max(*hmax);
+                    box_distance2(&domain, x[i], blo, bhi) < reach * reach
+                })
+                .map(|&i| i as u32)
+                .collect()
+        })
+        .collect();
+    let send_rows: Vec<Vec<Entity>> = send
+        .iter()
+        .map(|r| r.iter().map(|&i| rows[i as usize]).collect())
+        .collect();
+    let out: Vec<Bytes> = send.iter().map(|r| columns.pack(world, r)).collect();
+    let ghosts = receive(world, &columns, ranks.0.all_to_all(out), &mut free);
+    for e in free {
+        world.despawn(e);
+    }
+
+    let n = entities(world).len();
+    let mut owned = vec![true; n];
+    let recv: Vec<Vec<u32>> = ghosts
+        .iter()
+        .map(|g| g.iter().map(|&e| row_of(world, e)).collect())
+        .collect();
+    for &r in recv.iter().flatten() {
+        owned[r as usize] = false;
+    }
+    let send = send_rows
+        .iter()
+        .map(|s| s.iter().map(|&e| row_of(world, e)).collect())
+        .collect();
+    *world.resource_mut::<Halo>() = Halo {
+        owned,
+        bounds: (three(lo), three(hi)),
+        send,
+        recv,
+    };
+    world.resource_mut::<Timings>().record(NAME, start);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dim::DVec1;
+    use crate::halo::Halo;
+    use crate::kernel::CubicSpline;
+    use crate::systems::tree_rebuild::tree_rebuild;
+    use crate::testing::{lattice_1d, on_ranks, world_with};
+
+    /// Three ranks, each starting with every third particle of a 1D lattice of 300.
+    fn exchanged() -> Vec<(Vec<u64>, Vec<u64>)> {
+        let init = lattice_1d(300, 0.01, 1.0, 1.0);
+        on_ranks(3, |r, ranks| {
+            let mine: Vec<_> = init.iter().copied().skip(r).step_by(3).collect();
+            let mut world = world_with(&mine, Domain::<DVec1>::open());
+            world.insert_resource(ranks);
+            world.insert_resource(Halo::default());
+            let mut s = Schedule::default();
+            s.add_systems(
+                (
+                    exchange_domains::<DVec1, CubicSpline>,
+                    tree_rebuild::<DVec1>,
+                )
+                    .chain(),
+            );
+            s.run(&mut world);
+            let halo = world.resource::<Halo>().clone();
+            let ids: Vec<u64> = world
+                .query::<&ParticleId>()
+                .iter(&world)
+                .map(|i| i.0)
+                .collect();
+            let owned = (0..ids.len()).filter(|&i| halo.owned[i]).map(|i| ids[i]);
+            let ghosts = (0..ids.len()).filter(|&i| !halo.owned[i]).map(|i| ids[i]);
+            (owned.collect(), ghosts.collect())
+        })
+    }
+
+    #[test]
+    fn every_particle_goes_to_one_rank_of_a_contiguous_range_and_its_neighbours_come_as_ghosts() {
+        let ranks = exchanged();
+        let mut all: Vec<u64> = ranks.iter().flat_map(|r| r.0.clone()).collect();
+        all.sort();
+        assert_eq!(all, (0..300).collect::<Vec<u64>>());
+        // On a 1D lattice the global order is the order along x, so the id order: each rank
+        // holds one unbroken run of about a third, in order.
+        let mut next = 0;
+        for (owned, ghosts) in &ranks {
+            assert!(owned.windows(2).all(|w| w[1] == w[0] + 1), "{owned:?}");
+            assert_eq!(owned[0], next);
+            assert!((owned.len() as i64 - 100).abs() <= 2, "{}", owned.len());
+            next = owned.last().unwrap() + 1;
+            // The ghosts: every particle of another rank within 2 x 2 x 1.1 x 1.2 dx = 5.28
+            // spacings of the rank's first or last, none farther.
+            let (lo, hi) = (owned[0] as i64, *owned.last().unwrap() as i64);
+            let mut want: Vec<u64> = (0..300i64)
+                .filter(|&j| (j < lo && lo - j <= 5) || (j > hi && j - hi <= 5))
+                .map(|j| j as u64)
+                .collect();
+            want.sort();
+            let mut got = ghosts.clone();
+            got.sort();
+            assert_eq!(got, want);
+        }
+    }
+
+    #[test]
+    fn the_ranges_split_the_sampled_order_into_equal_counts() {
+        let got = on_ranks(4, |r, ranks| {
+            // Rank r holds keys r, r + 4, ...: 1000 in all.
+            let mine: Vec<(u64, u64)> = (0..250).map(|k| ((4 * k + r) as u64, 0)).collect();
+            splitters(&ranks, &mine)
+        });
+        for s in &got {
+            assert_eq!(s, &got[0]);
+        }
+        let keys: Vec<u64> = got[0].iter().map(|s| s.0).collect();
+        for (k, want) in keys.iter().zip([250u64, 500, 750]) {
+            assert!(k.abs_diff(want) <= 8, "{keys:?}");
+        }
+    }
+}

@@ -1,0 +1,233 @@
+//! Halo exchange (several ranks only): every ghost row takes its owner's values of every
+//! registered column, so what the next systems read of a neighbour is what one process
+//! reads. It runs after the density (the force loop reads the neighbours' `rho`, `h`,
+//! `Omega`, ...) and after the viscosity switch (the Cullen-Dehnen switch reads its
+//! neighbours'; the others are the same on a ghost as on its owner).
+//!
+//! After the density it also takes the density's second neighbour search, when a particle on
+//! any rank outgrew its list ([`NeighbourList::outgrown`]): one process searches again for
+//! every particle then, so every rank does, with the ghosts' new `h`.
+//!
+//! Reads: every registered column of the rows `Halo::send` names, `Ranks`, `NeighbourList`
+//! (`outgrown`), `Position`, `SmoothingLength`, `Domain`, `Hydro`. Writes: every column of the
+//! ghost rows, `NeighbourList` and `Tree` (`hmax`) when searching again, `Health` (agreed).
+
+use crate::components::{Position, SmoothingLength, values};
+use crate::dim::Vector;
+use crate::domain::Domain;
+use crate::halo::{Halo, agree_health};
+use crate::hydro::settings::Hydro;
+use crate::kernel::Kernel;
+use crate::ranks::{Bytes, Ranks};
+use crate::resources::{NeighbourList, Timings};
+use crate::systems::neighbours;
+use crate::table::{Gas, ParticleColumns, one_table};
+use crate::tree::Tree;
+use bevy_ecs::prelude::*;
+use std::time::Instant;
+
+pub const NAME: &str = "exchange_halo";
+
+pub fn exchange_halo<V: Vector, K: Kernel>(world: &mut World) {
+    let start = Instant::now();
+    if !agree_health(world) {
+        return;
+    }
+    let ranks = world.resource::<Ranks>().clone();
+    let columns = world.resource::<ParticleColumns>().clone();
+    let halo = world.resource::<Halo>().clone();
+    let out: Vec<Bytes> = halo.send.iter().map(|r| columns.pack(world, r)).collect();
+    for (rows, bytes) in halo.recv.iter().zip(ranks.0.all_to_all(out)) {
+        columns.unpack(world, rows, &bytes);
+    }
+    let outgrown = std::mem::take(&mut world.resource_mut::<NeighbourList>().outgrown);
+    if ranks.any(outgrown) {
+        search_again::<V, K>(world);
+    }
+    world.resource_mut::<Timings>().record(NAME, start);
+}
+
+fn search_again<V: Vector, K: Kernel>(world: &mut World) {
+    let mut q = world.query_filtered::<(&Position<V>, &SmoothingLength), Gas>();
+    let (x, h) = one_table(q.contiguous_iter(world)).unwrap_or((&[], &[]));
+    let (x, h) = (values(x).to_vec(), values(h).to_vec());
+    let domain = world.resource::<Domain<V>>().clone();
+    let margin = world.resource::<Hydro>().neighbour_margin;
+    world.resource_scope(|world, mut tree: Mut<Tree<V>>| {
+        let mut list = world.resource_mut::<NeighbourList>();
+        neighbours::search_again::<V, K>((&x, &h), &mut tree, &domain, margin, &mut list);
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::components::{Acceleration, Density, EnergyRate, ParticleId, ParticleInit};
+    use crate::domain::AxisBoundary;
+    use crate::kernel::CubicSpline;
+    use crate::systems::exchange_domains::exchange_domains;
+    use crate::systems::{density, eos, hydro_forces, tree_rebuild, viscosity_switch};
+    use crate::testing::{on_ranks, world_with};
+    use glam::DVec2;
+
+    /// A jittered 20 x 20 lattice, periodic in x, moving in a shear.
+    fn particles() -> Vec<ParticleInit<DVec2>> {
+        let mut s = 7u64;
+        let mut next = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let dx = 0.05;
+        let mut out = Vec::new();
+        for a in 0..20 {
+            for b in 0..20 {
+                let x = DVec2::new(
+                    (a as f64 + 0.5 + 0.3 * (next() - 0.5)) * dx,
+                    (b as f64 + 0.5 + 0.3 * (next() - 0.5)) * dx,
+                );
+                out.push(ParticleInit {
+                    id: out.len() as u64,
+                    x,
+                    v: DVec2::new((6.0 * x.y).sin(), 0.2 * next()),
+                    m: dx * dx * (1.0 + x.x),
+                    u: 1.0 + next(),
+                    h: 1.2 * dx,
+                });
+            }
+        }
+        out
+    }
+
+    fn domain() -> Domain<DVec2> {
+        Domain::new([
+            AxisBoundary::Periodic { min: 0.0, max: 1.0 },
+            AxisBoundary::Open,
+            AxisBoundary::Open,
+        ])
+    }
+
+    /// Each particle's id, density and forces after one evaluation, sorted by id.
+    fn evaluate(world: &mut World, shared: bool) -> Vec<(u64, u64, [u64; 2], u64)> {
+        let mut s = Schedule::default();
+        if shared {
+            s.add_systems(
+                (
+                    exchange_domains::<DVec2, CubicSpline>,
+                    tree_rebuild::tree_rebuild::<DVec2>,
+                    neighbours::neighbours::<DVec2, CubicSpline>,
+                    density::density::<DVec2, CubicSpline>,
+                    exchange_halo::<DVec2, CubicSpline>,
+                    eos::eos,
+                    viscosity_switch::viscosity_switch,
+                    exchange_halo::<DVec2, CubicSpline>,
+                    hydro_forces::hydro_forces::<DVec2, CubicSpline>,
+                )
+                    .chain(),
+            );
+        } else {
+            s.add_systems(
+                (
+                    tree_rebuild::tree_rebuild::<DVec2>,
+                    neighbours::neighbours::<DVec2, CubicSpline>,
+                    density::density::<DVec2, CubicSpline>,
+                    eos::eos,
+                    viscosity_switch::viscosity_switch,
+                    hydro_forces::hydro_forces::<DVec2, CubicSpline>,
+                )
+                    .chain(),
+            );
+        }
+        s.run(world);
+        let halo = world.get_resource::<Halo>().cloned().unwrap_or_default();
+        let mut out: Vec<_> = world
+            .query::<(&ParticleId, &Density, &Acceleration<DVec2>, &EnergyRate)>()
+            .iter(world)
+            .enumerate()
+            .filter(|(i, _)| halo.owns(*i))
+            .map(|(_, (id, rho, a, du))| {
+                (
+                    id.0,
+                    rho.0.to_bits(),
+                    [a.0.x.to_bits(), a.0.y.to_bits()],
+                    du.0.to_bits(),
+                )
+            })
+            .collect();
+        out.sort();
+        out
+    }
+
+    #[test]
+    fn on_three_ranks_every_particle_sums_to_the_bits_of_one_process() {
+        let init = particles();
+        let alone = evaluate(&mut world_with(&init, domain()), false);
+        let shared: Vec<_> = on_ranks(3, |r, ranks| {
+            let mine: Vec<_> = init[r * 400 / 3..(r + 1) * 400 / 3].to_vec();
+            let mut world = world_with(&mine, domain());
+            world.insert_resource(ranks);
+            world.insert_resource(Halo::default());
+            evaluate(&mut world, true)
+        })
+        .concat();
+        let mut shared = shared;
+        shared.sort();
+        assert_eq!(shared.len(), 400);
+        assert!(alone == shared, "a particle's sums differ on three ranks");
+    }
+
+    #[test]
+    fn a_ghost_takes_every_column_of_its_owner() {
+        let init = particles();
+        let rho: Vec<Vec<(u64, f64)>> = on_ranks(2, |r, ranks| {
+            let mine: Vec<_> = init[r * 200..(r + 1) * 200].to_vec();
+            let mut world = world_with(&mine, domain());
+            world.insert_resource(ranks);
+            world.insert_resource(Halo::default());
+            let mut s = Schedule::default();
+            s.add_systems(
+                (
+                    exchange_domains::<DVec2, CubicSpline>,
+                    tree_rebuild::tree_rebuild::<DVec2>,
+                )
+                    .chain(),
+            );
+            s.run(&mut world);
+            // Each rank marks its own particles' density with its rank and id.
+            let halo = world.resource::<Halo>().clone();
+            for (i, (id, mut rho)) in world
+                .query::<(&ParticleId, &mut Density)>()
+                .iter_mut(&mut world)
+                .enumerate()
+            {
+                rho.0 = if halo.owns(i) {
+                    1000.0 * r as f64 + id.0 as f64
+                } else {
+                    -1.0
+                };
+            }
+            let mut s = Schedule::default();
+            s.add_systems(exchange_halo::<DVec2, CubicSpline>);
+            s.run(&mut world);
+            world
+                .query::<(&ParticleId, &Density)>()
+                .iter(&world)
+                .enumerate()
+                .filter(|(i, _)| !halo.owns(*i))
+                .map(|(_, (id, rho))| (id.0, rho.0))
+                .collect()
+        });
+        for (r, ghosts) in rho.iter().enumerate() {
+            assert!(!ghosts.is_empty());
+            let other = 1 - r;
+            for &(id, rho) in ghosts {
+                assert_eq!(
+                    rho,
+                    1000.0 * other as f64 + id as f64,
+                    "ghost {id} on rank {r}"
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,237 @@
+//! Runs on several ranks under `mpirun` (the `mpi` feature, with OpenMPI's `mpirun` on the
+//! path): every snapshot and the diagnostics come out with the same bytes at 1, 2, 3 and 4
+//! ranks (one thread each, oversubscribed) as from one process; a rank that dies ends the
+//! run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn nebula(ranks: Option<usize>) -> Command {
+    let bin = env!("CARGO_BIN_EXE_nebula");
+    let mut c = match ranks {
+        None => Command::new(bin),
+        Some(n) => {
+            let mut c = Command::new("mpirun");
+            c.args(["-np", &n.to_string(), "--oversubscribe", bin]);
+            c
+        }
+    };
+    // A CI machine runs as root, which mpirun refuses unless told.
+    c.env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
+    c
+}
+
+/// The processes whose parent is `pid`, from `/proc`.
+fn children(pid: u32) -> Vec<u32> {
+    let mut out: Vec<u32> = std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| {
+            let child: u32 = e.ok()?.file_name().to_str()?.parse().ok()?;
+            let stat = std::fs::read_to_string(format!("/proc/{child}/stat")).ok()?;
+            // `pid (name) state ppid ...`: the name may hold spaces, not a ')'.
+            let ppid: u32 = stat
+                .rsplit_once(')')?
+                .1
+                .split_whitespace()
+                .nth(1)?
+                .parse()
+                .ok()?;
+            (ppid == pid).then_some(child)
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+fn scenario(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(name)
+}
+
+/// Run `file` with `sets` into `out`, alone or on `ranks`.
+fn run(ranks: Option<usize>, file: &Path, sets: &[&str], out: &Path) {
+    let mut c = nebula(ranks);
+    c.arg("run")
+        .arg(file)
+        .arg("--out")
+        .arg(out)
+        .args(["--quiet", "--overwrite", "--threads", "1"]);
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    let done = c.output().expect("the run starts");
+    assert!(
+        done.status.success(),
+        "{ranks:?} ranks: {}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+}
+
+/// The outputs that must not depend on the rank count: the snapshots and the diagnostics.
+fn outputs(out: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files = vec![out.join("diagnostics.csv")];
+    let mut snaps: Vec<PathBuf> = std::fs::read_dir(out.join("snapshots"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    snaps.sort();
+    files.extend(snaps);
+    files
+        .into_iter()
+        .map(|f| {
+            let name = f.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read(&f).unwrap())
+        })
+        .collect()
+}
+
+/// The same bytes at 1 to 4 ranks as alone.
+fn same_at_every_rank_count(file: &Path, sets: &[&str]) {
+    let dir = tempfile_dir();
+    let alone = dir.join("alone");
+    run(None, file, sets, &alone);
+    let expected = outputs(&alone);
+    assert!(expected.len() >= 3, "a snapshot at the start and the end");
+    for n in 1..=4 {
+        let out = dir.join(format!("ranks{n}"));
+        run(Some(n), file, sets, &out);
+        let got = outputs(&out);
+        assert_eq!(got.len(), expected.len(), "{n} ranks");
+        for ((name, want), (_, have)) in expected.iter().zip(&got) {
+            assert!(
+                want == have,
+                "{}: {name} differs at {n} ranks",
+                file.display()
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+fn tempfile_dir() -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "nebula-ranks-{}-{:?}",
+        std::process::id(),
+        std::thread::current().id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn toro5_in_1d_gives_the_same_bytes_at_any_rank_count() {
+    same_at_every_rank_count(
+        &scenario("toro5_800.ron"),
+        &["end_time=0.002", "outputs.every=0.001"],
+    );
+}
+
+#[test]
+fn the_vacuum_fan_with_a_wall_and_a_period_gives_the_same_bytes_with_the_leapfrog() {
+    same_at_every_rank_count(
+        &scenario("vacuum_staggered_random.ron"),
+        &[
+            "regions.0.spacing=0.02",
+            "end_time=0.02",
+            "outputs.every=0.01",
+            "outputs.maps=[]",
+            "integrator=Leapfrog(courant: 0.6)",
+        ],
+    );
+}
+
+#[test]
+fn a_periodic_shear_layer_with_the_cullen_dehnen_switch_gives_the_same_bytes() {
+    same_at_every_rank_count(
+        &scenario("kelvin_helmholtz.ron"),
+        &[
+            "regions.0.spacing=0.03125",
+            "regions.1.spacing=0.022097086912079608",
+            "regions.2.spacing=0.03125",
+            "end_time=0.02",
+            "outputs.every=0.01",
+            "outputs.maps=[]",
+            "hydro.viscosity.switch=CullenDehnen(alpha_min: 0.02)",
+        ],
+    );
+}
+
+#[test]
+fn a_3d_blast_in_a_periodic_box_gives_the_same_bytes() {
+    let dir = tempfile_dir();
+    let file = dir.join("blast.ron");
+    std::fs::write(
+        &file,
+        r#"Scenario(name: "blast_3d", dimension: 3, gamma: 1.6666666666666667, end_time: 0.02,
+ regions: [(shape: Box(min: [0.0, 0.0, 0.0], max: [1.0, 1.0, 1.0]), spacing: 0.0833333333333333,
+   state: (density: 1.0, velocity: [0.0, 0.0, 0.0],
+           internal_energy: "if((x-0.5)^2 + (y-0.5)^2 + (z-0.5)^2 < 0.03, 20.0, 1e-4)"))],
+ boundaries: (x: Periodic(min: 0.0, max: 1.0), y: Periodic(min: 0.0, max: 1.0),
+              z: Periodic(min: 0.0, max: 1.0)),
+ integrator: Leapfrog(courant: 0.6),
+ outputs: (every: Some(0.01)))"#,
+    )
+    .unwrap();
+    same_at_every_rank_count(&file, &[]);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_plug_in_not_yet_shared_is_refused_with_its_name() {
+    let dir = tempfile_dir();
+    let done = nebula(Some(2))
+        .arg("run")
+        .arg(scenario("spirals.ron"))
+        .arg("--out")
+        .arg(dir.join("spirals"))
+        .args(["--quiet", "--threads", "1"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert!(!done.status.success());
+    assert!(err.contains("does not run on several ranks yet"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_rank_that_is_killed_ends_the_run_within_seconds() {
+    let dir = tempfile_dir();
+    let mut job = nebula(Some(2))
+        .arg("run")
+        .arg(scenario("vacuum_staggered_random.ron"))
+        .arg("--out")
+        .arg(dir.join("killed"))
+        .args([
+            "--quiet",
+            "--threads",
+            "1",
+            "--set",
+            "regions.0.spacing=0.005",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    let victim = *children(job.id()).last().expect("mpirun runs the ranks");
+    Command::new("kill")
+        .args(["-KILL", &victim.to_string()])
+        .status()
+        .unwrap();
+    let killed = Instant::now();
+    let status = loop {
+        if let Some(s) = job.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            killed.elapsed() < Duration::from_secs(30),
+            "the run went on 30 s after a rank died"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(!status.success());
+    let _ = std::fs::remove_dir_all(dir);
+}
