@@ -9,6 +9,8 @@ use mpi::topology::{Communicator, SimpleCommunicator};
 use mpi::traits::{CommunicatorCollectives, Equivalence};
 use mpi::{Count, Threading};
 use std::mem::MaybeUninit;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
 
 /// One byte of a value, padding included: sent as `MPI_UINT8_T`, which MPI only copies.
 #[derive(Copy, Clone)]
@@ -47,6 +49,18 @@ fn as_bytes_mut(b: &mut [MaybeUninit<u8>]) -> &mut [Byte] {
 /// The world communicator of an MPI run.
 pub struct Mpi {
     world: SimpleCommunicator,
+    /// Nanoseconds spent in collective operations.
+    spent: AtomicU64,
+}
+
+impl Mpi {
+    fn timed<T>(&self, f: impl FnOnce() -> T) -> T {
+        let start = Instant::now();
+        let out = f();
+        let ns = start.elapsed().as_nanos() as u64;
+        self.spent.fetch_add(ns, Ordering::Relaxed);
+        out
+    }
 }
 
 // SAFETY: MPI runs at `MPI_THREAD_SERIALIZED`; the driver calls it from one thread at a time.
@@ -77,6 +91,7 @@ pub fn start() -> Result<Option<mpi::environment::Universe>, String> {
     }
     let ranks = std::sync::Arc::new(Mpi {
         world: universe.world(),
+        spent: AtomicU64::new(0),
     });
     crate::ranks::set_processes(ranks.clone());
     let rank = ranks.rank();
@@ -127,6 +142,24 @@ impl Collective for Mpi {
     }
 
     fn all_gather(&self, mine: &[MaybeUninit<u8>]) -> Vec<Bytes> {
+        self.timed(|| self.gather_bytes(mine))
+    }
+
+    fn all_to_all(&self, to: Vec<Bytes>) -> Vec<Bytes> {
+        self.timed(|| self.exchange_bytes(to))
+    }
+
+    fn abort(&self, code: i32) -> ! {
+        self.world.abort(code)
+    }
+
+    fn seconds(&self) -> f64 {
+        self.spent.load(Ordering::Relaxed) as f64 * 1e-9
+    }
+}
+
+impl Mpi {
+    fn gather_bytes(&self, mine: &[MaybeUninit<u8>]) -> Vec<Bytes> {
         let n = self.size();
         let mut counts = vec![0 as Count; n];
         self.world
@@ -147,7 +180,7 @@ impl Collective for Mpi {
         split(buf, &counts)
     }
 
-    fn all_to_all(&self, to: Vec<Bytes>) -> Vec<Bytes> {
+    fn exchange_bytes(&self, to: Vec<Bytes>) -> Vec<Bytes> {
         let send_counts: Vec<Count> = to.iter().map(|b| count(b.len())).collect();
         let mut recv_counts = vec![0 as Count; self.size()];
         self.world
@@ -168,9 +201,5 @@ impl Collective for Mpi {
         }
         buf.truncate(got);
         split(buf, &recv_counts)
-    }
-
-    fn abort(&self, code: i32) -> ! {
-        self.world.abort(code)
     }
 }

@@ -29,6 +29,11 @@ pub trait Collective: Send + Sync {
     fn all_to_all(&self, to: Vec<Bytes>) -> Vec<Bytes>;
     /// End every rank's process at once with `code` (a failure nothing can recover from).
     fn abort(&self, code: i32) -> !;
+    /// Seconds this rank has spent in the collective operations: moving the bytes and waiting
+    /// for the other ranks to reach them.
+    fn seconds(&self) -> f64 {
+        0.0
+    }
 }
 
 /// One process alone.

@@ -7,11 +7,12 @@
 //! * The ranges split the order into equal counts, from [`SAMPLES`] keys of each rank.
 //! * A particle moves with every registered column ([`ParticleColumns::pack`]), plug-ins'
 //!   included, and keeps its id.
-//! * Rank `r` gets a ghost of particle `j` when `j` lies within
-//!   `2 s_K (1 + margin) max(h_j, h_max,r)` of `r`'s box (periodic images included): the
-//!   neighbour search's reach, doubled because the density may double `h` in one evaluation
-//!   and search again. A mirror image is never nearer than its particle, so the walls need
-//!   nothing more.
+//! * Each rank tells the others the box and largest `h` of every run of [`GROUP`] of its
+//!   particles in the global order. Rank `r` gets a ghost of particle `j` when `j` lies within
+//!   `2 s_K (1 + margin) max(h_j, h_max,g)` of the box of one of `r`'s groups `g` (periodic
+//!   images included): the neighbour search's reach, doubled because the density may double
+//!   `h` in one evaluation and search again. A mirror image is never nearer than its
+//!   particle, so the walls need nothing more.
 //!
 //! Reads: `Position`, `SmoothingLength`, `ParticleId` and every registered column, `Halo`
 //! (`owned`), `Domain`, `Hydro` (`neighbour_margin`), `Ranks`. Writes: the gas table's rows
@@ -27,7 +28,7 @@ use crate::kernel::Kernel;
 use crate::ranks::{Bytes, Ranks};
 use crate::resources::Timings;
 use crate::table::{Gas, ParticleColumns, one_table};
-use crate::tree::morton_keys;
+use crate::tree::{Reach, Tree, morton_keys};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -96,19 +97,81 @@ pub fn splitters(ranks: &Ranks, sorted: &[(u64, u64)]) -> Vec<(u64, u64)> {
     out
 }
 
-/// The squared distance from `x` to the box `(lo, hi)`, through the periodic axes' images.
-fn box_distance2<V: Vector>(domain: &Domain<V>, x: V, lo: &[f64; 3], hi: &[f64; 3]) -> f64 {
-    (0..V::D)
-        .map(|a| {
-            let gap = |p: f64| (lo[a] - p).max(p - hi[a]).max(0.0);
-            let p = x.get(a);
-            let d = match domain.period(a) {
-                Some(l) => gap(p).min(gap(p + l)).min(gap(p - l)),
-                None => gap(p),
-            };
-            d * d
-        })
-        .sum()
+/// Own particles per group, in the global order, that a rank tells the others of.
+pub const GROUP: usize = 64;
+
+/// A group of a rank's own particles: its box `(lo, hi)` (by axis) and its largest `h`.
+type Group = ([f64; 3], [f64; 3], f64);
+
+/// This rank's own particles in the global order, with a tree over them: whom another rank's
+/// particles may have as neighbours.
+struct Near<V: Vector> {
+    /// The table rows, in the order.
+    rows: Vec<u32>,
+    x: Vec<V>,
+    h: Vec<f64>,
+    tree: Tree<V>,
+}
+
+impl<V: Vector> Near<V> {
+    fn of(own: &[usize], (x, h, id): (&[V], &[f64], &[u64]), (lo, hi): (V, V)) -> Self {
+        let own_x: Vec<V> = own.iter().map(|&i| x[i]).collect();
+        let own_id: Vec<u64> = own.iter().map(|&i| id[i]).collect();
+        let (order, keys) = Tree::global_order(&own_x, &own_id, (lo, hi));
+        let rows: Vec<u32> = order.iter().map(|&k| own[k as usize] as u32).collect();
+        let x: Vec<V> = rows.iter().map(|&r| x[r as usize]).collect();
+        let h: Vec<f64> = rows.iter().map(|&r| h[r as usize]).collect();
+        let mut tree = Tree::default();
+        tree.build(&x, &keys);
+        tree.update_hmax(&h);
+        Near { rows, x, h, tree }
+    }
+
+    /// Each run of [`GROUP`] particles' box and largest `h`.
+    fn groups(&self) -> Vec<Group> {
+        let three = |v: V| std::array::from_fn(|a| if a < V::D { v.get(a) } else { 0.0 });
+        (0..self.x.len())
+            .step_by(GROUP)
+            .map(|s| {
+                let e = (s + GROUP).min(self.x.len());
+                let (lo, hi) = crate::tree::bounds(&self.x[s..e]);
+                let hmax = self.h[s..e].iter().fold(0.0f64, |m, &h| m.max(h));
+                (three(lo), three(hi), hmax)
+            })
+            .collect()
+    }
+
+    /// The rows of the particles within `scale max(h_j, h_max)` of some group's box, or of
+    /// its periodic images: every particle a particle of those groups may list, after its
+    /// `h` doubled. A mirror image is never nearer than its particle, so walls add nothing.
+    fn within(&self, groups: &[Group], domain: &Domain<V>, scale: f64) -> Vec<u32> {
+        let mut wanted = vec![false; self.x.len()];
+        let mut points = Vec::new();
+        let hmax = self.tree.nodes.first().map_or(0.0, |n| n.hmax);
+        for (lo, hi, group_hmax) in groups {
+            let lo = V::from_fn(|a| lo[a]);
+            let hi = V::from_fn(|a| hi[a]);
+            let centre = (lo + hi) * 0.5;
+            let half = (hi - lo) * 0.5;
+            let radius = scale * group_hmax;
+            domain.query_points(
+                centre,
+                half.norm2().sqrt() + radius.max(scale * hmax),
+                &mut points,
+            );
+            for &(q, _) in points.iter().filter(|p| p.1 == 0) {
+                let at = Reach { radius, scale };
+                self.tree
+                    .walk_box((&self.x, &self.h), (q - half, q + half), at, |j| {
+                        wanted[j] = true
+                    });
+            }
+        }
+        (0..self.x.len())
+            .filter(|&j| wanted[j])
+            .map(|j| self.rows[j])
+            .collect()
+    }
 }
 
 /// Rows into which `count` arrivals go: free ones first, then new rows cloned from a row.
@@ -196,36 +259,27 @@ pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World) {
     let arrived = ranks.0.all_to_all(out);
     receive(world, &columns, arrived, &mut free);
 
-    // The halo: this rank's particles near another's box go there as ghosts.
-    let (x, h, _) = table::<V>(world);
+    // The halo: this rank's particles near another's go there as ghosts.
+    let (x, h, id) = table::<V>(world);
     let rows = entities(world);
     let spare: std::collections::HashSet<Entity> = free.iter().copied().collect();
     let own: Vec<usize> = (0..x.len())
         .filter(|&i| !spare.contains(&rows[i]))
         .collect();
-    let own_x: Vec<V> = own.iter().map(|&i| x[i]).collect();
-    let (blo, bhi) = crate::tree::bounds(&own_x);
-    let hmax = own.iter().fold(0.0f64, |m, &i| m.max(h[i]));
-    let three = |v: V| std::array::from_fn::<f64, 3, _>(|a| if a < V::D { v.get(a) } else { 0.0 });
-    let boxes = ranks.gather_one((three(blo), three(bhi), hmax));
     let margin = world.resource::<Hydro>().neighbour_margin;
     let scale = 2.0 * K::support(V::D) * (1.0 + margin);
     let domain = world.resource::<Domain<V>>().clone();
+    let near = Near::of(&own, (&x, &h, &id), (lo, hi));
+    let groups = ranks.gather(&near.groups());
     let send: Vec<Vec<u32>> = (0..size)
         .map(|r| {
             if r == me {
                 return Vec::new();
             }
-            let (blo, bhi, hmax) = &boxes[r];
-            own.iter()
-                .filter(|&&i| {
-                    let reach = scale * h[i].max(*hmax);
-                    box_distance2(&domain, x[i], blo, bhi) < reach * reach
-                })
-                .map(|&i| i as u32)
-                .collect()
+            near.within(&groups[r], &domain, scale)
         })
         .collect();
+    let three = |v: V| std::array::from_fn::<f64, 3, _>(|a| if a < V::D { v.get(a) } else { 0.0 });
     let send_rows: Vec<Vec<Entity>> = send
         .iter()
         .map(|r| r.iter().map(|&i| rows[i as usize]).collect())

@@ -7,7 +7,7 @@ use super::checkpoint::{self, Checkpoint, Ledger};
 use super::diagnostics::{Drift, Totals};
 use super::progress::Progress;
 use super::registry;
-use super::report::Report;
+use super::report::{RankStat, Report};
 use super::{RunError, RunOptions, write};
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{
@@ -16,7 +16,7 @@ use crate::components::{
 };
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
-use crate::halo::agree_health;
+use crate::halo::{Halo, agree_health};
 use crate::io::snapshot::{self, Row};
 use crate::plugins::{Plugin, Summaries};
 use crate::ranks::Ranks;
@@ -24,6 +24,7 @@ use crate::resources::{GuardLog, Health, NeighbourList, SimTime, Timings, Unphys
 use crate::scenario::{Boundary, CheckpointEvery, Scenario, init};
 use crate::schedule;
 use crate::sets::{Derivatives, Finish, Step};
+use crate::systems::{exchange_domains, exchange_halo};
 use crate::verify::Check;
 use bevy_ecs::prelude::World;
 use signal_hook::consts::SIGTERM;
@@ -355,7 +356,43 @@ impl<V: Vector> Simulation<V> {
             kernel: self.scenario.hydro.kernel.name(),
             plugins: self.plugins.clone(),
             guards: self.world.resource::<GuardLog>().clone(),
+            ranks: self.rank_stats(),
         }
+    }
+
+    /// Every rank's share and costs, when there are several (a collective operation).
+    fn rank_stats(&mut self) -> Vec<RankStat> {
+        let ranks = self.ranks();
+        if !ranks.shared() {
+            return Vec::new();
+        }
+        let halo = self.world.resource::<Halo>();
+        let particles = halo.owned.iter().filter(|&&o| o).count();
+        let timings = self.world.resource::<Timings>();
+        let exchange_seconds: f64 = timings
+            .systems
+            .iter()
+            .filter(|s| [exchange_domains::NAME, exchange_halo::NAME].contains(&s.name))
+            .map(|s| s.time.as_secs_f64())
+            .sum();
+        let mine = (
+            particles as u64,
+            (halo.owned.len() - particles) as u64,
+            exchange_seconds,
+            ranks.0.seconds(),
+            peak_mb(),
+        );
+        ranks
+            .gather_one(mine)
+            .into_iter()
+            .map(|(p, g, x, c, m)| RankStat {
+                particles: p as usize,
+                ghosts: g as usize,
+                exchange_seconds: x,
+                collective_seconds: c,
+                peak_mb: m,
+            })
+            .collect()
     }
 
     /// The totals of the current state (after an evaluation).
@@ -427,6 +464,17 @@ impl<V: Vector> Simulation<V> {
         let c = Checkpoint::of(&mut self.world, self.scenario.to_ron(), ledger);
         write(&dir.join(checkpoint::FILE), &c.to_bytes())
     }
+}
+
+/// This process's peak resident memory in MB, from `/proc/self/status` (0 without it).
+fn peak_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+            line.split_whitespace().nth(1)?.parse::<f64>().ok()
+        })
+        .map_or(0.0, |kb| kb / 1024.0)
 }
 
 /// What a run on several ranks cannot do yet, or `Ok`.

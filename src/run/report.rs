@@ -33,6 +33,22 @@ pub struct Report {
     pub plugins: Vec<&'static str>,
     /// What the numerical guards did.
     pub guards: GuardLog,
+    /// With several ranks, each one's share and what it spent on the others.
+    pub ranks: Vec<RankStat>,
+}
+
+/// One rank's share of a run on several ranks.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RankStat {
+    /// Its own particles and the ghosts it holds, at the end.
+    pub particles: usize,
+    pub ghosts: usize,
+    /// Seconds in the domain and halo exchanges (packing, moving, unpacking, waiting).
+    pub exchange_seconds: f64,
+    /// Seconds in collective operations of any system: moving bytes and waiting.
+    pub collective_seconds: f64,
+    /// Peak resident memory, MB (`VmHWM`).
+    pub peak_mb: f64,
 }
 
 impl Report {
@@ -91,6 +107,9 @@ impl Report {
             "plugins": self.plugins,
             "guards": self.guards,
         });
+        if !self.ranks.is_empty() {
+            json["ranks"] = serde_json::json!(self.ranks);
+        }
         for (k, v) in self.summaries.iter().flat_map(|s| &s.entries) {
             json[*k] = v.clone();
         }
@@ -132,6 +151,19 @@ impl Report {
         };
         writeln!(s, "  kernel {}; plug-ins: {plugins}", self.kernel).unwrap();
         self.systems_table(&mut s);
+        for (r, st) in self.ranks.iter().enumerate() {
+            writeln!(
+                s,
+                "  rank {r}: {} particles + {} ghosts ({:.1}%), exchanges {:.3} s, collectives {:.3} s, peak {:.0} MB",
+                st.particles,
+                st.ghosts,
+                100.0 * st.ghosts as f64 / st.particles.max(1) as f64,
+                st.exchange_seconds,
+                st.collective_seconds,
+                st.peak_mb
+            )
+            .unwrap();
+        }
         writeln!(
             s,
             "  drift: energy {:.3e}, momentum {:.3e}, angular momentum {:.3e}, mass {:.1e}",
