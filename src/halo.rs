@@ -63,6 +63,20 @@ impl Share<'_> {
     }
 }
 
+/// The values of this rank's own rows among `rows` (one per row, in row order), and then
+/// every rank's, concatenated in rank order: the global order, as one process holds them.
+pub fn gather_own<T: Copy>(world: &World, rows: impl Iterator<Item = T>) -> Vec<T> {
+    let Some(halo) = world.get_resource::<Halo>() else {
+        return rows.collect();
+    };
+    let mine: Vec<T> = rows
+        .enumerate()
+        .filter(|(i, _)| halo.owns(*i))
+        .map(|(_, r)| r)
+        .collect();
+    world.resource::<Ranks>().gather_all(&mine)
+}
+
 /// The owned rows' mask, when some rows are ghosts.
 pub fn owned_mask(halo: Option<&Halo>) -> Option<&[bool]> {
     halo.map(|h| &h.owned[..]).filter(|m| !m.is_empty())

@@ -251,6 +251,64 @@ fn finish(
     }
 }
 
+/// `nebula check`: validate a scenario and make its particles, without running it.
+fn check(scenario: &std::path::Path, sets: &[String], max_particles: Option<usize>) -> ExitCode {
+    match load(scenario, sets, max_particles) {
+        Ok(s) => {
+            // Making the particles reads the files and evaluates the profiles.
+            let made = match s.dimension {
+                1 => described::<nebula::dim::DVec1>(&s),
+                2 => described::<glam::DVec2>(&s),
+                _ => described::<glam::DVec3>(&s),
+            };
+            let (n, plugins) = match made {
+                Ok(m) => m,
+                Err(e) => {
+                    eprintln!("error: {}", region_error(scenario, &e));
+                    return ExitCode::from(BAD_INPUT);
+                }
+            };
+            println!(
+                "{}: ok: {} particles in {}D, t = 0 to {}, {} output times, kernel {}, plug-ins: {}",
+                scenario.display(),
+                n,
+                s.dimension,
+                s.end_time,
+                s.output_times().len(),
+                s.hydro.kernel.name(),
+                if plugins.is_empty() {
+                    "none".to_string()
+                } else {
+                    plugins.join(", ")
+                }
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(BAD_INPUT)
+        }
+    }
+}
+
+/// Prepare the output folder `out` on the first rank, which writes the outputs; whether
+/// every rank may go on.
+fn prepare(out: &std::path::Path, overwrite: bool) -> Result<(), ExitCode> {
+    let ranks = Ranks::default();
+    let prepared = if ranks.is_root() {
+        nebula::run::prepare_output(out, overwrite)
+    } else {
+        Ok(())
+    };
+    if let Err(e) = &prepared {
+        eprintln!("error: {e}");
+    }
+    if ranks.any(prepared.is_err()) {
+        return Err(ExitCode::from(BAD_INPUT));
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     #[cfg(feature = "mpi")]
@@ -276,42 +334,7 @@ fn main() -> ExitCode {
             scenario,
             sets,
             max_particles,
-        } => match load(&scenario, &sets, max_particles) {
-            Ok(s) => {
-                // Making the particles reads the files and evaluates the profiles.
-                let made = match s.dimension {
-                    1 => described::<nebula::dim::DVec1>(&s),
-                    2 => described::<glam::DVec2>(&s),
-                    _ => described::<glam::DVec3>(&s),
-                };
-                let (n, plugins) = match made {
-                    Ok(m) => m,
-                    Err(e) => {
-                        eprintln!("error: {}", region_error(&scenario, &e));
-                        return ExitCode::from(BAD_INPUT);
-                    }
-                };
-                println!(
-                    "{}: ok: {} particles in {}D, t = 0 to {}, {} output times, kernel {}, plug-ins: {}",
-                    scenario.display(),
-                    n,
-                    s.dimension,
-                    s.end_time,
-                    s.output_times().len(),
-                    s.hydro.kernel.name(),
-                    if plugins.is_empty() {
-                        "none".to_string()
-                    } else {
-                        plugins.join(", ")
-                    }
-                );
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::from(BAD_INPUT)
-            }
-        },
+        } => check(&scenario, &sets, max_particles),
         Command::Run {
             scenario,
             out,
@@ -333,18 +356,8 @@ fn main() -> ExitCode {
                 return code;
             }
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&s.name));
-            // The first rank writes the outputs, so it alone prepares their folder.
-            let ranks = Ranks::default();
-            let prepared = if ranks.is_root() {
-                nebula::run::prepare_output(&out, overwrite)
-            } else {
-                Ok(())
-            };
-            if let Err(e) = &prepared {
-                eprintln!("error: {e}");
-            }
-            if ranks.any(prepared.is_err()) {
-                return ExitCode::from(BAD_INPUT);
+            if let Err(code) = prepare(&out, overwrite) {
+                return code;
             }
             let opts = options(&out, quiet, max_steps);
             finish(run_scenario(s, &opts), &opts, &scenario)

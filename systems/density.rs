@@ -190,31 +190,7 @@ pub fn density<V: Vector, K: Kernel>(
             _ => s.rho,
         };
         if s.flag != HFlag::Converged {
-            let what = match s.flag {
-                HFlag::Limited => "held at the 0.5-2x bound of one evaluation",
-                _ => "not converged after the iterations",
-            };
-            let event = GuardEvent {
-                particle: id[i].0,
-                time: report.time.t,
-                what: format!("h = {:e} {what} (wanted {:e})", s.h, s.h * s.miss.exp()),
-                miss: s.miss,
-            };
-            if s.flag == HFlag::Limited {
-                guards.h_limited += 1;
-            } else {
-                guards.h_unconverged += 1;
-            }
-            if hydro.h_strict {
-                report.health.fail(Unphysical {
-                    system: NAME,
-                    particle: event.particle,
-                    time: report.time.t,
-                    what: format!("{} (hydro.h_strict)", event.what),
-                    limit: false,
-                });
-            }
-            guards.note_h(event);
+            flagged(s, id[i].0, hydro.h_strict, &mut guards, &mut report);
         }
         omega[i] = s.omega;
         if rate_wanted {
@@ -245,6 +221,36 @@ pub fn density<V: Vector, K: Kernel>(
         }
     }
     report.timings.record(NAME, start);
+}
+
+/// Count and log a smoothing length that did not converge or was held at its bound; under
+/// `h_strict`, fail the run.
+fn flagged(s: &Solved, particle: u64, strict: bool, guards: &mut GuardLog, report: &mut Reporting) {
+    let what = match s.flag {
+        HFlag::Limited => "held at the 0.5-2x bound of one evaluation",
+        _ => "not converged after the iterations",
+    };
+    let event = GuardEvent {
+        particle,
+        time: report.time.t,
+        what: format!("h = {:e} {what} (wanted {:e})", s.h, s.h * s.miss.exp()),
+        miss: s.miss,
+    };
+    if s.flag == HFlag::Limited {
+        guards.h_limited += 1;
+    } else {
+        guards.h_unconverged += 1;
+    }
+    if strict {
+        report.health.fail(Unphysical {
+            system: NAME,
+            particle,
+            time: report.time.t,
+            what: format!("{} (hydro.h_strict)", event.what),
+            limit: false,
+        });
+    }
+    guards.note_h(event);
 }
 
 /// `(r, m_j)` of every neighbour within the kernel support of `h`.

@@ -52,13 +52,15 @@ fn entities(world: &mut World) -> Vec<Entity> {
     world.query_filtered::<Entity, Gas>().iter(world).collect()
 }
 
+/// A vector's components, zero beyond its dimension.
+fn three<V: Vector>(v: V) -> [f64; 3] {
+    std::array::from_fn(|a| if a < V::D { v.get(a) } else { 0.0 })
+}
+
 /// The bounds of every rank's points.
 fn global_bounds<V: Vector>(ranks: &Ranks, x: &[V]) -> (V, V) {
     let (lo, hi) = crate::tree::bounds(x);
-    let all = ranks.gather_one((
-        std::array::from_fn::<f64, 3, _>(|a| if a < V::D { lo.get(a) } else { 0.0 }),
-        std::array::from_fn::<f64, 3, _>(|a| if a < V::D { hi.get(a) } else { 0.0 }),
-    ));
+    let all = ranks.gather_one((three(lo), three(hi)));
     let lo = V::from_fn(|a| all.iter().fold(f64::INFINITY, |m, b| m.min(b.0[a])));
     let hi = V::from_fn(|a| all.iter().fold(f64::NEG_INFINITY, |m, b| m.max(b.1[a])));
     (lo, hi)
@@ -129,7 +131,6 @@ impl<V: Vector> Near<V> {
 
     /// Each run of [`GROUP`] particles' box and largest `h`.
     fn groups(&self) -> Vec<Group> {
-        let three = |v: V| std::array::from_fn(|a| if a < V::D { v.get(a) } else { 0.0 });
         (0..self.x.len())
             .step_by(GROUP)
             .map(|s| {
@@ -262,10 +263,11 @@ pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World) {
     // The halo: this rank's particles near another's go there as ghosts.
     let (x, h, id) = table::<V>(world);
     let rows = entities(world);
-    let spare: std::collections::HashSet<Entity> = free.iter().copied().collect();
-    let own: Vec<usize> = (0..x.len())
-        .filter(|&i| !spare.contains(&rows[i]))
-        .collect();
+    let mut is_own = vec![true; x.len()];
+    for &e in &free {
+        is_own[row_of(world, e) as usize] = false;
+    }
+    let own: Vec<usize> = (0..x.len()).filter(|&i| is_own[i]).collect();
     let margin = world.resource::<Hydro>().neighbour_margin;
     let scale = 2.0 * K::support(V::D) * (1.0 + margin);
     let domain = world.resource::<Domain<V>>().clone();
@@ -279,7 +281,6 @@ pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World) {
             near.within(&groups[r], &domain, scale)
         })
         .collect();
-    let three = |v: V| std::array::from_fn::<f64, 3, _>(|a| if a < V::D { v.get(a) } else { 0.0 });
     let send_rows: Vec<Vec<Entity>> = send
         .iter()
         .map(|r| r.iter().map(|&i| rows[i as usize]).collect())

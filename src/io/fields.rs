@@ -4,8 +4,7 @@
 
 use crate::components::{Column, ParticleId, values};
 use crate::dim::Vector;
-use crate::halo::Halo;
-use crate::ranks::Ranks;
+use crate::halo::gather_own;
 use crate::table::{Gas, one_table};
 use bevy_ecs::prelude::*;
 
@@ -48,18 +47,10 @@ impl OutputFields {
 /// The values of column `C` of every gas particle, in id order (with several ranks, of every
 /// rank's own particles).
 pub fn by_id<C: Column>(world: &mut World) -> Vec<C::Value> {
-    let halo = world.get_resource::<Halo>().cloned();
     let mut q = world.query_filtered::<(&ParticleId, &C), Gas>();
     let (id, c) = one_table(q.contiguous_iter(world)).unwrap_or((&[], &[]));
-    let mine: Vec<(u64, C::Value)> = values(id)
-        .iter()
-        .copied()
-        .zip(values(c).iter().copied())
-        .enumerate()
-        .filter(|(i, _)| halo.as_ref().is_none_or(|h| h.owns(*i)))
-        .map(|(_, r)| r)
-        .collect();
-    let mut rows = world.resource::<Ranks>().gather_all(&mine);
+    let pairs = values(id).iter().copied().zip(values(c).iter().copied());
+    let mut rows = gather_own(world, pairs);
     rows.sort_by_key(|r| r.0);
     rows.into_iter().map(|r| r.1).collect()
 }

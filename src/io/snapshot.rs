@@ -5,9 +5,8 @@
 
 use crate::components::*;
 use crate::dim::Vector;
-use crate::halo::Halo;
+use crate::halo::gather_own;
 use crate::io::fields::{FieldInfo, FieldValues, OutputFields};
-use crate::ranks::Ranks;
 use bevy_ecs::prelude::World;
 use std::fmt::Write;
 
@@ -36,23 +35,17 @@ pub fn rows<V: Vector>(world: &mut World) -> Vec<Row<V>> {
         &Pressure,
         &InternalEnergy,
     )>();
-    let halo = world.get_resource::<Halo>().cloned();
-    let mine: Vec<Row<V>> = q
-        .iter(world)
-        .enumerate()
-        .filter(|(i, _)| halo.as_ref().is_none_or(|h| h.owns(*i)))
-        .map(|(_, (id, x, v, m, h, rho, p, u))| Row {
-            id: id.0,
-            x: x.0,
-            v: v.0,
-            m: m.0,
-            h: h.0,
-            rho: rho.0,
-            p: p.0,
-            u: u.0,
-        })
-        .collect();
-    let mut out = world.resource::<Ranks>().gather_all(&mine);
+    let rows = q.iter(world).map(|(id, x, v, m, h, rho, p, u)| Row {
+        id: id.0,
+        x: x.0,
+        v: v.0,
+        m: m.0,
+        h: h.0,
+        rho: rho.0,
+        p: p.0,
+        u: u.0,
+    });
+    let mut out = gather_own(world, rows);
     out.sort_by_key(|r| r.id);
     out
 }

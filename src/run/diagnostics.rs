@@ -6,9 +6,8 @@
 
 use crate::components::{Density, InternalEnergy, Mass, PointMass, Position, Velocity};
 use crate::dim::Vector;
-use crate::halo::Halo;
+use crate::halo::{Halo, gather_own};
 use crate::io::snapshot::Row;
-use crate::ranks::Ranks;
 use crate::resources::{EnergyLedger, PotentialEnergy};
 use bevy_ecs::prelude::World;
 use std::fmt::Write;
@@ -54,19 +53,12 @@ impl<V: Vector> Totals<V> {
         let rows = q
             .iter(world)
             .map(|(m, x, v, u, rho)| (m.0, x.0, v.0, u.0, rho.0));
-        let mut tot = match world.get_resource::<Halo>() {
-            None => Self::sum(rows, t, dt, step),
-            Some(halo) => {
-                let mine: Vec<_> = rows
-                    .enumerate()
-                    .filter(|(i, _)| halo.owns(*i))
-                    .map(|(_, r)| r)
-                    .collect();
-                // Every rank's own rows in rank order: the global order, summed as one
-                // process sums it.
-                let all = world.resource::<Ranks>().gather_all(&mine);
-                Self::sum(all.into_iter(), t, dt, step)
-            }
+        // With several ranks, every rank's own rows in the global order, summed as one
+        // process sums them.
+        let mut tot = if world.contains_resource::<Halo>() {
+            Self::sum(gather_own(world, rows).into_iter(), t, dt, step)
+        } else {
+            Self::sum(rows, t, dt, step)
         };
         let mut bodies = world.query::<(&PointMass, &Mass, &Position<V>, &Velocity<V>)>();
         for (b, m, x, v) in bodies.iter(world) {
