@@ -191,6 +191,12 @@ fn finish(
         .interrupt
         .as_ref()
         .map_or(0, |s| s.load(Ordering::SeqCst));
+    // A signal to any rank stopped them all: every one exits as that rank does.
+    let signal = if ranks.shared() {
+        ranks.gather_one(signal).into_iter().max().unwrap_or(0)
+    } else {
+        signal
+    };
     if !ranks.is_root() {
         // The first rank prints for all of them, and every rank gives the same status.
         return match result {
