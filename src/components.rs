@@ -139,6 +139,16 @@ pub struct SavedState<V: Vector> {
     pub u: f64,
 }
 
+/// Several ranks with individual time steps: the Morton key and the position of the particle
+/// at the last tree build. Until the next build the key fixes the particle's place in the
+/// order of every rank's rows, as one process keeps its rows in the order of its last build
+/// ([`crate::systems::tree_rebuild`]).
+#[derive(Component, Copy, Clone, Debug, Default, PartialEq)]
+pub struct Layout<V: Vector> {
+    pub key: u64,
+    pub x: V,
+}
+
 /// The derivatives a leapfrog step opened with, `a_n` and `(du/dt)_n`: the closing kick adds
 /// `(a_n+1 - a_n) dt/2` to the velocity predicted with them.
 #[derive(Component, Copy, Clone, Debug, PartialEq)]

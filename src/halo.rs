@@ -24,6 +24,9 @@ pub struct Halo {
     pub send: Vec<Vec<u32>>,
     /// By rank: the rows of the ghosts of that rank's particles, in the order it sends them.
     pub recv: Vec<Vec<u32>>,
+    /// Block steps within a cycle where one process refits its tree: the order is that of
+    /// the last build, by the particles' [`Layout`](crate::components::Layout) keys.
+    pub kept_layout: bool,
 }
 
 impl Halo {
@@ -60,6 +63,11 @@ impl Share<'_> {
     /// Whether row `i` is this rank's own particle (every row is, alone).
     pub fn owns(&self, i: usize) -> bool {
         self.halo.as_ref().is_none_or(|h| h.owns(i))
+    }
+
+    /// The rows' owners, when some rows are ghosts.
+    pub fn halo(&self) -> Option<&Halo> {
+        self.halo.as_deref()
     }
 }
 

@@ -136,20 +136,24 @@ impl Ranks {
         }
     }
 
-    /// The smallest `(value, tag)` of any rank; ties go to the smaller tag.
+    /// The smallest over the ranks.
+    pub fn min(&self, mine: u64) -> u64 {
+        if self.shared() {
+            self.gather_one(mine).into_iter().min().unwrap_or(mine)
+        } else {
+            mine
+        }
+    }
+
+    /// The smallest `(value, tag)` of any rank; ties go to the lower rank, the first in the
+    /// global order, as one process keeps the first of its rows.
     pub fn min_tagged(&self, mine: (f64, u64)) -> (f64, u64) {
         if !self.shared() {
             return mine;
         }
         self.gather_one(mine)
             .into_iter()
-            .fold((f64::INFINITY, u64::MAX), |a, b| {
-                if b.0 < a.0 || (b.0 == a.0 && b.1 < a.1) {
-                    b
-                } else {
-                    a
-                }
-            })
+            .fold((f64::INFINITY, u64::MAX), |a, b| if b.0 < a.0 { b } else { a })
     }
 }
 
@@ -215,5 +219,14 @@ mod tests {
         let mut to = vec![Bytes::new()];
         push_values(&mut to[0], &[9u32]);
         assert_eq!(read_values::<u32>(&ranks.0.all_to_all(to)[0]), vec![9]);
+    }
+
+    #[test]
+    fn a_tie_goes_to_the_lower_rank_as_one_process_keeps_its_first_row() {
+        let got = crate::testing::on_ranks(3, |r, ranks| {
+            let mine = [(2.0, 30), (1.0, 20), (1.0, 10)][r];
+            (ranks.min_tagged(mine), ranks.min(5 - r as u64))
+        });
+        assert_eq!(got, vec![((1.0, 20), 3); 3]);
     }
 }

@@ -8,7 +8,8 @@
 //! does not need is not added, or has a run condition that keeps it from running.
 //!
 //! With several ranks ([`crate::halo`]) the domain exchange runs before the tree rebuild and
-//! the halo exchange after the density and after the viscosity switch, outside the sets:
+//! the halo exchange after the density and after the viscosity switch (and, with block steps,
+//! before the step's bins), outside the sets:
 //! every rank takes them, healthy or not, and they make the ranks' `Health` agree.
 //!
 //! The kernel is a type parameter of the pair-loop systems; [`install`] instantiates them for
@@ -209,6 +210,15 @@ pub fn install<V: Vector>(world: &mut World, plugins: &[Box<dyn Plugin<V>>]) {
                 .after(Phase::ViscositySwitch)
                 .before(Phase::HydroForces),
         )));
+        if block_steps {
+            tree_rebuild::add_layout::<V>(world);
+            // The block step reads its neighbours' forces and kicked state.
+            with_kernel!(kernel, K => step.add_systems(
+                exchange_halo::exchange_halo::<V, K>
+                    .after(StepPhase::Limit)
+                    .before(StepPhase::Timestep),
+            ));
+        }
         let mut timings = world.resource_mut::<Timings>();
         timings.register(exchange_domains::NAME);
         timings.register(exchange_halo::NAME);

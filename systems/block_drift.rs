@@ -18,11 +18,13 @@
 //! EnergyRate` of the point masses, `BlockClock` (`next`). Writes: `Position, Velocity,
 //! InternalEnergy, SmoothingLength` of the gas, `Position, Velocity, InternalEnergy,
 //! OpeningRates` of the point masses, `BlockClock` (`tick`, `synchronised`), `SimTime` (`t`,
-//! `step_start`, `step`).
+//! `step_start`, `step`). With several ranks (`Ranks`, `Halo`), `synchronised` holds when it
+//! holds for every rank's own particles.
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
+use crate::halo::Share;
 use crate::resources::{SimTime, Timings};
 use crate::systems::leapfrog_drift::{self, open_and_drift};
 use crate::table::{Gas, one_table, value_slice};
@@ -44,6 +46,7 @@ type State<'a, V> = (
 pub fn block_drift<V: Vector>(
     mut gas: Query<State<V>, Gas>,
     mut bodies: Query<leapfrog_drift::State<V>, With<PointMass>>,
+    share: Share,
     mut clock: ResMut<BlockClock>,
     mut time: ResMut<SimTime>,
     mut timings: ResMut<Timings>,
@@ -70,9 +73,10 @@ pub fn block_drift<V: Vector>(
             v[i] += open.a * dt;
             u[i] += open.du * dt;
             h[i] *= (div_v[i] * dt / d).exp();
-            synchronised &= step.end == next;
+            synchronised &= step.end == next || !share.owns(i);
         }
     }
+    let synchronised = !share.ranks.any(!synchronised);
     open_and_drift(&mut bodies, dt);
     clock.tick = next;
     clock.synchronised = synchronised;

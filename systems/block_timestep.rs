@@ -19,6 +19,13 @@
 //! `BlockStep, OpeningRates`, `Position` (a woken particle's drift correction), `BlockClock`
 //! (cycle, `next`), `SimTime` (`dt`, `stable_dt`, `limiting`, `lands`), `StepLimit` (reset),
 //! `Health` when the step collapses.
+//!
+//! With several ranks (`Ranks`, `Halo`; the ghosts hold their owners' state,
+//! [`crate::systems::exchange_halo`] runs first) each rank opens the steps of its own
+//! starters, whose lists are one process's; a ghost's wanted bin enters its neighbours'
+//! limiter as its owner's would. A wake of a ghost goes to its owner, and every owner applies
+//! the wakes in the order of their starters in the global order. The cycle's range, the
+//! shortest limit and the next tick are taken over every rank's own particles, in rank order.
 
 use crate::blocks::{self, BlockClock, BlockStep, TICKS};
 use crate::components::*;
@@ -26,7 +33,9 @@ use crate::dim::Vector;
 use crate::domain::{Domain, decode};
 use crate::hydro::viscosity::pair_signal_speed;
 use crate::integrator::Integrator;
+use crate::halo::Share;
 use crate::pairs::{PairContext, par_map};
+use crate::ranks::{Bytes, Ranks, push_values, read_values};
 use crate::resources::{Health, NeighbourList, SimTime, StepLimit, Timings, Unphysical};
 use crate::systems::timestep::{self, below_min_dt, own_dt, particle_dt};
 use crate::table::{Gas, component_slice, one_table, value_slice};
@@ -71,10 +80,82 @@ pub struct Clocks<'w> {
 }
 
 /// The shortest limit so far, whose it is, and the first step no bin can hold.
+#[derive(Clone, Copy)]
 struct Stable {
     dt: f64,
     limiting: u64,
     collapsed: Option<(u64, f64)>,
+}
+
+impl Stable {
+    /// The next limit in the global order, `dt` of `particle`, that `unbinned` no bin holds.
+    fn take(&mut self, particle: u64, dt: f64, unbinned: bool) {
+        if dt < self.dt || dt.is_nan() {
+            self.dt = dt;
+            self.limiting = particle;
+        }
+        if unbinned && self.collapsed.is_none() {
+            self.collapsed = Some((particle, dt));
+        }
+    }
+}
+
+/// Every rank's `Stable` taken in rank order: the global order, as one process takes its rows.
+fn agree(ranks: &Ranks, mine: Stable) -> Stable {
+    if !ranks.shared() {
+        return mine;
+    }
+    let all = ranks.gather_one(mine);
+    let mut stable = all[0];
+    for s in &all[1..] {
+        stable.take(s.limiting, s.dt, false);
+        stable.collapsed = stable.collapsed.or(s.collapsed);
+    }
+    stable
+}
+
+/// The wakes in the order one process makes them, by starter in the global order: a rank's
+/// wakes of its ghosts go to their owners, which take every rank's in rank order.
+fn in_order(share: &Share, woken: Vec<Vec<(usize, u32)>>) -> Vec<(usize, u32)> {
+    let Some(halo) = share.halo() else {
+        return woken.into_iter().flatten().collect();
+    };
+    let ranks = &share.ranks;
+    let mut owner = vec![(u32::MAX, 0u32); halo.owned.len()];
+    for (r, rows) in halo.recv.iter().enumerate() {
+        for (p, &row) in rows.iter().enumerate() {
+            owner[row as usize] = (r as u32, p as u32);
+        }
+    }
+    let mut local = Vec::new();
+    let mut out = vec![Vec::new(); ranks.size()];
+    for (j, allowed) in woken.into_iter().flatten() {
+        if halo.owns(j) {
+            local.push((j, allowed));
+        } else {
+            let (r, p) = owner[j];
+            out[r as usize].push((p, allowed));
+        }
+    }
+    let out = out
+        .iter()
+        .map(|w: &Vec<(u32, u32)>| {
+            let mut b = Bytes::new();
+            push_values(&mut b, w);
+            b
+        })
+        .collect();
+    let mut all = Vec::new();
+    for (r, bytes) in ranks.0.all_to_all(out).iter().enumerate() {
+        if r == ranks.rank() {
+            all.append(&mut local);
+        } else {
+            let rows = &halo.send[r];
+            let got = read_values::<(u32, u32)>(bytes);
+            all.extend(got.iter().map(|&(p, a)| (rows[p as usize] as usize, a)));
+        }
+    }
+    all
 }
 
 pub fn block_timestep<V: Vector>(
@@ -82,6 +163,7 @@ pub fn block_timestep<V: Vector>(
     list: Res<NeighbourList>,
     domain: Res<Domain<V>>,
     integrator: Res<Integrator>,
+    share: Share,
     mut r: Clocks,
 ) {
     let start = Instant::now();
@@ -98,20 +180,25 @@ pub fn block_timestep<V: Vector>(
     }
     let now = if fresh { 0 } else { r.clock.tick };
     let integrator = &*integrator;
+    // The ghosts' starters only lend their wanted bins to the limiter: a particle's own rank
+    // opens its step.
     let starters: Vec<usize> = (0..steps.len()).filter(|&i| steps[i].end == now).collect();
     let own = own_limits(&inp, &starters, &r.limit, integrator);
+    let mine: Vec<usize> = starters.iter().copied().filter(|&i| share.owns(i)).collect();
     // The point masses' limit bounds the run's step (as if a particle of its bin).
     let run = r.limit.run;
     if fresh {
-        open_cycle(&mut r, &own, run);
+        let limits = starters.iter().zip(&own).filter(|(i, _)| share.owns(**i));
+        open_cycle(&mut r, &share.ranks, limits.map(|p| *p.1), run);
     }
     let cycle = r.clock.cycle_end - r.clock.cycle_start;
     let (run_bin, mut stable) = run_limit(run, cycle, r.limit.every_particle);
-    let (bin, starting) = wanted_bins(&inp, steps, &starters, &own, cycle, &mut stable);
+    let (bin, starting) = wanted_bins(&inp, steps, (&starters, &own), &share, cycle, &mut stable);
+    let stable = agree(&share.ranks, stable);
     // Within `limiter` bins of the deepest neighbour, on a step that may start now.
     let limiter = integrator.limiter();
-    let bins: Vec<u32> = par_map(starters.len(), |k| {
-        let i = starters[k];
+    let bins: Vec<u32> = par_map(mine.len(), |k| {
+        let i = mine[k];
         let deepest = list.of(i).iter().map(|&e| bin[decode(e).0]).max();
         blocks::aligned(
             now,
@@ -125,14 +212,14 @@ pub fn block_timestep<V: Vector>(
             &ctx,
             &inp,
             steps,
-            (&starters, &starting),
+            (&mine, &starting),
             allowed,
             cycle,
             integrator,
         )
     };
     let span = |from: u64, to: u64| r.clock.span(from, to);
-    for (&i, &b) in starters.iter().zip(&bins) {
+    for (&i, &b) in mine.iter().zip(&bins) {
         steps[i] = BlockStep {
             start: now,
             end: now + blocks::length(b),
@@ -143,13 +230,12 @@ pub fn block_timestep<V: Vector>(
             du: inp.du[i],
         };
     }
-    wake(steps, open, x, &woken, (now, span));
+    wake(steps, open, x, &in_order(&share, woken), (now, span));
     let run_len = blocks::length(run_bin.unwrap_or(blocks::MAX_BIN));
-    let next = steps
-        .iter()
-        .map(|s| s.end)
-        .min()
-        .unwrap_or(TICKS)
+    let ends = steps.iter().enumerate().filter(|(i, _)| share.owns(*i));
+    let next = share
+        .ranks
+        .min(ends.map(|(_, s)| s.end).min().unwrap_or(TICKS))
         .min(TICKS)
         .min((now / run_len + 1) * run_len);
     r.limit.reset();
@@ -194,11 +280,16 @@ fn columns<'c, V: Vector>(gas: &'c mut Query<Row<V>, Gas>) -> (Inputs<'c, V>, Wr
     }
 }
 
-/// A new cycle from now to the end its starters' limits and the run's limit `run` ask for.
-fn open_cycle(r: &mut Clocks, own: &[f64], run: f64) {
-    let range = own
-        .iter()
-        .fold((run, 0.0f64), |(lo, hi), &d| (lo.min(d), hi.max(d)));
+/// A new cycle from now to the end its starters' limits (`own`, every rank's) and the run's
+/// limit `run` ask for.
+fn open_cycle(r: &mut Clocks, ranks: &Ranks, own: impl Iterator<Item = f64>, run: f64) {
+    let range = own.fold((run, 0.0f64), |(lo, hi), d| (lo.min(d), hi.max(d)));
+    let range = if ranks.shared() {
+        let all = ranks.gather_one(range).into_iter();
+        all.fold(range, |(lo, hi), (l, h)| (lo.min(l), hi.max(h)))
+    } else {
+        range
+    };
     *r.clock = BlockClock {
         cycle_start: r.time.t,
         cycle_end: blocks::cycle_end(r.time.t, r.time.next_stop, range),
@@ -214,10 +305,10 @@ fn wake<V: Vector>(
     steps: &mut [BlockStep],
     open: &[OpeningRates<V>],
     x: &mut [V],
-    woken: &[Vec<(usize, u32)>],
+    woken: &[(usize, u32)],
     (now, span): (u64, impl Fn(u64, u64) -> f64 + Copy),
 ) {
-    for &(j, allowed) in woken.iter().flatten() {
+    for &(j, allowed) in woken {
         let len = blocks::length(allowed);
         let end = (now / len + 1) * len;
         if steps[j].end > end {
@@ -269,25 +360,22 @@ fn run_limit(run: f64, cycle: f64, particle: u64) -> (Option<u32>, Stable) {
 }
 
 /// Every particle's bin: the first within its limit for the starters, the current one for the
-/// others; and which particles start. The starters' limits enter `stable`.
+/// others; and which particles start. The limits of the starters this rank owns enter
+/// `stable`.
 fn wanted_bins<V>(
     inp: &Inputs<V>,
     steps: &[BlockStep],
-    starters: &[usize],
-    own: &[f64],
+    (starters, own): (&[usize], &[f64]),
+    share: &Share,
     cycle: f64,
     stable: &mut Stable,
 ) -> (Vec<u32>, Vec<bool>) {
     let mut bin: Vec<u32> = steps.iter().map(|s| s.bin).collect();
     let mut starting = vec![false; steps.len()];
     for (&i, &dt) in starters.iter().zip(own) {
-        if dt < stable.dt || dt.is_nan() {
-            stable.dt = dt;
-            stable.limiting = inp.id[i];
-        }
         let wanted = blocks::bin_for(dt, cycle);
-        if wanted.is_none() && stable.collapsed.is_none() {
-            stable.collapsed = Some((inp.id[i], dt));
+        if share.owns(i) {
+            stable.take(inp.id[i], dt, wanted.is_none());
         }
         bin[i] = wanted.unwrap_or(blocks::MAX_BIN);
         starting[i] = true;
@@ -490,6 +578,87 @@ mod tests {
             assert_eq!(steps[k].start, 0);
         }
         assert_eq!(world.resource::<BlockClock>().next, now + blocks::length(9));
+    }
+
+    /// Each particle's step and position, and the clock, after the two steps of
+    /// `a_particle_that_needs_a_shorter_step_wakes_its_neighbours`: alone, or with the lattice
+    /// shared by two ranks (particle 20, the fast one, is the second rank's first).
+    fn two_steps(ranks: Option<crate::ranks::Ranks>, rank: usize) -> (Vec<(u64, BlockStep, u64)>, u64, u64) {
+        use crate::halo::Halo;
+        use crate::systems::exchange_domains::exchange_domains;
+        use crate::systems::exchange_halo::exchange_halo;
+        use crate::systems::tree_rebuild::add_layout;
+        let init = lattice_1d(40, 0.1, 1.0, 1.0);
+        let shared = ranks.is_some();
+        let mine = if shared {
+            init[rank * 20..(rank + 1) * 20].to_vec()
+        } else {
+            init
+        };
+        let mut world = world_with(&mine, Domain::<DVec1>::open());
+        world.insert_resource(block());
+        world.insert_resource(BlockClock::new(true));
+        world.resource_mut::<SimTime>().next_stop = 1.0;
+        let mut derivatives = Schedule::default();
+        let mut step = Schedule::default();
+        if let Some(ranks) = ranks {
+            world.insert_resource(ranks);
+            world.insert_resource(Halo::default());
+            add_layout::<DVec1>(&mut world);
+            derivatives.add_systems(
+                (
+                    exchange_domains::<DVec1, CubicSpline>,
+                    tree_rebuild::<DVec1>,
+                    neighbours::<DVec1, CubicSpline>,
+                )
+                    .chain(),
+            );
+            step.add_systems(
+                (
+                    exchange_halo::<DVec1, CubicSpline>,
+                    block_timestep::<DVec1>,
+                )
+                    .chain(),
+            );
+        } else {
+            derivatives.add_systems(
+                (tree_rebuild::<DVec1>, neighbours::<DVec1, CubicSpline>).chain(),
+            );
+            step.add_systems(block_timestep::<DVec1>);
+        }
+        derivatives.run(&mut world);
+        set_signal(&mut world, 64.0);
+        step.run(&mut world);
+        world.resource_mut::<BlockClock>().tick = blocks::length(6);
+        world.resource_mut::<BlockClock>().synchronised = false;
+        set_signal(&mut world, 512.0);
+        step.run(&mut world);
+        let halo = world.get_resource::<Halo>().cloned().unwrap_or_default();
+        let own = world
+            .query::<(&ParticleId, &BlockStep, &Position<DVec1>)>()
+            .iter(&world)
+            .enumerate()
+            .filter(|(i, _)| halo.owns(*i))
+            .map(|(_, (id, s, x))| (id.0, *s, x.0.0.to_bits()))
+            .collect();
+        let clock = world.resource::<BlockClock>().next;
+        (own, clock, world.resource::<SimTime>().dt.to_bits())
+    }
+
+    #[test]
+    fn on_two_ranks_a_starter_wakes_its_neighbours_on_the_other_rank_as_one_process() {
+        let (alone, next, dt) = two_steps(None, 0);
+        // Particle 20 wakes 18 and 19, which the first rank owns.
+        let woken = |s: &[(u64, BlockStep, u64)], id: usize| s[id].1.end;
+        assert_eq!(woken(&alone, 19), blocks::length(6) + blocks::length(7));
+        let shared = crate::testing::on_ranks(2, |r, ranks| two_steps(Some(ranks), r));
+        let mut rows: Vec<_> = shared.iter().flat_map(|s| s.0.clone()).collect();
+        rows.sort_by_key(|r| r.0);
+        assert_eq!(shared[0].0.len(), 20);
+        assert!(rows == alone, "the steps or positions differ on two ranks");
+        for (_, n, d) in &shared {
+            assert_eq!((*n, *d), (next, dt));
+        }
     }
 
     #[test]

@@ -19,7 +19,8 @@
 //! (leavers and old ghosts out, arrivals and new ghosts in), `Halo` (all of it), `Health`
 //! (agreed between the ranks).
 
-use crate::components::{ParticleId, Position, SmoothingLength, values};
+use crate::blocks::BlockClock;
+use crate::components::{Layout, ParticleId, Position, SmoothingLength, values};
 use crate::dim::Vector;
 use crate::domain::Domain;
 use crate::halo::{Halo, agree_health};
@@ -27,6 +28,7 @@ use crate::hydro::settings::Hydro;
 use crate::kernel::Kernel;
 use crate::ranks::{Bytes, Ranks};
 use crate::resources::Timings;
+use crate::systems::tree_rebuild::layout_holds;
 use crate::table::{Gas, ParticleColumns, one_table};
 use crate::tree::{Reach, Tree, morton_keys};
 use bevy_ecs::prelude::*;
@@ -221,11 +223,24 @@ fn receive(
         .collect()
 }
 
-pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World) {
+/// The global count at the last layout (block steps: [`layout_holds`]).
+#[derive(Default)]
+pub struct Built(u64);
+
+pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World, mut built: Local<Built>) {
     let start = Instant::now();
     if !agree_health(world) {
         return;
     }
+    let clock = world.get_resource::<BlockClock>().copied();
+    let kept = if clock.is_some_and(|c| c.on) {
+        let (holds, total) = layout_holds::<V>(world, built.0);
+        let kept = holds && clock.is_some_and(|c| !c.synchronised);
+        built.0 = total;
+        kept
+    } else {
+        false
+    };
     let ranks = world.resource::<Ranks>().clone();
     let (me, size) = (ranks.rank(), ranks.size());
     let columns = world.resource::<ParticleColumns>().clone();
@@ -238,7 +253,11 @@ pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World) {
     let mine: Vec<usize> = (0..x.len()).filter(|&i| owned[i]).collect();
     let mine_x: Vec<V> = mine.iter().map(|&i| x[i]).collect();
     let (lo, hi) = global_bounds(&ranks, &mine_x);
-    let keys = morton_keys(&mine_x, lo, hi);
+    let keys = if kept {
+        layout_keys::<V>(world, &mine)
+    } else {
+        morton_keys(&mine_x, lo, hi)
+    };
     let mut order: Vec<(u64, u64)> = mine.iter().zip(&keys).map(|(&i, &k)| (k, id[i])).collect();
     order.sort_unstable();
     let split = splitters(&ranks, &order);
@@ -309,8 +328,16 @@ pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World) {
         bounds: (three(lo), three(hi)),
         send,
         recv,
+        kept_layout: kept,
     };
     world.resource_mut::<Timings>().record(NAME, start);
+}
+
+/// The [`Layout`] keys of `rows`.
+fn layout_keys<V: Vector>(world: &mut World, rows: &[usize]) -> Vec<u64> {
+    let mut q = world.query_filtered::<&Layout<V>, Gas>();
+    let built = one_table(q.contiguous_iter(world)).unwrap_or(&[]);
+    rows.iter().map(|&i| built[i].key).collect()
 }
 
 #[cfg(test)]

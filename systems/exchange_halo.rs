@@ -2,7 +2,9 @@
 //! registered column, so what the next systems read of a neighbour is what one process
 //! reads. It runs after the density (the force loop reads the neighbours' `rho`, `h`,
 //! `Omega`, ...) and after the viscosity switch (the Cullen-Dehnen switch reads its
-//! neighbours'; the others are the same on a ghost as on its owner).
+//! neighbours'; the others are the same on a ghost as on its owner), and with block steps
+//! before the step's bins (a starter's limiter and wakes read its neighbours' forces and
+//! kicked state, [`crate::systems::block_timestep`]).
 //!
 //! After the density it also takes the density's second neighbour search, when a particle on
 //! any rank outgrew its list ([`NeighbourList::outgrown`]): one process searches again for

@@ -21,9 +21,10 @@
 //! (nodes, `hmax`), `Halo` (its rows follow the reorder).
 
 use crate::blocks::BlockClock;
-use crate::components::{ParticleId, Position, SmoothingLength, values};
+use crate::components::{Layout, ParticleId, Position, SmoothingLength, values};
 use crate::dim::Vector;
 use crate::halo::Halo;
+use crate::ranks::Ranks;
 use crate::resources::Timings;
 use crate::table::{Gas, ParticleColumns, one_table};
 use crate::tree::{Tree, bounds as bounds_of};
@@ -54,7 +55,14 @@ pub fn tree_rebuild<V: Vector>(world: &mut World, mut anchor: Local<Anchor<V>>) 
     let start = Instant::now();
     let clock = world.get_resource::<BlockClock>().copied();
     let block = clock.is_some_and(|c| c.on);
-    if clock.is_some_and(|c| c.on && !c.synchronised) && refit(world, &anchor) {
+    let within_cycle = clock.is_some_and(|c| c.on && !c.synchronised);
+    if block && world.contains_resource::<Halo>() {
+        let kept = world.resource::<Halo>().kept_layout;
+        shared_build::<V>(world, kept);
+        world.resource_mut::<Timings>().record(NAME, start);
+        return;
+    }
+    if within_cycle && refit(world, &anchor) {
         world.resource_mut::<Timings>().record(NAME, start);
         return;
     }
@@ -91,6 +99,13 @@ pub fn tree_rebuild<V: Vector>(world: &mut World, mut anchor: Local<Anchor<V>>) 
     world.resource_mut::<Timings>().record(NAME, start);
 }
 
+/// Whether a particle at `x` with smoothing length `h`, at `built` at the last build, is
+/// still near enough for the tree of that build.
+fn stayed<V: Vector>(x: V, built: V, h: f64) -> bool {
+    let reach = REFIT_REACH * h;
+    (x - built).norm2() < reach * reach
+}
+
 /// Refit the tree when the particles are those of the last build, none farther than
 /// [`REFIT_REACH`] `h` from where it was; whether it was.
 fn refit<V: Vector>(world: &mut World, anchor: &Anchor<V>) -> bool {
@@ -100,16 +115,85 @@ fn refit<V: Vector>(world: &mut World, anchor: &Anchor<V>) -> bool {
         let (x, h) = (values(x), values(h));
         let same = ids.len() == anchor.ids.len()
             && ids.iter().zip(&anchor.ids).all(|(a, &b)| a.0 == b)
-            && (0..x.len()).all(|i| {
-                let reach = REFIT_REACH * h[i];
-                (x[i] - anchor.x[i]).norm2() < reach * reach
-            });
+            && (0..x.len()).all(|i| stayed(x[i], anchor.x[i], h[i]));
         if same {
             tree.refit(x);
             tree.update_hmax(h);
         }
         same
     })
+}
+
+/// Several ranks with block steps: give every gas particle its [`Layout`], a column that
+/// moves with it.
+pub fn add_layout<V: Vector>(world: &mut World) {
+    let gas: Vec<Entity> = world.query_filtered::<Entity, Gas>().iter(world).collect();
+    for e in gas {
+        world.entity_mut(e).insert(Layout::<V>::default());
+    }
+    world.resource_scope(|world, mut columns: Mut<ParticleColumns>| {
+        columns.register::<Layout<V>>(world);
+    });
+}
+
+/// Several ranks with block steps: whether one process would refit, every rank's particles
+/// being the `count` of the last build, none farther than [`REFIT_REACH`] `h` from its
+/// [`Layout`]; and the particles of every rank (a collective operation).
+pub fn layout_holds<V: Vector>(world: &mut World, count: u64) -> (bool, u64) {
+    let halo = world.resource::<Halo>().clone();
+    let ranks = world.resource::<Ranks>().clone();
+    let mut q = world.query_filtered::<(&Position<V>, &SmoothingLength, &Layout<V>), Gas>();
+    let (x, h, built) = one_table(q.contiguous_iter(world)).unwrap_or((&[], &[], &[]));
+    let (x, h) = (values(x), values(h));
+    let own: Vec<usize> = (0..x.len()).filter(|&i| halo.owns(i)).collect();
+    let stay = own.iter().all(|&i| stayed(x[i], built[i].x, h[i]));
+    let all = ranks.gather_one((u8::from(stay), own.len() as u64));
+    let total = all.iter().map(|r| r.1).sum::<u64>();
+    (all.iter().all(|r| r.0 == 1) && total == count, total)
+}
+
+/// Several ranks with block steps: sort the rows, own and ghosts, in one process's order and
+/// build the tree over them. Where one process would refit (`kept`), that is the order of
+/// its last build, by the [`Layout`] keys; otherwise the fresh keys' order, which becomes
+/// every row's layout. The tree over the rank's rows lists what one process's refit tree
+/// lists, as a list's members do not depend on the tree.
+fn shared_build<V: Vector>(world: &mut World, kept: bool) {
+    let (lo, hi) = world.resource::<Halo>().bounds;
+    let (order, keys) = {
+        let mut q = world.query_filtered::<(&Position<V>, &ParticleId, &Layout<V>), Gas>();
+        let (x, ids, built) = one_table(q.contiguous_iter(world)).unwrap_or((&[], &[], &[]));
+        let (x, ids) = (values(x), values(ids));
+        if kept {
+            let mut pairs: Vec<(u64, u64, u32)> = (0..x.len())
+                .map(|i| (built[i].key, ids[i], i as u32))
+                .collect();
+            pairs.sort_by_key(|p| (p.0, p.1));
+            pairs.into_iter().map(|(k, _, i)| (i, k)).unzip()
+        } else {
+            let bounds = (V::from_fn(|a| lo[a]), V::from_fn(|a| hi[a]));
+            Tree::global_order(x, ids, bounds)
+        }
+    };
+    if order.iter().enumerate().any(|(i, &k)| k as usize != i) {
+        world.resource_scope(|world, columns: Mut<ParticleColumns>| columns.reorder(world, &order));
+        world.resource_mut::<Halo>().permute(&order);
+    }
+    world.resource_scope(|world, mut tree: Mut<Tree<V>>| {
+        let mut q =
+            world.query_filtered::<(&Position<V>, &SmoothingLength, &mut Layout<V>), Gas>();
+        let Some((x, h, mut built)) = one_table(q.contiguous_iter_mut(world)) else {
+            tree.build(&[], &[]);
+            return;
+        };
+        let (x, h) = (values(x), values(h));
+        if !kept {
+            for (i, b) in built.iter_mut().enumerate() {
+                *b = Layout { key: keys[i], x: x[i] };
+            }
+        }
+        tree.build(x, &keys);
+        tree.update_hmax(h);
+    });
 }
 
 #[cfg(test)]
@@ -197,5 +281,59 @@ mod tests {
         world.resource_mut::<BlockClock>().synchronised = true;
         schedule.run(&mut world);
         assert_eq!(rows_and_boxes(&mut world), (sorted, true));
+    }
+
+    #[test]
+    fn on_ranks_within_a_cycle_the_rows_keep_the_order_of_the_last_build() {
+        use crate::kernel::CubicSpline;
+        use crate::systems::exchange_domains::exchange_domains;
+        let init = lattice_1d(300, 0.01, 1.0, 1.0);
+        // Each rank's own ids in row order, concatenated in rank order, after each move.
+        let orders: Vec<Vec<Vec<u64>>> = crate::testing::on_ranks(3, |r, ranks| {
+            let mine: Vec<_> = init.iter().copied().skip(r).step_by(3).collect();
+            let mut world = world_with(&mine, crate::domain::Domain::open());
+            world.insert_resource(ranks);
+            world.insert_resource(Halo::default());
+            add_layout::<DVec1>(&mut world);
+            *world.resource_mut::<BlockClock>() = BlockClock::new(true);
+            let mut schedule = Schedule::default();
+            schedule.add_systems(
+                (
+                    exchange_domains::<DVec1, CubicSpline>,
+                    tree_rebuild::<DVec1>,
+                )
+                    .chain(),
+            );
+            let mut own = |world: &mut World, schedule: &mut Schedule| {
+                schedule.run(world);
+                let halo = world.resource::<Halo>().clone();
+                let (ids, tight) = rows_and_boxes(world);
+                assert!(tight);
+                ids.into_iter()
+                    .enumerate()
+                    .filter(|(i, _)| halo.owns(*i))
+                    .map(|(_, id)| id)
+                    .collect::<Vec<u64>>()
+            };
+            let built = own(&mut world, &mut schedule);
+            // Mid-cycle, 99 and 100 swap places across the first ranks' border by less than
+            // h / 2 each: one process refits and keeps its rows, so the ranks keep theirs.
+            world.resource_mut::<BlockClock>().synchronised = false;
+            shift(&mut world, 99, 0.0055);
+            shift(&mut world, 100, -0.0055);
+            let kept = own(&mut world, &mut schedule);
+            shift(&mut world, 99, 0.002);
+            let rebuilt = own(&mut world, &mut schedule);
+            vec![built, kept, rebuilt]
+        });
+        let joined = |k: usize| -> Vec<u64> { orders.iter().flat_map(|o| o[k].clone()).collect() };
+        let sorted: Vec<u64> = (0..300).collect();
+        let mut swapped = sorted.clone();
+        swapped.swap(99, 100);
+        assert_eq!(joined(0), sorted);
+        assert_eq!(joined(1), sorted);
+        assert_eq!(orders[0][1].last(), Some(&99));
+        assert_eq!(joined(2), swapped);
+        assert_eq!(orders[0][2].last(), Some(&100));
     }
 }

@@ -90,7 +90,7 @@ fn outputs(out: &Path) -> Vec<(String, Vec<u8>)> {
 
 /// The same bytes at 1 to 4 ranks as alone.
 fn same_at_every_rank_count(file: &Path, sets: &[&str]) {
-    let dir = tempfile_dir();
+    let dir = tempfile_dir().join("runs");
     let alone = dir.join("alone");
     run(None, file, sets, &alone);
     let expected = outputs(&alone);
@@ -144,6 +144,20 @@ fn the_vacuum_fan_with_a_wall_and_a_period_gives_the_same_bytes_with_the_leapfro
 }
 
 #[test]
+fn the_vacuum_fan_gives_the_same_bytes_with_block_steps() {
+    same_at_every_rank_count(
+        &scenario("vacuum_staggered_random.ron"),
+        &[
+            "regions.0.spacing=0.02",
+            "end_time=0.05",
+            "outputs.every=0.025",
+            "outputs.maps=[]",
+            "integrator=Leapfrog(courant: 0.6, block: true)",
+        ],
+    );
+}
+
+#[test]
 fn a_periodic_shear_layer_with_the_cullen_dehnen_switch_gives_the_same_bytes() {
     same_at_every_rank_count(
         &scenario("kelvin_helmholtz.ron"),
@@ -160,7 +174,7 @@ fn a_periodic_shear_layer_with_the_cullen_dehnen_switch_gives_the_same_bytes() {
 }
 
 #[test]
-fn a_3d_blast_in_a_periodic_box_gives_the_same_bytes() {
+fn a_3d_blast_in_a_periodic_box_gives_the_same_bytes_with_global_and_block_steps() {
     let dir = tempfile_dir();
     let file = dir.join("blast.ron");
     std::fs::write(
@@ -176,6 +190,7 @@ fn a_3d_blast_in_a_periodic_box_gives_the_same_bytes() {
     )
     .unwrap();
     same_at_every_rank_count(&file, &[]);
+    same_at_every_rank_count(&file, &["integrator=Leapfrog(courant: 0.6, block: true)"]);
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -491,9 +491,10 @@ fn not_yet_shared<V: Vector>(
             p.name()
         ));
     }
-    if s.integrator.is_block() {
+    if s.integrator.refreshes_neighbours() {
         return Err(format!(
-            "{name}: individual time steps (integrator.block) do not run on several ranks yet"
+            "{name}: integrator.limiter: 0 (the inactive neighbours' fresh density) does not \
+             run on several ranks yet"
         ));
     }
     if s.outputs.checkpoint_every.is_some() {
