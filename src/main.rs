@@ -223,10 +223,6 @@ fn finish(
         Ok(report) => {
             print!("{}", report.text());
             println!("  outputs in {}", out.display());
-            if signal != 0 && report.failure.is_some() && ranks.shared() {
-                println!("  no checkpoint: checkpoints are not written on several ranks yet");
-                return ExitCode::from(128 + signal as u8);
-            }
             if signal != 0 && report.failure.is_some() {
                 println!(
                     "  checkpoint in {}: `nebula resume {}` goes on",
@@ -376,10 +372,6 @@ fn main() -> ExitCode {
         } => {
             if let Err(code) = start_threads(threads) {
                 return code;
-            }
-            if Ranks::default().shared() {
-                eprintln!("error: resume: checkpoints are not written on several ranks yet");
-                return ExitCode::from(BAD_INPUT);
             }
             let opts = options(&dir, quiet, max_steps);
             let file = dir.join(nebula::run::checkpoint::FILE);

@@ -29,6 +29,7 @@ use crate::components::{
     SmoothingLength, Velocity, VelocityDivergence, ViscosityAlpha,
 };
 use crate::dim::Vector;
+use crate::halo::gather_own;
 use crate::io::binary::{Reader, Writer, fnv1a};
 use crate::measure::{Record, Ring};
 use crate::plugins::persist::{Kept, Section};
@@ -44,7 +45,7 @@ pub const FILE: &str = "checkpoint";
 
 /// One gas particle as the next evaluation needs it: its state of record, and what warm-starts
 /// the `h` iteration.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct GasState<V: Vector> {
     pub init: ParticleInit<V>,
     /// `alpha_i` of a time-dependent viscosity switch.
@@ -97,7 +98,9 @@ pub struct Checkpoint<V: Vector> {
 }
 
 impl<V: Vector> Checkpoint<V> {
-    /// The state of `world` and the driver's `ledger`.
+    /// The state of `world` and the driver's `ledger`. With several ranks, every rank's own
+    /// particles in the global order, one process's table order (a collective operation): the
+    /// checkpoint is the one one process writes, and resumes at any rank count.
     pub fn of(world: &mut World, scenario: String, ledger: Ledger<V>) -> Self {
         let mut q = world.query::<(
             &ParticleId,
@@ -111,7 +114,7 @@ impl<V: Vector> Checkpoint<V> {
             &OpeningRates<V>,
             &BlockStep,
         )>();
-        let gas = q
+        let gas: Vec<GasState<V>> = q
             .iter(world)
             .map(|(id, x, v, m, u, h, a, d, o, s)| GasState {
                 init: ParticleInit {
@@ -128,6 +131,7 @@ impl<V: Vector> Checkpoint<V> {
                 step: *s,
             })
             .collect();
+        let gas = gather_own(world, gas.into_iter());
         let mut b = world.query::<(
             &PointMass,
             &Position<V>,

@@ -76,9 +76,7 @@ impl<V: Vector> Simulation<V> {
             not_yet_shared(&scenario, &plugins, particles.len(), ranks.size())
                 .map_err(RunError::Setup)?;
         }
-        // Each rank starts with an equal share; the first domain exchange sorts them out.
-        let (r, n, len) = (ranks.rank(), ranks.size(), particles.len());
-        let mine = &particles[r * len / n..(r + 1) * len / n];
+        let mine = share(&ranks, particles);
         let mut world = World::new();
         spawn_particles(&mut world, mine, scenario.hydro.viscosity.alpha);
         let b = &scenario.boundaries;
@@ -171,7 +169,9 @@ impl<V: Vector> Simulation<V> {
             &mut OpeningRates<V>,
             &mut BlockStep,
         )>();
-        for ((id, mut a, mut d, mut o, mut s), p) in q.iter_mut(world).zip(&c.gas) {
+        let ranks = world.resource::<Ranks>().clone();
+        let gas = share(&ranks, &c.gas);
+        for ((id, mut a, mut d, mut o, mut s), p) in q.iter_mut(world).zip(gas) {
             if id.0 != p.init.id {
                 return Err(RunError::Input(
                     "the checkpoint's particles are not in table order".into(),
@@ -238,15 +238,17 @@ impl<V: Vector> Simulation<V> {
         };
         let mut last_checkpoint = Instant::now();
         let mut checkpoint_t = self.time().t;
+        // Every rank takes the decisions the first one, which writes, takes.
+        let writes = opts.out.is_some();
         while self.failure().is_none() && book.next < stops.len() {
             self.step(stops[book.next]);
             let step = self.time().step;
             let stop = stop_asked(opts, step, &ranks);
-            let due = self.checkpoint_due(checkpoint_t, last_checkpoint);
+            let due = ranks.any(self.checkpoint_due(checkpoint_t, last_checkpoint));
             // With individual time steps a checkpoint or a stop waits for the end of the cycle
             // (a step that ends every particle's), so that the run goes on as if it had not.
             let clock = self.world.resource::<BlockClock>();
-            if clock.on && !clock.synchronised && (stop.is_some() || (due && out.is_some())) {
+            if clock.on && !clock.synchronised && (stop.is_some() || (due && writes)) {
                 rows = self.after_step(&mut book, &stops, out, check, &mut progress)?;
                 continue;
             }
@@ -262,12 +264,8 @@ impl<V: Vector> Simulation<V> {
                 self.world.resource_mut::<Health>().fail(stop);
             }
             let due = due || self.failure().is_some_and(|f| f.system == "driver");
-            if let Some(dir) = out
-                && due
-                && !ranks.shared()
-                && self.time().t < end
-            {
-                self.checkpoint(dir, &book, wall.elapsed().as_secs_f64())?;
+            if writes && due && self.time().t < end {
+                self.checkpoint(out, &book, wall.elapsed().as_secs_f64())?;
                 last_checkpoint = Instant::now();
                 checkpoint_t = self.time().t;
             }
@@ -450,10 +448,10 @@ impl<V: Vector> Simulation<V> {
     }
 
     /// Write the checkpoint of the state after a step (before its evaluation), `wall` seconds
-    /// into this part of the run.
+    /// into this part of the run, into `dir` (every rank takes part; the first one writes).
     fn checkpoint(
         &mut self,
-        dir: &std::path::Path,
+        dir: Option<&std::path::Path>,
         book: &Ledger<V>,
         wall: f64,
     ) -> Result<(), RunError> {
@@ -462,7 +460,10 @@ impl<V: Vector> Simulation<V> {
             ..book.clone()
         };
         let c = Checkpoint::of(&mut self.world, self.scenario.to_ron(), ledger);
-        write(&dir.join(checkpoint::FILE), &c.to_bytes())
+        match dir {
+            Some(dir) => write(&dir.join(checkpoint::FILE), &c.to_bytes()),
+            None => Ok(()),
+        }
     }
 }
 
@@ -497,17 +498,19 @@ fn not_yet_shared<V: Vector>(
              run on several ranks yet"
         ));
     }
-    if s.outputs.checkpoint_every.is_some() {
-        return Err(format!(
-            "{name}: outputs.checkpoint_every: checkpoints are not written on several ranks yet"
-        ));
-    }
     if particles < MIN_PER_RANK * ranks {
         return Err(format!(
             "{name}: {particles} particles on {ranks} ranks: at least {MIN_PER_RANK} a rank"
         ));
     }
     Ok(())
+}
+
+/// A rank's share of the particles it starts with: an equal part of the table, which the first
+/// domain exchange sorts out.
+fn share<'a, T>(ranks: &Ranks, all: &'a [T]) -> &'a [T] {
+    let (r, n, len) = (ranks.rank(), ranks.size(), all.len());
+    &all[r * len / n..(r + 1) * len / n]
 }
 
 /// The fewest particles a rank may start with.
