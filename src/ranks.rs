@@ -153,7 +153,10 @@ impl Ranks {
         }
         self.gather_one(mine)
             .into_iter()
-            .fold((f64::INFINITY, u64::MAX), |a, b| if b.0 < a.0 { b } else { a })
+            .fold(
+                (f64::INFINITY, u64::MAX),
+                |a, b| if b.0 < a.0 { b } else { a },
+            )
     }
 }
 

@@ -31,9 +31,9 @@ use crate::blocks::{self, BlockClock, BlockStep, TICKS};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::{Domain, decode};
+use crate::halo::Share;
 use crate::hydro::viscosity::pair_signal_speed;
 use crate::integrator::Integrator;
-use crate::halo::Share;
 use crate::pairs::{PairContext, par_map};
 use crate::ranks::{Bytes, Ranks, push_values, read_values};
 use crate::resources::{Health, NeighbourList, SimTime, StepLimit, Timings, Unphysical};
@@ -184,7 +184,11 @@ pub fn block_timestep<V: Vector>(
     // opens its step.
     let starters: Vec<usize> = (0..steps.len()).filter(|&i| steps[i].end == now).collect();
     let own = own_limits(&inp, &starters, &r.limit, integrator);
-    let mine: Vec<usize> = starters.iter().copied().filter(|&i| share.owns(i)).collect();
+    let mine: Vec<usize> = starters
+        .iter()
+        .copied()
+        .filter(|&i| share.owns(i))
+        .collect();
     // The point masses' limit bounds the run's step (as if a particle of its bin).
     let run = r.limit.run;
     if fresh {
@@ -583,7 +587,10 @@ mod tests {
     /// Each particle's step and position, and the clock, after the two steps of
     /// `a_particle_that_needs_a_shorter_step_wakes_its_neighbours`: alone, or with the lattice
     /// shared by two ranks (particle 20, the fast one, is the second rank's first).
-    fn two_steps(ranks: Option<crate::ranks::Ranks>, rank: usize) -> (Vec<(u64, BlockStep, u64)>, u64, u64) {
+    fn two_steps(
+        ranks: Option<crate::ranks::Ranks>,
+        rank: usize,
+    ) -> (Vec<(u64, BlockStep, u64)>, u64, u64) {
         use crate::halo::Halo;
         use crate::systems::exchange_domains::exchange_domains;
         use crate::systems::exchange_halo::exchange_halo;
@@ -614,16 +621,11 @@ mod tests {
                     .chain(),
             );
             step.add_systems(
-                (
-                    exchange_halo::<DVec1, CubicSpline>,
-                    block_timestep::<DVec1>,
-                )
-                    .chain(),
+                (exchange_halo::<DVec1, CubicSpline>, block_timestep::<DVec1>).chain(),
             );
         } else {
-            derivatives.add_systems(
-                (tree_rebuild::<DVec1>, neighbours::<DVec1, CubicSpline>).chain(),
-            );
+            derivatives
+                .add_systems((tree_rebuild::<DVec1>, neighbours::<DVec1, CubicSpline>).chain());
             step.add_systems(block_timestep::<DVec1>);
         }
         derivatives.run(&mut world);

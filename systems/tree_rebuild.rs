@@ -179,8 +179,7 @@ fn shared_build<V: Vector>(world: &mut World, kept: bool) {
         world.resource_mut::<Halo>().permute(&order);
     }
     world.resource_scope(|world, mut tree: Mut<Tree<V>>| {
-        let mut q =
-            world.query_filtered::<(&Position<V>, &SmoothingLength, &mut Layout<V>), Gas>();
+        let mut q = world.query_filtered::<(&Position<V>, &SmoothingLength, &mut Layout<V>), Gas>();
         let Some((x, h, mut built)) = one_table(q.contiguous_iter_mut(world)) else {
             tree.build(&[], &[]);
             return;
@@ -188,7 +187,10 @@ fn shared_build<V: Vector>(world: &mut World, kept: bool) {
         let (x, h) = (values(x), values(h));
         if !kept {
             for (i, b) in built.iter_mut().enumerate() {
-                *b = Layout { key: keys[i], x: x[i] };
+                *b = Layout {
+                    key: keys[i],
+                    x: x[i],
+                };
             }
         }
         tree.build(x, &keys);

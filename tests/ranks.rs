@@ -1,7 +1,8 @@
 //! Runs on several ranks under `mpirun` (the `mpi` feature, with OpenMPI's `mpirun` on the
 //! path): every snapshot and the diagnostics come out with the same bytes at 1, 2, 3 and 4
-//! ranks (one thread each, oversubscribed) as from one process; a rank that dies ends the
-//! run.
+//! ranks (one thread each, oversubscribed) as from one process, with global and individual
+//! time steps; a run stopped on some ranks (by `--max-steps` or SIGTERM to one rank) resumes
+//! on others or alone to the same bytes; a rank that dies ends the run.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -88,6 +89,14 @@ fn outputs(out: &Path) -> Vec<(String, Vec<u8>)> {
         .collect()
 }
 
+/// The same files with the same bytes.
+fn same(want: &[(String, Vec<u8>)], have: &[(String, Vec<u8>)], what: &str) {
+    assert_eq!(want.len(), have.len(), "{what}");
+    for ((name, w), (_, h)) in want.iter().zip(have) {
+        assert!(w == h, "{name} differs, {what}");
+    }
+}
+
 /// The same bytes at 1 to 4 ranks as alone.
 fn same_at_every_rank_count(file: &Path, sets: &[&str]) {
     let dir = tempfile_dir().join("runs");
@@ -98,15 +107,8 @@ fn same_at_every_rank_count(file: &Path, sets: &[&str]) {
     for n in 1..=4 {
         let out = dir.join(format!("ranks{n}"));
         run(Some(n), file, sets, &out);
-        let got = outputs(&out);
-        assert_eq!(got.len(), expected.len(), "{n} ranks");
-        for ((name, want), (_, have)) in expected.iter().zip(&got) {
-            assert!(
-                want == have,
-                "{}: {name} differs at {n} ranks",
-                file.display()
-            );
-        }
+        let what = format!("{} at {n} ranks", file.display());
+        same(&expected, &outputs(&out), &what);
     }
     let _ = std::fs::remove_dir_all(dir);
 }
@@ -191,6 +193,126 @@ fn a_3d_blast_in_a_periodic_box_gives_the_same_bytes_with_global_and_block_steps
     .unwrap();
     same_at_every_rank_count(&file, &[]);
     same_at_every_rank_count(&file, &["integrator=Leapfrog(courant: 0.6, block: true)"]);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The settings of the vacuum fan with individual time steps, at `spacing`, to `end`.
+fn block_fan(spacing: f64, end: f64) -> Vec<String> {
+    vec![
+        format!("regions.0.spacing={spacing}"),
+        format!("end_time={end}"),
+        format!("outputs.every={}", end / 2.0),
+        "outputs.maps=[]".into(),
+        "integrator=Leapfrog(courant: 0.6, block: true)".into(),
+    ]
+}
+
+/// Resume the run in `dir`, alone or on `ranks`.
+fn resume(ranks: Option<usize>, dir: &Path) {
+    let done = nebula(ranks)
+        .arg("resume")
+        .arg(dir)
+        .args(["--quiet", "--threads", "1"])
+        .output()
+        .unwrap();
+    assert!(
+        done.status.success(),
+        "resume on {ranks:?} ranks: {}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &to.join(e.file_name()));
+        } else {
+            std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
+#[test]
+fn a_run_stopped_on_two_ranks_resumes_on_three_and_alone_to_the_same_bytes() {
+    let dir = tempfile_dir();
+    let file = scenario("vacuum_staggered_random.ron");
+    let sets = block_fan(0.02, 0.05);
+    let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+    let full = dir.join("full");
+    run(None, &file, &sets, &full);
+    let stopped = dir.join("stopped");
+    let mut c = nebula(Some(2));
+    c.arg("run").arg(&file).arg("--out").arg(&stopped).args([
+        "--quiet",
+        "--threads",
+        "1",
+        "--max-steps",
+        "7",
+    ]);
+    for s in &sets {
+        c.args(["--set", s]);
+    }
+    assert!(c.output().unwrap().status.success());
+    assert!(stopped.join("checkpoint").exists());
+    let expected = outputs(&full);
+    for ranks in [Some(3), None] {
+        let again = dir.join(format!("resumed_{ranks:?}"));
+        copy_dir(&stopped, &again);
+        resume(ranks, &again);
+        same(
+            &expected,
+            &outputs(&again),
+            &format!("resumed on {ranks:?} ranks"),
+        );
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn sigterm_to_one_rank_stops_every_rank_with_a_checkpoint_that_resumes() {
+    let dir = tempfile_dir();
+    let file = scenario("vacuum_staggered_random.ron");
+    let sets = block_fan(0.01, 0.5);
+    let stopped = dir.join("stopped");
+    let mut c = nebula(Some(2));
+    c.arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(&stopped)
+        .args(["--quiet", "--threads", "1"]);
+    for s in &sets {
+        c.args(["--set", s]);
+    }
+    let job = c
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The first snapshot is written after the ranks listen for signals.
+    let start = Instant::now();
+    while std::fs::read_dir(stopped.join("snapshots")).map_or(true, |mut d| d.next().is_none()) {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no first snapshot"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let victim = *children(job.id()).last().expect("mpirun runs the ranks");
+    Command::new("kill")
+        .args(["-TERM", &victim.to_string()])
+        .status()
+        .unwrap();
+    let done = job.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&done.stdout);
+    assert_eq!(done.status.code(), Some(143), "{text}");
+    assert!(text.contains("nebula resume"), "{text}");
+    resume(None, &stopped);
+    let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+    let full = dir.join("full");
+    run(None, &file, &sets, &full);
+    same(&outputs(&full), &outputs(&stopped), "resumed alone");
     let _ = std::fs::remove_dir_all(dir);
 }
 
