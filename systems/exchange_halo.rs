@@ -4,23 +4,27 @@
 //! `Omega`, ...) and after the viscosity switch (the Cullen-Dehnen switch reads its
 //! neighbours'; the others are the same on a ghost as on its owner), and with block steps
 //! before the step's bins (a starter's limiter and wakes read its neighbours' forces and
-//! kicked state, [`crate::systems::block_timestep`]).
+//! kicked state, [`crate::systems::block_timestep`]). With block steps only the active
+//! particles' rows travel: the others have not changed since the domain exchange gave their
+//! ghosts the drifted state.
 //!
 //! After the density it also takes the density's second neighbour search, when a particle on
 //! any rank outgrew its list ([`NeighbourList::outgrown`]): one process searches again for
 //! every particle then, so every rank does, with the ghosts' new `h`.
 //!
-//! Reads: every registered column of the rows `Halo::send` names, `Ranks`, `NeighbourList`
+//! Reads: every registered column of the rows `Halo::send` names, `BlockStep` and
+//! `BlockClock` (which rows are active), `Ranks`, `NeighbourList`
 //! (`outgrown`), `Position`, `SmoothingLength`, `Domain`, `Hydro`. Writes: every column of the
 //! ghost rows, `NeighbourList` and `Tree` (`hmax`) when searching again, `Health` (agreed).
 
+use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{Position, SmoothingLength, values};
 use crate::dim::Vector;
 use crate::domain::Domain;
 use crate::halo::{Halo, agree_health};
 use crate::hydro::settings::Hydro;
 use crate::kernel::Kernel;
-use crate::ranks::{Bytes, Ranks};
+use crate::ranks::{Bytes, Ranks, push_values, read_values, value_at};
 use crate::resources::{NeighbourList, Timings};
 use crate::systems::neighbours;
 use crate::table::{Gas, ParticleColumns, one_table};
@@ -38,15 +42,49 @@ pub fn exchange_halo<V: Vector, K: Kernel>(world: &mut World) {
     let ranks = world.resource::<Ranks>().clone();
     let columns = world.resource::<ParticleColumns>().clone();
     let halo = world.resource::<Halo>().clone();
-    let out: Vec<Bytes> = halo.send.iter().map(|r| columns.pack(world, r)).collect();
+    let changed = changed_rows(world);
+    let out: Vec<Bytes> = halo
+        .send
+        .iter()
+        .map(|rows| {
+            // Which of the rows go, by their place in the list, then their columns.
+            let places: Vec<u32> = match &changed {
+                Some(c) => (0..rows.len() as u32)
+                    .filter(|&k| c[rows[k as usize] as usize])
+                    .collect(),
+                None => (0..rows.len() as u32).collect(),
+            };
+            let chosen: Vec<u32> = places.iter().map(|&k| rows[k as usize]).collect();
+            let mut bytes = Bytes::new();
+            push_values(&mut bytes, &[places.len() as u64]);
+            push_values(&mut bytes, &places);
+            bytes.extend(columns.pack(world, &chosen));
+            bytes
+        })
+        .collect();
     for (rows, bytes) in halo.recv.iter().zip(ranks.0.all_to_all(out)) {
-        columns.unpack(world, rows, &bytes);
+        let n = value_at::<u64>(&bytes, 0) as usize;
+        let places: Vec<u32> = read_values(&bytes[8..8 + 4 * n]);
+        let chosen: Vec<u32> = places.iter().map(|&k| rows[k as usize]).collect();
+        columns.unpack(world, &chosen, &bytes[8 + 4 * n..]);
     }
     let outgrown = std::mem::take(&mut world.resource_mut::<NeighbourList>().outgrown);
     if ranks.any(outgrown) {
         search_again::<V, K>(world);
     }
     world.resource_mut::<Timings>().record(NAME, start);
+}
+
+/// The rows whose columns may have changed since the ghosts took them, `None` for every row.
+/// With block steps, the active ones: the domain exchange gives every ghost its owner's
+/// drifted state, and after it only the active particles are solved and kicked (the equation
+/// of state, which runs over every row, gives a ghost what it gives its owner). The sender
+/// chooses, and names the rows it sends.
+fn changed_rows(world: &mut World) -> Option<Vec<bool>> {
+    let clock = *world.get_resource::<BlockClock>()?;
+    let mut q = world.query_filtered::<&BlockStep, Gas>();
+    let steps = one_table(q.contiguous_iter(world))?;
+    clock.active_rows(steps)
 }
 
 fn search_again<V: Vector, K: Kernel>(world: &mut World) {
@@ -179,10 +217,12 @@ mod tests {
         assert!(alone == shared, "a particle's sums differ on three ranks");
     }
 
-    #[test]
-    fn a_ghost_takes_every_column_of_its_owner() {
+    /// On two ranks: each rank marks its own particles' density with its rank and id, and
+    /// every other row with -1; the ghosts' `(id, rho)` after one halo exchange, with the
+    /// particles of even id active when `clock` runs block steps.
+    fn ghosts_after_exchange(clock: Option<BlockClock>) -> Vec<Vec<(u64, f64)>> {
         let init = particles();
-        let rho: Vec<Vec<(u64, f64)>> = on_ranks(2, |r, ranks| {
+        on_ranks(2, |r, ranks| {
             let mine: Vec<_> = init[r * 200..(r + 1) * 200].to_vec();
             let mut world = world_with(&mine, domain());
             world.insert_resource(ranks);
@@ -196,10 +236,12 @@ mod tests {
                     .chain(),
             );
             s.run(&mut world);
-            // Each rank marks its own particles' density with its rank and id.
+            if let Some(clock) = clock {
+                world.insert_resource(clock);
+            }
             let halo = world.resource::<Halo>().clone();
-            for (i, (id, mut rho)) in world
-                .query::<(&ParticleId, &mut Density)>()
+            for (i, (id, mut rho, mut step)) in world
+                .query::<(&ParticleId, &mut Density, &mut BlockStep)>()
                 .iter_mut(&mut world)
                 .enumerate()
             {
@@ -208,6 +250,7 @@ mod tests {
                 } else {
                     -1.0
                 };
+                step.end = if id.0 % 2 == 0 { 8 } else { 16 };
             }
             let mut s = Schedule::default();
             s.add_systems(exchange_halo::<DVec2, CubicSpline>);
@@ -219,8 +262,12 @@ mod tests {
                 .filter(|(i, _)| !halo.owns(*i))
                 .map(|(_, (id, rho))| (id.0, rho.0))
                 .collect()
-        });
-        for (r, ghosts) in rho.iter().enumerate() {
+        })
+    }
+
+    #[test]
+    fn a_ghost_takes_every_column_of_its_owner() {
+        for (r, ghosts) in ghosts_after_exchange(None).iter().enumerate() {
             assert!(!ghosts.is_empty());
             let other = 1 - r;
             for &(id, rho) in ghosts {
@@ -229,6 +276,27 @@ mod tests {
                     1000.0 * other as f64 + id as f64,
                     "ghost {id} on rank {r}"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn with_block_steps_only_the_active_particles_ghosts_are_sent() {
+        let clock = BlockClock {
+            tick: 8,
+            synchronised: false,
+            ..BlockClock::new(true)
+        };
+        for (r, ghosts) in ghosts_after_exchange(Some(clock)).iter().enumerate() {
+            let other = 1 - r;
+            assert!(ghosts.iter().any(|g| g.0 % 2 == 1));
+            for &(id, rho) in ghosts {
+                let want = if id % 2 == 0 {
+                    1000.0 * other as f64 + id as f64
+                } else {
+                    -1.0
+                };
+                assert_eq!(rho, want, "ghost {id} on rank {r}");
             }
         }
     }

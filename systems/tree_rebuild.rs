@@ -306,7 +306,7 @@ mod tests {
                 )
                     .chain(),
             );
-            let mut own = |world: &mut World, schedule: &mut Schedule| {
+            let own = |world: &mut World, schedule: &mut Schedule| {
                 schedule.run(world);
                 let halo = world.resource::<Halo>().clone();
                 let (ids, tight) = rows_and_boxes(world);
