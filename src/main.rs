@@ -43,7 +43,8 @@ enum Command {
         #[arg(long)]
         quiet: bool,
         /// Refuse a scenario estimated to make more particles (default: what the memory
-        /// available holds at 1.5 KB per particle).
+        /// available holds at 1.5 KB per particle; on several ranks, what every machine's
+        /// ranks need, ghosts included).
         #[arg(long)]
         max_particles: Option<usize>,
         /// Stop cleanly after this many steps, with a final snapshot and the summary.
@@ -101,6 +102,10 @@ fn load(
     max_particles: Option<usize>,
 ) -> Result<scenario::Scenario, String> {
     let s = scenario::load(file, sets).map_err(|e| e.to_string())?;
+    let ranks = Ranks::default();
+    if ranks.shared() && max_particles.is_none() {
+        return fits_the_ranks(file, s, &ranks);
+    }
     let (limit, why) = match max_particles {
         Some(n) => (n, "--max-particles"),
         None => (
@@ -117,6 +122,43 @@ fn load(
         ));
     }
     Ok(s)
+}
+
+/// On several ranks, refuse a scenario whose ranks would need more memory than one of their
+/// machines has (every rank takes part, and gives the same answer).
+fn fits_the_ranks(
+    file: &std::path::Path,
+    s: scenario::Scenario,
+    ranks: &Ranks,
+) -> Result<scenario::Scenario, String> {
+    use nebula::run::memory;
+    let total = scenario::validate::estimated_total(&s);
+    let hydro = &s.hydro;
+    let d = s.dimension as usize;
+    let reach = 2.0 * hydro.kernel.support(d) * (1.0 + hydro.neighbour_margin) * hydro.kernel_eta();
+    let at = place(file, &scenario::locate::Path::default().field("regions"));
+    let need = memory::rank_bytes(total, (ranks.rank(), ranks.size()), d, reach);
+    let mine = (
+        memory::machine(),
+        memory::available().unwrap_or(u64::MAX),
+        need,
+    );
+    let Some(m) = memory::short(&ranks.gather_one(mine)).first().copied() else {
+        return Ok(s);
+    };
+    let gib = |b: f64| b / f64::from(1u32 << 30);
+    Err(format!(
+        "{}{at}: regions: the regions would make about {total:.3e} particles; on {} ranks, \
+         the {} on the machine of rank {} would need {:.1} GiB (their shares with ghosts, \
+         every particle's initial conditions on each, rank 0's gathered rows), above the \
+         {:.1} GiB available there: run on more machines, or see --max-particles",
+        file.display(),
+        ranks.size(),
+        m.ranks,
+        m.first,
+        gib(m.need),
+        gib(m.available as f64),
+    ))
 }
 
 /// A region that cannot make its particles, with its place in the scenario file.
@@ -350,7 +392,9 @@ fn main() -> ExitCode {
             let s = match load(&scenario, &sets, max_particles) {
                 Ok(s) => s,
                 Err(e) => {
-                    eprintln!("error: {e}");
+                    if Ranks::default().is_root() {
+                        eprintln!("error: {e}");
+                    }
                     return ExitCode::from(BAD_INPUT);
                 }
             };

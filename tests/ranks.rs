@@ -52,18 +52,31 @@ fn scenario(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// Run `file` with `sets` into `out`, alone or on `ranks`.
-fn run(ranks: Option<usize>, file: &Path, sets: &[&str], out: &Path) {
+/// `nebula run file --out out --quiet --threads 1` with `sets`, alone or on `ranks`.
+fn run_command<S: AsRef<str>>(
+    ranks: Option<usize>,
+    file: &Path,
+    sets: &[S],
+    out: &Path,
+) -> Command {
     let mut c = nebula(ranks);
     c.arg("run")
         .arg(file)
         .arg("--out")
         .arg(out)
-        .args(["--quiet", "--overwrite", "--threads", "1"]);
+        .args(["--quiet", "--threads", "1"]);
     for s in sets {
-        c.args(["--set", s]);
+        c.args(["--set", s.as_ref()]);
     }
-    let done = c.output().expect("the run starts");
+    c
+}
+
+/// Run `file` with `sets` into `out`, alone or on `ranks`.
+fn run(ranks: Option<usize>, file: &Path, sets: &[&str], out: &Path) {
+    let done = run_command(ranks, file, sets, out)
+        .arg("--overwrite")
+        .output()
+        .expect("the run starts");
     assert!(
         done.status.success(),
         "{ranks:?} ranks: {}",
@@ -243,18 +256,14 @@ fn a_run_stopped_on_two_ranks_resumes_on_three_and_alone_to_the_same_bytes() {
     let full = dir.join("full");
     run(None, &file, &sets, &full);
     let stopped = dir.join("stopped");
-    let mut c = nebula(Some(2));
-    c.arg("run").arg(&file).arg("--out").arg(&stopped).args([
-        "--quiet",
-        "--threads",
-        "1",
-        "--max-steps",
-        "7",
-    ]);
-    for s in &sets {
-        c.args(["--set", s]);
-    }
-    assert!(c.output().unwrap().status.success());
+    let mut c = run_command(Some(2), &file, &sets, &stopped);
+    assert!(
+        c.args(["--max-steps", "7"])
+            .output()
+            .unwrap()
+            .status
+            .success()
+    );
     assert!(stopped.join("checkpoint").exists());
     let expected = outputs(&full);
     for ranks in [Some(3), None] {
@@ -276,16 +285,7 @@ fn sigterm_to_one_rank_stops_every_rank_with_a_checkpoint_that_resumes() {
     let file = scenario("vacuum_staggered_random.ron");
     let sets = block_fan(0.01, 0.5);
     let stopped = dir.join("stopped");
-    let mut c = nebula(Some(2));
-    c.arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&stopped)
-        .args(["--quiet", "--threads", "1"]);
-    for s in &sets {
-        c.args(["--set", s]);
-    }
-    let job = c
+    let job = run_command(Some(2), &file, &sets, &stopped)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -319,12 +319,7 @@ fn sigterm_to_one_rank_stops_every_rank_with_a_checkpoint_that_resumes() {
 #[test]
 fn a_plug_in_not_yet_shared_is_refused_with_its_name() {
     let dir = tempfile_dir();
-    let done = nebula(Some(2))
-        .arg("run")
-        .arg(scenario("spirals.ron"))
-        .arg("--out")
-        .arg(dir.join("spirals"))
-        .args(["--quiet", "--threads", "1"])
+    let done = run_command::<&str>(Some(2), &scenario("spirals.ron"), &[], &dir.join("spirals"))
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&done.stderr);
@@ -334,20 +329,46 @@ fn a_plug_in_not_yet_shared_is_refused_with_its_name() {
 }
 
 #[test]
+fn a_scenario_too_large_for_the_ranks_is_refused_before_any_work_starts() {
+    // 6.4e7 particles in 2D, below the index limit: about 100 GB on the ranks' one machine.
+    let available_gb = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|t| {
+            let line = t.lines().find(|l| l.starts_with("MemAvailable:"))?;
+            line.split_whitespace().nth(1)?.parse::<f64>().ok()
+        })
+        .map_or(0.0, |kb| kb / 1e6);
+    if available_gb > 90.0 {
+        eprintln!("skipped: this machine holds the run ({available_gb:.0} GB available)");
+        return;
+    }
+    let dir = tempfile_dir();
+    let file = scenario("vacuum_staggered_random.ron");
+    let sets = ["regions.0.spacing=0.000125"];
+    let done = run_command(Some(2), &file, &sets, &dir.join("large"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("vacuum_staggered_random.ron:12:14: regions:"),
+        "{err}"
+    );
+    assert!(
+        err.contains("on 2 ranks, the 2 on the machine of rank 0 would need"),
+        "{err}"
+    );
+    assert_eq!(err.matches("error:").count(), 1, "one rank says it: {err}");
+    assert!(!dir.join("large").exists(), "no work started");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
 fn a_rank_that_is_killed_ends_the_run_within_seconds() {
     let dir = tempfile_dir();
-    let mut job = nebula(Some(2))
-        .arg("run")
-        .arg(scenario("vacuum_staggered_random.ron"))
-        .arg("--out")
-        .arg(dir.join("killed"))
-        .args([
-            "--quiet",
-            "--threads",
-            "1",
-            "--set",
-            "regions.0.spacing=0.005",
-        ])
+    let file = scenario("vacuum_staggered_random.ron");
+    let sets = ["regions.0.spacing=0.005"];
+    let mut job = run_command(Some(2), &file, &sets, &dir.join("killed"))
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

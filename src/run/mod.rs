@@ -5,12 +5,14 @@
 pub mod checkpoint;
 pub mod diagnostics;
 pub mod driver;
+pub mod memory;
 pub mod outputs;
 pub mod progress;
 pub mod registry;
 pub mod report;
 
 pub use driver::Simulation;
+pub use memory::default_max_particles;
 pub use progress::ProgressMode;
 pub use report::Report;
 
@@ -66,36 +68,6 @@ impl std::fmt::Display for RunError {
 }
 
 impl std::error::Error for RunError {}
-
-/// Memory a particle takes while a run steps: its columns, the tree, the neighbour lists and
-/// the outputs' buffers. Measured as peak RSS over particle count: 1.10 KB on the 2D vacuum
-/// problem (160 000 particles), 1.36 KB on the self-gravitating disk (125 666); 3D has about
-/// three times the neighbours, so the limit keeps a margin.
-pub const BYTES_PER_PARTICLE: u64 = 1536;
-
-/// The largest particle count the memory available now holds at [`BYTES_PER_PARTICLE`]
-/// (from `/proc/meminfo`; without it, the index limit), never above the index limit.
-pub fn default_max_particles() -> usize {
-    let available_kb = std::fs::read_to_string("/proc/meminfo")
-        .ok()
-        .and_then(|text| {
-            text.lines()
-                .find_map(|l| l.strip_prefix("MemAvailable:"))
-                .and_then(|rest| {
-                    rest.trim()
-                        .trim_end_matches("kB")
-                        .trim()
-                        .parse::<u64>()
-                        .ok()
-                })
-        });
-    let limit = crate::domain::MAX_PARTICLES;
-    available_kb.map_or(limit, |kb| {
-        usize::try_from(kb.saturating_mul(1024) / BYTES_PER_PARTICLE)
-            .unwrap_or(limit)
-            .min(limit)
-    })
-}
 
 /// What a run writes into its output folder: only these are cleared by `--overwrite`.
 pub const OUTPUT_ENTRIES: [&str; 8] = [

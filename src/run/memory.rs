@@ -1,0 +1,186 @@
+//! What a run's particles take in memory, and whether the machines hold it: a scenario too
+//! large is refused from its estimated particle count, before any particle is made.
+//!
+//! One process holds every particle at [`BYTES_PER_PARTICLE`]. On several ranks a rank holds
+//! its share and its ghosts at that rate, the initial conditions of every particle (every rank
+//! makes them all and keeps its share), and rank 0 every particle's checkpoint row while it
+//! writes; the ranks on one machine share its memory.
+
+use crate::components::ParticleInit;
+use crate::run::checkpoint::GasState;
+use glam::DVec3;
+
+/// Memory a particle takes while a run steps: its columns, the tree, the neighbour lists and
+/// the outputs' buffers. Measured as peak RSS over particle count: 1.10 KB on the 2D vacuum
+/// problem (160 000 particles), 1.36 KB on the self-gravitating disk (125 666); 3D has about
+/// three times the neighbours, so the limit keeps a margin.
+pub const BYTES_PER_PARTICLE: u64 = 1536;
+
+/// The memory available now (`MemAvailable` of `/proc/meminfo`), in bytes.
+pub fn available() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kb = text
+        .lines()
+        .find_map(|l| l.strip_prefix("MemAvailable:"))?
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse::<u64>()
+        .ok()?;
+    Some(kb.saturating_mul(1024))
+}
+
+/// The largest particle count the memory available now holds at [`BYTES_PER_PARTICLE`]
+/// (without `/proc/meminfo`, the index limit), never above the index limit.
+pub fn default_max_particles() -> usize {
+    let limit = crate::domain::MAX_PARTICLES;
+    available().map_or(limit, |bytes| {
+        usize::try_from(bytes / BYTES_PER_PARTICLE)
+            .unwrap_or(limit)
+            .min(limit)
+    })
+}
+
+/// Ghosts per own particle of a rank that holds `own` of `total` particles in `d`
+/// dimensions, importing them `reach` particle spacings deep: the shell of that thickness
+/// around a cube of its particles, and no more than the other ranks hold. An upper estimate
+/// where domains are slabs or meet an open side.
+pub fn ghost_fraction(own: f64, total: f64, d: usize, reach: f64) -> f64 {
+    if own <= 0.0 || own >= total {
+        return 0.0;
+    }
+    let side = own.powf(1.0 / d as f64);
+    let shell = (side + 2.0 * reach).powi(d as i32) - own;
+    (shell / own).min((total - own) / own)
+}
+
+/// Bytes of the initial conditions of one particle, which every rank makes.
+const INIT_BYTES: f64 = std::mem::size_of::<ParticleInit<DVec3>>() as f64;
+
+/// Bytes rank 0 holds per particle while it writes a checkpoint: the gathered rows and their
+/// encoding.
+const GATHERED_BYTES: f64 = 2.0 * std::mem::size_of::<GasState<DVec3>>() as f64;
+
+/// The rows, own and ghosts, of each of `ranks` ranks sharing `total` particles in `d`
+/// dimensions, imported as ghosts `reach` particle spacings deep.
+pub fn rank_rows(total: f64, ranks: usize, d: usize, reach: f64) -> f64 {
+    let own = total / ranks as f64;
+    own * (1.0 + ghost_fraction(own, total, d, reach))
+}
+
+/// The bytes rank `rank` of `ranks` needs for `total` particles (as [`rank_rows`]).
+pub fn rank_bytes(total: f64, (rank, ranks): (usize, usize), d: usize, reach: f64) -> f64 {
+    let rows = rank_rows(total, ranks, d, reach);
+    let root = if rank == 0 {
+        total * GATHERED_BYTES
+    } else {
+        0.0
+    };
+    rows * BYTES_PER_PARTICLE as f64 + total * INIT_BYTES + root
+}
+
+/// One machine's ranks and what they need: the first and the count of its ranks, the bytes
+/// they need together and the bytes it has.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Machine {
+    pub first: usize,
+    pub ranks: usize,
+    pub need: f64,
+    pub available: u64,
+}
+
+/// The machines that do not hold their ranks' needs, from every rank's `(machine, bytes
+/// available, bytes needed)`, in rank order.
+pub fn short(all: &[(u64, u64, f64)]) -> Vec<Machine> {
+    let mut machines: Vec<(u64, Machine)> = Vec::new();
+    for (r, &(host, available, need)) in all.iter().enumerate() {
+        match machines.iter_mut().find(|(h, _)| *h == host) {
+            Some((_, m)) => {
+                m.ranks += 1;
+                m.need += need;
+                m.available = m.available.min(available);
+            }
+            None => machines.push((
+                host,
+                Machine {
+                    first: r,
+                    ranks: 1,
+                    need,
+                    available,
+                },
+            )),
+        }
+    }
+    machines
+        .into_iter()
+        .map(|(_, m)| m)
+        .filter(|m| m.need > m.available as f64)
+        .collect()
+}
+
+/// This machine, as a number the ranks on it share: a hash of its host name.
+pub fn machine() -> u64 {
+    let name = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+    crate::io::binary::fnv1a(name.trim().as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_rank_has_no_ghosts_and_a_rank_no_more_than_the_others_hold() {
+        assert_eq!(ghost_fraction(1e6, 1e6, 3, 5.0), 0.0);
+        assert_eq!(ghost_fraction(10.0, 40.0, 3, 5.0), 3.0);
+    }
+
+    #[test]
+    fn the_ghost_estimate_bounds_the_measured_fractions_within_three_times() {
+        // Reach 2 s_K (1 + margin) eta = 2 * 2 * 1.1 * 1.2 spacings (the cubic spline's
+        // defaults); the fractions the runs reported: the vacuum fan at 200 x 200 and the
+        // Sedov blast at 32^3 (benches/sedov_3d_32.ron), on 2 and 4 ranks.
+        let reach = 5.28;
+        for (own, total, d, measured) in [
+            (20_000.0, 40_000.0, 2, 0.054),
+            (10_000.0, 40_000.0, 2, 0.16),
+            (16_384.0, 32_768.0, 3, 0.883),
+            (8_192.0, 32_768.0, 3, 2.22),
+        ] {
+            let g = ghost_fraction(own, total, d, reach);
+            assert!(
+                g >= measured && g <= 3.0 * measured,
+                "{own} of {total}: {g}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_first_rank_needs_the_gathered_rows_and_every_rank_the_initial_conditions() {
+        let (n, d, reach) = (1e6, 3, 5.0);
+        let root = rank_bytes(n, (0, 4), d, reach);
+        let other = rank_bytes(n, (1, 4), d, reach);
+        assert_eq!(root - other, n * GATHERED_BYTES);
+        let own = n / 4.0 * (1.0 + ghost_fraction(n / 4.0, n, d, reach));
+        assert_eq!(other, own * BYTES_PER_PARTICLE as f64 + n * INIT_BYTES);
+    }
+
+    #[test]
+    fn ranks_on_one_machine_add_up_and_another_machine_counts_apart() {
+        let all = [
+            (7, 100, 40.0),
+            (7, 100, 40.0),
+            (9, 100, 90.0),
+            (7, 90, 20.0),
+        ];
+        assert_eq!(
+            short(&all),
+            vec![Machine {
+                first: 0,
+                ranks: 3,
+                need: 100.0,
+                available: 90
+            }]
+        );
+        assert!(short(&all[2..3]).is_empty());
+    }
+}
