@@ -15,7 +15,8 @@
 //!   particle, so the walls need nothing more.
 //!
 //! Reads: `Position`, `SmoothingLength`, `ParticleId` and every registered column, `Halo`
-//! (`owned`), `Domain`, `Hydro` (`neighbour_margin`), `Ranks`. Writes: the gas table's rows
+//! (`owned`), `Domain`, `Hydro` (`neighbour_margin`), `Ranks`, `BlockClock` and `Layout`
+//! (block steps: whether the layout holds, and its keys). Writes: the gas table's rows
 //! (leavers and old ghosts out, arrivals and new ghosts in), `Halo` (all of it), `Health`
 //! (agreed between the ranks).
 

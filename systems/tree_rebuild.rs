@@ -18,7 +18,8 @@
 //!
 //! Reads: `Position`, `SmoothingLength`, `ParticleId`, `ParticleColumns`, `BlockClock` (`on`,
 //! `synchronised`), `Halo` (`bounds`). Writes: the row order of every particle column, `Tree`
-//! (nodes, `hmax`), `Halo` (its rows follow the reorder).
+//! (nodes, `hmax`), `Halo` (its rows follow the reorder), `Layout` (several ranks with block
+//! steps: each particle's key and place at the last fresh build).
 
 use crate::blocks::BlockClock;
 use crate::components::{Layout, ParticleId, Position, SmoothingLength, values};
