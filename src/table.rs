@@ -165,6 +165,10 @@ impl ParticleColumns {
     /// takes to another rank, or a ghost of it holds there.
     pub fn pack(&self, world: &mut World, rows: &[u32]) -> Bytes {
         let mut out = Bytes::new();
+        // Most pairs of ranks share no particles; a column's query costs more than no rows.
+        if rows.is_empty() {
+            return out;
+        }
         for c in &self.columns {
             (c.pack)(world, rows, &mut out);
         }
@@ -179,6 +183,10 @@ impl ParticleColumns {
     /// Write what [`Self::pack`] packed into `rows` (as many as were packed).
     pub fn unpack(&self, world: &mut World, rows: &[u32], bytes: &[MaybeUninit<u8>]) {
         let mut at = 0;
+        if rows.is_empty() {
+            assert!(bytes.is_empty(), "bytes for no rows");
+            return;
+        }
         for c in &self.columns {
             at += (c.unpack)(world, rows, &bytes[at..]);
         }
