@@ -233,15 +233,7 @@ pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World, mut built: Loca
     if !agree_health(world) {
         return;
     }
-    let clock = world.get_resource::<BlockClock>().copied();
-    let kept = if clock.is_some_and(|c| c.on) {
-        let (holds, total) = layout_holds::<V>(world, built.0);
-        let kept = holds && clock.is_some_and(|c| !c.synchronised);
-        built.0 = total;
-        kept
-    } else {
-        false
-    };
+    let kept = layout_kept::<V>(world, &mut built);
     let ranks = world.resource::<Ranks>().clone();
     let (me, size) = (ranks.rank(), ranks.size());
     let columns = world.resource::<ParticleColumns>().clone();
@@ -332,6 +324,17 @@ pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World, mut built: Loca
         kept_layout: kept,
     };
     world.resource_mut::<Timings>().record(NAME, start);
+}
+
+/// With block steps within a cycle, whether one process would keep its layout (refit its
+/// tree) this step; the global count is remembered for the next.
+fn layout_kept<V: Vector>(world: &mut World, built: &mut Built) -> bool {
+    let Some(clock) = world.get_resource::<BlockClock>().copied().filter(|c| c.on) else {
+        return false;
+    };
+    let (holds, total) = layout_holds::<V>(world, built.0);
+    built.0 = total;
+    holds && !clock.synchronised
 }
 
 /// The [`Layout`] keys of `rows`.

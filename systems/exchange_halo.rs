@@ -42,31 +42,34 @@ pub fn exchange_halo<V: Vector, K: Kernel>(world: &mut World) {
     let ranks = world.resource::<Ranks>().clone();
     let columns = world.resource::<ParticleColumns>().clone();
     let halo = world.resource::<Halo>().clone();
+    // With block steps, the rows that go, named by their places in the list ahead of their
+    // columns; otherwise every row, which the receiver knows.
     let changed = changed_rows(world);
     let out: Vec<Bytes> = halo
         .send
         .iter()
-        .map(|rows| {
-            // Which of the rows go, by their place in the list, then their columns.
-            let places: Vec<u32> = match &changed {
-                Some(c) => (0..rows.len() as u32)
+        .map(|rows| match &changed {
+            Some(c) => {
+                let places: Vec<u32> = (0..rows.len() as u32)
                     .filter(|&k| c[rows[k as usize] as usize])
-                    .collect(),
-                None => (0..rows.len() as u32).collect(),
-            };
-            let chosen: Vec<u32> = places.iter().map(|&k| rows[k as usize]).collect();
-            let mut bytes = Bytes::new();
-            push_values(&mut bytes, &[places.len() as u64]);
-            push_values(&mut bytes, &places);
-            bytes.extend(columns.pack(world, &chosen));
-            bytes
+                    .collect();
+                let mut bytes = Bytes::new();
+                push_values(&mut bytes, &[places.len() as u64]);
+                push_values(&mut bytes, &places);
+                bytes.extend(columns.pack(world, &at_places(rows, &places)));
+                bytes
+            }
+            None => columns.pack(world, rows),
         })
         .collect();
     for (rows, bytes) in halo.recv.iter().zip(ranks.0.all_to_all(out)) {
-        let n = value_at::<u64>(&bytes, 0) as usize;
-        let places: Vec<u32> = read_values(&bytes[8..8 + 4 * n]);
-        let chosen: Vec<u32> = places.iter().map(|&k| rows[k as usize]).collect();
-        columns.unpack(world, &chosen, &bytes[8 + 4 * n..]);
+        if changed.is_some() {
+            let n = value_at::<u64>(&bytes, 0) as usize;
+            let places: Vec<u32> = read_values(&bytes[8..8 + 4 * n]);
+            columns.unpack(world, &at_places(rows, &places), &bytes[8 + 4 * n..]);
+        } else {
+            columns.unpack(world, rows, &bytes);
+        }
     }
     let outgrown = std::mem::take(&mut world.resource_mut::<NeighbourList>().outgrown);
     if ranks.any(outgrown) {
@@ -85,6 +88,11 @@ fn changed_rows(world: &mut World) -> Option<Vec<bool>> {
     let mut q = world.query_filtered::<&BlockStep, Gas>();
     let steps = one_table(q.contiguous_iter(world))?;
     clock.active_rows(steps)
+}
+
+/// The rows at `places` of a list.
+fn at_places(rows: &[u32], places: &[u32]) -> Vec<u32> {
+    places.iter().map(|&k| rows[k as usize]).collect()
 }
 
 fn search_again<V: Vector, K: Kernel>(world: &mut World) {

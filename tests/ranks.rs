@@ -46,6 +46,15 @@ fn children(pid: u32) -> Vec<u32> {
     out
 }
 
+/// Send `signal` to the last rank `mpirun` (`job`) started.
+fn signal_a_rank(job: &std::process::Child, signal: &str) {
+    let victim = *children(job.id()).last().expect("mpirun runs the ranks");
+    Command::new("kill")
+        .args([signal, &victim.to_string()])
+        .status()
+        .unwrap();
+}
+
 fn scenario(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("scenarios")
@@ -299,11 +308,7 @@ fn sigterm_to_one_rank_stops_every_rank_with_a_checkpoint_that_resumes() {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    let victim = *children(job.id()).last().expect("mpirun runs the ranks");
-    Command::new("kill")
-        .args(["-TERM", &victim.to_string()])
-        .status()
-        .unwrap();
+    signal_a_rank(&job, "-TERM");
     let done = job.wait_with_output().unwrap();
     let text = String::from_utf8_lossy(&done.stdout);
     assert_eq!(done.status.code(), Some(143), "{text}");
@@ -374,11 +379,7 @@ fn a_rank_that_is_killed_ends_the_run_within_seconds() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_secs(3));
-    let victim = *children(job.id()).last().expect("mpirun runs the ranks");
-    Command::new("kill")
-        .args(["-KILL", &victim.to_string()])
-        .status()
-        .unwrap();
+    signal_a_rank(&job, "-KILL");
     let killed = Instant::now();
     let status = loop {
         if let Some(s) = job.try_wait().unwrap() {
