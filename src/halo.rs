@@ -8,10 +8,11 @@
 //! out with the same bits. [`Halo`] says which rows are ghosts and where each ghost's owner
 //! keeps it.
 
-use crate::ranks::Ranks;
+use crate::ranks::{Bytes, Ranks, push_values, read_values, value_at};
 use crate::resources::{Health, SimTime, Unphysical};
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemParam;
+use std::mem::MaybeUninit;
 
 /// This rank's rows: its own particles and the ghosts of the others'.
 #[derive(Resource, Clone, Debug, Default)]
@@ -50,6 +51,74 @@ impl Halo {
             }
         }
     }
+}
+
+/// One halo exchange (a collective operation): every ghost row takes what its owner's rank
+/// packs of it, `pack(ctx, rows)` of each list of [`Halo::send`] and `unpack(ctx, rows,
+/// bytes)` into the matching rows of [`Halo::recv`]. With `changed` only the rows it marks
+/// travel, named by their places in the list ahead of their values (the sender chooses);
+/// otherwise every row, which the receiver knows.
+pub fn exchange<C>(
+    ctx: &mut C,
+    ranks: &Ranks,
+    halo: &Halo,
+    changed: Option<&[bool]>,
+    pack: impl Fn(&mut C, &[u32]) -> Bytes,
+    unpack: impl Fn(&mut C, &[u32], &[MaybeUninit<u8>]),
+) {
+    let out: Vec<Bytes> = halo
+        .send
+        .iter()
+        .map(|rows| match changed {
+            Some(c) => {
+                let places: Vec<u32> = (0..rows.len() as u32)
+                    .filter(|&k| c[rows[k as usize] as usize])
+                    .collect();
+                let mut bytes = Bytes::new();
+                push_values(&mut bytes, &[places.len() as u64]);
+                push_values(&mut bytes, &places);
+                bytes.extend(pack(ctx, &at_places(rows, &places)));
+                bytes
+            }
+            None => pack(ctx, rows),
+        })
+        .collect();
+    for (rows, bytes) in halo.recv.iter().zip(ranks.0.all_to_all(out)) {
+        if changed.is_some() {
+            let n = value_at::<u64>(&bytes, 0) as usize;
+            let places: Vec<u32> = read_values(&bytes[8..8 + 4 * n]);
+            unpack(ctx, &at_places(rows, &places), &bytes[8 + 4 * n..]);
+        } else {
+            unpack(ctx, rows, &bytes);
+        }
+    }
+}
+
+/// The rows at `places` of a list.
+fn at_places(rows: &[u32], places: &[u32]) -> Vec<u32> {
+    places.iter().map(|&k| rows[k as usize]).collect()
+}
+
+/// Give every ghost row of `values` its owner's value, as [`exchange`] does.
+pub fn exchange_values<T: Copy>(
+    ranks: &Ranks,
+    halo: &Halo,
+    values: &mut [T],
+    changed: Option<&[bool]>,
+) {
+    let pack = |v: &mut &mut [T], rows: &[u32]| {
+        let mut bytes = Bytes::new();
+        let picked: Vec<T> = rows.iter().map(|&r| v[r as usize]).collect();
+        push_values(&mut bytes, &picked);
+        bytes
+    };
+    let unpack = |v: &mut &mut [T], rows: &[u32], bytes: &[MaybeUninit<u8>]| {
+        for (&r, x) in rows.iter().zip(read_values::<T>(bytes)) {
+            v[r as usize] = x;
+        }
+    };
+    let mut values = values;
+    exchange(&mut values, ranks, halo, changed, pack, unpack);
 }
 
 /// What a system knows of the ranks: who they are, and which rows are this rank's own.

@@ -14,9 +14,9 @@ use bevy_ecs::prelude::Resource;
 use rayon::prelude::*;
 
 /// Index meaning "no child": the node is a leaf.
-const LEAF: u32 = u32::MAX;
+pub const LEAF: u32 = u32::MAX;
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct Node<V: Vector> {
     pub lo: V,
     pub hi: V,
@@ -51,6 +51,9 @@ pub fn box_dist2<V: Vector>(a_lo: V, a_hi: V, b_lo: V, b_hi: V) -> f64 {
 pub struct Tree<V: Vector> {
     pub nodes: Vec<Node<V>>,
     pub leaf_size: usize,
+    /// The smoothing lengths (in tree order) the nodes' `hmax` were last taken from: on
+    /// several ranks, the gravity tree's nodes take theirs from the same values.
+    pub hmax_of: Vec<f64>,
 }
 
 impl<V: Vector> Default for Tree<V> {
@@ -58,6 +61,7 @@ impl<V: Vector> Default for Tree<V> {
         Tree {
             nodes: Vec::new(),
             leaf_size: 8,
+            hmax_of: Vec::new(),
         }
     }
 }
@@ -250,6 +254,8 @@ impl<V: Vector> Tree<V> {
         for (n, hmax) in self.nodes.iter_mut().zip(hmax) {
             n.hmax = hmax;
         }
+        self.hmax_of.clear();
+        self.hmax_of.extend_from_slice(h);
     }
 
     /// A value of every node: `leaf` of a leaf's particle range, `join` of the children's

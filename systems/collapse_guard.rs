@@ -2,11 +2,13 @@
 //! `max_i rho_i > collapse.max_density` or the stable time step `< collapse.min_dt`.
 //! The driver then writes the final snapshot and the report, and the run ends with status 0.
 //!
-//! Runs once per step, after the corrector and the sinks. Reads: `ParticleId, Density`,
-//! `SimTime` (`t, stable_dt`), `Bounds`. Writes: `Health` (a `limit` stop).
+//! Runs once per step, after the corrector and the sinks. Reads: `ParticleId, Density` (on
+//! several ranks every rank's own particles), `SimTime` (`t, stable_dt`), `Bounds`, `Ranks`. Writes: `Health` (a `limit` stop).
 
 use crate::components::{Density, ParticleId};
+use crate::halo::Share;
 use crate::resources::{Health, SimTime, Timings, Unphysical};
+use crate::table::{Gas, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -20,8 +22,9 @@ pub struct Bounds {
 }
 
 pub fn collapse_guard(
-    gas: Query<(&ParticleId, &Density)>,
+    gas: Query<(&ParticleId, &Density), Gas>,
     bounds: Res<Bounds>,
+    share: Share,
     time: Res<SimTime>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
@@ -29,17 +32,14 @@ pub fn collapse_guard(
     let start = Instant::now();
     let c = *bounds;
     if let Some(max) = c.max_density
-        && let Some((id, rho)) = gas.iter().max_by(|a, b| a.1.0.total_cmp(&b.1.0))
-        && rho.0 > max
+        && let Some((rho, id)) = peak(&gas, &share)
+        && rho > max
     {
         health.fail(Unphysical {
             system: NAME,
-            particle: id.0,
+            particle: id,
             time: time.t,
-            what: format!(
-                "peak density {:.6e} above collapse.max_density {max:e}",
-                rho.0
-            ),
+            what: format!("peak density {rho:.6e} above collapse.max_density {max:e}"),
             limit: true,
         });
     }
@@ -60,14 +60,29 @@ pub fn collapse_guard(
     timings.record(NAME, start);
 }
 
+/// The densest particle `(rho, id)`, the last of equals in the global order, over every
+/// rank's own particles.
+fn peak(gas: &Query<(&ParticleId, &Density), Gas>, share: &Share) -> Option<(f64, u64)> {
+    let mine = one_table(gas.contiguous_iter()).and_then(|(ids, rho)| {
+        (0..ids.len())
+            .filter(|&i| share.owns(i))
+            .map(|i| (rho[i].0, ids[i].0))
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+    });
+    let all = share.ranks.gather_one(mine);
+    all.into_iter().flatten().max_by(|a, b| a.0.total_cmp(&b.0))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::components::SmoothingLength;
 
     fn guard(rho: f64, stable_dt: f64) -> Health {
         let mut world = World::new();
-        world.spawn((ParticleId(7), Density(rho)));
-        world.spawn((ParticleId(8), Density(1.0)));
+        world.spawn((ParticleId(7), Density(rho), SmoothingLength(0.1)));
+        world.spawn((ParticleId(8), Density(1.0), SmoothingLength(0.1)));
+        world.init_resource::<crate::ranks::Ranks>();
         world.insert_resource(Bounds {
             max_density: Some(100.0),
             min_dt: Some(1e-6),

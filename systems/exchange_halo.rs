@@ -21,10 +21,10 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{Position, SmoothingLength, values};
 use crate::dim::Vector;
 use crate::domain::Domain;
-use crate::halo::{Halo, agree_health};
+use crate::halo::{Halo, agree_health, exchange};
 use crate::hydro::settings::Hydro;
 use crate::kernel::Kernel;
-use crate::ranks::{Bytes, Ranks, push_values, read_values, value_at};
+use crate::ranks::Ranks;
 use crate::resources::{NeighbourList, Timings};
 use crate::systems::neighbours;
 use crate::table::{Gas, ParticleColumns, one_table};
@@ -42,35 +42,15 @@ pub fn exchange_halo<V: Vector, K: Kernel>(world: &mut World) {
     let ranks = world.resource::<Ranks>().clone();
     let columns = world.resource::<ParticleColumns>().clone();
     let halo = world.resource::<Halo>().clone();
-    // With block steps, the rows that go, named by their places in the list ahead of their
-    // columns; otherwise every row, which the receiver knows.
     let changed = changed_rows(world);
-    let out: Vec<Bytes> = halo
-        .send
-        .iter()
-        .map(|rows| match &changed {
-            Some(c) => {
-                let places: Vec<u32> = (0..rows.len() as u32)
-                    .filter(|&k| c[rows[k as usize] as usize])
-                    .collect();
-                let mut bytes = Bytes::new();
-                push_values(&mut bytes, &[places.len() as u64]);
-                push_values(&mut bytes, &places);
-                bytes.extend(columns.pack(world, &at_places(rows, &places)));
-                bytes
-            }
-            None => columns.pack(world, rows),
-        })
-        .collect();
-    for (rows, bytes) in halo.recv.iter().zip(ranks.0.all_to_all(out)) {
-        if changed.is_some() {
-            let n = value_at::<u64>(&bytes, 0) as usize;
-            let places: Vec<u32> = read_values(&bytes[8..8 + 4 * n]);
-            columns.unpack(world, &at_places(rows, &places), &bytes[8 + 4 * n..]);
-        } else {
-            columns.unpack(world, rows, &bytes);
-        }
-    }
+    exchange(
+        world,
+        &ranks,
+        &halo,
+        changed.as_deref(),
+        |world, rows| columns.pack(world, rows),
+        |world, rows, bytes| columns.unpack(world, rows, bytes),
+    );
     let outgrown = std::mem::take(&mut world.resource_mut::<NeighbourList>().outgrown);
     if ranks.any(outgrown) {
         search_again::<V, K>(world);
@@ -88,11 +68,6 @@ fn changed_rows(world: &mut World) -> Option<Vec<bool>> {
     let mut q = world.query_filtered::<&BlockStep, Gas>();
     let steps = one_table(q.contiguous_iter(world))?;
     clock.active_rows(steps)
-}
-
-/// The rows at `places` of a list.
-fn at_places(rows: &[u32], places: &[u32]) -> Vec<u32> {
-    places.iter().map(|&k| rows[k as usize]).collect()
 }
 
 fn search_again<V: Vector, K: Kernel>(world: &mut World) {

@@ -20,10 +20,16 @@
 //! evaluation, as Gadget-2 does. The others keep their rows; `PotentialEnergy` sums the
 //! potentials as they stand (every one fresh where the particles are synchronised).
 //!
+//! On several ranks the walk runs over one process's tree, each rank holding the part its
+//! groups reach ([`crate::gravity::shared`]; not the FMM), and the ghosts take their owners'
+//! fresh `zeta / Omega` between the softening term's two sums: every owned particle's field
+//! has one process's bits.
+//!
 //! Reads: `ParticleId, Position, Mass, SmoothingLength, Density, GradH, BlockStep`,
 //! `PreviousGravity` (`|g|` of the last evaluation, for the relative opening criterion and the
-//! FMM), `Tree` (with the `hmax` of the solved `h`), `NeighbourList`, `gravity::Method`,
-//! `GravitationalConstant`, `BlockClock`, `SimTime`.
+//! FMM), `Layout` (several ranks with block steps: the keys of the last build), `Tree` (its
+//! `hmax` and the `h` they were taken from), `NeighbourList`, `gravity::Method`,
+//! `GravitationalConstant`, `BlockClock`, `SimTime`, `Halo` and `Ranks` (several ranks).
 //! Writes: `Acceleration`, `GravityAcceleration`, `Potential` (adds), `SofteningZeta` (sets),
 //! `PotentialEnergy` (`self_gravity = 1/2 sum m phi`), `GravityStats`, `Health` on a
 //! non-finite result.
@@ -35,16 +41,19 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::decode;
+use crate::gravity::shared::{self, Own};
 use crate::gravity::{
     self, Method, Opening, Softening, Solver, Sources, WalkStats, multipole, softening,
 };
+use crate::halo::{Halo, Share, exchange_values};
 use crate::kernel::Kernel;
 use crate::pairs::par_map;
+use crate::ranks::Ranks;
 use crate::resources::{
     GravitationalConstant, NeighbourList, PotentialEnergy, Reporting, Unphysical,
 };
 use crate::table::{Gas, one_table, value_slice};
-use crate::tree::Tree;
+use crate::tree::{Tree, morton_keys};
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemParam;
 use std::time::Instant;
@@ -84,7 +93,8 @@ struct SofteningInputs<'a, V: Vector> {
     rho: &'a [f64],
     omega: &'a [f64],
     list: &'a NeighbourList,
-    active: Option<&'a [bool]>,
+    /// The rows to solve: the active ones (this rank's own, on several ranks).
+    wanted: &'a (dyn Fn(usize) -> bool + Sync),
 }
 
 /// `|g|` of the last evaluation, every force in: what the relative opening criterion and the
@@ -110,7 +120,7 @@ pub fn remember_gravity<V: Vector>(
 }
 
 /// What the walk reads besides the particles: the tree, the neighbour lists (for the
-/// softening term), which particles are active, and how gravity is solved.
+/// softening term), which particles are active, how gravity is solved, and the ranks.
 #[derive(SystemParam)]
 pub struct Walk<'w, V: Vector> {
     tree: Res<'w, Tree<V>>,
@@ -118,28 +128,31 @@ pub struct Walk<'w, V: Vector> {
     clock: Res<'w, BlockClock>,
     method: Res<'w, Method>,
     g: Res<'w, GravitationalConstant>,
+    share: Share<'w>,
 }
 
 pub fn gravity<V: Vector, K: Kernel>(
     mut gas: Query<Row<V>, Gas>,
     previous: Query<&PreviousGravity, Gas>,
+    layout: Query<&Layout<V>, Gas>,
     walk: Walk<V>,
     mut energy: ResMut<PotentialEnergy>,
     mut stats: ResMut<GravityStats>,
     mut report: Reporting,
 ) {
     let start = Instant::now();
-    let (tree, list, clock) = (&*walk.tree, &*walk.list, &*walk.clock);
     let params = Solver::new(walk.g.0, *walk.method);
     let Some(((id, x, m, h, rho, omega, steps), (acc, grav, pot, zeta))) =
         one_table(gas.contiguous_iter_mut())
     else {
         return;
     };
+    let (x, m, h) = (values(x), values(m), values(h));
+    let (tree, list, clock, share) = (&*walk.tree, &*walk.list, &*walk.clock, &walk.share);
+    let halo = share.halo();
     let active = clock.active_rows(steps);
     let active = active.as_deref();
-    let wanted = |i: usize| active.is_none_or(|a| a[i]);
-    let (x, m, h) = (values(x), values(m), values(h));
+    let wanted = |i: usize| active.is_none_or(|a| a[i]) && share.owns(i);
     let (acc, grav, pot, zeta) = (
         value_slice(acc),
         value_slice(grav),
@@ -147,15 +160,23 @@ pub fn gravity<V: Vector, K: Kernel>(
         value_slice(zeta),
     );
     let a_old = one_table(previous.contiguous_iter()).map_or(&[][..], values);
-    // The fast multipole method takes its own expansions.
-    let moments = if matches!(params.opening, Opening::Fmm { .. }) {
-        Vec::new()
-    } else {
-        multipole::moments(tree, x, m)
-    };
     let src = Sources { x, m, h };
-    let (mut a, mut phi, walk) =
-        gravity::accelerations_of(tree, &moments, src, &params, a_old, active);
+    let (mut a, mut phi, walk) = match halo {
+        Some(halo) => {
+            let built = one_table(layout.contiguous_iter());
+            let at = Place { halo, built };
+            at.field(&share.ranks, src, a_old, active, tree, &params)
+        }
+        None => {
+            // The fast multipole method takes its own expansions.
+            let moments = if matches!(params.opening, Opening::Fmm { .. }) {
+                Vec::new()
+            } else {
+                multipole::moments(tree, x, m)
+            };
+            gravity::accelerations_of(tree, &moments, src, &params, a_old, active)
+        }
+    };
     for ((f, m), h) in phi.iter_mut().zip(m).zip(h) {
         *f += params.g * m * softening::potential_factor(0.0) / params.softening.length(*h);
     }
@@ -167,11 +188,12 @@ pub fn gravity<V: Vector, K: Kernel>(
             rho: values(rho),
             omega: values(omega),
             list,
-            active,
+            wanted: &wanted,
         };
+        let ghosts = halo.map(|halo| (&*share.ranks, halo, active));
         for (a, c) in a
             .iter_mut()
-            .zip(softening_correction::<V, K>(&near, zeta, params.g))
+            .zip(softening_correction::<V, K>(&near, zeta, params.g, ghosts))
         {
             *a += c;
         }
@@ -182,10 +204,17 @@ pub fn gravity<V: Vector, K: Kernel>(
         grav[i] += a[i];
         pot[i] += phi[i];
     }
-    energy.self_gravity = 0.5 * pot.iter().zip(m).map(|(f, m)| f * m).sum::<f64>();
+    let mine: Vec<f64> = (0..pot.len())
+        .filter(|&i| share.owns(i))
+        .map(|i| pot[i] * m[i])
+        .collect();
+    energy.self_gravity = 0.5 * share.ranks.gather_all(&mine).iter().sum::<f64>();
     *stats = GravityStats {
-        last: walk,
-        particles: rows.len(),
+        last: WalkStats {
+            nodes: share.ranks.sum(walk.nodes),
+            pairs: share.ranks.sum(walk.pairs),
+        },
+        particles: share.ranks.sum(rows.len() as u64) as usize,
     };
     if let Some(&i) = rows
         .iter()
@@ -205,6 +234,68 @@ pub fn gravity<V: Vector, K: Kernel>(
     report.timings.record(NAME, start);
 }
 
+/// A rank's rows: which are its own, and with block steps their [`Layout`].
+struct Place<'a, V: Vector> {
+    halo: &'a Halo,
+    built: Option<&'a [Layout<V>]>,
+}
+
+impl<V: Vector> Place<'_, V> {
+    /// The self-gravity of this rank's own rows on several ranks ([`gravity::shared`]), the
+    /// ghosts' rows zero. The tree's keys are the [`Layout`]'s with block steps (the last
+    /// build's), otherwise those of the positions over every rank's bounds, as the tree
+    /// rebuild took them.
+    fn field(
+        &self,
+        ranks: &Ranks,
+        src: Sources<V>,
+        a_old: &[f64],
+        active: Option<&[bool]>,
+        tree: &Tree<V>,
+        params: &Solver,
+    ) -> (Vec<V>, Vec<f64>, WalkStats) {
+        let own: Vec<usize> = (0..src.x.len()).filter(|&i| self.halo.owns(i)).collect();
+        let x: Vec<V> = own.iter().map(|&i| src.x[i]).collect();
+        let pick = |v: &[f64]| -> Vec<f64> { own.iter().map(|&i| v[i]).collect() };
+        let (m, h, a_old) = (pick(src.m), pick(src.h), pick_some(a_old, &own));
+        let hmax_of = pick(&tree.hmax_of);
+        let active: Option<Vec<bool>> = active.map(|a| own.iter().map(|&i| a[i]).collect());
+        let keys = match self.built {
+            Some(b) => own.iter().map(|&i| b[i].key).collect(),
+            None => {
+                let (lo, hi) = self.halo.bounds;
+                morton_keys(&x, V::from_fn(|a| lo[a]), V::from_fn(|a| hi[a]))
+            }
+        };
+        let mine = Own {
+            keys: &keys,
+            src: Sources {
+                x: &x,
+                m: &m,
+                h: &h,
+            },
+            hmax_of: &hmax_of,
+            a_old: &a_old,
+            active: active.as_deref(),
+        };
+        let (a_own, phi_own, stats) = shared::accelerations(ranks, mine, tree.leaf_size, params);
+        let (mut a, mut phi) = (vec![V::ZERO; src.x.len()], vec![0.0; src.x.len()]);
+        for (k, &i) in own.iter().enumerate() {
+            a[i] = a_own[k];
+            phi[i] = phi_own[k];
+        }
+        (a, phi, stats)
+    }
+}
+
+/// The values of `v` at `rows`, or none when `v` is empty.
+fn pick_some(v: &[f64], rows: &[usize]) -> Vec<f64> {
+    if v.is_empty() {
+        return Vec::new();
+    }
+    rows.iter().map(|&i| v[i]).collect()
+}
+
 /// The real (not mirrored) neighbours of slot `i` with their separations `x_i - x_j`.
 fn real_neighbours<'a, V: Vector>(
     x: &'a [V],
@@ -220,15 +311,18 @@ fn real_neighbours<'a, V: Vector>(
     })
 }
 
-/// The adaptive-softening term of the acceleration of every active slot (zero for the others),
-/// setting their `zeta / Omega` in `zeta`.
+/// The adaptive-softening term of the acceleration of every wanted slot (zero for the
+/// others), setting their `zeta / Omega` in `zeta`. On several ranks (`ghosts`: the ranks,
+/// the halo and the active rows) the ghosts take their owners' fresh `zeta / Omega` between
+/// the two sums.
 fn softening_correction<V: Vector, K: Kernel>(
     p: &SofteningInputs<V>,
     zeta: &mut [f64],
     g: f64,
+    ghosts: Option<(&Ranks, &Halo, Option<&[bool]>)>,
 ) -> Vec<V> {
     let d = V::D as f64;
-    let wanted = |i: usize| p.active.is_none_or(|a| a[i]);
+    let wanted = p.wanted;
     let fresh = par_map(p.x.len(), |i| {
         if !wanted(i) {
             return zeta[i];
@@ -241,6 +335,9 @@ fn softening_correction<V: Vector, K: Kernel>(
         -h / (d * p.rho[i]) * sum / p.omega[i]
     });
     zeta.copy_from_slice(&fresh);
+    if let Some((ranks, halo, active)) = ghosts {
+        exchange_values(ranks, halo, zeta, active);
+    }
     let zeta_over_omega = &*zeta;
     par_map(p.x.len(), |i| {
         if !wanted(i) {

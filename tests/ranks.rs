@@ -135,6 +135,13 @@ fn same_at_every_rank_count(file: &Path, sets: &[&str]) {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// Write a scenario `text` to `name` in `dir`; its path.
+fn written(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let file = dir.join(name);
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
 fn tempfile_dir() -> PathBuf {
     let dir = std::env::temp_dir().join(format!(
         "nebula-ranks-{}-{:?}",
@@ -200,9 +207,9 @@ fn a_periodic_shear_layer_with_the_cullen_dehnen_switch_gives_the_same_bytes() {
 #[test]
 fn a_3d_blast_in_a_periodic_box_gives_the_same_bytes_with_global_and_block_steps() {
     let dir = tempfile_dir();
-    let file = dir.join("blast.ron");
-    std::fs::write(
-        &file,
+    let file = written(
+        &dir,
+        "blast.ron",
         r#"Scenario(name: "blast_3d", dimension: 3, gamma: 1.6666666666666667, end_time: 0.02,
  regions: [(shape: Box(min: [0.0, 0.0, 0.0], max: [1.0, 1.0, 1.0]), spacing: 0.0833333333333333,
    state: (density: 1.0, velocity: [0.0, 0.0, 0.0],
@@ -211,10 +218,65 @@ fn a_3d_blast_in_a_periodic_box_gives_the_same_bytes_with_global_and_block_steps
               z: Periodic(min: 0.0, max: 1.0)),
  integrator: Leapfrog(courant: 0.6),
  outputs: (every: Some(0.01)))"#,
-    )
-    .unwrap();
+    );
     same_at_every_rank_count(&file, &[]);
     same_at_every_rank_count(&file, &["integrator=Leapfrog(courant: 0.6, block: true)"]);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn the_self_gravitating_disk_gives_the_same_bytes_with_rk2_and_block_steps() {
+    // The paper's Fig. 4 at 100 particles across the disk (7 850).
+    let disk = [
+        "regions.0.spacing=0.02",
+        "end_time=0.06",
+        "outputs.every=0.03",
+        "outputs.maps=[]",
+    ];
+    same_at_every_rank_count(&scenario("disk_collapse.ron"), &disk);
+    let block = [
+        &disk[..],
+        &["integrator=Leapfrog(courant: 0.6, block: true)"],
+    ]
+    .concat();
+    same_at_every_rank_count(&scenario("disk_collapse.ron"), &block);
+}
+
+#[test]
+fn a_self_gravitating_3d_sphere_gives_the_same_bytes_with_block_steps() {
+    let dir = tempfile_dir();
+    let file = written(
+        &dir,
+        "sphere.ron",
+        r#"Scenario(name: "sphere_3d", dimension: 3, gamma: 1.6666666666666667, end_time: 0.3,
+ regions: [(shape: Ball(centre: [0.0, 0.0, 0.0], radius: 1.0), spacing: 0.1,
+   lattice: StaggeredRandom(fraction: 0.25, seed: 3),
+   state: (density: 1.0, velocity: [0.0, 0.0, 0.0], internal_energy: 0.05))],
+ gravity: Some((opening: Relative(alpha: 0.0025))),
+ integrator: Leapfrog(courant: 0.6, block: true),
+ outputs: (every: Some(0.15)))"#,
+    );
+    same_at_every_rank_count(&file, &[]);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn the_fast_multipole_method_is_refused_on_several_ranks_with_the_walk_named() {
+    let dir = tempfile_dir();
+    let file = written(
+        &dir,
+        "fmm.ron",
+        r#"Scenario(name: "fmm_3d", dimension: 3, end_time: 0.01,
+ regions: [(shape: Ball(centre: [0.0, 0.0, 0.0], radius: 1.0), spacing: 0.125,
+   state: (density: 1.0, velocity: [0.0, 0.0, 0.0], internal_energy: 0.05))],
+ gravity: Some(()))"#,
+    );
+    let done = run_command::<&str>(Some(2), &file, &[], &dir.join("out"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert!(!done.status.success());
+    assert!(err.contains("Relative(alpha"), "{err}");
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -30,6 +30,7 @@ pub mod external;
 pub mod fmm;
 pub mod lanes;
 pub mod multipole;
+pub mod shared;
 pub mod softening;
 
 use crate::dim::Vector;
@@ -369,19 +370,33 @@ impl<V: Vector> Field<'_, V> {
         targets: &[usize],
         lists: &mut Lists<V>,
     ) -> (Vec<(V, f64)>, WalkStats) {
+        let a_min = if self.a_old.is_empty() {
+            0.0
+        } else {
+            targets
+                .iter()
+                .fold(f64::INFINITY, |a, &i| a.min(self.a_old[i]))
+        };
+        self.walk_group(g, a_min, targets, lists)
+    }
+
+    /// The field on `targets`, particles of group node `g` whose smallest previous
+    /// acceleration is `a_min`, from the group's walk.
+    fn walk_group(
+        &self,
+        g: usize,
+        a_min: f64,
+        targets: &[usize],
+        lists: &mut Lists<V>,
+    ) -> (Vec<(V, f64)>, WalkStats) {
         let Field {
             tree,
             moments,
             src,
             params,
-            a_old,
+            ..
         } = *self;
         let group = &tree.nodes[g];
-        let a_min = if a_old.is_empty() {
-            0.0
-        } else {
-            targets.iter().fold(f64::INFINITY, |a, &i| a.min(a_old[i]))
-        };
         lists.nodes.clear();
         lists.ranges.clear();
         lists.stack.clear();

@@ -41,6 +41,15 @@ pub struct Moments<V: Vector> {
 }
 
 impl<V: Vector> Moments<V> {
+    /// No mass.
+    pub const BLANK: Self = Moments {
+        mass: 0.0,
+        com: V::ZERO,
+        quad: [0.0; 6],
+        bmax: 0.0,
+        size: 0.0,
+    };
+
     /// `Q r`.
     #[inline(always)]
     pub fn quad_times(&self, r: V) -> V {
@@ -96,51 +105,61 @@ fn extent<V: Vector>(lo: V, hi: V, com: V) -> (f64, f64) {
 
 /// The moments of every node of `tree` over the particles `x, m` (in tree order).
 pub fn moments<V: Vector>(tree: &Tree<V>, x: &[V], m: &[f64]) -> Vec<Moments<V>> {
-    let blank = Moments {
-        mass: 0.0,
-        com: V::ZERO,
-        quad: [0.0; 6],
-        bmax: 0.0,
-        size: 0.0,
-    };
-    let mut out = vec![blank; tree.nodes.len()];
+    let mut out = vec![Moments::BLANK; tree.nodes.len()];
     for k in (0..tree.nodes.len()).rev() {
         let node = &tree.nodes[k];
-        let mut mom = blank;
-        if node.is_leaf() {
+        out[k] = if node.is_leaf() {
             let range = node.start as usize..node.end as usize;
-            let mut mx = V::ZERO;
-            for j in range.clone() {
-                mom.mass += m[j];
-                mx += x[j] * m[j];
-            }
-            mom.com = if mom.mass > 0.0 {
-                mx * (1.0 / mom.mass)
-            } else {
-                (node.lo + node.hi) * 0.5
-            };
-            for j in range {
-                add_points(&mut mom.quad, m[j], x[j] - mom.com);
-            }
+            of_particles(&x[range.clone()], &m[range], node.lo, node.hi)
         } else {
-            let (l, r) = (out[node.left as usize], out[node.right as usize]);
-            mom.mass = l.mass + r.mass;
-            mom.com = if mom.mass > 0.0 {
-                (l.com * l.mass + r.com * r.mass) * (1.0 / mom.mass)
-            } else {
-                (node.lo + node.hi) * 0.5
-            };
-            for child in [l, r] {
-                for (q, c) in mom.quad.iter_mut().zip(child.quad) {
-                    *q += c;
-                }
-                add_points(&mut mom.quad, child.mass, child.com - mom.com);
-            }
-        }
-        (mom.bmax, mom.size) = extent(node.lo, node.hi, mom.com);
-        out[k] = mom;
+            joined(
+                out[node.left as usize],
+                out[node.right as usize],
+                node.lo,
+                node.hi,
+            )
+        };
     }
     out
+}
+
+/// The moments of a leaf with box `[lo, hi]` holding the particles `x, m`.
+pub fn of_particles<V: Vector>(x: &[V], m: &[f64], lo: V, hi: V) -> Moments<V> {
+    let mut mom = Moments::BLANK;
+    let mut mx = V::ZERO;
+    for (&x, &m) in x.iter().zip(m) {
+        mom.mass += m;
+        mx += x * m;
+    }
+    mom.com = if mom.mass > 0.0 {
+        mx * (1.0 / mom.mass)
+    } else {
+        (lo + hi) * 0.5
+    };
+    for (&x, &m) in x.iter().zip(m) {
+        add_points(&mut mom.quad, m, x - mom.com);
+    }
+    (mom.bmax, mom.size) = extent(lo, hi, mom.com);
+    mom
+}
+
+/// The moments of a node with box `[lo, hi]` whose children have the moments `l` and `r`.
+pub fn joined<V: Vector>(l: Moments<V>, r: Moments<V>, lo: V, hi: V) -> Moments<V> {
+    let mut mom = Moments::BLANK;
+    mom.mass = l.mass + r.mass;
+    mom.com = if mom.mass > 0.0 {
+        (l.com * l.mass + r.com * r.mass) * (1.0 / mom.mass)
+    } else {
+        (lo + hi) * 0.5
+    };
+    for child in [l, r] {
+        for (q, c) in mom.quad.iter_mut().zip(child.quad) {
+            *q += c;
+        }
+        add_points(&mut mom.quad, child.mass, child.com - mom.com);
+    }
+    (mom.bmax, mom.size) = extent(lo, hi, mom.com);
+    mom
 }
 
 #[cfg(test)]

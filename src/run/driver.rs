@@ -16,6 +16,7 @@ use crate::components::{
 };
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
+use crate::gravity::Opening;
 use crate::halo::{Halo, agree_health};
 use crate::io::snapshot::{self, Row};
 use crate::plugins::{Plugin, Summaries};
@@ -486,10 +487,21 @@ fn not_yet_shared<V: Vector>(
     ranks: usize,
 ) -> Result<(), String> {
     let name = &s.name;
-    if let Some(p) = plugins.first() {
+    // Self-gravity's walk and the collapse guard run on several ranks.
+    let shared = ["self-gravity", "collapse guard"];
+    if let Some(p) = plugins.iter().find(|p| !shared.contains(&p.name())) {
         return Err(format!(
             "{name}: the plug-in `{}` does not run on several ranks yet: run it as one process",
             p.name()
+        ));
+    }
+    if let Some(g) = &s.gravity
+        && g.self_gravity
+        && let Opening::Fmm { .. } = g.opening.for_dimension(V::D)
+    {
+        return Err(format!(
+            "{name}: gravity.opening: the fast multipole method (the 3D default) does not run on \
+             several ranks yet: give the walk's `opening: Relative(alpha: 0.0025)`"
         ));
     }
     if s.integrator.refreshes_neighbours() {
