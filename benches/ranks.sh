@@ -3,6 +3,7 @@
 # and on 1-4 ranks of mpirun (one thread each, oversubscribed past the cores), compares every
 # snapshot and diagnostics.csv with cmp, and prints one line of wall times and differing files.
 # Usage: benches/ranks.sh BINARY NAME SCENARIO [SET...]   (BINARY built with --features mpi)
+# Environment: OUT (default target/ranks), FLAGS (more flags for every run, e.g. --max-steps 50).
 set -uo pipefail
 bin=$1 name=$2 scenario=$3
 shift 3
@@ -13,7 +14,8 @@ out=${OUT:-target/ranks}/$name
 rm -rf "$out"
 timed() {
   local start=$EPOCHREALTIME
-  "$@" --quiet --threads 1 "${sets[@]}" > /dev/null || echo "$name: exit $?" >&2
+  # shellcheck disable=SC2086
+  "$@" --quiet --threads 1 ${FLAGS:-} "${sets[@]}" > /dev/null || echo "$name: exit $?" >&2
   echo "$EPOCHREALTIME - $start" | bc
 }
 line="$name: alone $(timed "$bin" run "$scenario" --out "$out/alone") s"

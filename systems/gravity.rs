@@ -41,7 +41,7 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::decode;
-use crate::gravity::shared::{self, Own};
+use crate::gravity::shared::{self, Imported, Own};
 use crate::gravity::{
     self, Method, Opening, Softening, Solver, Sources, WalkStats, multipole, softening,
 };
@@ -60,11 +60,13 @@ use std::time::Instant;
 
 pub const NAME: &str = "gravity";
 
-/// Interactions of the last walk, per particle.
+/// Interactions of the last walk, per particle; on several ranks, what the ranks' walks
+/// imported of each other's subtrees, summed.
 #[derive(Resource, Clone, Copy, Debug, Default)]
 pub struct GravityStats {
     pub last: WalkStats,
     pub particles: usize,
+    pub imported: Option<Imported>,
 }
 
 type Row<'a, V> = (
@@ -161,7 +163,7 @@ pub fn gravity<V: Vector, K: Kernel>(
     );
     let a_old = one_table(previous.contiguous_iter()).map_or(&[][..], values);
     let src = Sources { x, m, h };
-    let (mut a, mut phi, walk) = match halo {
+    let (mut a, mut phi, walk, imported) = match halo {
         Some(halo) => {
             let built = one_table(layout.contiguous_iter());
             let at = Place { halo, built };
@@ -174,7 +176,9 @@ pub fn gravity<V: Vector, K: Kernel>(
             } else {
                 multipole::moments(tree, x, m)
             };
-            gravity::accelerations_of(tree, &moments, src, &params, a_old, active)
+            let (a, phi, walk) =
+                gravity::accelerations_of(tree, &moments, src, &params, a_old, active);
+            (a, phi, walk, None)
         }
     };
     for ((f, m), h) in phi.iter_mut().zip(m).zip(h) {
@@ -215,6 +219,11 @@ pub fn gravity<V: Vector, K: Kernel>(
             pairs: share.ranks.sum(walk.pairs),
         },
         particles: share.ranks.sum(rows.len() as u64) as usize,
+        imported: imported.map(|i| Imported {
+            nodes: share.ranks.sum(i.nodes),
+            particles: share.ranks.sum(i.particles),
+            bytes: share.ranks.sum(i.bytes),
+        }),
     };
     if let Some(&i) = rows
         .iter()
@@ -253,7 +262,7 @@ impl<V: Vector> Place<'_, V> {
         active: Option<&[bool]>,
         tree: &Tree<V>,
         params: &Solver,
-    ) -> (Vec<V>, Vec<f64>, WalkStats) {
+    ) -> (Vec<V>, Vec<f64>, WalkStats, Option<Imported>) {
         let own: Vec<usize> = (0..src.x.len()).filter(|&i| self.halo.owns(i)).collect();
         let x: Vec<V> = own.iter().map(|&i| src.x[i]).collect();
         let pick = |v: &[f64]| -> Vec<f64> { own.iter().map(|&i| v[i]).collect() };
@@ -278,13 +287,14 @@ impl<V: Vector> Place<'_, V> {
             a_old: &a_old,
             active: active.as_deref(),
         };
-        let (a_own, phi_own, stats) = shared::accelerations(ranks, mine, tree.leaf_size, params);
+        let (a_own, phi_own, stats, imported) =
+            shared::accelerations(ranks, mine, tree.leaf_size, params);
         let (mut a, mut phi) = (vec![V::ZERO; src.x.len()], vec![0.0; src.x.len()]);
         for (k, &i) in own.iter().enumerate() {
             a[i] = a_own[k];
             phi[i] = phi_own[k];
         }
-        (a, phi, stats)
+        (a, phi, stats, Some(imported))
     }
 }
 

@@ -111,6 +111,28 @@ fn outputs(out: &Path) -> Vec<(String, Vec<u8>)> {
         .collect()
 }
 
+/// What a run's summary counts over every particle: the density solves, the neighbours, the
+/// guards' counts and worst smoothing length.
+fn summary_counts(out: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    let s: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let g = &s["guards"];
+    [
+        "h_unconverged",
+        "h_limited",
+        "worst_h",
+        "u_floored",
+        "rho_floored",
+    ]
+    .iter()
+    .map(|k| g[k].to_string())
+    .chain([
+        s["particle_updates"].to_string(),
+        s["mean_neighbours"].to_string(),
+    ])
+    .collect()
+}
+
 /// The same files with the same bytes.
 fn same(want: &[(String, Vec<u8>)], have: &[(String, Vec<u8>)], what: &str) {
     assert_eq!(want.len(), have.len(), "{what}");
@@ -126,11 +148,13 @@ fn same_at_every_rank_count(file: &Path, sets: &[&str]) {
     run(None, file, sets, &alone);
     let expected = outputs(&alone);
     assert!(expected.len() >= 3, "a snapshot at the start and the end");
+    let counts = summary_counts(&alone);
     for n in 1..=4 {
         let out = dir.join(format!("ranks{n}"));
         run(Some(n), file, sets, &out);
         let what = format!("{} at {n} ranks", file.display());
         same(&expected, &outputs(&out), &what);
+        assert_eq!(summary_counts(&out), counts, "{what}: the summary's counts");
     }
     let _ = std::fs::remove_dir_all(dir);
 }

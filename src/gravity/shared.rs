@@ -59,7 +59,7 @@ pub fn accelerations<V: Vector>(
     own: Own<V>,
     leaf_size: usize,
     params: &Solver,
-) -> (Vec<V>, Vec<f64>, WalkStats) {
+) -> SharedField<V> {
     let params = Solver {
         opening: params.opening.for_dimension(V::D),
         ..*params
@@ -84,6 +84,18 @@ pub fn accelerations<V: Vector>(
     }
     tree.walk(ranks, own, &params, own.a_old)
 }
+
+/// What a rank's walk took of the others' subtrees: their nodes and particles, and the
+/// bytes they came in.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Imported {
+    pub nodes: u64,
+    pub particles: u64,
+    pub bytes: u64,
+}
+
+/// Every particle's `(a, phi)`, the walk's interactions, and what it imported.
+pub type SharedField<V> = (Vec<V>, Vec<f64>, WalkStats, Imported);
 
 /// A node of the top of the tree: the key interval `lo..=hi` of its particles.
 #[derive(Clone, Debug)]
@@ -385,16 +397,15 @@ impl<V: Vector> SharedTree<V> {
 
     /// One walk with `params` and the previous accelerations `a_old` of this rank's
     /// particles (empty for none): their field (a collective operation).
-    fn walk(
-        &self,
-        ranks: &Ranks,
-        own: Own<V>,
-        params: &Solver,
-        a_old: &[f64],
-    ) -> (Vec<V>, Vec<f64>, WalkStats) {
+    fn walk(&self, ranks: &Ranks, own: Own<V>, params: &Solver, a_old: &[f64]) -> SharedField<V> {
         let n = own.keys.len();
         if self.top.is_empty() {
-            return (vec![V::ZERO; n], vec![0.0; n], WalkStats::default());
+            return (
+                vec![V::ZERO; n],
+                vec![0.0; n],
+                WalkStats::default(),
+                Imported::default(),
+            );
         }
         let wanted = |i: usize| own.active.is_none_or(|a| a[i]);
         // The targets' smallest `|a_old|` in each top node, over the ranks.
@@ -431,6 +442,17 @@ impl<V: Vector> SharedTree<V> {
             .collect();
         let received = ranks.0.all_to_all(out);
         let held = self.assemble(ranks.rank(), own, &received);
+        let own_nodes: usize = self
+            .subtrees
+            .iter()
+            .flatten()
+            .map(|s| s.tree.nodes.len())
+            .sum();
+        let imported = Imported {
+            nodes: (held.tree.nodes.len() - own_nodes - self.top.len()) as u64,
+            particles: (held.x.len() - n) as u64,
+            bytes: received.iter().map(|b| b.len() as u64).sum(),
+        };
         let groups = self.groups(own, &top_a_min, a_old, &held);
         let field = Field {
             tree: &held.tree,
@@ -468,7 +490,7 @@ impl<V: Vector> SharedTree<V> {
             stats.nodes += s.nodes;
             stats.pairs += s.pairs;
         }
-        (acc, phi, stats)
+        (acc, phi, stats, imported)
     }
 
     /// This rank's walkers: the highest nodes of its subtrees with at most a
@@ -976,7 +998,7 @@ mod tests {
             accelerations(&ranks, own, c.tree.leaf_size, params)
         });
         let (mut nodes, mut pairs) = (0, 0);
-        for (r, (ra, rphi, s)) in got.iter().enumerate() {
+        for (r, (ra, rphi, s, _)) in got.iter().enumerate() {
             for (k, i) in (edges[r]..edges[r + 1]).enumerate() {
                 assert_eq!(ra[k], a[i], "a of particle {i} on rank {r} of {cuts:?}");
                 assert_eq!(rphi[k].to_bits(), phi[i].to_bits(), "phi of {i}");

@@ -105,7 +105,7 @@ fn summary(world: &mut World) -> Summary {
     let stats = world.resource::<GravityStats>();
     let n = stats.particles.max(1) as f64;
     let (nodes, pairs) = (stats.last.nodes as f64 / n, stats.last.pairs as f64 / n);
-    Summary {
+    let mut summary = Summary {
         lines: vec![format!(
             "gravity: {nodes:.0} nodes and {pairs:.0} particles per particle in the last walk"
         )],
@@ -113,7 +113,22 @@ fn summary(world: &mut World) -> Summary {
             "gravity_interactions_per_particle",
             serde_json::json!([nodes, pairs]),
         )],
+    };
+    if let Some(i) = stats.imported {
+        let per = |k: u64| k as f64 / n;
+        summary.lines.push(format!(
+            "gravity on the ranks: each walk imported {:.3} nodes and {:.3} particles of \
+             the others' per particle solved, {:.0} bytes",
+            per(i.nodes),
+            per(i.particles),
+            per(i.bytes)
+        ));
+        summary.entries.push((
+            "gravity_imported_per_particle",
+            serde_json::json!([per(i.nodes), per(i.particles), per(i.bytes)]),
+        ));
     }
+    summary
 }
 
 /// The gravity fields every gravitating run writes, and the energy its forces add to.

@@ -20,8 +20,10 @@ use crate::gravity::Opening;
 use crate::halo::{Halo, agree_health};
 use crate::io::snapshot::{self, Row};
 use crate::plugins::{Plugin, Summaries};
-use crate::ranks::Ranks;
-use crate::resources::{GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
+use crate::ranks::{Bytes, Ranks, push_values, read_values};
+use crate::resources::{
+    GuardEvent, GuardLog, Health, NeighbourList, SimTime, SystemStat, Timings, Unphysical,
+};
 use crate::scenario::{Boundary, CheckpointEvery, Scenario, init};
 use crate::schedule;
 use crate::sets::{Derivatives, Finish, Step};
@@ -344,9 +346,9 @@ impl<V: Vector> Simulation<V> {
             steps: self.time().step,
             end_time: self.time().t,
             wall_seconds: book.wall_before + wall.elapsed().as_secs_f64(),
-            systems: self.world.resource::<Timings>().systems.clone(),
+            systems: self.shared_systems(),
             drift: Drift::between(&book.first, &self.totals(), book.momentum_scale),
-            mean_neighbours: self.world.resource::<NeighbourList>().mean_count(),
+            mean_neighbours: self.mean_neighbours(),
             verify,
             failure: self.failure(),
             snapshots: book.snapshots.clone(),
@@ -354,9 +356,95 @@ impl<V: Vector> Simulation<V> {
             measurements: book.measurements.clone(),
             kernel: self.scenario.hydro.kernel.name(),
             plugins: self.plugins.clone(),
-            guards: self.world.resource::<GuardLog>().clone(),
+            guards: self.shared_guards(),
             ranks: self.rank_stats(),
         }
+    }
+
+    /// The systems' calls and times on this rank, and the particles they solved on every rank
+    /// (a collective operation; every rank runs the same systems in the same order).
+    fn shared_systems(&self) -> Vec<SystemStat> {
+        let mut systems = self.world.resource::<Timings>().systems.clone();
+        let counts: Vec<u64> = systems.iter().map(|s| s.particles).collect();
+        let every = self.ranks().gather(&counts);
+        if every.iter().all(|c| c.len() == counts.len()) {
+            for (k, s) in systems.iter_mut().enumerate() {
+                s.particles = every.iter().map(|c| c[k]).sum();
+            }
+        }
+        systems
+    }
+
+    /// What the numerical guards did on every rank: the counts and the floor's energy
+    /// summed, the worst smoothing length of any (a collective operation).
+    fn shared_guards(&self) -> GuardLog {
+        let mine = self.world.resource::<GuardLog>().clone();
+        let ranks = self.ranks();
+        if !ranks.shared() {
+            return mine;
+        }
+        let counts = [
+            mine.h_unconverged,
+            mine.h_limited,
+            mine.u_floored,
+            mine.rho_floored,
+        ];
+        let every = ranks.gather(&counts);
+        let sum = |k: usize| every.iter().map(|c| c[k]).sum();
+        let energy = ranks.gather_one(mine.u_floor_energy).iter().sum();
+        let worst = mine.worst_h.as_ref().map_or(String::new(), |w| {
+            format!(
+                "{}\u{1}{}\u{1}{}\u{1}{}",
+                w.miss, w.particle, w.time, w.what
+            )
+        });
+        let mut bytes = Bytes::new();
+        push_values(&mut bytes, worst.as_bytes());
+        let worst_h = ranks
+            .0
+            .all_gather(&bytes)
+            .iter()
+            .filter_map(|b| {
+                let text = String::from_utf8(read_values::<u8>(b)).ok()?;
+                let mut parts = text.splitn(4, '\u{1}');
+                Some(GuardEvent {
+                    miss: parts.next()?.parse().ok()?,
+                    particle: parts.next()?.parse().ok()?,
+                    time: parts.next()?.parse().ok()?,
+                    what: parts.next()?.to_string(),
+                })
+            })
+            .fold(None, |w: Option<GuardEvent>, e| match w {
+                Some(w) if w.miss >= e.miss => Some(w),
+                _ => Some(e),
+            });
+        GuardLog {
+            h_unconverged: sum(0),
+            h_limited: sum(1),
+            worst_h,
+            u_floored: sum(2),
+            u_floor_energy: energy,
+            rho_floored: sum(3),
+        }
+    }
+
+    /// The mean length of the neighbour lists of every rank's own particles (a collective
+    /// operation).
+    fn mean_neighbours(&self) -> f64 {
+        let list = self.world.resource::<NeighbourList>();
+        let ranks = self.ranks();
+        if !ranks.shared() {
+            return list.mean_count();
+        }
+        let own = self
+            .world
+            .resource::<Halo>()
+            .owned
+            .iter()
+            .filter(|&&o| o)
+            .count();
+        let entries = ranks.sum(list.entries.len() as u64);
+        entries as f64 / ranks.sum(own as u64).max(1) as f64
     }
 
     /// Every rank's share and costs, when there are several (a collective operation).
