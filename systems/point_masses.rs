@@ -12,8 +12,12 @@
 //! the run (they take the run's step, see [`crate::systems::block_drift`]), from every gas
 //! particle at its drifted position, but only the active gas particles' rows are written.
 //!
+//! On several ranks every rank holds every body and evaluates them alike: the gas's pull on a
+//! body and the energy sum every rank's own particles in the global order, as one process
+//! sums its rows, so every body moves with one process's bits.
+//!
 //! Reads: `Position, Mass, BlockStep` of the gas, `PointMass, Position, Mass` of the bodies,
-//! `GravitationalConstant`, `BlockClock`.
+//! `GravitationalConstant`, `BlockClock`, `Halo` and `Ranks` (several ranks).
 //! Writes (adds): `Acceleration` (gas and bodies), `GravityAcceleration`, `Potential`,
 //! `PotentialEnergy` (`external`).
 
@@ -21,6 +25,7 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::gravity::softening::softened;
+use crate::halo::Share;
 use crate::pairs::par_map;
 use crate::resources::{GravitationalConstant, PotentialEnergy, Timings};
 use crate::table::{Gas, one_table, value_slice};
@@ -56,6 +61,7 @@ pub fn point_masses<V: Vector>(
     mut bodies: Query<Body<V>>,
     g: Res<GravitationalConstant>,
     clock: Res<BlockClock>,
+    share: Share,
     mut energy: ResMut<PotentialEnergy>,
     mut timings: ResMut<Timings>,
 ) {
@@ -86,9 +92,16 @@ pub fn point_masses<V: Vector>(
         }
         (a, phi)
     });
+    // On several ranks every rank's own terms, in the global order, summed as one process
+    // sums them.
+    let own = |i: &usize| share.owns(*i);
+    let energies: Vec<f64> = (0..x.len())
+        .filter(own)
+        .map(|i| m[i] * field[i].1)
+        .collect();
     let mut external = 0.0;
-    for (i, (_, phi)) in field.iter().enumerate() {
-        external += m[i] * phi;
+    for e in share.ranks.gather_all(&energies) {
+        external += e;
     }
     let mut pulls = vec![V::ZERO; list.len()];
     for (b, &(xb, _, eps, live)) in list.iter().enumerate() {
@@ -100,7 +113,12 @@ pub fn point_masses<V: Vector>(
             let (k, _) = softened(dx.norm2().sqrt(), eps);
             dx * (-g * m[i] * k)
         });
-        pulls[b] = from_gas.into_iter().fold(V::ZERO, |s, a| s + a);
+        let mine: Vec<V> = (0..x.len()).filter(own).map(|i| from_gas[i]).collect();
+        pulls[b] = share
+            .ranks
+            .gather_all(&mine)
+            .into_iter()
+            .fold(V::ZERO, |s, a| s + a);
         for (c, &(xc, mc, eps_c, _)) in list.iter().enumerate() {
             if c == b {
                 continue;
@@ -123,7 +141,7 @@ pub fn point_masses<V: Vector>(
     if let Some((_, (acc, grav, pot))) = table {
         let (acc, grav, pot) = (value_slice(acc), value_slice(grav), value_slice(pot));
         for (i, &(ga, phi)) in field.iter().enumerate() {
-            if active.as_ref().is_some_and(|a| !a[i]) {
+            if active.as_ref().is_some_and(|a| !a[i]) || !share.owns(i) {
                 continue;
             }
             acc[i] += ga;

@@ -267,6 +267,22 @@ fn the_self_gravitating_disk_gives_the_same_bytes_with_rk2_and_block_steps() {
 }
 
 #[test]
+fn gas_around_a_live_point_mass_gives_the_same_bytes_with_block_steps() {
+    // The paper's Fig. 5 at 100 particles across, the central mass not accreting.
+    same_at_every_rank_count(
+        &scenario("spirals.ron"),
+        &[
+            "regions.0.spacing=0.04",
+            "end_time=0.04",
+            "outputs.every=0.02",
+            "outputs.maps=[]",
+            "gravity.point_masses.0.accretion_radius=None",
+            "integrator=Leapfrog(courant: 0.6, block: true)",
+        ],
+    );
+}
+
+#[test]
 fn a_self_gravitating_3d_sphere_gives_the_same_bytes_with_block_steps() {
     let dir = tempfile_dir();
     let file = written(

@@ -575,8 +575,8 @@ fn not_yet_shared<V: Vector>(
     ranks: usize,
 ) -> Result<(), String> {
     let name = &s.name;
-    // Self-gravity's walk and the collapse guard run on several ranks.
-    let shared = ["self-gravity", "collapse guard"];
+    // Self-gravity's walk, point masses and the collapse guard run on several ranks.
+    let shared = ["self-gravity", "point masses", "collapse guard"];
     if let Some(p) = plugins.iter().find(|p| !shared.contains(&p.name())) {
         return Err(format!(
             "{name}: the plug-in `{}` does not run on several ranks yet: run it as one process",
