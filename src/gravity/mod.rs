@@ -23,7 +23,8 @@
 //! system adds over the neighbour lists) or a fixed length. Cost: `O(N log N)`; the walk runs
 //! in parallel over the groups and each group's result is independent of the thread count.
 //! The field of a group is summed [`crate::lanes::LANES`] targets at a time in vector registers
-//! ([`lanes`]).
+//! ([`lanes`]). On several ranks [`shared`] walks the same tree, each rank holding the part of
+//! it its groups reach, to the same bits.
 
 pub mod expansion;
 pub mod external;

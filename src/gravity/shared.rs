@@ -7,7 +7,7 @@
 //! [`Tree::leaf_size`] particles or equal keys). A rank owns a contiguous range of that order,
 //! so every node either lies within one rank's range, a subtree that rank builds over its own
 //! particles as one process builds it, or straddles ranks. The straddling nodes form the top
-//! of the tree, which the ranks find together a level at a time ([`top`]): a node is a key
+//! of the tree, which the ranks find together a level at a time: a node is a key
 //! interval, and every rank's count and first and last key in it settle whether and where it
 //! splits. Then:
 //!
