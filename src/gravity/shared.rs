@@ -8,8 +8,8 @@
 //! so every node either lies within one rank's range, a subtree that rank builds over its own
 //! particles as one process builds it, or straddles ranks. The straddling nodes form the top
 //! of the tree, which the ranks find together a level at a time: a node is a key
-//! interval, and every rank's count and first and last key in it settle whether and where it
-//! splits. Then:
+//! interval, and the counts and first and last keys in it of the ranks that hold some of it
+//! settle whether and where it splits. Then:
 //!
 //! 1. every rank sends every other the boxes, largest `h` and moments of its subtrees' roots,
 //!    and its particles in straddling leaves: every rank then holds the whole top;
@@ -26,7 +26,8 @@
 //!    group that straddles ranks is walked by each of them, with the whole group's box,
 //!    largest `h` and `|a_old|`, for its own particles.
 //!
-//! The top's levels take one collective operation each, the rest three in all.
+//! The top's levels take one collective operation each, its summits one, and each walk three
+//! (the top groups' `|a_old|`, the walkers, the nodes).
 
 use super::multipole::{self, Moments};
 use super::{
@@ -139,31 +140,36 @@ fn top(ranks: &Ranks, keys: &[u64], leaf_size: usize) -> Vec<Top> {
             .iter()
             .map(|&(lo, hi, _)| within(keys, lo, hi))
             .collect();
-        let mine: Vec<[u64; 3]> = ranges
+        // Each rank tells only of the intervals it holds particles in: what a rank receives
+        // grows with the top's size, not with it times the ranks.
+        let mine: Vec<[u64; 4]> = ranges
             .iter()
-            .map(|r| match r.len() {
-                0 => [0, u64::MAX, 0],
-                n => [n as u64, keys[r.start], keys[r.end - 1]],
-            })
+            .enumerate()
+            .filter(|(_, r)| !r.is_empty())
+            .map(|(f, r)| [f as u64, r.len() as u64, keys[r.start], keys[r.end - 1]])
             .collect();
-        let all = ranks.gather(&mine);
+        let mut held: Vec<Vec<(usize, [u64; 4])>> = vec![Vec::new(); level.len()];
+        for (rank, stats) in ranks.gather(&mine).into_iter().enumerate() {
+            for s in stats {
+                held[s[0] as usize].push((rank, s));
+            }
+        }
         let mut next = Vec::new();
-        for (f, (&(_, _, parent), mine)) in level.iter().zip(ranges).enumerate() {
-            let count: u64 = all.iter().map(|r| r[f][0]).sum();
-            let holders: Vec<usize> = (0..all.len()).filter(|&r| all[r][f][0] > 0).collect();
-            if count == 0 {
+        for (&(_, _, parent), (mine, held)) in level.iter().zip(ranges.into_iter().zip(held)) {
+            if held.is_empty() {
                 continue;
             }
-            let first = all.iter().map(|r| r[f][1]).min().unwrap_or(0);
-            let last = all.iter().map(|r| r[f][2]).max().unwrap_or(0);
+            let count: u64 = held.iter().map(|(_, s)| s[1]).sum();
+            let first = held.iter().map(|(_, s)| s[2]).min().unwrap_or(0);
+            let last = held.iter().map(|(_, s)| s[3]).max().unwrap_or(0);
             let me = nodes.len();
             if let Some((p, right)) = parent
                 && let Kind::Split(l, r) = &mut nodes[p].kind
             {
                 *(if right { r } else { l }) = me;
             }
-            let kind = if holders.len() == 1 {
-                Kind::Owned(holders[0])
+            let kind = if held.len() == 1 {
+                Kind::Owned(held[0].0)
             } else if count as usize > leaf_size && first != last {
                 // The highest differing bit splits; the bits above it are shared.
                 let bit = 63 - (first ^ last).leading_zeros();
@@ -176,7 +182,13 @@ fn top(ranks: &Ranks, keys: &[u64], leaf_size: usize) -> Vec<Top> {
                 Kind::Leaf
             };
             let parts = match kind {
-                Kind::Leaf => all.iter().map(|r| r[f][0]).collect(),
+                Kind::Leaf => {
+                    let mut parts = vec![0; ranks.size()];
+                    for (rank, s) in &held {
+                        parts[*rank] = s[1];
+                    }
+                    parts
+                }
                 _ => Vec::new(),
             };
             nodes.push(Top {
