@@ -278,7 +278,7 @@ struct Walker<V: Vector> {
     a_max: f64,
 }
 
-/// A walker holds at most this share of its rank's particles (and at least a group's).
+/// A walker holds at most `1 / WALKER_SHARE` of its rank's particles (and at least a group's).
 const WALKER_SHARE: usize = 256;
 
 /// The top of the tree, this rank's subtrees, and what every rank holds of the top.
