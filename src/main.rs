@@ -43,8 +43,8 @@ enum Command {
         #[arg(long)]
         quiet: bool,
         /// Refuse a scenario estimated to make more particles (default: what the memory
-        /// available holds at 1.5 KB per particle; on several ranks, what every machine's
-        /// ranks need, ghosts included).
+        /// available holds at 1.5 KB per particle in 1D and 2D, 3 KB in 3D; on several ranks,
+        /// what every machine's ranks need, ghosts included).
         #[arg(long)]
         max_particles: Option<usize>,
         /// Stop cleanly after this many steps, with a final snapshot and the summary.
@@ -106,11 +106,15 @@ fn load(
     if ranks.shared() && max_particles.is_none() {
         return fits_the_ranks(file, s, &ranks);
     }
+    let d = usize::from(s.dimension);
     let (limit, why) = match max_particles {
-        Some(n) => (n, "--max-particles"),
+        Some(n) => (n, "--max-particles".to_string()),
         None => (
-            nebula::run::default_max_particles(),
-            "the memory available at 1.5 KB per particle; see --max-particles",
+            nebula::run::default_max_particles(d),
+            format!(
+                "the memory available at {} KB per particle in {d}D; see --max-particles",
+                nebula::run::memory::kb_per_particle(d)
+            ),
         ),
     };
     let estimate = scenario::validate::estimated_total(&s);

@@ -1,7 +1,7 @@
 //! What a run's particles take in memory, and whether the machines hold it: a scenario too
 //! large is refused from its estimated particle count, before any particle is made.
 //!
-//! One process holds every particle at [`BYTES_PER_PARTICLE`]. On several ranks a rank holds
+//! One process holds every particle at [`bytes_per_particle`]. On several ranks a rank holds
 //! its share and its ghosts at that rate, the initial conditions of every particle (every rank
 //! makes them all and keeps its share), and rank 0 every particle's checkpoint row while it
 //! writes; the ranks on one machine share its memory.
@@ -10,11 +10,19 @@ use crate::components::ParticleInit;
 use crate::run::checkpoint::GasState;
 use glam::DVec3;
 
-/// Memory a particle takes while a run steps: its columns, the tree, the neighbour lists and
-/// the outputs' buffers. Measured as peak RSS over particle count: 1.10 KB on the 2D vacuum
-/// problem (160 000 particles), 1.36 KB on the self-gravitating disk (125 666); 3D has about
-/// three times the neighbours, so the limit keeps a margin.
-pub const BYTES_PER_PARTICLE: u64 = 1536;
+/// Memory a particle takes while a run in `d` dimensions steps: its columns, the tree, the
+/// neighbour lists and the outputs' buffers. Measured as peak RSS over particle count: 1.10 KB
+/// on the 2D vacuum problem (160 000 particles), 1.36 KB on the self-gravitating disk
+/// (125 666), 2.8 KB on a self-gravitating 3D sphere (268 087, 73 neighbours); each with a
+/// margin.
+pub const fn bytes_per_particle(d: usize) -> u64 {
+    if d >= 3 { 3072 } else { 1536 }
+}
+
+/// [`bytes_per_particle`] in KB, for messages.
+pub fn kb_per_particle(d: usize) -> f64 {
+    bytes_per_particle(d) as f64 / 1024.0
+}
 
 /// The memory available now (`MemAvailable` of `/proc/meminfo`), in bytes.
 pub fn available() -> Option<u64> {
@@ -30,12 +38,13 @@ pub fn available() -> Option<u64> {
     Some(kb.saturating_mul(1024))
 }
 
-/// The largest particle count the memory available now holds at [`BYTES_PER_PARTICLE`]
-/// (without `/proc/meminfo`, the index limit), never above the index limit.
-pub fn default_max_particles() -> usize {
+/// The largest particle count in `d` dimensions the memory available now holds at
+/// [`bytes_per_particle`] (without `/proc/meminfo`, the index limit), never above the index
+/// limit.
+pub fn default_max_particles(d: usize) -> usize {
     let limit = crate::domain::MAX_PARTICLES;
     available().map_or(limit, |bytes| {
-        usize::try_from(bytes / BYTES_PER_PARTICLE)
+        usize::try_from(bytes / bytes_per_particle(d))
             .unwrap_or(limit)
             .min(limit)
     })
@@ -76,7 +85,7 @@ pub fn rank_bytes(total: f64, (rank, ranks): (usize, usize), d: usize, reach: f6
     } else {
         0.0
     };
-    rows * BYTES_PER_PARTICLE as f64 + total * INIT_BYTES + root
+    rows * bytes_per_particle(d) as f64 + total * INIT_BYTES + root
 }
 
 /// One machine's ranks and what they need: the first and the count of its ranks, the bytes
@@ -161,7 +170,7 @@ mod tests {
         let other = rank_bytes(n, (1, 4), d, reach);
         assert_eq!(root - other, n * GATHERED_BYTES);
         let own = n / 4.0 * (1.0 + ghost_fraction(n / 4.0, n, d, reach));
-        assert_eq!(other, own * BYTES_PER_PARTICLE as f64 + n * INIT_BYTES);
+        assert_eq!(other, own * bytes_per_particle(d) as f64 + n * INIT_BYTES);
     }
 
     #[test]
