@@ -118,6 +118,14 @@ pub fn morton_keys<V: Vector>(x: &[V], lo: V, hi: V) -> Vec<u64> {
         .collect()
 }
 
+/// The box `(lo, hi)` that holds the boxes `a` and `b`.
+pub fn union<V: Vector>(a: (V, V), b: (V, V)) -> (V, V) {
+    (
+        V::from_fn(|k| a.0.get(k).min(b.0.get(k))),
+        V::from_fn(|k| a.1.get(k).max(b.1.get(k))),
+    )
+}
+
 /// Bounding box of a set of points.
 pub fn bounds<V: Vector>(x: &[V]) -> (V, V) {
     let mut lo = V::from_fn(|_| f64::INFINITY);
@@ -217,10 +225,7 @@ impl<V: Vector> Tree<V> {
             bounds(&x[n.start as usize..n.end as usize])
         } else {
             let (l, r) = (&self.nodes[n.left as usize], &self.nodes[n.right as usize]);
-            (
-                V::from_fn(|a| l.lo.get(a).min(r.lo.get(a))),
-                V::from_fn(|a| l.hi.get(a).max(r.hi.get(a))),
-            )
+            union((l.lo, l.hi), (r.lo, r.hi))
         };
         self.nodes[k].lo = lo;
         self.nodes[k].hi = hi;

@@ -99,6 +99,41 @@ struct SofteningInputs<'a, V: Vector> {
     wanted: &'a (dyn Fn(usize) -> bool + Sync),
 }
 
+impl GravityStats {
+    /// The stats of this rank's walk (`particles` solved), summed over the ranks.
+    fn over(ranks: &Ranks, walk: WalkStats, particles: usize, imported: Option<Imported>) -> Self {
+        GravityStats {
+            last: WalkStats {
+                nodes: ranks.sum(walk.nodes),
+                pairs: ranks.sum(walk.pairs),
+            },
+            particles: ranks.sum(particles as u64) as usize,
+            imported: imported.map(|i| Imported {
+                nodes: ranks.sum(i.nodes),
+                particles: ranks.sum(i.particles),
+                bytes: ranks.sum(i.bytes),
+            }),
+        }
+    }
+}
+
+/// The self-gravity of one process's rows: the walk over the tree's moments, or the FMM,
+/// which takes its own expansions.
+fn alone<V: Vector>(
+    tree: &Tree<V>,
+    src: Sources<V>,
+    params: &Solver,
+    a_old: &[f64],
+    active: Option<&[bool]>,
+) -> (Vec<V>, Vec<f64>, WalkStats) {
+    let moments = if matches!(params.opening, Opening::Fmm { .. }) {
+        Vec::new()
+    } else {
+        multipole::moments(tree, src.x, src.m)
+    };
+    gravity::accelerations_of(tree, &moments, src, params, a_old, active)
+}
+
 /// `|g|` of the last evaluation, every force in: what the relative opening criterion and the
 /// FMM's acceptance test scale their tolerance by.
 #[derive(Component, Copy, Clone, Debug, Default, PartialEq)]
@@ -170,14 +205,7 @@ pub fn gravity<V: Vector, K: Kernel>(
             at.field(&share.ranks, src, a_old, active, tree, &params)
         }
         None => {
-            // The fast multipole method takes its own expansions.
-            let moments = if matches!(params.opening, Opening::Fmm { .. }) {
-                Vec::new()
-            } else {
-                multipole::moments(tree, x, m)
-            };
-            let (a, phi, walk) =
-                gravity::accelerations_of(tree, &moments, src, &params, a_old, active);
+            let (a, phi, walk) = alone(tree, src, &params, a_old, active);
             (a, phi, walk, None)
         }
     };
@@ -213,18 +241,7 @@ pub fn gravity<V: Vector, K: Kernel>(
         .map(|i| pot[i] * m[i])
         .collect();
     energy.self_gravity = 0.5 * share.ranks.gather_all(&mine).iter().sum::<f64>();
-    *stats = GravityStats {
-        last: WalkStats {
-            nodes: share.ranks.sum(walk.nodes),
-            pairs: share.ranks.sum(walk.pairs),
-        },
-        particles: share.ranks.sum(rows.len() as u64) as usize,
-        imported: imported.map(|i| Imported {
-            nodes: share.ranks.sum(i.nodes),
-            particles: share.ranks.sum(i.particles),
-            bytes: share.ranks.sum(i.bytes),
-        }),
-    };
+    *stats = GravityStats::over(&share.ranks, walk, rows.len(), imported);
     if let Some(&i) = rows
         .iter()
         .find(|&&i| !(a[i].norm2().is_finite() && phi[i].is_finite()))

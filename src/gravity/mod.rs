@@ -270,18 +270,7 @@ pub fn accelerations_of<V: Vector>(
                 (targets, field, stats)
             })
             .collect();
-        let n = src.x.len();
-        let (mut acc, mut phi) = (vec![V::ZERO; n], vec![0.0; n]);
-        let mut stats = WalkStats::default();
-        for (targets, field, s) in per_group {
-            for (i, (a, p)) in targets.into_iter().zip(field) {
-                acc[i] = a;
-                phi[i] = p;
-            }
-            stats.nodes += s.nodes;
-            stats.pairs += s.pairs;
-        }
-        (acc, phi, stats)
+        gathered(src.x.len(), per_group, 0)
     };
     if let Opening::Fmm { alpha, theta } = params.opening {
         let run =
@@ -321,6 +310,35 @@ fn with_first_pass<V: Vector>(
 
 /// One group's walk: its targets, their `(a, phi)`, and the interactions.
 type GroupField<V> = (Vec<usize>, Vec<(V, f64)>, WalkStats);
+
+/// The `(a, phi)` of `n` particles from their groups' walks, whose targets start at
+/// `offset` (the zero field where none is a target), and the interactions summed.
+fn gathered<V: Vector>(
+    n: usize,
+    per_group: Vec<GroupField<V>>,
+    offset: usize,
+) -> (Vec<V>, Vec<f64>, WalkStats) {
+    let (mut acc, mut phi) = (vec![V::ZERO; n], vec![0.0; n]);
+    let mut stats = WalkStats::default();
+    for (targets, field, s) in per_group {
+        for (i, (a, p)) in targets.into_iter().zip(field) {
+            acc[i - offset] = a;
+            phi[i - offset] = p;
+        }
+        stats.nodes += s.nodes;
+        stats.pairs += s.pairs;
+    }
+    (acc, phi, stats)
+}
+
+/// The smallest previous acceleration of the particles `rows`, 0 without any (a first
+/// evaluation, which the acceptance test then takes as geometric).
+fn smallest(a_old: &[f64], rows: impl Iterator<Item = usize>) -> f64 {
+    if a_old.is_empty() {
+        return 0.0;
+    }
+    rows.fold(f64::INFINITY, |a, i| a.min(a_old[i]))
+}
 
 /// Whether some particle of `node` may be within softening reach of one of `group`.
 fn within_softening<V: Vector>(
@@ -371,13 +389,7 @@ impl<V: Vector> Field<'_, V> {
         targets: &[usize],
         lists: &mut Lists<V>,
     ) -> (Vec<(V, f64)>, WalkStats) {
-        let a_min = if self.a_old.is_empty() {
-            0.0
-        } else {
-            targets
-                .iter()
-                .fold(f64::INFINITY, |a, &i| a.min(self.a_old[i]))
-        };
+        let a_min = smallest(self.a_old, targets.iter().copied());
         self.walk_group(g, a_min, targets, lists)
     }
 

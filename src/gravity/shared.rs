@@ -31,11 +31,12 @@
 
 use super::multipole::{self, Moments};
 use super::{
-    FIRST_THETA, Field, GroupField, Lists, Opening, Solver, Sources, WalkStats, accept, groups,
+    FIRST_THETA, Field, GroupField, Lists, Opening, Solver, Sources, WalkStats, accept, gathered,
+    groups, smallest,
 };
 use crate::dim::Vector;
 use crate::ranks::{Bytes, Ranks, push_values, read_values};
-use crate::tree::{LEAF, Node, Tree, bounds};
+use crate::tree::{LEAF, Node, Tree, bounds, union};
 use rayon::prelude::*;
 use std::ops::Range;
 
@@ -298,27 +299,7 @@ impl<V: Vector> SharedTree<V> {
     fn new(ranks: &Ranks, own: Own<V>, leaf_size: usize) -> Self {
         let top = top(ranks, own.keys, leaf_size);
         let me = ranks.rank();
-        let Sources { x, m, .. } = own.src;
-        let subtrees: Vec<Option<Subtree<V>>> = top
-            .iter()
-            .map(|t| {
-                (t.kind == Kind::Owned(me)).then(|| {
-                    let r = t.mine.clone();
-                    let mut tree = Tree {
-                        leaf_size,
-                        ..Tree::default()
-                    };
-                    tree.build(&x[r.clone()], &own.keys[r.clone()]);
-                    tree.update_hmax(&own.hmax_of[r.clone()]);
-                    let moments = multipole::moments(&tree, &x[r.clone()], &m[r.clone()]);
-                    Subtree {
-                        tree,
-                        moments,
-                        offset: r.start,
-                    }
-                })
-            })
-            .collect();
+        let subtrees = own_subtrees(&top, own, leaf_size, me);
         let roots: Vec<Sent<V>> = subtrees
             .iter()
             .flatten()
@@ -366,34 +347,7 @@ impl<V: Vector> SharedTree<V> {
                 Kind::Split(..) => {}
             }
         }
-        // Children follow parents: backwards, every child is known before its parent.
-        let mut leaf = straddling.len();
-        for k in (0..top.len()).rev() {
-            match top[k].kind {
-                Kind::Owned(_) => {}
-                Kind::Leaf => {
-                    leaf -= 1;
-                    let p: Vec<&Particle<V>> = straddling[leaf].iter().flatten().collect();
-                    let x: Vec<V> = p.iter().map(|p| p.x).collect();
-                    let m: Vec<f64> = p.iter().map(|p| p.m).collect();
-                    let (lo, hi) = bounds(&x);
-                    let hmax = p.iter().fold(0.0, |a: f64, p| a.max(p.hmax_of));
-                    summits[k] = Some(Sent {
-                        hmax,
-                        ..sent_box(lo, hi, multipole::of_particles(&x, &m, lo, hi))
-                    });
-                }
-                Kind::Split(l, r) => {
-                    let (l, r) = (summits[l].expect("a child"), summits[r].expect("a child"));
-                    let lo = V::from_fn(|a| l.lo.get(a).min(r.lo.get(a)));
-                    let hi = V::from_fn(|a| l.hi.get(a).max(r.hi.get(a)));
-                    summits[k] = Some(Sent {
-                        hmax: l.hmax.max(r.hmax),
-                        ..sent_box(lo, hi, multipole::joined(l.mom, r.mom, lo, hi))
-                    });
-                }
-            }
-        }
+        let summits = summits_of(&top, summits, &straddling);
         let mut role = vec![Role::Above; top.len()];
         if !top.is_empty() {
             mark_groups(&top, 0, &mut role);
@@ -402,7 +356,7 @@ impl<V: Vector> SharedTree<V> {
             top,
             subtrees,
             role,
-            summits: summits.into_iter().map(|s| s.expect("a summit")).collect(),
+            summits,
             straddling,
         }
     }
@@ -421,14 +375,11 @@ impl<V: Vector> SharedTree<V> {
         }
         let wanted = |i: usize| own.active.is_none_or(|a| a[i]);
         // The targets' smallest `|a_old|` in each top node, over the ranks.
-        let a_min_of = |r: Range<usize>| {
-            if a_old.is_empty() {
-                return 0.0;
-            }
-            r.filter(|&i| wanted(i))
-                .fold(f64::INFINITY, |a, i| a.min(a_old[i]))
-        };
-        let mine: Vec<f64> = self.top.iter().map(|t| a_min_of(t.mine.clone())).collect();
+        let mine: Vec<f64> = self
+            .top
+            .iter()
+            .map(|t| smallest(a_old, t.mine.clone().filter(|&i| wanted(i))))
+            .collect();
         let every = ranks.gather(&mine);
         let top_a_min: Vec<f64> = (0..self.top.len())
             .map(|k| every.iter().fold(f64::INFINITY, |a, r| a.min(r[k])))
@@ -492,16 +443,7 @@ impl<V: Vector> SharedTree<V> {
                 (targets, f, stats)
             })
             .collect();
-        let (mut acc, mut phi) = (vec![V::ZERO; n], vec![0.0; n]);
-        let mut stats = WalkStats::default();
-        for (targets, f, s) in per_group {
-            for (i, (a, p)) in targets.into_iter().zip(f) {
-                acc[i - held.own_offset] = a;
-                phi[i - held.own_offset] = p;
-            }
-            stats.nodes += s.nodes;
-            stats.pairs += s.pairs;
-        }
+        let (acc, phi, stats) = gathered(n, per_group, held.own_offset);
         (acc, phi, stats, imported)
     }
 
@@ -719,13 +661,7 @@ impl<V: Vector> SharedTree<V> {
                 for g in groups(&s.tree) {
                     let n = &s.tree.nodes[g];
                     let r = s.offset + n.start as usize..s.offset + n.end as usize;
-                    let a_min = if a_old.is_empty() {
-                        0.0
-                    } else {
-                        r.clone()
-                            .filter(|&i| wanted(i))
-                            .fold(f64::INFINITY, |a, i| a.min(a_old[i]))
-                    };
+                    let a_min = smallest(a_old, r.clone().filter(|&i| wanted(i)));
                     out.push((at + g, offset + r.start..offset + r.end, a_min));
                 }
             } else if self.role[k] == Role::Group && !t.mine.is_empty() {
@@ -735,6 +671,73 @@ impl<V: Vector> SharedTree<V> {
         }
         out
     }
+}
+
+/// This rank's subtrees, by top node: built over its particles in each node it owns, as one
+/// process builds them.
+fn own_subtrees<V: Vector>(
+    top: &[Top],
+    own: Own<V>,
+    leaf_size: usize,
+    me: usize,
+) -> Vec<Option<Subtree<V>>> {
+    let Sources { x, m, .. } = own.src;
+    top.iter()
+        .map(|t| {
+            (t.kind == Kind::Owned(me)).then(|| {
+                let r = t.mine.clone();
+                let mut tree = Tree {
+                    leaf_size,
+                    ..Tree::default()
+                };
+                tree.build(&x[r.clone()], &own.keys[r.clone()]);
+                tree.update_hmax(&own.hmax_of[r.clone()]);
+                let moments = multipole::moments(&tree, &x[r.clone()], &m[r.clone()]);
+                Subtree {
+                    tree,
+                    moments,
+                    offset: r.start,
+                }
+            })
+        })
+        .collect()
+}
+
+/// Every top node's box, largest `h` and moments, from the subtrees' roots (`summits`, set
+/// where a rank owns the node) and the straddling leaves' particles.
+fn summits_of<V: Vector>(
+    top: &[Top],
+    mut summits: Vec<Option<Sent<V>>>,
+    straddling: &[Vec<Vec<Particle<V>>>],
+) -> Vec<Sent<V>> {
+    // Children follow parents: backwards, every child is known before its parent.
+    let mut leaf = straddling.len();
+    for k in (0..top.len()).rev() {
+        match top[k].kind {
+            Kind::Owned(_) => {}
+            Kind::Leaf => {
+                leaf -= 1;
+                let p: Vec<&Particle<V>> = straddling[leaf].iter().flatten().collect();
+                let x: Vec<V> = p.iter().map(|p| p.x).collect();
+                let m: Vec<f64> = p.iter().map(|p| p.m).collect();
+                let (lo, hi) = bounds(&x);
+                let hmax = p.iter().fold(0.0, |a: f64, p| a.max(p.hmax_of));
+                summits[k] = Some(Sent {
+                    hmax,
+                    ..sent_box(lo, hi, multipole::of_particles(&x, &m, lo, hi))
+                });
+            }
+            Kind::Split(l, r) => {
+                let (l, r) = (summits[l].expect("a child"), summits[r].expect("a child"));
+                let (lo, hi) = union((l.lo, l.hi), (r.lo, r.hi));
+                summits[k] = Some(Sent {
+                    hmax: l.hmax.max(r.hmax),
+                    ..sent_box(lo, hi, multipole::joined(l.mom, r.mom, lo, hi))
+                });
+            }
+        }
+    }
+    summits.into_iter().map(|s| s.expect("a summit")).collect()
 }
 
 /// Mark the top nodes below top node `k` that are target groups straddling ranks (the highest
