@@ -38,6 +38,7 @@ pub mod run;
 pub mod scenario;
 pub mod schedule;
 pub mod sets;
+pub mod sum;
 pub mod table;
 #[cfg(test)]
 pub(crate) mod testing;

@@ -4,6 +4,7 @@
 //! run loop is on), so MPI is initialised at `MPI_THREAD_SERIALIZED`.
 
 use crate::ranks::{Bytes, Collective};
+use mpi::collective::SystemOperation;
 use mpi::datatype::{DatatypeRef, Partition, PartitionMut, SystemDatatype};
 use mpi::topology::{Communicator, SimpleCommunicator};
 use mpi::traits::{CommunicatorCollectives, Equivalence};
@@ -147,6 +148,14 @@ impl Collective for Mpi {
 
     fn all_to_all(&self, to: Vec<Bytes>) -> Vec<Bytes> {
         self.timed(|| self.exchange_bytes(to))
+    }
+
+    fn all_sum(&self, values: &mut [i64]) {
+        let mine = values.to_vec();
+        self.timed(|| {
+            self.world
+                .all_reduce_into(&mine[..], values, SystemOperation::sum())
+        });
     }
 
     fn abort(&self, code: i32) -> ! {

@@ -10,6 +10,7 @@ use crate::dim::Vector;
 use crate::domain::{Domain, decode};
 use crate::lanes::LANES;
 use crate::resources::NeighbourList;
+use crate::sum::ExactSum;
 use rayon::prelude::*;
 
 /// One neighbour `j` of particle `i`, seen from `i`.
@@ -171,6 +172,51 @@ pub fn par_map_with<S, T: Send>(
 /// `f(i)` for every slot, in parallel, collected in slot order.
 pub fn par_map<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
     par_map_with(n, || (), |_, i| f(i))
+}
+
+/// `add(acc, i)` for every slot into accumulators from `init`, in parallel, joined by
+/// `join`: for sums whose result does not depend on how the slots were split (exact sums,
+/// minima, integer counts).
+pub fn par_fold<S: Send>(
+    n: usize,
+    init: impl Fn() -> S + Sync + Send,
+    add: impl Fn(&mut S, usize) + Sync + Send,
+    join: impl Fn(&mut S, S) + Sync + Send,
+) -> S {
+    if n < PARALLEL_MIN {
+        let mut acc = init();
+        (0..n).for_each(|i| add(&mut acc, i));
+        return acc;
+    }
+    // Each task adds a run of slots into one accumulator it holds by reference: rayon's own
+    // `fold` moves the accumulator through every slot, which for an exact sum's kilobytes
+    // costs more than the adding.
+    let task = MIN_TASK * 16;
+    (0..n.div_ceil(task))
+        .into_par_iter()
+        .map(|t| {
+            let mut acc = init();
+            (t * task..n.min((t + 1) * task)).for_each(|i| add(&mut acc, i));
+            acc
+        })
+        .reduce(&init, |mut a, b| {
+            join(&mut a, b);
+            a
+        })
+}
+
+/// `K` exact sums ([`ExactSum`]) over the slots, in parallel: `terms(i, sums)` adds slot
+/// `i`'s terms.
+pub fn par_sums<const K: usize>(
+    n: usize,
+    terms: impl Fn(usize, &mut [ExactSum; K]) + Sync + Send,
+) -> [ExactSum; K] {
+    par_fold(
+        n,
+        || [ExactSum::default(); K],
+        |s, i| terms(i, s),
+        |a, b| a.iter_mut().zip(&b).for_each(|(x, y)| x.join(y)),
+    )
 }
 
 /// `f(i, &mut out[i])` for every slot, in parallel: a system writes its result straight into

@@ -1,14 +1,16 @@
 //! The processes that share a run (MPI ranks) and what they do together.
 //!
 //! A run is one process ([`Alone`]) unless it was started under `mpirun` by a build with the
-//! `mpi` feature ([`crate::mpi`]). Every collective operation is built on two primitives of
-//! [`Collective`], an all-gather and an all-to-all of bytes; the reductions gather every
-//! rank's value and fold them in rank order, so every rank gets the same bits.
+//! `mpi` feature ([`crate::mpi`]). Every collective operation is built on three primitives of
+//! [`Collective`]: an all-gather and an all-to-all of bytes, and an integer all-reduce that
+//! carries the exact sums ([`crate::sum`]). The other reductions gather every rank's value
+//! and fold them in rank order, so every rank gets the same bits.
 //!
 //! Particle columns travel as their values' bytes ([`Bytes`]): a registered column is plain
 //! data (`Copy`, no pointers), and its padding, if any, is carried as uninitialised bytes
 //! that nothing reads.
 
+use crate::sum::{ExactSum, WORDS};
 use bevy_ecs::prelude::Resource;
 use std::mem::MaybeUninit;
 use std::sync::{Arc, OnceLock};
@@ -29,6 +31,19 @@ pub trait Collective: Send + Sync {
     fn all_to_all(&self, to: Vec<Bytes>) -> Vec<Bytes>;
     /// End every rank's process at once with `code` (a failure nothing can recover from).
     fn abort(&self, code: i32) -> !;
+    /// Every rank's `values` added element by element, into `values` on every rank: integer
+    /// sums, which come out the same in any order of the ranks.
+    fn all_sum(&self, values: &mut [i64]) {
+        let mut bytes = Bytes::new();
+        push_values(&mut bytes, values);
+        let all = self.all_gather(&bytes);
+        values.fill(0);
+        for theirs in all {
+            for (v, x) in values.iter_mut().zip(read_values::<i64>(&theirs)) {
+                *v += x;
+            }
+        }
+    }
     /// Seconds this rank has spent in the collective operations: moving the bytes and waiting
     /// for the other ranks to reach them.
     fn seconds(&self) -> f64 {
@@ -134,6 +149,37 @@ impl Ranks {
         } else {
             mine
         }
+    }
+
+    /// Every rank's sums joined, on every rank: the same bits whatever the ranks hold.
+    pub fn exact_sums(&self, sums: &mut [ExactSum]) {
+        if !self.shared() {
+            return;
+        }
+        let mut words: Vec<i64> = sums.iter().flat_map(|s| s.words()).collect();
+        self.0.all_sum(&mut words);
+        for (s, w) in sums.iter_mut().zip(words.chunks_exact(WORDS)) {
+            *s = ExactSum::from_words(w.try_into().expect("a sum's words"));
+        }
+    }
+
+    /// The exact sum of every rank's terms.
+    pub fn exact_sum(&self, mine: impl IntoIterator<Item = f64>) -> f64 {
+        let mut s = [ExactSum::of(mine)];
+        self.exact_sums(&mut s);
+        s[0].value()
+    }
+
+    /// The smallest and the largest of every rank's `(smallest, largest)`.
+    pub fn min_max(&self, (lo, hi): (f64, f64)) -> (f64, f64) {
+        if !self.shared() {
+            return (lo, hi);
+        }
+        self.gather_one((lo, hi))
+            .into_iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |a, b| {
+                (a.0.min(b.0), a.1.max(b.1))
+            })
     }
 
     /// The smallest over the ranks.

@@ -31,7 +31,7 @@
 //! `hmax` and the `h` they were taken from), `NeighbourList`, `gravity::Method`,
 //! `GravitationalConstant`, `BlockClock`, `SimTime`, `Halo` and `Ranks` (several ranks).
 //! Writes: `Acceleration`, `GravityAcceleration`, `Potential` (adds), `SofteningZeta` (sets),
-//! `PotentialEnergy` (`self_gravity = 1/2 sum m phi`), `GravityStats`, `Health` on a
+//! `PotentialEnergy` (`self_gravity = 1/2 sum m phi`, an exact sum), `GravityStats`, `Health` on a
 //! non-finite result.
 //!
 //! [`remember_gravity`] (`Phase::Remember`, once every force is in) keeps `|g|` in
@@ -47,11 +47,12 @@ use crate::gravity::{
 };
 use crate::halo::{Halo, Share, exchange_values};
 use crate::kernel::Kernel;
-use crate::pairs::par_map;
+use crate::pairs::{par_map, par_sums};
 use crate::ranks::Ranks;
 use crate::resources::{
     GravitationalConstant, NeighbourList, PotentialEnergy, Reporting, Unphysical,
 };
+use crate::sum::ExactSum;
 use crate::table::{Gas, one_table, value_slice};
 use crate::tree::{Tree, morton_keys};
 use bevy_ecs::prelude::*;
@@ -236,11 +237,14 @@ pub fn gravity<V: Vector, K: Kernel>(
         grav[i] += a[i];
         pot[i] += phi[i];
     }
-    let mine: Vec<f64> = (0..pot.len())
-        .filter(|&i| share.owns(i))
-        .map(|i| pot[i] * m[i])
-        .collect();
-    energy.self_gravity = 0.5 * share.ranks.gather_all(&mine).iter().sum::<f64>();
+    let halo = share.halo();
+    let mut e = par_sums(pot.len(), |i, s: &mut [ExactSum; 1]| {
+        if halo.is_none_or(|h| h.owns(i)) {
+            s[0] += pot[i] * m[i];
+        }
+    });
+    share.ranks.exact_sums(&mut e);
+    energy.self_gravity = 0.5 * e[0].value();
     *stats = GravityStats::over(&share.ranks, walk, rows.len(), imported);
     if let Some(&i) = rows
         .iter()

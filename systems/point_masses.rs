@@ -12,9 +12,10 @@
 //! the run (they take the run's step, see [`crate::systems::block_drift`]), from every gas
 //! particle at its drifted position, but only the active gas particles' rows are written.
 //!
-//! On several ranks every rank holds every body and evaluates them alike: the gas's pull on a
-//! body and the energy sum every rank's own particles in the global order, as one process
-//! sums its rows, so every body moves with one process's bits.
+//! The gas's pull on a body and the energy are exact sums ([`crate::sum`]) over the gas, so
+//! they have the same bits at any count of threads or ranks. On several ranks every rank
+//! holds every body and evaluates them alike, from its own particles' sums joined over the
+//! ranks, so every body moves with one process's bits.
 //!
 //! Reads: `Position, Mass, BlockStep` of the gas, `PointMass, Position, Mass` of the bodies,
 //! `GravitationalConstant`, `BlockClock`, `Halo` and `Ranks` (several ranks).
@@ -26,8 +27,9 @@ use crate::components::*;
 use crate::dim::Vector;
 use crate::gravity::softening::softened;
 use crate::halo::Share;
-use crate::pairs::par_map;
+use crate::pairs::{par_map, par_sums};
 use crate::resources::{GravitationalConstant, PotentialEnergy, Timings};
+use crate::sum::ExactSum;
 use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -92,33 +94,31 @@ pub fn point_masses<V: Vector>(
         }
         (a, phi)
     });
-    // On several ranks every rank's own terms, in the global order, summed as one process
-    // sums them.
-    let own = |i: &usize| share.owns(*i);
-    let energies: Vec<f64> = (0..x.len())
-        .filter(own)
-        .map(|i| m[i] * field[i].1)
-        .collect();
-    let mut external = 0.0;
-    for e in share.ranks.gather_all(&energies) {
-        external += e;
-    }
+    // Every rank's own terms, summed exactly: the same bits on any split.
+    let halo = share.halo();
+    let own = |i: usize| halo.is_none_or(|h| h.owns(i));
+    let [mut external] = par_sums(x.len(), |i, s: &mut [ExactSum; 1]| {
+        if own(i) {
+            s[0] += m[i] * field[i].1;
+        }
+    });
     let mut pulls = vec![V::ZERO; list.len()];
     for (b, &(xb, _, eps, live)) in list.iter().enumerate() {
         if !live {
             continue;
         }
-        let from_gas = par_map(x.len(), |i| {
-            let dx = xb - x[i];
-            let (k, _) = softened(dx.norm2().sqrt(), eps);
-            dx * (-g * m[i] * k)
+        let mut pull = par_sums(x.len(), |i, s: &mut [ExactSum; 3]| {
+            if own(i) {
+                let dx = xb - x[i];
+                let (k, _) = softened(dx.norm2().sqrt(), eps);
+                let p = dx * (-g * m[i] * k);
+                for (a, s) in s.iter_mut().enumerate().take(V::D) {
+                    *s += p.get(a);
+                }
+            }
         });
-        let mine: Vec<V> = (0..x.len()).filter(own).map(|i| from_gas[i]).collect();
-        pulls[b] = share
-            .ranks
-            .gather_all(&mine)
-            .into_iter()
-            .fold(V::ZERO, |s, a| s + a);
+        share.ranks.exact_sums(&mut pull);
+        pulls[b] = V::from_fn(|a| pull[a].value());
         for (c, &(xc, mc, eps_c, _)) in list.iter().enumerate() {
             if c == b {
                 continue;
@@ -128,13 +128,14 @@ pub fn point_masses<V: Vector>(
             pulls[b] -= dx * (g * mc * k);
         }
     }
+    share.ranks.exact_sums(std::slice::from_mut(&mut external));
     for (b, &(xb, mb, eps, _)) in list.iter().enumerate() {
         for &(xc, mc, eps_c, _) in &list[b + 1..] {
             let (_, f) = softened((xb - xc).norm2().sqrt(), eps.max(eps_c));
             external += g * mb * mc * f;
         }
     }
-    energy.external += external;
+    energy.external += external.value();
     for ((_, _, _, mut a), pull) in bodies.iter_mut().zip(pulls) {
         a.0 += pull;
     }

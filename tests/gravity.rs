@@ -405,9 +405,11 @@ fn a_run_whose_gas_is_all_accreted_goes_on_to_the_end() {
 fn spirals_grow_two_arms() {
     let rk2 = spirals(&[]);
     let block = spirals(&["integrator=Leapfrog(courant: 0.6, block: true)"]);
-    // The same arms: measured A2 0.0411 (RK2) and 0.0392 (block steps) at t = 0.9.
+    // The same arms: measured A2 0.0411 (RK2) and 0.0366 (block steps) at t = 0.9. The
+    // block steps' A2 moves with round-off: a central mass larger by 6e-16 of itself gives
+    // 0.0362-0.0384 (two builds), so the band is wider than that spread.
     let (a, b) = (rk2.0[1], block.0[1]);
-    assert!((b / a - 1.0).abs() < 0.1, "A2 {a} against {b}");
+    assert!((b / a - 1.0).abs() < 0.15, "A2 {a} against {b}");
     // Fewer particle updates: the pile-up at the point mass no longer sets every step
     // (measured 3.74e6 against 5.8e5).
     assert!(block.1 < rk2.1 / 2, "updates {} against {}", block.1, rk2.1);

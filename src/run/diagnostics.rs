@@ -1,14 +1,21 @@
-//! Conserved quantities of the whole system, logged every step to `diagnostics.csv` with
+//! Conserved quantities of the whole system, logged to `diagnostics.csv` after every step
+//! (with individual time steps, after every cycle, where every particle is synchronised, and
+//! at the output times) with
 //! columns `t,dt,e_kin,e_int,e_pot,e_acc,e_rad,e_tot,px[,py,pz],lz,step,rho_min,rho_max`,
 //! where `e_acc` is the energy accreted gas carried into point masses and `e_rad` the energy
-//! radiated by source terms (cooling), so `e_tot` stays conserved. Sums run in a fixed order
-//! (the table's tree order, or snapshot rows by id), so the log is deterministic.
+//! radiated by source terms (cooling), so `e_tot` stays conserved. The sums are exact
+//! ([`crate::sum`]), each rounded once, so the log has the same bits at any count of threads
+//! or ranks.
 
 use crate::components::{Density, InternalEnergy, Mass, PointMass, Position, Velocity};
 use crate::dim::Vector;
-use crate::halo::{Halo, gather_own};
+use crate::halo::Halo;
 use crate::io::snapshot::Row;
+use crate::pairs::par_fold;
+use crate::ranks::Ranks;
 use crate::resources::{EnergyLedger, PotentialEnergy};
+use crate::sum::ExactSum;
+use crate::table::{Gas, one_table};
 use bevy_ecs::prelude::World;
 use std::fmt::Write;
 
@@ -38,83 +45,52 @@ pub struct Totals<V: Vector> {
 impl<V: Vector> Totals<V> {
     /// Totals over snapshot rows.
     pub fn of(rows: &[Row<V>], t: f64, dt: f64, step: u64) -> Self {
-        Self::sum(
-            rows.iter().map(|r| (r.m, r.x, r.v, r.u, r.rho)),
-            t,
-            dt,
-            step,
-        )
+        let sums = par_fold(
+            rows.len(),
+            Sums::default,
+            |s, i| {
+                let r = &rows[i];
+                s.add_gas(r.m, r.x, r.v, r.u, r.rho);
+            },
+            Sums::join,
+        );
+        sums.totals(t, dt, step)
     }
 
-    /// Totals over the gas and the point masses of a world, in its (fixed) table order, with
+    /// Totals over the gas (every rank's own particles) and the point masses of a world, with
     /// the potential energy of the last evaluation.
     pub fn of_world(world: &mut World, t: f64, dt: f64, step: u64) -> Self {
-        let mut q = world.query::<(&Mass, &Position<V>, &Velocity<V>, &InternalEnergy, &Density)>();
-        let rows = q
-            .iter(world)
-            .map(|(m, x, v, u, rho)| (m.0, x.0, v.0, u.0, rho.0));
-        // With several ranks, every rank's own rows in the global order, summed as one
-        // process sums them.
-        let mut tot = if world.contains_resource::<Halo>() {
-            Self::sum(gather_own(world, rows).into_iter(), t, dt, step)
-        } else {
-            Self::sum(rows, t, dt, step)
-        };
+        let mut q = world
+            .query_filtered::<(&Mass, &Position<V>, &Velocity<V>, &InternalEnergy, &Density), Gas>(
+            );
+        let (m, x, v, u, rho) = one_table(q.contiguous_iter(world)).unwrap_or_default();
+        let halo = world.get_resource::<Halo>();
+        let mut sums = par_fold(
+            m.len(),
+            Sums::default,
+            |s, i| {
+                if halo.is_none_or(|h| h.owns(i)) {
+                    s.add_gas(m[i].0, x[i].0, v[i].0, u[i].0, rho[i].0);
+                }
+            },
+            Sums::join,
+        );
+        let ranks = world.resource::<Ranks>();
+        ranks.exact_sums(&mut sums.sums);
+        sums.rho = ranks.min_max(sums.rho);
         let mut bodies = world.query::<(&PointMass, &Mass, &Position<V>, &Velocity<V>)>();
         for (b, m, x, v) in bodies.iter(world) {
-            tot.add_motion(m.0, x.0, v.0);
-            tot.lz += b.spin.z;
-            tot.lz_scale += b.spin.z.abs();
+            sums.add_motion(m.0, x.0, v.0);
+            sums.sums[LZ] += b.spin.z;
+            sums.sums[LZ_SCALE] += b.spin.z.abs();
         }
+        let mut tot = sums.totals(t, dt, step);
         if let Some(e) = world.get_resource::<PotentialEnergy>() {
             tot.e_pot = e.total();
         }
         if let Some(ledger) = world.get_resource::<EnergyLedger>() {
             tot.e_acc = ledger.accreted;
             tot.e_rad = ledger.radiated;
-        }
-        tot
-    }
-
-    /// Mass, kinetic energy, momentum and angular momentum of one body.
-    fn add_motion(&mut self, m: f64, x: V, v: V) {
-        self.mass += m;
-        self.e_kin += 0.5 * m * v.norm2();
-        self.momentum += v * m;
-        self.momentum_scale += m * v.norm2().sqrt();
-        let l = m * V::cross_z(x, v);
-        self.lz += l;
-        self.lz_scale += l.abs();
-    }
-
-    fn sum(
-        particles: impl Iterator<Item = (f64, V, V, f64, f64)>,
-        t: f64,
-        dt: f64,
-        step: u64,
-    ) -> Self {
-        let mut tot = Totals {
-            t,
-            dt,
-            step,
-            mass: 0.0,
-            e_kin: 0.0,
-            e_int: 0.0,
-            e_pot: 0.0,
-            e_acc: 0.0,
-            e_rad: 0.0,
-            momentum: V::ZERO,
-            momentum_scale: 0.0,
-            lz: 0.0,
-            lz_scale: 0.0,
-            rho_min: f64::INFINITY,
-            rho_max: 0.0,
-        };
-        for (m, x, v, u, rho) in particles {
-            tot.add_motion(m, x, v);
-            tot.e_int += m * u;
-            tot.rho_min = tot.rho_min.min(rho);
-            tot.rho_max = tot.rho_max.max(rho);
         }
         tot
     }
@@ -155,6 +131,82 @@ impl<V: Vector> Totals<V> {
         )
         .unwrap();
         s
+    }
+}
+
+const MASS: usize = 0;
+const E_KIN: usize = 1;
+const E_INT: usize = 2;
+const P_SCALE: usize = 3;
+const LZ: usize = 4;
+const LZ_SCALE: usize = 5;
+/// The momentum's components follow.
+const P: usize = 6;
+
+/// The sums of [`Totals`], kept exact ([`ExactSum`]), so that the totals have the same bits
+/// however the particles are split between threads and ranks; and the density's range.
+#[derive(Clone, Copy)]
+struct Sums {
+    sums: [ExactSum; P + 3],
+    rho: (f64, f64),
+}
+
+impl Default for Sums {
+    fn default() -> Self {
+        Sums {
+            sums: [ExactSum::default(); P + 3],
+            rho: (f64::INFINITY, 0.0),
+        }
+    }
+}
+
+impl Sums {
+    /// Mass, kinetic energy, momentum and angular momentum of one particle or body.
+    fn add_motion<V: Vector>(&mut self, m: f64, x: V, v: V) {
+        let s = &mut self.sums;
+        s[MASS] += m;
+        s[E_KIN] += 0.5 * m * v.norm2();
+        for a in 0..V::D {
+            s[P + a] += v.get(a) * m;
+        }
+        s[P_SCALE] += m * v.norm2().sqrt();
+        let l = m * V::cross_z(x, v);
+        s[LZ] += l;
+        s[LZ_SCALE] += l.abs();
+    }
+
+    fn add_gas<V: Vector>(&mut self, m: f64, x: V, v: V, u: f64, rho: f64) {
+        self.add_motion(m, x, v);
+        self.sums[E_INT] += m * u;
+        self.rho = (self.rho.0.min(rho), self.rho.1.max(rho));
+    }
+
+    fn join(&mut self, other: Sums) {
+        for (a, b) in self.sums.iter_mut().zip(&other.sums) {
+            a.join(b);
+        }
+        self.rho = (self.rho.0.min(other.rho.0), self.rho.1.max(other.rho.1));
+    }
+
+    fn totals<V: Vector>(&self, t: f64, dt: f64, step: u64) -> Totals<V> {
+        let s = self.sums.map(|s| s.value());
+        Totals {
+            t,
+            dt,
+            step,
+            mass: s[MASS],
+            e_kin: s[E_KIN],
+            e_int: s[E_INT],
+            e_pot: 0.0,
+            e_acc: 0.0,
+            e_rad: 0.0,
+            momentum: V::from_fn(|a| s[P + a]),
+            momentum_scale: s[P_SCALE],
+            lz: s[LZ],
+            lz_scale: s[LZ_SCALE],
+            rho_min: self.rho.0,
+            rho_max: self.rho.1,
+        }
     }
 }
 

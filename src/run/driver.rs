@@ -513,9 +513,16 @@ impl<V: Vector> Simulation<V> {
         let time = self.time().clone();
         let landed = time.t == stops[book.next];
         let failed = self.failure().is_some();
-        let last = self.totals();
-        book.momentum_scale = book.momentum_scale.max(last.momentum_scale);
-        book.log.push(last.csv_row());
+        // With individual time steps the totals are taken where every particle is at one time
+        // (a cycle's end), besides the output times: between them the inactive particles'
+        // states are predictions, and the totals' pass over every particle would cost more
+        // than the step's own work.
+        let clock = *self.world.resource::<BlockClock>();
+        if !clock.on || clock.synchronised || landed || failed {
+            let last = self.totals();
+            book.momentum_scale = book.momentum_scale.max(last.momentum_scale);
+            book.log.push(last.csv_row());
+        }
         progress.update(time.t, time.step);
         if !(landed || failed) {
             return Ok(Vec::new());
