@@ -53,6 +53,51 @@ impl Halo {
     }
 }
 
+/// How deep the domain exchange imports ghosts, as a factor on the neighbour search's reach
+/// `s_K (1 + margin) max(h_j, h_max)` at the `h` of the exchange.
+///
+/// A density evaluation may grow `h` up to [`WIDE`] times (its bound), but seldom grows it by
+/// more than a few per cent, so the exchange imports at [`NARROW`]. When some particle on some
+/// rank grew by more, its list may miss particles no rank imported: the density then changes
+/// nothing and marks `outgrown`, the evaluation's later systems stand aside, and the evaluation
+/// runs again from its start with the ghosts at [`WIDE`] ([`crate::schedule::evaluate`]),
+/// which gives every particle what one process gives it.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct HaloReach {
+    pub factor: f64,
+    /// The density found an `h` grown past `factor` (agreed by every rank).
+    pub outgrown: bool,
+    /// Evaluations run again at [`WIDE`].
+    pub widened: u64,
+}
+
+/// The import of most evaluations.
+pub const NARROW: f64 = 1.25;
+/// The import that covers any `h` one density evaluation may reach.
+pub const WIDE: f64 = crate::hydro::density::H_GROWTH;
+
+impl Default for HaloReach {
+    fn default() -> Self {
+        HaloReach {
+            factor: NARROW,
+            outgrown: false,
+            widened: 0,
+        }
+    }
+}
+
+impl HaloReach {
+    /// Whether this evaluation is the one run again at [`WIDE`].
+    pub fn again(&self) -> bool {
+        self.factor > NARROW
+    }
+}
+
+/// Whether the halo covers the evaluation's `h` (no run condition holds without ranks).
+pub fn halo_covers(reach: Option<Res<HaloReach>>) -> bool {
+    reach.is_none_or(|r| !r.outgrown)
+}
+
 /// One halo exchange (a collective operation): every ghost row takes what its owner's rank
 /// packs of it, `pack(ctx, rows)` of each list of [`Halo::send`] and `unpack(ctx, rows,
 /// bytes)` into the matching rows of [`Halo::recv`]. With `changed` only the rows it marks

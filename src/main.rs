@@ -139,7 +139,11 @@ fn fits_the_ranks(
     let total = scenario::validate::estimated_total(&s);
     let hydro = &s.hydro;
     let d = s.dimension as usize;
-    let reach = 2.0 * hydro.kernel.support(d) * (1.0 + hydro.neighbour_margin) * hydro.kernel_eta();
+    // The widest import, which an evaluation whose `h` grew past the narrow one takes.
+    let reach = nebula::halo::WIDE
+        * hydro.kernel.support(d)
+        * (1.0 + hydro.neighbour_margin)
+        * hydro.kernel_eta();
     let at = place(file, &scenario::locate::Path::default().field("regions"));
     let need = memory::rank_bytes(total, (ranks.rank(), ranks.size()), d, reach);
     let mine = (

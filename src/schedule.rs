@@ -10,14 +10,15 @@
 //! With several ranks ([`crate::halo`]) the domain exchange runs before the tree rebuild and
 //! the halo exchange after the density and after the viscosity switch (and, with block steps,
 //! before the step's bins), outside the sets:
-//! every rank takes them, healthy or not, and they make the ranks' `Health` agree.
+//! every rank takes them, healthy or not, and they make the ranks' `Health` agree. An
+//! evaluation whose density outgrew the ghosts' reach runs again ([`evaluate`]).
 //!
 //! The kernel is a type parameter of the pair-loop systems; [`install`] instantiates them for
 //! the scenario's kernel once.
 
 use crate::dim::Vector;
 use crate::domain::Domain;
-use crate::halo::Halo;
+use crate::halo::{Halo, HaloReach, NARROW, WIDE, halo_covers};
 use crate::hydro::settings::Hydro;
 use crate::hydro::settings::SwitchKind;
 use crate::integrator::Integrator;
@@ -32,8 +33,24 @@ use crate::table::ParticleColumns;
 use crate::with_kernel;
 use bevy_ecs::prelude::*;
 
-fn evaluate(world: &mut World) {
+/// One evaluation, the `Derivatives` schedule. With several ranks, when the density found an
+/// `h` grown past the ghosts' reach ([`HaloReach`]), the schedule runs again from its start
+/// with the ghosts at [`WIDE`]: the density wrote nothing, and the systems after it stood
+/// aside.
+pub fn evaluate(world: &mut World) {
     world.run_schedule(Derivatives);
+    let Some(reach) = world.get_resource::<HaloReach>().copied() else {
+        return;
+    };
+    if reach.outgrown {
+        *world.resource_mut::<HaloReach>() = HaloReach {
+            factor: WIDE,
+            outgrown: false,
+            widened: reach.widened + 1,
+        };
+        world.run_schedule(Derivatives);
+        world.resource_mut::<HaloReach>().factor = NARROW;
+    }
 }
 
 fn bounded<V: Vector>(domain: Res<Domain<V>>) -> bool {
@@ -72,6 +89,9 @@ pub fn derivatives<V: Vector, K: Kernel>() -> Schedule {
     }
     for phase in Phase::ALL {
         s.configure_sets(phase.run_if(healthy));
+    }
+    for phase in Phase::ALL.into_iter().skip_while(|p| *p != Phase::Eos) {
+        s.configure_sets(phase.run_if(halo_covers));
     }
     s.add_systems((
         boundaries::boundaries::<V>
@@ -199,16 +219,19 @@ pub fn install<V: Vector>(world: &mut World, plugins: &[Box<dyn Plugin<V>>]) {
     }
     if world.resource::<Ranks>().shared() {
         world.insert_resource(Halo::default());
+        world.insert_resource(HaloReach::default());
         with_kernel!(kernel, K => derivatives.add_systems((
             exchange_domains::exchange_domains::<V, K>
                 .after(Phase::Boundaries)
                 .before(Phase::TreeRebuild),
             exchange_halo::exchange_halo::<V, K>
                 .after(Phase::Density)
-                .before(Phase::Eos),
+                .before(Phase::Eos)
+                .run_if(halo_covers),
             exchange_halo::exchange_halo::<V, K>
                 .after(Phase::ViscositySwitch)
-                .before(Phase::HydroForces),
+                .before(Phase::HydroForces)
+                .run_if(halo_covers),
         )));
         if block_steps {
             tree_rebuild::add_layout::<V>(world);

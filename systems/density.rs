@@ -20,7 +20,9 @@
 //! smaller density is raised to it and counted. A particle whose `h` outgrows its neighbour
 //! list gathers afresh from the tree, and the lists are then rebuilt for everyone so that the
 //! force loop sees every pair (with several ranks, by `exchange_halo` once the ghosts hold
-//! the new `h`).
+//! the new `h`). With several ranks the ghosts reach [`HaloReach::factor`] times the search's
+//! reach: when some particle's `h` grew by more (on any rank), the pass writes nothing but
+//! `HaloReach::outgrown`, and the evaluation runs again with the ghosts at [`H_GROWTH`].
 //!
 //! With individual time steps ([`crate::blocks`]) the rows solved are those the neighbour
 //! search listed, from the `h` their drift predicted: the active particles, and with
@@ -32,21 +34,22 @@
 //! `VelocityDivergence` (the last evaluation's, the starting guess), `NeighbourList` (its
 //! pairs, and the rows it lists), `Tree`,
 //! `Domain`, `Hydro` (with the viscosity's `switch`), `SimTime`, `DensityClock`, `BlockClock`,
-//! `Halo` (whether there are ranks). Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl, DivergenceRate`,
+//! `Halo` (whether there are ranks), `HaloReach` and `Ranks` (several ranks). Writes: `SmoothingLength, Density, GradH, VelocityDivergence, VelocityCurl, DivergenceRate`,
 //! `DensityClock`, `GuardLog`, `NeighbourList` and `Tree` (`hmax`) when a list was outgrown,
-//! `NeighbourList::outgrown` instead with several ranks, `Health` on a non-finite or non-positive density (or a flagged `h` under `h_strict`).
+//! `NeighbourList::outgrown` instead with several ranks, `HaloReach::outgrown`, `Health` on a non-finite or non-positive density (or a flagged `h` under `h_strict`).
 
 use crate::blocks::BlockClock;
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
-use crate::halo::Halo;
-use crate::hydro::density::{density_pair, grad_h_factor, velocity_gradient_pair};
+use crate::halo::{Halo, HaloReach};
+use crate::hydro::density::{H_GROWTH, density_pair, grad_h_factor, velocity_gradient_pair};
 use crate::hydro::settings::Hydro;
 use crate::hydro::settings::SwitchKind;
 use crate::kernel::Kernel;
 use crate::lanes::{LANES, with_avx};
 use crate::pairs::{PairBlock, PairContext, par_map_with};
+use crate::ranks::Ranks;
 use crate::resources::{GuardEvent, GuardLog, NeighbourList, Reporting, Unphysical};
 use crate::systems::neighbours;
 use crate::table::{Gas, one_table, value_slice};
@@ -125,13 +128,16 @@ pub struct Settings<'w, V: Vector> {
     blocks: Res<'w, BlockClock>,
     /// Several ranks: the second search waits for the ghosts' new `h` (`exchange_halo`).
     halo: Option<Res<'w, Halo>>,
+    /// Several ranks: how far the ghosts reach.
+    reach: Option<ResMut<'w, HaloReach>>,
+    ranks: Res<'w, Ranks>,
 }
 
 pub fn density<V: Vector, K: Kernel>(
     mut gas: Query<Row<V>, Gas>,
     mut list: ResMut<NeighbourList>,
     mut tree: ResMut<Tree<V>>,
-    settings: Settings<V>,
+    mut settings: Settings<V>,
     mut clock: ResMut<DensityClock>,
     mut guards: ResMut<GuardLog>,
     mut report: Reporting,
@@ -174,6 +180,15 @@ pub fn density<V: Vector, K: Kernel>(
             )
         })
     };
+    if let Some(reach) = settings.reach.as_mut().filter(|r| !r.again()) {
+        let factor = reach.factor;
+        let grown = rows.iter().zip(&solved).any(|(&i, s)| s.h > factor * h[i]);
+        if settings.ranks.any(grown) {
+            reach.outgrown = true;
+            report.timings.record(NAME, start);
+            return;
+        }
+    }
     *clock = DensityClock {
         evaluated_at: report.time.t,
         interval: since,
@@ -464,7 +479,7 @@ fn solve<V: Vector, K: Kernel>(i: usize, inp: &Inputs<V>, pairs: &mut Neighbours
         // Bounded without `clamp`, which panics on the NaN bounds of a broken state: a NaN
         // h runs out the iterations and is reported below.
         let damped = wanted.max(0.7 * h).min(1.3 * h);
-        let next = damped.max(0.5 * h0).min(2.0 * h0);
+        let next = damped.max(h0 / H_GROWTH).min(H_GROWTH * h0);
         // Converged: keep this h, at which rho is the exact sum, rather than the next
         // (closer by less than the tolerance) at the price of another pass.
         let converged = (next - h).abs() <= hydro.h_tolerance * h || next == h;

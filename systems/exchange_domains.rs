@@ -9,14 +9,15 @@
 //!   included, and keeps its id.
 //! * Each rank tells the others the box and largest `h` of every run of [`GROUP`] of its
 //!   particles in the global order. Rank `r` gets a ghost of particle `j` when `j` lies within
-//!   `2 s_K (1 + margin) max(h_j, h_max,g)` of the box of one of `r`'s groups `g` (periodic
-//!   images included): the neighbour search's reach, doubled because the density may double
-//!   `h` in one evaluation and search again. A mirror image is never nearer than its
-//!   particle, so the walls need nothing more.
+//!   `f s_K (1 + margin) max(h_j, h_max,g)` of the box of one of `r`'s groups `g` (periodic
+//!   images included): the neighbour search's reach times the [`HaloReach`] factor `f`, which
+//!   covers the `h` the density may grow to ([`crate::halo::NARROW`], or twice when an
+//!   evaluation runs again). A mirror image is never nearer than its particle, so the walls
+//!   need nothing more.
 //!
 //! Reads: `Position`, `SmoothingLength`, `ParticleId` and every registered column, `Halo`
 //! (`owned`), `Domain`, `Hydro` (`neighbour_margin`), `Ranks`, `BlockClock` and `Layout`
-//! (block steps: whether the layout holds, and its keys). Writes: the gas table's rows
+//! (block steps: whether the layout holds, and its keys), `HaloReach` (`factor`). Writes: the gas table's rows
 //! (leavers and old ghosts out, arrivals and new ghosts in), `Halo` (all of it), `Health`
 //! (agreed between the ranks).
 
@@ -24,7 +25,7 @@ use crate::blocks::BlockClock;
 use crate::components::{Layout, ParticleId, Position, SmoothingLength, values};
 use crate::dim::Vector;
 use crate::domain::Domain;
-use crate::halo::{Halo, agree_health};
+use crate::halo::{Halo, HaloReach, agree_health};
 use crate::hydro::settings::Hydro;
 use crate::kernel::Kernel;
 use crate::ranks::{Bytes, Ranks};
@@ -224,16 +225,24 @@ fn receive(
         .collect()
 }
 
-/// The global count at the last layout (block steps: [`layout_holds`]).
+/// The global count at the last layout (block steps: [`layout_holds`]), and whether the last
+/// exchange kept it, which an evaluation run again keeps.
 #[derive(Default)]
-pub struct Built(u64);
+pub struct Built(u64, bool);
 
 pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World, mut built: Local<Built>) {
     let start = Instant::now();
     if !agree_health(world) {
         return;
     }
-    let kept = layout_kept::<V>(world, &mut built);
+    let reach = world
+        .get_resource::<HaloReach>()
+        .copied()
+        .unwrap_or_default();
+    if !reach.again() {
+        built.1 = layout_kept::<V>(world, &mut built);
+    }
+    let kept = built.1;
     let ranks = world.resource::<Ranks>().clone();
     let (me, size) = (ranks.rank(), ranks.size());
     let columns = world.resource::<ParticleColumns>().clone();
@@ -281,7 +290,7 @@ pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World, mut built: Loca
     }
     let own: Vec<usize> = (0..x.len()).filter(|&i| is_own[i]).collect();
     let margin = world.resource::<Hydro>().neighbour_margin;
-    let scale = 2.0 * K::support(V::D) * (1.0 + margin);
+    let scale = reach.factor * K::support(V::D) * (1.0 + margin);
     let domain = world.resource::<Domain<V>>().clone();
     let near = Near::of(&own, (&x, &h, &id), (lo, hi));
     let groups = ranks.gather(&near.groups());
@@ -396,11 +405,11 @@ mod tests {
             assert_eq!(owned[0], next);
             assert!((owned.len() as i64 - 100).abs() <= 2, "{}", owned.len());
             next = owned.last().unwrap() + 1;
-            // The ghosts: every particle of another rank within 2 x 2 x 1.1 x 1.2 dx = 5.28
+            // The ghosts: every particle of another rank within 1.25 x 2 x 1.1 x 1.2 dx = 3.3
             // spacings of the rank's first or last, none farther.
             let (lo, hi) = (owned[0] as i64, *owned.last().unwrap() as i64);
             let mut want: Vec<u64> = (0..300i64)
-                .filter(|&j| (j < lo && lo - j <= 5) || (j > hi && j - hi <= 5))
+                .filter(|&j| (j < lo && lo - j <= 3) || (j > hi && j - hi <= 3))
                 .map(|j| j as u64)
                 .collect();
             want.sort();

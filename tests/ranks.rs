@@ -141,22 +141,33 @@ fn same(want: &[(String, Vec<u8>)], have: &[(String, Vec<u8>)], what: &str) {
     }
 }
 
-/// The same bytes at 1 to 4 ranks as alone.
-fn same_at_every_rank_count(file: &Path, sets: &[&str]) {
+/// The same bytes at 1 to 4 ranks as alone; the evaluations each rank count ran again with
+/// the ghosts widened.
+fn same_at_every_rank_count(file: &Path, sets: &[&str]) -> Vec<u64> {
     let dir = tempfile_dir().join("runs");
     let alone = dir.join("alone");
     run(None, file, sets, &alone);
     let expected = outputs(&alone);
     assert!(expected.len() >= 3, "a snapshot at the start and the end");
     let counts = summary_counts(&alone);
+    let mut widened = Vec::new();
     for n in 1..=4 {
         let out = dir.join(format!("ranks{n}"));
         run(Some(n), file, sets, &out);
         let what = format!("{} at {n} ranks", file.display());
         same(&expected, &outputs(&out), &what);
         assert_eq!(summary_counts(&out), counts, "{what}: the summary's counts");
+        widened.push(evaluations_widened(&out));
     }
     let _ = std::fs::remove_dir_all(dir);
+    widened
+}
+
+/// The evaluations a run on several ranks took again with the ghosts at the wide reach.
+fn evaluations_widened(out: &Path) -> u64 {
+    let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    let s: serde_json::Value = serde_json::from_str(&text).unwrap();
+    s["ranks"][0]["evaluations_widened"].as_u64().unwrap_or(0)
 }
 
 /// Write a scenario `text` to `name` in `dir`; its path.
@@ -200,7 +211,9 @@ fn the_vacuum_fan_with_a_wall_and_a_period_gives_the_same_bytes_with_the_leapfro
 
 #[test]
 fn the_vacuum_fan_gives_the_same_bytes_with_block_steps() {
-    same_at_every_rank_count(
+    // An evaluation whose `h` grew past the narrow halo runs again with the wide one, and the
+    // bytes stay one process's.
+    let widened = same_at_every_rank_count(
         &scenario("vacuum_staggered_random.ron"),
         &[
             "regions.0.spacing=0.02",
@@ -210,6 +223,7 @@ fn the_vacuum_fan_gives_the_same_bytes_with_block_steps() {
             "integrator=Leapfrog(courant: 0.6, block: true)",
         ],
     );
+    assert!(widened[1..].iter().all(|&w| w >= 1), "widened {widened:?}");
 }
 
 #[test]

@@ -10,6 +10,10 @@ use crate::dim::Vector;
 use crate::kernel::Kernel;
 use glam::DVec3;
 
+/// The most `h` may grow by in one density evaluation (and `1 / H_GROWTH` the most it may
+/// shrink by).
+pub const H_GROWTH: f64 = 2.0;
+
 /// `(m_j W(r, h), m_j dW/dh)`: one neighbour's part of `rho_i` and `d rho_i / d h_i`.
 #[inline(always)]
 pub fn density_pair<K: Kernel, V: Vector>(r: f64, m_j: f64, inv_h: f64) -> (f64, f64) {

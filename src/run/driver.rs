@@ -17,7 +17,7 @@ use crate::components::{
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
 use crate::gravity::Opening;
-use crate::halo::{Halo, agree_health};
+use crate::halo::{Halo, HaloReach, agree_health};
 use crate::io::snapshot::{self, Row};
 use crate::plugins::{Plugin, Summaries};
 use crate::ranks::{Bytes, Ranks, push_values, read_values};
@@ -26,7 +26,7 @@ use crate::resources::{
 };
 use crate::scenario::{Boundary, CheckpointEvery, Scenario, init};
 use crate::schedule;
-use crate::sets::{Derivatives, Finish, Step};
+use crate::sets::{Finish, Step};
 use crate::systems::{exchange_domains, exchange_halo};
 use crate::verify::Check;
 use bevy_ecs::prelude::World;
@@ -102,14 +102,14 @@ impl<V: Vector> Simulation<V> {
 
     /// Evaluate the derivatives of the current state.
     pub fn evaluate(&mut self) {
-        self.world.run_schedule(Derivatives);
+        crate::schedule::evaluate(&mut self.world);
         agree_health(&mut self.world);
     }
 
     /// The evaluation at the end of a step, and what completes the step after it (the
     /// leapfrog's closing kick).
     fn finish_step(&mut self) {
-        self.world.run_schedule(Derivatives);
+        crate::schedule::evaluate(&mut self.world);
         self.world.run_schedule(Finish);
         agree_health(&mut self.world);
     }
@@ -453,6 +453,7 @@ impl<V: Vector> Simulation<V> {
         if !ranks.shared() {
             return Vec::new();
         }
+        let widened = self.world.resource::<HaloReach>().widened;
         let halo = self.world.resource::<Halo>();
         let particles = halo.owned.iter().filter(|&&o| o).count();
         let timings = self.world.resource::<Timings>();
@@ -478,6 +479,7 @@ impl<V: Vector> Simulation<V> {
                 exchange_seconds: x,
                 collective_seconds: c,
                 peak_mb: m,
+                evaluations_widened: widened,
             })
             .collect()
     }

@@ -49,6 +49,9 @@ pub struct RankStat {
     pub collective_seconds: f64,
     /// Peak resident memory, MB (`VmHWM`).
     pub peak_mb: f64,
+    /// Evaluations run again with the ghosts at twice the search's reach, an `h` having grown
+    /// past the narrow import ([`crate::halo::HaloReach`]); the same on every rank.
+    pub evaluations_widened: u64,
 }
 
 impl Report {
