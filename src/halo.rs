@@ -8,8 +8,10 @@
 //! out with the same bits. [`Halo`] says which rows are ghosts and where each ghost's owner
 //! keeps it.
 
+use crate::pairs::par_sums;
 use crate::ranks::{Bytes, Ranks, push_values, read_values, value_at};
 use crate::resources::{Health, SimTime, Unphysical};
+use crate::sum::ExactSum;
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemParam;
 use std::mem::MaybeUninit;
@@ -182,6 +184,24 @@ impl Share<'_> {
     /// The rows' owners, when some rows are ghosts.
     pub fn halo(&self) -> Option<&Halo> {
         self.halo.as_deref()
+    }
+
+    /// `K` exact sums over every rank's own rows of `n` (`terms(i, sums)` adds row `i`'s
+    /// terms), joined over the ranks (a collective operation): the same bits on every rank,
+    /// however the rows are split between threads and ranks.
+    pub fn own_sums<const K: usize>(
+        &self,
+        n: usize,
+        terms: impl Fn(usize, &mut [ExactSum; K]) + Sync + Send,
+    ) -> [ExactSum; K] {
+        let halo = self.halo();
+        let mut sums = par_sums(n, |i, s| {
+            if halo.is_none_or(|h| h.owns(i)) {
+                terms(i, s);
+            }
+        });
+        self.ranks.exact_sums(&mut sums);
+        sums
     }
 }
 

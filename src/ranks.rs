@@ -163,13 +163,6 @@ impl Ranks {
         }
     }
 
-    /// The exact sum of every rank's terms.
-    pub fn exact_sum(&self, mine: impl IntoIterator<Item = f64>) -> f64 {
-        let mut s = [ExactSum::of(mine)];
-        self.exact_sums(&mut s);
-        s[0].value()
-    }
-
     /// The smallest and the largest of every rank's `(smallest, largest)`.
     pub fn min_max(&self, (lo, hi): (f64, f64)) -> (f64, f64) {
         if !self.shared() {

@@ -133,6 +133,23 @@ pub struct Settings<'w, V: Vector> {
     ranks: Res<'w, Ranks>,
 }
 
+/// Several ranks, with the ghosts at the narrow reach: whether some rank's solve grew an `h`
+/// (from `h` to `solved` at `rows`) past it (a collective operation), which marks
+/// `HaloReach::outgrown` for the evaluation to run again.
+fn outgrew_halo(
+    reach: Option<&mut HaloReach>,
+    ranks: &Ranks,
+    (h, rows, solved): (&[f64], &[usize], &[Solved]),
+) -> bool {
+    let Some(reach) = reach.filter(|r| !r.again()) else {
+        return false;
+    };
+    let factor = reach.factor;
+    let grown = rows.iter().zip(solved).any(|(&i, s)| s.h > factor * h[i]);
+    reach.outgrown = ranks.any(grown);
+    reach.outgrown
+}
+
 pub fn density<V: Vector, K: Kernel>(
     mut gas: Query<Row<V>, Gas>,
     mut list: ResMut<NeighbourList>,
@@ -180,14 +197,10 @@ pub fn density<V: Vector, K: Kernel>(
             )
         })
     };
-    if let Some(reach) = settings.reach.as_mut().filter(|r| !r.again()) {
-        let factor = reach.factor;
-        let grown = rows.iter().zip(&solved).any(|(&i, s)| s.h > factor * h[i]);
-        if settings.ranks.any(grown) {
-            reach.outgrown = true;
-            report.timings.record(NAME, start);
-            return;
-        }
+    let reach = settings.reach.as_deref_mut();
+    if outgrew_halo(reach, &settings.ranks, (h, &rows, &solved)) {
+        report.timings.record(NAME, start);
+        return;
     }
     *clock = DensityClock {
         evaluated_at: report.time.t,

@@ -239,10 +239,7 @@ pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World, mut built: Loca
         .get_resource::<HaloReach>()
         .copied()
         .unwrap_or_default();
-    if !reach.again() {
-        built.1 = layout_kept::<V>(world, &mut built);
-    }
-    let kept = built.1;
+    let kept = layout_kept::<V>(world, &mut built, reach);
     let ranks = world.resource::<Ranks>().clone();
     let (me, size) = (ranks.rank(), ranks.size());
     let columns = world.resource::<ParticleColumns>().clone();
@@ -313,37 +310,53 @@ pub fn exchange_domains<V: Vector, K: Kernel>(world: &mut World, mut built: Loca
     }
 
     let n = entities(world).len();
-    let mut owned = vec![true; n];
-    let recv: Vec<Vec<u32>> = ghosts
-        .iter()
-        .map(|g| g.iter().map(|&e| row_of(world, e)).collect())
-        .collect();
-    for &r in recv.iter().flatten() {
-        owned[r as usize] = false;
-    }
-    let send = send_rows
-        .iter()
-        .map(|s| s.iter().map(|&e| row_of(world, e)).collect())
-        .collect();
-    *world.resource_mut::<Halo>() = Halo {
-        owned,
+    let halo = Halo {
         bounds: (three(lo), three(hi)),
-        send,
-        recv,
         kept_layout: kept,
+        ..rows_of(world, n, &ghosts, &send_rows)
     };
+    *world.resource_mut::<Halo>() = halo;
     world.resource_mut::<Timings>().record(NAME, start);
 }
 
-/// With block steps within a cycle, whether one process would keep its layout (refit its
-/// tree) this step; the global count is remembered for the next.
-fn layout_kept<V: Vector>(world: &mut World, built: &mut Built) -> bool {
-    let Some(clock) = world.get_resource::<BlockClock>().copied().filter(|c| c.on) else {
-        return false;
+/// The halo's rows after the exchange, of `n` gas rows: the ghosts' rows by sending rank, the
+/// rows sent to each rank, and which rows are owned.
+fn rows_of(world: &World, n: usize, ghosts: &[Vec<Entity>], sent: &[Vec<Entity>]) -> Halo {
+    let rows = |lists: &[Vec<Entity>]| -> Vec<Vec<u32>> {
+        lists
+            .iter()
+            .map(|l| l.iter().map(|&e| row_of(world, e)).collect())
+            .collect()
     };
-    let (holds, total) = layout_holds::<V>(world, built.0);
-    built.0 = total;
-    holds && !clock.synchronised
+    let recv = rows(ghosts);
+    let mut owned = vec![true; n];
+    for &r in recv.iter().flatten() {
+        owned[r as usize] = false;
+    }
+    Halo {
+        owned,
+        send: rows(sent),
+        recv,
+        ..Halo::default()
+    }
+}
+
+/// With block steps within a cycle, whether one process would keep its layout (refit its
+/// tree) this step; the global count is remembered for the next. An evaluation run again
+/// keeps the first run's answer.
+fn layout_kept<V: Vector>(world: &mut World, built: &mut Built, reach: HaloReach) -> bool {
+    if reach.again() {
+        return built.1;
+    }
+    built.1 = match world.get_resource::<BlockClock>().copied().filter(|c| c.on) {
+        Some(clock) => {
+            let (holds, total) = layout_holds::<V>(world, built.0);
+            built.0 = total;
+            holds && !clock.synchronised
+        }
+        None => false,
+    };
+    built.1
 }
 
 /// The [`Layout`] keys of `rows`.

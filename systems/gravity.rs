@@ -47,7 +47,7 @@ use crate::gravity::{
 };
 use crate::halo::{Halo, Share, exchange_values};
 use crate::kernel::Kernel;
-use crate::pairs::{par_map, par_sums};
+use crate::pairs::par_map;
 use crate::ranks::Ranks;
 use crate::resources::{
     GravitationalConstant, NeighbourList, PotentialEnergy, Reporting, Unphysical,
@@ -237,14 +237,8 @@ pub fn gravity<V: Vector, K: Kernel>(
         grav[i] += a[i];
         pot[i] += phi[i];
     }
-    let halo = share.halo();
-    let mut e = par_sums(pot.len(), |i, s: &mut [ExactSum; 1]| {
-        if halo.is_none_or(|h| h.owns(i)) {
-            s[0] += pot[i] * m[i];
-        }
-    });
-    share.ranks.exact_sums(&mut e);
-    energy.self_gravity = 0.5 * e[0].value();
+    let [e] = share.own_sums(pot.len(), |i, s: &mut [ExactSum; 1]| s[0] += pot[i] * m[i]);
+    energy.self_gravity = 0.5 * e.value();
     *stats = GravityStats::over(&share.ranks, walk, rows.len(), imported);
     if let Some(&i) = rows
         .iter()

@@ -27,7 +27,7 @@ use crate::components::*;
 use crate::dim::Vector;
 use crate::gravity::softening::softened;
 use crate::halo::Share;
-use crate::pairs::{par_map, par_sums};
+use crate::pairs::par_map;
 use crate::resources::{GravitationalConstant, PotentialEnergy, Timings};
 use crate::sum::ExactSum;
 use crate::table::{Gas, one_table, value_slice};
@@ -94,30 +94,22 @@ pub fn point_masses<V: Vector>(
         }
         (a, phi)
     });
-    // Every rank's own terms, summed exactly: the same bits on any split.
-    let halo = share.halo();
-    let own = |i: usize| halo.is_none_or(|h| h.owns(i));
-    let [mut external] = par_sums(x.len(), |i, s: &mut [ExactSum; 1]| {
-        if own(i) {
-            s[0] += m[i] * field[i].1;
-        }
+    let [mut external] = share.own_sums(x.len(), |i, s: &mut [ExactSum; 1]| {
+        s[0] += m[i] * field[i].1;
     });
     let mut pulls = vec![V::ZERO; list.len()];
     for (b, &(xb, _, eps, live)) in list.iter().enumerate() {
         if !live {
             continue;
         }
-        let mut pull = par_sums(x.len(), |i, s: &mut [ExactSum; 3]| {
-            if own(i) {
-                let dx = xb - x[i];
-                let (k, _) = softened(dx.norm2().sqrt(), eps);
-                let p = dx * (-g * m[i] * k);
-                for (a, s) in s.iter_mut().enumerate().take(V::D) {
-                    *s += p.get(a);
-                }
+        let pull = share.own_sums(x.len(), |i, s: &mut [ExactSum; 3]| {
+            let dx = xb - x[i];
+            let (k, _) = softened(dx.norm2().sqrt(), eps);
+            let p = dx * (-g * m[i] * k);
+            for (a, s) in s.iter_mut().enumerate().take(V::D) {
+                *s += p.get(a);
             }
         });
-        share.ranks.exact_sums(&mut pull);
         pulls[b] = V::from_fn(|a| pull[a].value());
         for (c, &(xc, mc, eps_c, _)) in list.iter().enumerate() {
             if c == b {
@@ -128,7 +120,6 @@ pub fn point_masses<V: Vector>(
             pulls[b] -= dx * (g * mc * k);
         }
     }
-    share.ranks.exact_sums(std::slice::from_mut(&mut external));
     for (b, &(xb, mb, eps, _)) in list.iter().enumerate() {
         for &(xc, mc, eps_c, _) in &list[b + 1..] {
             let (_, f) = softened((xb - xc).norm2().sqrt(), eps.max(eps_c));

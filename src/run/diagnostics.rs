@@ -45,16 +45,11 @@ pub struct Totals<V: Vector> {
 impl<V: Vector> Totals<V> {
     /// Totals over snapshot rows.
     pub fn of(rows: &[Row<V>], t: f64, dt: f64, step: u64) -> Self {
-        let sums = par_fold(
-            rows.len(),
-            Sums::default,
-            |s, i| {
-                let r = &rows[i];
-                s.add_gas(r.m, r.x, r.v, r.u, r.rho);
-            },
-            Sums::join,
-        );
-        sums.totals(t, dt, step)
+        Sums::over(rows.len(), |s, i| {
+            let r = &rows[i];
+            s.add_gas(r.m, r.x, r.v, r.u, r.rho);
+        })
+        .totals(t, dt, step)
     }
 
     /// Totals over the gas (every rank's own particles) and the point masses of a world, with
@@ -65,16 +60,11 @@ impl<V: Vector> Totals<V> {
             );
         let (m, x, v, u, rho) = one_table(q.contiguous_iter(world)).unwrap_or_default();
         let halo = world.get_resource::<Halo>();
-        let mut sums = par_fold(
-            m.len(),
-            Sums::default,
-            |s, i| {
-                if halo.is_none_or(|h| h.owns(i)) {
-                    s.add_gas(m[i].0, x[i].0, v[i].0, u[i].0, rho[i].0);
-                }
-            },
-            Sums::join,
-        );
+        let mut sums = Sums::over(m.len(), |s, i| {
+            if halo.is_none_or(|h| h.owns(i)) {
+                s.add_gas(m[i].0, x[i].0, v[i].0, u[i].0, rho[i].0);
+            }
+        });
         let ranks = world.resource::<Ranks>();
         ranks.exact_sums(&mut sums.sums);
         sums.rho = ranks.min_max(sums.rho);
@@ -161,6 +151,11 @@ impl Default for Sums {
 }
 
 impl Sums {
+    /// `add(sums, i)` for every slot `i` of `n`, in parallel.
+    fn over(n: usize, add: impl Fn(&mut Sums, usize) + Sync + Send) -> Sums {
+        par_fold(n, Sums::default, add, Sums::join)
+    }
+
     /// Mass, kinetic energy, momentum and angular momentum of one particle or body.
     fn add_motion<V: Vector>(&mut self, m: f64, x: V, v: V) {
         let s = &mut self.sums;
