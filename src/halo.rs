@@ -38,6 +38,11 @@ impl Halo {
         self.owned.get(i).copied().unwrap_or(true)
     }
 
+    /// How many rows are ghosts.
+    pub fn ghosts(&self) -> usize {
+        self.owned.iter().filter(|o| !**o).count()
+    }
+
     /// Follow a reorder of the rows: row `i` now holds what row `order[i]` held.
     pub fn permute(&mut self, order: &[u32]) {
         let mut new_of_old = vec![0u32; order.len()];
@@ -137,6 +142,26 @@ pub fn exchange<C>(
             unpack(ctx, &at_places(rows, &places), &bytes[8 + 4 * n..]);
         } else {
             unpack(ctx, rows, &bytes);
+        }
+    }
+}
+
+/// Mark on its owner's rank every ghost row marked in `rows` (a collective operation, the
+/// reverse of [`exchange`]): the owner's row of a marked ghost is marked too.
+pub fn mark_owners(ranks: &Ranks, halo: &Halo, rows: &mut [bool]) {
+    let out: Vec<Bytes> = halo
+        .recv
+        .iter()
+        .map(|ghosts| {
+            let marks: Vec<u8> = ghosts.iter().map(|&g| u8::from(rows[g as usize])).collect();
+            let mut bytes = Bytes::new();
+            push_values(&mut bytes, &marks);
+            bytes
+        })
+        .collect();
+    for (own, bytes) in halo.send.iter().zip(ranks.0.all_to_all(out)) {
+        for (&row, mark) in own.iter().zip(read_values::<u8>(&bytes)) {
+            rows[row as usize] |= mark != 0;
         }
     }
 }
@@ -259,4 +284,46 @@ pub fn agree_health(world: &mut World) -> bool {
         });
     }
     false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::components::ParticleId;
+    use crate::domain::Domain;
+    use crate::table::Gas;
+    use crate::testing::{lattice_2d, with_ghosts_on_three_ranks};
+    use glam::DVec2;
+
+    #[test]
+    fn a_mark_on_a_ghost_reaches_its_owner_and_no_other_particle() {
+        let init = lattice_2d(20, 0.05, 1.0, 1.0, |_| DVec2::ZERO);
+        // Every rank marks its ghosts whose id is a multiple of 3.
+        let marked = with_ghosts_on_three_ranks(&init, Domain::open(), |world| {
+            let halo = world.resource::<Halo>().clone();
+            let ranks = world.resource::<Ranks>().clone();
+            let mut q = world.query_filtered::<&ParticleId, Gas>();
+            let ids: Vec<u64> = q.iter(world).map(|id| id.0).collect();
+            let mut rows: Vec<bool> = (0..ids.len())
+                .map(|i| !halo.owns(i) && ids[i].is_multiple_of(3))
+                .collect();
+            let ghosts: Vec<u64> = (0..ids.len())
+                .filter(|&i| rows[i])
+                .map(|i| ids[i])
+                .collect();
+            mark_owners(&ranks, &halo, &mut rows);
+            let owned: Vec<u64> = (0..ids.len())
+                .filter(|&i| halo.owns(i) && rows[i])
+                .map(|i| ids[i])
+                .collect();
+            (ghosts, owned)
+        });
+        let mut sent: Vec<u64> = marked.iter().flat_map(|m| m.0.clone()).collect();
+        let mut got: Vec<u64> = marked.iter().flat_map(|m| m.1.clone()).collect();
+        sent.sort();
+        sent.dedup();
+        got.sort();
+        assert!(!got.is_empty());
+        assert_eq!(got, sent, "the owners' marks are the ghosts' ids");
+    }
 }

@@ -348,3 +348,27 @@ pub fn on_ranks<T: Send>(
         jobs.into_iter().map(|j| j.join().unwrap()).collect()
     })
 }
+
+/// `init` in thirds on three in-process ranks, each world after one domain exchange (so
+/// holding its ghosts), then `each(world)`; the results by rank.
+pub fn with_ghosts_on_three_ranks<V: Vector, T: Send>(
+    init: &[ParticleInit<V>],
+    domain: Domain<V>,
+    each: impl Fn(&mut World) -> T + Sync,
+) -> Vec<T> {
+    use crate::halo::Halo;
+    use crate::kernel::CubicSpline;
+    use crate::systems::exchange_domains::exchange_domains;
+    let n = init.len();
+    on_ranks(3, |r, ranks| {
+        let mut world = world_with(&init[r * n / 3..(r + 1) * n / 3], domain.clone());
+        world.insert_resource(ranks);
+        world.insert_resource(Halo::default());
+        let mut s = Schedule::default();
+        s.add_systems(exchange_domains::<V, CubicSpline>);
+        s.run(&mut world);
+        let ghosts = world.resource::<Halo>().ghosts();
+        assert!(ghosts > 0, "rank {r} holds no ghosts");
+        each(&mut world)
+    })
+}

@@ -9,7 +9,10 @@
 //! `EnergyLedger` (`radiated`).
 
 use crate::components::{Density, InternalEnergy, Mass};
+use crate::halo::Share;
+use crate::pairs::par_map;
 use crate::resources::{EnergyLedger, SimTime, Timings};
+use crate::sum::ExactSum;
 use crate::table::{Gas, component_slice, one_table};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -38,16 +41,23 @@ pub fn cooling<L: CoolingLaw>(
     mut gas: Query<(&Density, &Mass, &mut InternalEnergy), Gas>,
     law: Res<L>,
     time: Res<SimTime>,
+    share: Share,
     mut ledger: ResMut<EnergyLedger>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
-    if let Some((rho, m, u)) = one_table(gas.contiguous_iter_mut()) {
-        for ((rho, m), u) in rho.iter().zip(m).zip(component_slice(u)) {
-            let next = law.cool(rho.0, u.0, time.dt);
-            ledger.radiated += m.0 * (u.0 - next);
-            u.0 = next;
-        }
+    let table = one_table(gas.contiguous_iter_mut());
+    let (rho, m, u) = match table {
+        Some((rho, m, u)) => (rho, m, component_slice(u)),
+        None => (&[][..], &[][..], &mut [][..]),
+    };
+    let next = par_map(u.len(), |i| law.cool(rho[i].0, u[i].0, time.dt));
+    let [radiated] = share.own_sums(u.len(), |i, s: &mut [ExactSum; 1]| {
+        s[0] += m[i].0 * (u[i].0 - next[i]);
+    });
+    ledger.radiated += radiated.value();
+    for (u, next) in u.iter_mut().zip(next) {
+        u.0 = next;
     }
     timings.record(NAME, start);
 }
@@ -87,5 +97,40 @@ mod tests {
             2.0 * (1.0 - (-0.5f64).exp()),
             max_relative = 1e-13
         );
+    }
+
+    #[test]
+    fn on_three_ranks_the_energy_radiated_has_the_bits_of_one_process() {
+        use crate::testing::with_ghosts_on_three_ranks;
+        let init: Vec<_> = crate::testing::lattice_2d(20, 0.05, 1.0, 1.0, |_| glam::DVec2::ZERO)
+            .into_iter()
+            .map(|mut p| {
+                p.u = 1.0 + p.x.x * p.x.y;
+                p
+            })
+            .collect();
+        let cool = |world: &mut World| {
+            for (x, mut rho) in world
+                .query::<(&crate::components::Position<glam::DVec2>, &mut Density)>()
+                .iter_mut(world)
+            {
+                rho.0 = 1.0 + x.0.x;
+            }
+            world.insert_resource(Cooling {
+                lambda: 2.0,
+                density_exponent: 1.5,
+                energy_exponent: 0.5,
+                u_min: 0.0,
+                timestep: None,
+            });
+            world.resource_mut::<SimTime>().dt = 0.1;
+            let mut schedule = Schedule::default();
+            schedule.add_systems(cooling::<Cooling>);
+            schedule.run(world);
+            world.resource::<EnergyLedger>().radiated.to_bits()
+        };
+        let alone = cool(&mut world_with(&init, crate::domain::Domain::open()));
+        let shared = with_ghosts_on_three_ranks(&init, crate::domain::Domain::open(), cool);
+        assert_eq!(shared, vec![alone; 3]);
     }
 }

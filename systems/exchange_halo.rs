@@ -59,15 +59,21 @@ pub fn exchange_halo<V: Vector, K: Kernel>(world: &mut World) {
 }
 
 /// The rows whose columns may have changed since the ghosts took them, `None` for every row.
-/// With block steps, the active ones: the domain exchange gives every ghost its owner's
-/// drifted state, and after it only the active particles are solved and kicked (the equation
-/// of state, which runs over every row, gives a ghost what it gives its owner). The sender
-/// chooses, and names the rows it sends.
+/// With block steps, the active ones and the others whose density was solved (`limiter: 0`,
+/// the lists' rows): the domain exchange gives every ghost its owner's drifted state, and
+/// after it only those are solved and kicked (the equation of state, which runs over every
+/// row, gives a ghost what it gives its owner). The sender chooses, and names the rows it
+/// sends.
 fn changed_rows(world: &mut World) -> Option<Vec<bool>> {
     let clock = *world.get_resource::<BlockClock>()?;
     let mut q = world.query_filtered::<&BlockStep, Gas>();
     let steps = one_table(q.contiguous_iter(world))?;
-    clock.active_rows(steps)
+    let active = clock.active_rows(steps)?;
+    let listed = world.resource::<NeighbourList>().rows.as_ref();
+    Some(match listed.filter(|l| l.len() == active.len()) {
+        Some(listed) => active.iter().zip(listed).map(|(a, l)| a | l).collect(),
+        None => active,
+    })
 }
 
 fn search_again<V: Vector, K: Kernel>(world: &mut World) {

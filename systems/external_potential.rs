@@ -5,18 +5,23 @@
 //!
 //! The field is fixed, so momentum is not conserved: the potential's source takes it up. With
 //! individual time steps only the active gas rows are written; the energy sums every particle
-//! at its drifted position.
+//! at its drifted position. The gas's energy is an exact sum ([`crate::sum`]), on several
+//! ranks over every rank's own particles joined over the ranks; the bodies' terms follow, in
+//! their order, on every rank alike.
 //!
 //! Reads: `Position, Mass, BlockStep` (gas), `PointMass, Position, Mass` (bodies),
-//! `External<P>`, `GravitationalConstant`, `BlockClock`. Writes (adds): `Acceleration`, `GravityAcceleration`,
+//! `External<P>`, `GravitationalConstant`, `BlockClock`, `Halo` and `Ranks` (several ranks).
+//! Writes (adds): `Acceleration`, `GravityAcceleration`,
 //! `Potential` (gas), `Acceleration` (live bodies), `PotentialEnergy` (`external`).
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::gravity::external::{External, Law};
+use crate::halo::Share;
 use crate::pairs::par_map;
 use crate::resources::{GravitationalConstant, PotentialEnergy, Timings};
+use crate::sum::ExactSum;
 use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -44,19 +49,26 @@ pub fn external_potential<V: Vector, P: Law>(
     mut bodies: Query<Body<V>>,
     (potential, g): (Res<External<P>>, Res<GravitationalConstant>),
     clock: Res<BlockClock>,
+    share: Share,
     mut energy: ResMut<PotentialEnergy>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
     let (law, g) = (&potential.law, g.0);
-    let mut external = 0.0;
-    if let Some(((x, m, steps), (acc, grav, pot))) = one_table(gas.contiguous_iter_mut()) {
-        let (x, m) = (values(x), values(m));
-        let field = par_map(x.len(), |i| law.field(x[i], g));
+    let table = one_table(gas.contiguous_iter_mut());
+    let (x, m): (&[V], &[f64]) = match &table {
+        Some(((x, m, _), _)) => (values(x), values(m)),
+        None => (&[], &[]),
+    };
+    let field = par_map(x.len(), |i| law.field(x[i], g));
+    let [gas_energy] = share.own_sums(x.len(), |i, s: &mut [ExactSum; 1]| {
+        s[0] += m[i] * field[i].1;
+    });
+    let mut external = gas_energy.value();
+    if let Some(((_, _, steps), (acc, grav, pot))) = table {
         let active = clock.active_rows(steps);
         let (acc, grav, pot) = (value_slice(acc), value_slice(grav), value_slice(pot));
         for (i, &(a, phi)) in field.iter().enumerate() {
-            external += m[i] * phi;
             if active.as_ref().is_none_or(|act| act[i]) {
                 acc[i] += a;
                 grav[i] += a;
@@ -155,5 +167,29 @@ mod tests {
             );
         }
         assert!((world.resource::<PotentialEnergy>().external - e).abs() < 1e-14);
+    }
+
+    #[test]
+    fn on_three_ranks_the_energy_has_the_bits_of_one_process() {
+        use crate::testing::{lattice_2d, with_ghosts_on_three_ranks};
+        let init = lattice_2d(20, 0.05, 1.0, 1.0, |_| DVec2::ZERO);
+        let pull = |world: &mut World| {
+            world.insert_resource(External {
+                law: Kepler {
+                    gm: 2.0,
+                    softening: 0.1,
+                    timestep: None,
+                },
+            });
+            world.insert_resource(PotentialEnergy::default());
+            let mut schedule = Schedule::default();
+            schedule
+                .add_systems((reset_forces::<DVec2>, external_potential::<DVec2, Kepler>).chain());
+            schedule.run(world);
+            world.resource::<PotentialEnergy>().external.to_bits()
+        };
+        let alone = pull(&mut world_with(&init, Domain::open()));
+        let shared = with_ghosts_on_three_ranks(&init, Domain::open(), pull);
+        assert_eq!(shared, vec![alone; 3]);
     }
 }

@@ -8,7 +8,8 @@
 //!
 //! With individual time steps ([`crate::blocks`]) the rows listed are the active particles,
 //! and with `limiter: 0` their neighbours too: the density solves every listed row, the forces
-//! and kicks only the active ones.
+//! and kicks only the active ones. On several ranks a neighbour that is a ghost is listed by
+//! its owner, told so by the rank whose active particle names it ([`mark_owners`]).
 //!
 //! Which particles a list holds, and in what order, does not depend on the tree: each
 //! candidate is tested at its image nearest the leaf ([`Domain::image_near`]), which is the
@@ -17,17 +18,18 @@
 //! neighbours as one process.
 //!
 //! Reads: `Position, SmoothingLength, BlockStep`, `Tree`, `Domain`, `Hydro`
-//! (`neighbour_margin`), `BlockClock`, `Integrator` (`limiter`), `Halo` (`owned`, several
+//! (`neighbour_margin`), `BlockClock`, `Integrator` (`limiter`), `Halo` and `Ranks` (several
 //! ranks). Writes: `NeighbourList`.
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{Position, SmoothingLength, values};
 use crate::dim::Vector;
 use crate::domain::{Domain, MAX_PARTICLES, decode, encode};
-use crate::halo::{Halo, owned_mask};
+use crate::halo::{Halo, mark_owners, owned_mask};
 use crate::hydro::settings::Hydro;
 use crate::integrator::Integrator;
 use crate::kernel::Kernel;
+use crate::ranks::Ranks;
 use crate::resources::{NeighbourList, Timings};
 use crate::table::{Gas, one_table};
 use crate::tree::{Reach, Tree};
@@ -49,6 +51,7 @@ pub struct Space<'w, V: Vector> {
     domain: Res<'w, Domain<V>>,
     /// Several ranks: the lists are built for this rank's own rows only.
     halo: Option<Res<'w, Halo>>,
+    ranks: Res<'w, Ranks>,
 }
 
 /// The second search of an evaluation, for the `h` the density found when some particle
@@ -88,7 +91,14 @@ pub fn neighbours<V: Vector, K: Kernel>(
     };
     build::<V, K>((x, h), tree, domain, margin, active.as_deref(), &mut list);
     if let Some(active) = active.filter(|_| integrator.refreshes_neighbours()) {
-        let rows = with_neighbours(active, &list);
+        let mut rows = with_neighbours(active, &list);
+        if let Some(halo) = space.halo.as_deref() {
+            // A ghost's density is its owner's to solve.
+            mark_owners(&space.ranks, halo, &mut rows);
+            for (row, own) in rows.iter_mut().zip(&halo.owned) {
+                *row &= own;
+            }
+        }
         build::<V, K>((x, h), tree, domain, margin, Some(&rows), &mut list);
     }
     timings.record(NAME, start);

@@ -11,16 +11,21 @@
 //! live sink (softening and accretion radius `radius`) at their centre of mass, with their
 //! momentum.
 //!
-//! Gas is merged in id order, so the result does not depend on the table's row order. Runs
+//! Gas is merged in id order, so the result does not depend on the table's row order. On
+//! several ranks every body is on every rank: each rank offers its own gas near a body (or the
+//! densest), every rank takes the same from the gathered offers in id order and moves its
+//! bodies alike, and each particle taken is removed by its own rank; a particle near a domain
+//! boundary is taken once, by the first body that binds it, as alone. Runs
 //! once per step, after the corrector (RK2) or the drift (leapfrog, whose velocities are then
 //! the predicted ones): a merged body's `OpeningRates` become the members' mass-weighted mean
 //! acceleration, so the closing kick `(a_n+1 - a_n) dt/2` corrects the momentum they brought.
 //! Reads: `ParticleId, Position, Velocity, Mass, Density, InternalEnergy, OpeningRates` of the
-//! gas, `GravitationalConstant`, `Formation`. Writes: the bodies' `PointMass, Position,
+//! gas, `GravitationalConstant`, `Formation`, `Ranks` and `Halo` (several ranks). Writes: the bodies' `PointMass, Position,
 //! Velocity, Mass, OpeningRates`, `SinkLog`, `EnergyLedger` (`accreted`: the gas taken's
 //! `m u + mu |v - v_b|^2 / 2 + m phi_b`, `mu` the reduced mass; a new sink's gas counts with its
 //! internal and kinetic energy about the sink's centre of mass); despawns accreted gas and
-//! spawns sinks (commands).
+//! spawns sinks (commands); on several ranks, when gas is taken, despawns the ghosts and
+//! clears `Halo` until the next domain exchange.
 
 use crate::components::{
     Density, InternalEnergy, Mass, OpeningRates, ParticleId, PointMass, Position, Velocity,
@@ -28,9 +33,13 @@ use crate::components::{
 };
 use crate::dim::Vector;
 use crate::gravity::softening::potential_factor;
+use crate::halo::Halo;
+use crate::ranks::Ranks;
 use crate::resources::{EnergyLedger, GravitationalConstant, SimTime, Timings};
+use crate::table::Gas;
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemParam;
+use std::collections::HashSet;
 use std::time::Instant;
 
 pub const NAME: &str = "sinks";
@@ -80,6 +89,100 @@ type GasRow<'a, V> = (
     &'a OpeningRates<V>,
 );
 
+/// What a sink reads of a gas particle that it may take: the same values on every rank.
+#[derive(Clone, Copy)]
+struct Candidate<V: Vector> {
+    id: u64,
+    x: V,
+    v: V,
+    m: f64,
+    rho: f64,
+    u: f64,
+    a: V,
+}
+
+/// The gas the sinks may take, and the ranks they share it with.
+#[derive(SystemParam)]
+pub struct Pool<'w, 's, V: Vector> {
+    gas: Query<'w, 's, GasRow<'static, V>, Gas>,
+    ranks: Res<'w, Ranks>,
+    halo: Option<ResMut<'w, Halo>>,
+}
+
+impl<V: Vector> Pool<'_, '_, V> {
+    /// Whether row `i` is this rank's own particle.
+    fn owns(&self, i: usize) -> bool {
+        self.halo.as_ref().is_none_or(|h| h.owns(i))
+    }
+
+    /// Every rank's own gas within `radius` of `centre` not yet `taken`, in id order (a
+    /// collective operation on several ranks), so that what is taken depends on neither the
+    /// rows' order nor the ranks'.
+    fn within(&self, centre: V, radius: f64, taken: &HashSet<u64>) -> Vec<Candidate<V>> {
+        let mine: Vec<Candidate<V>> = self
+            .gas
+            .iter()
+            .enumerate()
+            .filter(|(i, row)| {
+                self.owns(*i)
+                    && (row.2.0 - centre).norm2() < radius * radius
+                    && !taken.contains(&row.1.0)
+            })
+            .map(|(_, row)| candidate(row))
+            .collect();
+        let mut near = self.ranks.gather_all(&mine);
+        near.sort_by_key(|c| c.id);
+        near
+    }
+
+    /// The densest gas particle not yet `taken` over every rank, the lowest id of equals.
+    fn densest(&self, taken: &HashSet<u64>) -> Option<Candidate<V>> {
+        let densest = |c: &[Candidate<V>]| -> Option<Candidate<V>> {
+            c.iter()
+                .copied()
+                .max_by(|a, b| a.rho.total_cmp(&b.rho).then(b.id.cmp(&a.id)))
+        };
+        let mine: Vec<Candidate<V>> = self
+            .gas
+            .iter()
+            .enumerate()
+            .filter(|(i, row)| self.owns(*i) && !taken.contains(&row.1.0))
+            .map(|(_, row)| candidate(row))
+            .collect();
+        let mine: Vec<Candidate<V>> = densest(&mine).into_iter().collect();
+        densest(&self.ranks.gather_all(&mine))
+    }
+
+    /// Remove the `taken` gas, each particle by its own rank. On several ranks the ghosts go
+    /// too (their rows would no longer be the halo's): every rank's particles are its own
+    /// until the next domain exchange imports them again.
+    fn remove(&mut self, taken: &HashSet<u64>, commands: &mut Commands) {
+        if taken.is_empty() {
+            return;
+        }
+        for (i, row) in self.gas.iter().enumerate() {
+            if !self.owns(i) || taken.contains(&row.1.0) {
+                commands.entity(row.0).despawn();
+            }
+        }
+        if let Some(halo) = self.halo.as_mut() {
+            **halo = Halo::default();
+        }
+    }
+}
+
+fn candidate<V: Vector>((_, id, x, v, m, rho, u, a): GasRow<V>) -> Candidate<V> {
+    Candidate {
+        id: id.0,
+        x: x.0,
+        v: v.0,
+        m: m.0,
+        rho: rho.0,
+        u: u.0,
+        a: a.a,
+    }
+}
+
 type BodyRow<'a, V> = (
     &'a mut PointMass,
     &'a mut Position<V>,
@@ -98,9 +201,9 @@ struct Merge<V: Vector> {
 }
 
 impl<V: Vector> Merge<V> {
-    fn add(&mut self, m: f64, x: V, v: V, opening: &OpeningRates<V>) {
+    fn add(&mut self, m: f64, x: V, v: V, a: V) {
         self.joined.push((m, x, v));
-        self.pull += opening.a * m;
+        self.pull += a * m;
     }
 
     /// The merged body's opening rates: the mass-weighted mean acceleration (no `u`).
@@ -131,10 +234,9 @@ impl<V: Vector> Merge<V> {
     }
 }
 
-#[allow(clippy::type_complexity)]
 pub fn sinks<V: Vector>(
     mut commands: Commands,
-    gas: Query<GasRow<V>, Without<PointMass>>,
+    mut pool: Pool<V>,
     mut bodies: Query<BodyRow<V>>,
     (g, formation, time): (
         Res<GravitationalConstant>,
@@ -145,26 +247,23 @@ pub fn sinks<V: Vector>(
 ) {
     let start = Instant::now();
     let g = g.0;
-    let mut taken = std::collections::HashSet::new();
+    let mut taken = HashSet::new();
     for (mut body, mut x, mut v, mut m, mut open) in bodies.iter_mut() {
         let Some(r_acc) = body.accretion_radius else {
             continue;
         };
         let mut merge = Merge::default();
-        merge.add(m.0, x.0, v.0, &open);
-        for (e, _, xi, vi, mi, _, ui, oi) in within(&gas, x.0, r_acc) {
-            let r = (xi.0 - x.0).norm2().sqrt();
-            if r >= r_acc || taken.contains(&e) {
-                continue;
-            }
+        merge.add(m.0, x.0, v.0, open.a);
+        for c in pool.within(x.0, r_acc, &taken) {
+            let r = (c.x - x.0).norm2().sqrt();
             let phi = g * m.0 * potential_factor(r / body.softening) / body.softening;
-            if 0.5 * (vi.0 - v.0).norm2() + phi < 0.0 {
-                taken.insert(e);
-                merge.add(mi.0, xi.0, vi.0, oi);
-                let reduced = mi.0 * m.0 / (mi.0 + m.0);
+            if 0.5 * (c.v - v.0).norm2() + phi < 0.0 {
+                taken.insert(c.id);
+                merge.add(c.m, c.x, c.v, c.a);
+                let reduced = c.m * m.0 / (c.m + m.0);
                 books.take(
-                    mi.0,
-                    mi.0 * ui.0 + 0.5 * reduced * (vi.0 - v.0).norm2() + mi.0 * phi,
+                    c.m,
+                    c.m * c.u + 0.5 * reduced * (c.v - v.0).norm2() + c.m * phi,
                 );
             }
         }
@@ -173,68 +272,45 @@ pub fn sinks<V: Vector>(
         *open = merge.opening(m.0);
         body.spin += spin;
     }
-    if let Some(rule) = formation.as_deref() {
-        let densest = gas
-            .iter()
-            .filter(|row| !taken.contains(&row.0))
-            .max_by(|a, b| a.5.0.total_cmp(&b.5.0).then(b.1.cmp(a.1)));
-        if let Some((_, _, xc, _, _, rho, _, _)) = densest
-            && rho.0 > rule.density
-            && !bodies.iter().any(|(b, xb, _, _, _)| {
-                b.accretion_radius
-                    .is_some_and(|r| (xb.0 - xc.0).norm2() < r * r)
-            })
-        {
-            let mut merge = Merge::default();
-            for (e, _, xi, vi, mi, _, ui, oi) in within(&gas, xc.0, rule.radius) {
-                if taken.insert(e) {
-                    merge.add(mi.0, xi.0, vi.0, oi);
-                    books.take(mi.0, mi.0 * ui.0);
-                }
-            }
-            let id = bodies.iter().map(|b| b.0.id + 1).max().unwrap_or(0);
-            let (mass, x, v, spin) = merge.finish();
-            books.ledger.accreted += merge
-                .joined
-                .iter()
-                .map(|&(m, _, vi)| 0.5 * m * (vi - v).norm2())
-                .sum::<f64>();
-            commands
-                .spawn(point_mass_bundle(
-                    PointMass {
-                        id,
-                        softening: rule.radius,
-                        live: true,
-                        accretion_radius: Some(rule.radius),
-                        spin,
-                    },
-                    x,
-                    v,
-                    mass,
-                ))
-                .insert(merge.opening(mass));
-            books.log.formed.push((time.t, id));
+    if let Some(rule) = formation.as_deref()
+        && let Some(densest) = pool.densest(&taken)
+        && densest.rho > rule.density
+        && !bodies.iter().any(|(b, xb, _, _, _)| {
+            b.accretion_radius
+                .is_some_and(|r| (xb.0 - densest.x).norm2() < r * r)
+        })
+    {
+        let mut merge = Merge::default();
+        for c in pool.within(densest.x, rule.radius, &taken) {
+            taken.insert(c.id);
+            merge.add(c.m, c.x, c.v, c.a);
+            books.take(c.m, c.m * c.u);
         }
+        let id = bodies.iter().map(|b| b.0.id + 1).max().unwrap_or(0);
+        let (mass, x, v, spin) = merge.finish();
+        books.ledger.accreted += merge
+            .joined
+            .iter()
+            .map(|&(m, _, vi)| 0.5 * m * (vi - v).norm2())
+            .sum::<f64>();
+        commands
+            .spawn(point_mass_bundle(
+                PointMass {
+                    id,
+                    softening: rule.radius,
+                    live: true,
+                    accretion_radius: Some(rule.radius),
+                    spin,
+                },
+                x,
+                v,
+                mass,
+            ))
+            .insert(merge.opening(mass));
+        books.log.formed.push((time.t, id));
     }
-    for e in taken {
-        commands.entity(e).despawn();
-    }
+    pool.remove(&taken, &mut commands);
     books.timings.record(NAME, start);
-}
-
-/// The gas within `radius` of `centre`, in id order, so that what is taken does not depend on
-/// the table's row order.
-fn within<'a, V: Vector>(
-    gas: &'a Query<GasRow<V>, Without<PointMass>>,
-    centre: V,
-    radius: f64,
-) -> Vec<GasRow<'a, V>> {
-    let mut near: Vec<_> = gas
-        .iter()
-        .filter(|row| (row.2.0 - centre).norm2() < radius * radius)
-        .collect();
-    near.sort_by_key(|row| row.1.0);
-    near
 }
 
 #[cfg(test)]
@@ -270,6 +346,7 @@ mod tests {
         world.insert_resource(SimTime::default());
         world.insert_resource(SinkLog::default());
         world.insert_resource(Timings::default());
+        world.init_resource::<Ranks>();
         world
     }
 
@@ -398,5 +475,107 @@ mod tests {
         assert!((before.2 - after.2).abs() < 1e-14);
         assert_eq!(w.query::<&ParticleId>().iter(&w).count(), 1);
         assert_eq!(w.resource::<SinkLog>().formed, vec![(0.0, 0)]);
+    }
+
+    /// A jittered 20 x 20 lattice in rotation about the origin, denser about (0.3, 0.2).
+    fn cloud() -> Vec<ParticleInit<DVec2>> {
+        let mut s = 11u64;
+        let mut next = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let dx = 0.05;
+        let mut out = Vec::new();
+        for a in 0..20 {
+            for b in 0..20 {
+                let x = DVec2::new(
+                    (a as f64 - 9.5 + 0.3 * next()) * dx,
+                    (b as f64 - 9.5 + 0.3 * next()) * dx,
+                );
+                out.push(ParticleInit {
+                    id: out.len() as u64,
+                    x,
+                    v: x.perp() * 0.5 + DVec2::new(next(), next()) * 0.1,
+                    m: 0.01 * (1.0 + next()),
+                    u: 1.0 + next(),
+                    h: 1.2 * dx,
+                });
+            }
+        }
+        out
+    }
+
+    /// The sinks' step on `world` with a body at the origin: the ids of the gas left on this
+    /// rank, every body's mass, position, velocity and spin, and the energy and mass taken, as
+    /// bits.
+    fn sunk(world: &mut World) -> (Vec<u64>, Vec<[u64; 6]>, [u64; 2]) {
+        use crate::halo::Halo;
+        let mut q = world.query::<(&Position<DVec2>, &mut Density)>();
+        for (x, mut rho) in q.iter_mut(world) {
+            rho.0 = 1.0 + 10.0 * (-(x.0 - DVec2::new(0.3, 0.2)).length_squared() / 0.005).exp();
+        }
+        set_openings(world);
+        world.insert_resource(Formation {
+            density: 5.0,
+            radius: 0.08,
+        });
+        world.init_resource::<SinkLog>();
+        let body = PointMass {
+            id: 0,
+            softening: 0.05,
+            live: true,
+            accretion_radius: Some(0.15),
+            spin: DVec3::ZERO,
+        };
+        spawn_point_mass(world, body, DVec2::ZERO, DVec2::new(0.1, 0.0), 1.0);
+        run(world);
+        let halo = world.get_resource::<Halo>().cloned().unwrap_or_default();
+        let mut q = world.query_filtered::<&ParticleId, Gas>();
+        let left: Vec<u64> = q
+            .iter(world)
+            .enumerate()
+            .filter(|(i, _)| halo.owns(*i))
+            .map(|(_, id)| id.0)
+            .collect();
+        let mut q = world.query::<(&PointMass, &Mass, &Position<DVec2>, &Velocity<DVec2>)>();
+        let mut bodies: Vec<(u64, [u64; 6])> = q
+            .iter(world)
+            .map(|(b, m, x, v)| {
+                let bits = [m.0, x.0.x, x.0.y, v.0.x, v.0.y, b.spin.z].map(f64::to_bits);
+                (b.id, bits)
+            })
+            .collect();
+        bodies.sort();
+        let taken = [
+            world.resource::<EnergyLedger>().accreted.to_bits(),
+            world.resource::<SinkLog>().accreted_mass.to_bits(),
+        ];
+        (left, bodies.into_iter().map(|b| b.1).collect(), taken)
+    }
+
+    #[test]
+    fn on_three_ranks_the_sinks_take_the_same_gas_to_the_bit() {
+        use crate::domain::Domain;
+        use crate::halo::Halo;
+        use crate::testing::{with_ghosts_on_three_ranks, world_with};
+        let init = cloud();
+        let (mut left, bodies, taken) = sunk(&mut world_with(&init, Domain::open()));
+        assert!(bodies.len() == 2 && left.len() < 380, "{} left", left.len());
+        let shared = with_ghosts_on_three_ranks(&init, Domain::open(), |world| {
+            let out = sunk(world);
+            let ghosts = world.resource::<Halo>().ghosts();
+            (out, ghosts)
+        });
+        let mut all_left: Vec<u64> = Vec::new();
+        for ((l, b, t), ghosts) in shared {
+            assert!(b == bodies && t == taken, "the bodies or the books differ");
+            assert_eq!(ghosts, 0, "the ghosts go with the gas taken");
+            all_left.extend(l);
+        }
+        all_left.sort();
+        left.sort();
+        assert_eq!(all_left, left);
     }
 }

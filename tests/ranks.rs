@@ -141,15 +141,24 @@ fn same(want: &[(String, Vec<u8>)], have: &[(String, Vec<u8>)], what: &str) {
     }
 }
 
-/// The same bytes at 1 to 4 ranks as alone; the evaluations each rank count ran again with
-/// the ghosts widened.
-fn same_at_every_rank_count(file: &Path, sets: &[&str]) -> Vec<u64> {
+/// What the runs at every rank count showed besides their bytes.
+struct Runs {
+    /// By rank count: the evaluations run again with the ghosts widened.
+    widened: Vec<u64>,
+    /// The summary of the run alone.
+    alone: serde_json::Value,
+}
+
+/// The same bytes at 1 to 4 ranks as alone.
+fn same_at_every_rank_count(file: &Path, sets: &[&str]) -> Runs {
     let dir = tempfile_dir().join("runs");
     let alone = dir.join("alone");
     run(None, file, sets, &alone);
     let expected = outputs(&alone);
     assert!(expected.len() >= 3, "a snapshot at the start and the end");
     let counts = summary_counts(&alone);
+    let text = std::fs::read_to_string(alone.join("summary.json")).unwrap();
+    let summary = serde_json::from_str(&text).unwrap();
     let mut widened = Vec::new();
     for n in 1..=4 {
         let out = dir.join(format!("ranks{n}"));
@@ -160,7 +169,10 @@ fn same_at_every_rank_count(file: &Path, sets: &[&str]) -> Vec<u64> {
         widened.push(evaluations_widened(&out));
     }
     let _ = std::fs::remove_dir_all(dir);
-    widened
+    Runs {
+        widened,
+        alone: summary,
+    }
 }
 
 /// The evaluations a run on several ranks took again with the ghosts at the wide reach.
@@ -222,8 +234,25 @@ fn the_vacuum_fan_gives_the_same_bytes_with_block_steps() {
             "outputs.maps=[]",
             "integrator=Leapfrog(courant: 0.6, block: true)",
         ],
-    );
+    )
+    .widened;
     assert!(widened[1..].iter().all(|&w| w >= 1), "widened {widened:?}");
+}
+
+#[test]
+fn the_inactive_neighbours_fresh_density_gives_the_same_bytes() {
+    // `limiter: 0`: an active particle's inactive neighbours have their density solved too,
+    // each by its own rank, those that are ghosts elsewhere included.
+    same_at_every_rank_count(
+        &scenario("vacuum_staggered_random.ron"),
+        &[
+            "regions.0.spacing=0.01",
+            "end_time=0.1",
+            "outputs.every=0.05",
+            "outputs.maps=[]",
+            "integrator=Leapfrog(courant: 0.6, block: true, limiter: 0)",
+        ],
+    );
 }
 
 #[test]
@@ -438,14 +467,69 @@ fn sigterm_to_one_rank_stops_every_rank_with_a_checkpoint_that_resumes() {
 }
 
 #[test]
-fn a_plug_in_not_yet_shared_is_refused_with_its_name() {
+fn a_live_point_mass_accretes_across_the_domains_with_the_same_bytes() {
+    // Fig. 5 at 100 particles across: the central mass takes the bound gas within 0.2.
+    let runs = same_at_every_rank_count(
+        &scenario("spirals.ron"),
+        &[
+            "regions.0.spacing=0.04",
+            "end_time=0.04",
+            "outputs.every=0.02",
+            "outputs.maps=[]",
+        ],
+    );
+    let taken = runs.alone["accreted_particles"].as_u64().unwrap();
+    assert!(taken > 100, "{taken} particles accreted");
+}
+
+#[test]
+fn sinks_form_and_accrete_across_the_domains_with_the_same_bytes_with_block_steps() {
+    // The collapsing disk at 50 particles across: the ring passes 1.5 from t = 0.25 on and
+    // sinks form along it, each taking the gas within 0.08.
+    let runs = same_at_every_rank_count(
+        &scenario("disk_collapse.ron"),
+        &[
+            "regions.0.spacing=0.04",
+            "end_time=0.3",
+            "outputs.every=0.15",
+            "outputs.maps=[]",
+            "collapse.sinks=Some((density: 1.5, radius: 0.08))",
+            "integrator=Leapfrog(courant: 0.6, block: true)",
+        ],
+    );
+    let formed = runs.alone["sinks_formed"].as_array().unwrap().len();
+    let taken = runs.alone["accreted_particles"].as_u64().unwrap();
+    assert!(formed > 5 && taken > 100, "{formed} sinks, {taken} taken");
+}
+
+#[test]
+fn cooling_and_an_external_potential_give_the_same_bytes_with_block_steps() {
+    // Cooling faster where the gas is denser, its limit setting each particle's bin.
+    let runs = same_at_every_rank_count(
+        &scenario("vacuum_staggered_random.ron"),
+        &[
+            "regions.0.spacing=0.02",
+            "end_time=0.1",
+            "outputs.every=0.05",
+            "outputs.maps=[]",
+            "physics=[Cooling(lambda: 3.0, density_exponent: 1.0, timestep: Some(0.02))]",
+            "integrator=Leapfrog(courant: 0.6, block: true)",
+        ],
+    );
+    assert!(runs.alone["steps"].as_u64().unwrap() > 10);
     let dir = tempfile_dir();
-    let done = run_command::<&str>(Some(2), &scenario("spirals.ron"), &[], &dir.join("spirals"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&done.stderr);
-    assert!(!done.status.success());
-    assert!(err.contains("does not run on several ranks yet"), "{err}");
+    let file = written(
+        &dir,
+        "halo.ron",
+        r#"Scenario(name: "halo", dimension: 2, end_time: 0.3,
+ regions: [(shape: Ball(centre: [0.0, 0.0], radius: 1.5), spacing: 0.04,
+   state: (density: "0.04 / (r^2 + 0.04)", velocity: [0.1, 0.0],
+           pressure: "0.02 / (r^2 + 0.04)"))],
+ physics: [IsothermalSphere(velocity: 1.0, core_radius: 0.2, timestep: Some(0.05))],
+ integrator: Leapfrog(courant: 0.6, block: true),
+ outputs: (every: Some(0.1)))"#,
+    );
+    same_at_every_rank_count(&file, &[]);
     let _ = std::fs::remove_dir_all(dir);
 }
 

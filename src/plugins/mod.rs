@@ -25,6 +25,13 @@
 //! another. The driver knows none of them; the run log names each, and `resume` rebuilds each
 //! from the checkpoint's scenario.
 //!
+//! On several ranks ([`crate::halo`]) the table holds ghost rows besides the rank's own
+//! particles: a ghost holds its owner's state, so a per-particle update or limit may run on
+//! every row, but a sum over the gas is taken over the own rows and joined over the ranks
+//! ([`crate::halo::Share::own_sums`], exact, so it has one process's bits), and anything that
+//! removes particles does it on their own rank. The migration and the halos move a plug-in's
+//! columns with no code of its own.
+//!
 //! Self-gravity, point masses, sinks and the collapse guard come from the scenario's `gravity`
 //! and `collapse` sections; the others are listed in its `physics` ([`physics`]).
 

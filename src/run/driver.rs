@@ -28,6 +28,7 @@ use crate::scenario::{Boundary, CheckpointEvery, Scenario, init};
 use crate::schedule;
 use crate::sets::{Finish, Step};
 use crate::systems::{exchange_domains, exchange_halo};
+use crate::table::Gas;
 use crate::verify::Check;
 use bevy_ecs::prelude::World;
 use signal_hook::consts::SIGTERM;
@@ -76,7 +77,7 @@ impl<V: Vector> Simulation<V> {
         let mut plugins = registry::plugins::<V>(&scenario);
         plugins.extend(extra);
         if ranks.shared() {
-            not_yet_shared(&scenario, &plugins, particles.len(), ranks.size())
+            not_yet_shared::<V>(&scenario, particles.len(), ranks.size())
                 .map_err(RunError::Setup)?;
         }
         let mine = share(&ranks, particles);
@@ -454,8 +455,12 @@ impl<V: Vector> Simulation<V> {
             return Vec::new();
         }
         let widened = self.world.resource::<HaloReach>().widened;
-        let halo = self.world.resource::<Halo>();
-        let particles = halo.owned.iter().filter(|&&o| o).count();
+        let rows = self
+            .world
+            .query_filtered::<(), Gas>()
+            .iter(&self.world)
+            .count();
+        let ghosts = self.world.resource::<Halo>().ghosts();
         let timings = self.world.resource::<Timings>();
         let exchange_seconds: f64 = timings
             .systems
@@ -464,8 +469,8 @@ impl<V: Vector> Simulation<V> {
             .map(|s| s.time.as_secs_f64())
             .sum();
         let mine = (
-            particles as u64,
-            (halo.owned.len() - particles) as u64,
+            (rows - ghosts) as u64,
+            ghosts as u64,
             exchange_seconds,
             ranks.0.seconds(),
             peak_mb(),
@@ -577,21 +582,8 @@ fn peak_mb() -> f64 {
 }
 
 /// What a run on several ranks cannot do yet, or `Ok`.
-fn not_yet_shared<V: Vector>(
-    s: &Scenario,
-    plugins: &[Box<dyn Plugin<V>>],
-    particles: usize,
-    ranks: usize,
-) -> Result<(), String> {
+fn not_yet_shared<V: Vector>(s: &Scenario, particles: usize, ranks: usize) -> Result<(), String> {
     let name = &s.name;
-    // Self-gravity's walk, point masses and the collapse guard run on several ranks.
-    let shared = ["self-gravity", "point masses", "collapse guard"];
-    if let Some(p) = plugins.iter().find(|p| !shared.contains(&p.name())) {
-        return Err(format!(
-            "{name}: the plug-in `{}` does not run on several ranks yet: run it as one process",
-            p.name()
-        ));
-    }
     if let Some(g) = &s.gravity
         && g.self_gravity
         && let Opening::Fmm { .. } = g.opening.for_dimension(V::D)
@@ -599,12 +591,6 @@ fn not_yet_shared<V: Vector>(
         return Err(format!(
             "{name}: gravity.opening: the fast multipole method (the 3D default) does not run on \
              several ranks yet: give the walk's `opening: Relative(alpha: 0.0025)`"
-        ));
-    }
-    if s.integrator.refreshes_neighbours() {
-        return Err(format!(
-            "{name}: integrator.limiter: 0 (the inactive neighbours' fresh density) does not \
-             run on several ranks yet"
         ));
     }
     if particles < MIN_PER_RANK * ranks {
