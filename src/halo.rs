@@ -232,6 +232,8 @@ impl Share<'_> {
 
 /// The values of this rank's own rows among `rows` (one per row, in row order), and then
 /// every rank's, concatenated in rank order: the global order, as one process holds them.
+/// On several ranks the first rank, which writes the outputs, gets them all and the others
+/// nothing (a collective operation).
 pub fn gather_own<T: Copy>(world: &World, rows: impl Iterator<Item = T>) -> Vec<T> {
     let Some(halo) = world.get_resource::<Halo>() else {
         return rows.collect();
@@ -241,7 +243,7 @@ pub fn gather_own<T: Copy>(world: &World, rows: impl Iterator<Item = T>) -> Vec<
         .filter(|(i, _)| halo.owns(*i))
         .map(|(_, r)| r)
         .collect();
-    world.resource::<Ranks>().gather_all(&mine)
+    world.resource::<Ranks>().gather_root(&mine)
 }
 
 /// The owned rows' mask, when some rows are ghosts.

@@ -133,6 +133,22 @@ impl Ranks {
         self.gather(mine).concat()
     }
 
+    /// Every rank's values, concatenated in rank order, on the first rank; nothing on the
+    /// others (what only the first rank writes need not fill every rank's memory).
+    pub fn gather_root<T: Copy>(&self, mine: &[T]) -> Vec<T> {
+        if !self.shared() {
+            return mine.to_vec();
+        }
+        let mut to = vec![Bytes::new(); self.size()];
+        push_values(&mut to[0], mine);
+        let got = self.0.all_to_all(to);
+        if self.is_root() {
+            got.iter().flat_map(|b| read_values::<T>(b)).collect()
+        } else {
+            Vec::new()
+        }
+    }
+
     /// Whether any rank says so.
     pub fn any(&self, mine: bool) -> bool {
         if self.shared() {
@@ -232,6 +248,16 @@ pub fn value_at<T: Copy>(bytes: &[MaybeUninit<u8>], k: usize) -> T {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_first_rank_gathers_every_ranks_values_in_rank_order_and_the_others_none() {
+        let got = crate::testing::on_ranks(3, |r, ranks| {
+            let mine: Vec<u64> = (0..=r as u64).map(|k| 10 * r as u64 + k).collect();
+            ranks.gather_root(&mine)
+        });
+        assert_eq!(got[0], vec![0, 10, 11, 20, 21, 22]);
+        assert!(got[1].is_empty() && got[2].is_empty());
+    }
 
     #[test]
     fn values_keep_their_bits_through_bytes() {

@@ -45,7 +45,7 @@ impl OutputFields {
 }
 
 /// The values of column `C` of every gas particle, in id order (with several ranks, of every
-/// rank's own particles).
+/// rank's own particles, on the first rank only).
 pub fn by_id<C: Column>(world: &mut World) -> Vec<C::Value> {
     let mut q = world.query_filtered::<(&ParticleId, &C), Gas>();
     let (id, c) = one_table(q.contiguous_iter(world)).unwrap_or((&[], &[]));

@@ -23,7 +23,8 @@ pub struct Row<V: Vector> {
     pub u: f64,
 }
 
-/// Every particle's state, sorted by id (with several ranks, every rank's own particles).
+/// Every particle's state, sorted by id (with several ranks, on the first rank only: every
+/// rank's own particles; the others get none).
 pub fn rows<V: Vector>(world: &mut World) -> Vec<Row<V>> {
     let mut q = world.query::<(
         &ParticleId,

@@ -123,7 +123,7 @@ impl<V: Vector> Simulation<V> {
         agree_health(&mut self.world);
     }
 
-    fn ranks(&self) -> Ranks {
+    pub(super) fn ranks(&self) -> Ranks {
         self.world.resource::<Ranks>().clone()
     }
 
@@ -135,6 +135,8 @@ impl<V: Vector> Simulation<V> {
         self.world.resource::<Health>().0.clone()
     }
 
+    /// Every particle's state, sorted by id; on several ranks, on the first rank only (a
+    /// collective operation).
     pub fn rows(&mut self) -> Vec<Row<V>> {
         snapshot::rows::<V>(&mut self.world)
     }
@@ -339,7 +341,10 @@ impl<V: Vector> Simulation<V> {
         check: Option<&Check>,
         wall: Instant,
     ) -> Report {
-        let verify = check.map(|c| c.measure(rows, self.scenario.end_time));
+        // Only the first rank holds the rows, and reports.
+        let verify = check
+            .filter(|_| self.ranks().is_root())
+            .map(|c| c.measure(rows, self.scenario.end_time));
         Report {
             name: self.scenario.name.clone(),
             dimension: V::D,

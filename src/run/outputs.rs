@@ -60,7 +60,11 @@ impl<V: Vector> Simulation<V> {
     }
 
     /// Take the scenario's measurements of `rows`.
+    /// The scenario's measurements of `rows` (on the first rank, which holds them).
     pub(super) fn measure(&self, rows: &[Row<V>], out: &mut Vec<Record>) {
+        if !self.ranks().is_root() {
+            return;
+        }
         let t = self.time().t;
         let mut values = Vec::new();
         let mut rings = Vec::new();
