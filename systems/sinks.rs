@@ -20,12 +20,12 @@
 //! the predicted ones): a merged body's `OpeningRates` become the members' mass-weighted mean
 //! acceleration, so the closing kick `(a_n+1 - a_n) dt/2` corrects the momentum they brought.
 //! Reads: `ParticleId, Position, Velocity, Mass, Density, InternalEnergy, OpeningRates` of the
-//! gas, `GravitationalConstant`, `Formation`, `Ranks` and `Halo` (several ranks). Writes: the bodies' `PointMass, Position,
-//! Velocity, Mass, OpeningRates`, `SinkLog`, `EnergyLedger` (`accreted`: the gas taken's
-//! `m u + mu |v - v_b|^2 / 2 + m phi_b`, `mu` the reduced mass; a new sink's gas counts with its
-//! internal and kinetic energy about the sink's centre of mass); despawns accreted gas and
-//! spawns sinks (commands); on several ranks, when gas is taken, despawns the ghosts and
-//! clears `Halo` until the next domain exchange.
+//! gas, `GravitationalConstant`, `Formation`, `Ranks` and `Halo` (several ranks). Writes: the
+//! bodies' `PointMass, Position, Velocity, Mass, OpeningRates`, `SinkLog`, `EnergyLedger`
+//! (`accreted`: the gas taken's `m u + mu |v - v_b|^2 / 2 + m phi_b`, `mu` the reduced mass; a
+//! new sink's gas counts with its internal and kinetic energy about the sink's centre of
+//! mass); despawns accreted gas and spawns sinks (commands); on several ranks, when gas is
+//! taken, despawns the ghosts and clears `Halo` until the next domain exchange.
 
 use crate::components::{
     Density, InternalEnergy, Mass, OpeningRates, ParticleId, PointMass, Position, Velocity,
@@ -137,20 +137,18 @@ impl<V: Vector> Pool<'_, '_, V> {
 
     /// The densest gas particle not yet `taken` over every rank, the lowest id of equals.
     fn densest(&self, taken: &HashSet<u64>) -> Option<Candidate<V>> {
-        let densest = |c: &[Candidate<V>]| -> Option<Candidate<V>> {
-            c.iter()
-                .copied()
-                .max_by(|a, b| a.rho.total_cmp(&b.rho).then(b.id.cmp(&a.id)))
-        };
+        let denser =
+            |a: &Candidate<V>, b: &Candidate<V>| a.rho.total_cmp(&b.rho).then(b.id.cmp(&a.id));
         let mine: Vec<Candidate<V>> = self
             .gas
             .iter()
             .enumerate()
             .filter(|(i, row)| self.owns(*i) && !taken.contains(&row.1.0))
             .map(|(_, row)| candidate(row))
+            .max_by(denser)
+            .into_iter()
             .collect();
-        let mine: Vec<Candidate<V>> = densest(&mine).into_iter().collect();
-        densest(&self.ranks.gather_all(&mine))
+        self.ranks.gather_all(&mine).into_iter().max_by(denser)
     }
 
     /// Remove the `taken` gas, each particle by its own rank. On several ranks the ghosts go
