@@ -12,6 +12,15 @@ use crate::table::ParticleColumns;
 use bevy_ecs::prelude::*;
 use glam::DVec2;
 
+/// The next number in `[0, 1)` of a reproducible stream (a 64-bit LCG's top 53 bits), for test
+/// data: the same numbers on every machine.
+pub fn lcg(s: &mut u64) -> f64 {
+    *s = s
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (*s >> 11) as f64 / (1u64 << 53) as f64
+}
+
 /// A world holding `init` and every resource the systems need, with default settings.
 pub fn world_with<V: Vector>(init: &[ParticleInit<V>], domain: Domain<V>) -> World {
     let mut world = World::new();

@@ -5,8 +5,12 @@
 //! ([`crate::plugins::cooling`]); with individual time steps every particle cools over each
 //! step of the run (as it drifts).
 //!
-//! Reads: `Density, Mass`, the law `L`, `SimTime` (`dt`). Writes: `InternalEnergy`,
-//! `EnergyLedger` (`radiated`).
+//! The energy lost is an exact sum ([`crate::sum`]) over the gas, on several ranks over every
+//! rank's own particles joined over the ranks, so the ledger has the same bits at any count of
+//! threads or ranks. A ghost cools as its owner does, from the same state.
+//!
+//! Reads: `Density, Mass`, the law `L`, `SimTime` (`dt`), `Halo` and `Ranks` (several ranks).
+//! Writes: `InternalEnergy`, `EnergyLedger` (`radiated`).
 
 use crate::components::{Density, InternalEnergy, Mass};
 use crate::halo::Share;

@@ -102,12 +102,7 @@ mod tests {
     /// A jittered 20 x 20 lattice, periodic in x, moving in a shear.
     fn particles() -> Vec<ParticleInit<DVec2>> {
         let mut s = 7u64;
-        let mut next = move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = move || crate::testing::lcg(&mut s);
         let dx = 0.05;
         let mut out = Vec::new();
         for a in 0..20 {

@@ -228,12 +228,7 @@ mod tests {
 
     fn random_set(n: usize, seed: u64) -> Vec<ParticleInit<DVec2>> {
         let mut s = seed;
-        let mut next = move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = move || crate::testing::lcg(&mut s);
         (0..n)
             .map(|k| ParticleInit {
                 id: k as u64,

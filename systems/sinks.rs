@@ -478,12 +478,7 @@ mod tests {
     /// A jittered 20 x 20 lattice in rotation about the origin, denser about (0.3, 0.2).
     fn cloud() -> Vec<ParticleInit<DVec2>> {
         let mut s = 11u64;
-        let mut next = move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = move || crate::testing::lcg(&mut s) - 0.5;
         let dx = 0.05;
         let mut out = Vec::new();
         for a in 0..20 {

@@ -268,12 +268,7 @@ mod tests {
     /// Point masses in a unit cube about `centre`, and a second cluster far away.
     fn cluster(seed: u64, centre: [f64; 3], n: usize) -> Vec<(f64, [f64; 3])> {
         let mut s = seed;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = || crate::testing::lcg(&mut s) - 0.5;
         (0..n)
             .map(|_| {
                 let m = 0.5 + next();

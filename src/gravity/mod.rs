@@ -489,12 +489,7 @@ mod tests {
     use approx::assert_relative_eq;
     use glam::{DVec2, DVec3};
 
-    pub(super) fn lcg(s: &mut u64) -> f64 {
-        *s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*s >> 11) as f64 / (1u64 << 53) as f64
-    }
+    pub(super) use crate::testing::lcg;
 
     /// `n` points uniform in the unit ball, drawn with `lcg(s)`.
     pub(crate) fn uniform_ball(n: usize, s: &mut u64) -> Vec<DVec3> {

@@ -59,7 +59,6 @@ impl<V: Vector> Simulation<V> {
         Ok(())
     }
 
-    /// Take the scenario's measurements of `rows`.
     /// The scenario's measurements of `rows` (on the first rank, which holds them).
     pub(super) fn measure(&self, rows: &[Row<V>], out: &mut Vec<Record>) {
         if !self.ranks().is_root() {
