@@ -145,7 +145,13 @@ fn fits_the_ranks(
         * (1.0 + hydro.neighbour_margin)
         * hydro.kernel_eta();
     let at = place(file, &scenario::locate::Path::default().field("regions"));
-    let need = memory::rank_bytes(total, (ranks.rank(), ranks.size()), d, reach);
+    let from_files: f64 = s
+        .regions
+        .iter()
+        .filter(|r| matches!(r.shape, scenario::Shape::FromFile { .. }))
+        .map(|r| scenario::validate::estimated_particles(r, d))
+        .sum();
+    let need = memory::rank_bytes((total, from_files), (ranks.rank(), ranks.size()), d, reach);
     let mine = (
         memory::machine(),
         memory::available().unwrap_or(u64::MAX),
@@ -157,8 +163,8 @@ fn fits_the_ranks(
     let gib = |b: f64| b / f64::from(1u32 << 30);
     Err(format!(
         "{}{at}: regions: the regions would make about {total:.3e} particles; on {} ranks, \
-         the {} on the machine of rank {} would need {:.1} GiB (their shares with ghosts, \
-         every particle's initial conditions on each, rank 0's gathered rows), above the \
+         the {} on the machine of rank {} would need {:.1} GiB (their shares with ghosts \
+         and initial conditions, files read whole, rank 0's gathered rows), above the \
          {:.1} GiB available there: run on more machines, or see --max-particles",
         file.display(),
         ranks.size(),
@@ -174,13 +180,14 @@ fn region_error(file: &std::path::Path, e: &init::InitError) -> String {
     format!("{}{}: {e}", file.display(), place(file, &e.path))
 }
 
-/// The particle count and the plug-ins of a scenario, without running it.
+/// The particle count and the plug-ins of a scenario, without running it: every particle made
+/// (so that every profile is evaluated) and none kept.
 fn described<V: nebula::dim::Vector>(
     s: &scenario::Scenario,
 ) -> Result<(usize, Vec<&'static str>), init::InitError> {
     let plugins = nebula::run::registry::plugins::<V>(s);
     Ok((
-        init::particles::<V>(s)?.len(),
+        init::particles_kept::<V>(s, &(0..0))?.1 as usize,
         plugins.iter().map(|p| p.name()).collect(),
     ))
 }

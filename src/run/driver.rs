@@ -54,9 +54,18 @@ pub struct Simulation<V: Vector> {
 
 impl<V: Vector> Simulation<V> {
     /// The world of `scenario` with the plug-ins it asks for, and `extra` plug-ins after them.
+    /// On several ranks each makes only its share of the lattice regions' particles.
     pub fn new(scenario: Scenario, extra: Vec<Box<dyn Plugin<V>>>) -> Result<Self, RunError> {
-        let particles = init::particles::<V>(&scenario).map_err(RunError::Region)?;
-        Self::with_particles(scenario, &particles, extra)
+        let ranks = Ranks::default();
+        let total = if ranks.shared() {
+            init::count::<V>(&scenario).map_err(RunError::Region)?
+        } else {
+            u64::MAX
+        };
+        let keep = share_of(&ranks, total);
+        let (mine, total) =
+            init::particles_kept::<V>(&scenario, &keep).map_err(RunError::Region)?;
+        Self::from_share(scenario, total as usize, &mine, extra)
     }
 
     /// The world of `scenario`'s settings holding `particles` in place of its regions' (initial
@@ -66,21 +75,29 @@ impl<V: Vector> Simulation<V> {
         particles: &[ParticleInit<V>],
         extra: Vec<Box<dyn Plugin<V>>>,
     ) -> Result<Self, RunError> {
+        let mine = share(&Ranks::default(), particles);
+        Self::from_share(scenario, particles.len(), mine, extra)
+    }
+
+    /// The world of `scenario` holding this rank's share `mine` of `total` particles.
+    fn from_share(
+        scenario: Scenario,
+        total: usize,
+        mine: &[ParticleInit<V>],
+        extra: Vec<Box<dyn Plugin<V>>>,
+    ) -> Result<Self, RunError> {
         assert_eq!(scenario.dimension as usize, V::D, "dimension mismatch");
-        if particles.len() > MAX_PARTICLES {
+        if total > MAX_PARTICLES {
             return Err(RunError::Setup(format!(
-                "{} particles: at most {MAX_PARTICLES} are supported",
-                particles.len()
+                "{total} particles: at most {MAX_PARTICLES} are supported"
             )));
         }
         let ranks = Ranks::default();
         let mut plugins = registry::plugins::<V>(&scenario);
         plugins.extend(extra);
         if ranks.shared() {
-            not_yet_shared::<V>(&scenario, particles.len(), ranks.size())
-                .map_err(RunError::Setup)?;
+            not_yet_shared::<V>(&scenario, total, ranks.size()).map_err(RunError::Setup)?;
         }
-        let mine = share(&ranks, particles);
         let mut world = World::new();
         spawn_particles(&mut world, mine, scenario.hydro.viscosity.alpha);
         let b = &scenario.boundaries;
@@ -606,11 +623,21 @@ fn not_yet_shared<V: Vector>(s: &Scenario, particles: usize, ranks: usize) -> Re
     Ok(())
 }
 
-/// A rank's share of the particles it starts with: an equal part of the table, which the first
-/// domain exchange sorts out.
+/// A rank's share of the rows it starts with ([`share_of`], by index).
 fn share<'a, T>(ranks: &Ranks, all: &'a [T]) -> &'a [T] {
-    let (r, n, len) = (ranks.rank(), ranks.size(), all.len());
-    &all[r * len / n..(r + 1) * len / n]
+    let keep = share_of(ranks, all.len() as u64);
+    &all[keep.start as usize..keep.end.min(all.len() as u64) as usize]
+}
+
+/// The ids a rank starts with, of `total` particles numbered from 0: an equal part, which the
+/// first domain exchange sorts out (all of them alone, whatever `total`).
+fn share_of(ranks: &Ranks, total: u64) -> std::ops::Range<u64> {
+    if !ranks.shared() {
+        return 0..u64::MAX;
+    }
+    let (r, n) = (ranks.rank() as u128, ranks.size() as u128);
+    let part = |k: u128| (k * total as u128 / n) as u64;
+    part(r)..part(r + 1)
 }
 
 /// The fewest particles a rank may start with.

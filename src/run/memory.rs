@@ -2,9 +2,10 @@
 //! large is refused from its estimated particle count, before any particle is made.
 //!
 //! One process holds every particle at [`bytes_per_particle`]. On several ranks a rank holds
-//! its share and its ghosts at that rate, the initial conditions of every particle (every rank
-//! makes them all and keeps its share), and rank 0 every particle's checkpoint row while it
-//! writes; the ranks on one machine share its memory.
+//! its share and its ghosts at that rate, the initial conditions of its share (a lattice
+//! region's sites are made one at a time and the others' dropped) and of every particle read
+//! from a file (each rank reads the file whole), and rank 0 every particle's checkpoint row
+//! while it writes; the ranks on one machine share its memory.
 
 use crate::components::ParticleInit;
 use crate::run::checkpoint::GasState;
@@ -63,7 +64,7 @@ pub fn ghost_fraction(own: f64, total: f64, d: usize, reach: f64) -> f64 {
     (shell / own).min((total - own) / own)
 }
 
-/// Bytes of the initial conditions of one particle, which every rank makes.
+/// Bytes of the initial conditions of one particle.
 const INIT_BYTES: f64 = std::mem::size_of::<ParticleInit<DVec3>>() as f64;
 
 /// Bytes rank 0 holds per particle while it writes a checkpoint: the gathered rows and their
@@ -77,15 +78,22 @@ pub fn rank_rows(total: f64, ranks: usize, d: usize, reach: f64) -> f64 {
     own * (1.0 + ghost_fraction(own, total, d, reach))
 }
 
-/// The bytes rank `rank` of `ranks` needs for `total` particles (as [`rank_rows`]).
-pub fn rank_bytes(total: f64, (rank, ranks): (usize, usize), d: usize, reach: f64) -> f64 {
+/// The bytes rank `rank` of `ranks` needs for `total` particles (as [`rank_rows`]), of which
+/// `from_files` are read from files.
+pub fn rank_bytes(
+    (total, from_files): (f64, f64),
+    (rank, ranks): (usize, usize),
+    d: usize,
+    reach: f64,
+) -> f64 {
     let rows = rank_rows(total, ranks, d, reach);
     let root = if rank == 0 {
         total * GATHERED_BYTES
     } else {
         0.0
     };
-    rows * bytes_per_particle(d) as f64 + total * INIT_BYTES + root
+    let made = (total - from_files) / ranks as f64 + from_files;
+    rows * bytes_per_particle(d) as f64 + made * INIT_BYTES + root
 }
 
 /// One machine's ranks and what they need: the first and the count of its ranks, the bytes
@@ -164,13 +172,19 @@ mod tests {
     }
 
     #[test]
-    fn the_first_rank_needs_the_gathered_rows_and_every_rank_the_initial_conditions() {
+    fn the_first_rank_needs_the_gathered_rows_and_a_rank_its_share_of_the_initial_conditions() {
         let (n, d, reach) = (1e6, 3, 5.0);
-        let root = rank_bytes(n, (0, 4), d, reach);
-        let other = rank_bytes(n, (1, 4), d, reach);
+        let root = rank_bytes((n, 0.0), (0, 4), d, reach);
+        let other = rank_bytes((n, 0.0), (1, 4), d, reach);
         assert_eq!(root - other, n * GATHERED_BYTES);
         let own = n / 4.0 * (1.0 + ghost_fraction(n / 4.0, n, d, reach));
-        assert_eq!(other, own * bytes_per_particle(d) as f64 + n * INIT_BYTES);
+        assert_eq!(
+            other,
+            own * bytes_per_particle(d) as f64 + n / 4.0 * INIT_BYTES
+        );
+        // A file's particles are read whole by every rank.
+        let read = rank_bytes((n, 0.2 * n), (1, 4), d, reach);
+        assert_eq!(read - other, (0.2 * n - 0.2 * n / 4.0) * INIT_BYTES);
     }
 
     #[test]

@@ -8,6 +8,7 @@ use crate::components::ParticleInit;
 use crate::dim::Vector;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::ops::Range;
 
 /// Lattice sites per axis of a box: the `k` with `min + (k + 1/2) spacing < max`.
 fn counts(min: &[f64], max: &[f64], spacing: f64, d: usize) -> Vec<usize> {
@@ -19,26 +20,24 @@ fn counts(min: &[f64], max: &[f64], spacing: f64, d: usize) -> Vec<usize> {
         .collect()
 }
 
-/// Sites of a box lattice; `offset(index, axis)` is the site's position along `axis` in
-/// spacings, given the integer indices of the site.
-fn box_lattice<V: Vector>(
-    min: &[f64],
+/// Sites of a box lattice, made one at a time; `offset(index, axis)` is the site's position
+/// along `axis` in spacings, given the integer indices of the site.
+fn box_lattice<'a, V: Vector>(
+    min: &'a [f64],
     max: &[f64],
     spacing: f64,
-    offset: impl Fn(&[usize; 3], usize) -> f64,
-) -> Vec<V> {
+    offset: impl Fn(&[usize; 3], usize) -> f64 + 'a,
+) -> impl Iterator<Item = V> + 'a {
     let n = counts(min, max, spacing, V::D);
     let total: usize = n.iter().product();
-    (0..total)
-        .map(|mut k| {
-            let mut idx = [0usize; 3];
-            for (a, i) in idx.iter_mut().enumerate().take(V::D) {
-                *i = k % n[a];
-                k /= n[a];
-            }
-            V::from_fn(|a| min[a] + offset(&idx, a) * spacing)
-        })
-        .collect()
+    (0..total).map(move |mut k| {
+        let mut idx = [0usize; 3];
+        for (a, i) in idx.iter_mut().enumerate().take(V::D) {
+            *i = k % n[a];
+            k /= n[a];
+        }
+        V::from_fn(|a| min[a] + offset(&idx, a) * spacing)
+    })
 }
 
 fn regular(idx: &[usize; 3], axis: usize) -> f64 {
@@ -58,50 +57,61 @@ fn staggered<const D: usize>(idx: &[usize; 3], axis: usize) -> f64 {
     idx[axis] as f64 + if shifted { 0.75 } else { 0.25 }
 }
 
-fn staggered_box<V: Vector>(min: &[f64], max: &[f64], spacing: f64) -> Vec<V> {
+type Sites<'a, V> = Box<dyn Iterator<Item = V> + 'a>;
+
+fn staggered_box<'a, V: Vector>(min: &'a [f64], max: &[f64], spacing: f64) -> Sites<'a, V> {
     match V::D {
-        1 => box_lattice::<V>(min, max, spacing, staggered::<1>),
-        2 => box_lattice::<V>(min, max, spacing, staggered::<2>),
-        _ => box_lattice::<V>(min, max, spacing, staggered::<3>),
+        1 => Box::new(box_lattice::<V>(min, max, spacing, staggered::<1>)),
+        2 => Box::new(box_lattice::<V>(min, max, spacing, staggered::<2>)),
+        _ => Box::new(box_lattice::<V>(min, max, spacing, staggered::<3>)),
     }
 }
 
-/// Positions of a region and the volume each stands for: the lattice filling the shape's
-/// bounding box, cut to the shape.
-fn place<V: Vector>(r: &Region, spacing: f64) -> (Vec<V>, f64) {
-    let (min, max) = r.shape.bounds().expect("a lattice region has bounds");
-    let (mut x, volume) = fill::<V>(r.lattice, spacing, &min, &max);
-    x.retain(|p| {
+/// Positions of a region, made one at a time (so a rank keeps its share without holding the
+/// rest), and the volume each stands for: the lattice filling the shape's bounding box, cut
+/// to the shape.
+fn place<'a, V: Vector>(
+    r: &'a Region,
+    bounds: &'a (Vec<f64>, Vec<f64>),
+    spacing: f64,
+) -> (Sites<'a, V>, f64) {
+    let (min, max) = bounds;
+    let (x, volume) = fill::<V>(r.lattice, spacing, min, max);
+    let inside = x.filter(|p| {
         r.shape
             .contains(&(0..V::D).map(|a| p.get(a)).collect::<Vec<_>>())
     });
-    (x, volume)
+    (Box::new(inside), volume)
 }
 
-/// Positions filling the box `[min, max)` and the volume per particle.
-fn fill<V: Vector>(lattice: Lattice, dx: f64, min: &[f64], max: &[f64]) -> (Vec<V>, f64) {
+/// Positions filling the box `[min, max)`, made one at a time, and the volume per particle.
+fn fill<'a, V: Vector>(
+    lattice: Lattice,
+    dx: f64,
+    min: &'a [f64],
+    max: &'a [f64],
+) -> (Sites<'a, V>, f64) {
     let cell = dx.powi(V::D as i32);
     match lattice {
-        Lattice::Regular => (box_lattice::<V>(min, max, dx, regular), cell),
+        Lattice::Regular => (Box::new(box_lattice::<V>(min, max, dx, regular)), cell),
         Lattice::Staggered => (staggered_box::<V>(min, max, dx), cell),
         Lattice::StaggeredRandom { fraction, seed } => {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            let mut x = staggered_box::<V>(min, max, dx);
-            for p in &mut x {
+            let x = staggered_box::<V>(min, max, dx).map(move |mut p| {
                 for a in 0..V::D {
                     p.set(a, p.get(a) + fraction * dx * rng.random::<f64>());
                 }
-            }
-            (x, cell)
+                p
+            });
+            (Box::new(x), cell)
         }
         Lattice::Random { seed } => {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let volume: f64 = (0..V::D).map(|a| max[a] - min[a]).product();
             let n = (volume / cell).round().max(1.0) as usize;
             let x = (0..n)
-                .map(|_| V::from_fn(|a| min[a] + (max[a] - min[a]) * rng.random::<f64>()))
-                .collect();
-            (x, volume / n as f64)
+                .map(move |_| V::from_fn(|a| min[a] + (max[a] - min[a]) * rng.random::<f64>()));
+            (Box::new(x), volume / n as f64)
         }
     }
 }
@@ -119,6 +129,19 @@ pub fn region_particles<V: Vector>(
     eta: f64,
     first_id: u64,
 ) -> Result<Vec<ParticleInit<V>>, ProfileError> {
+    Ok(region_particles_kept(r, defs, gamma, eta, first_id, &(0..u64::MAX))?.0)
+}
+
+/// [`region_particles`] whose ids are in `keep`, and how many the region makes. The profile is
+/// evaluated at every site, kept or not, so that every rank finds the same problem.
+fn region_particles_kept<V: Vector>(
+    r: &Region,
+    defs: &Definitions,
+    gamma: f64,
+    eta: f64,
+    first_id: u64,
+    keep: &Range<u64>,
+) -> Result<(Vec<ParticleInit<V>>, u64), ProfileError> {
     let (Some(spacing), Some(state)) = (r.spacing, &r.state) else {
         return Err(ProfileError {
             field: "state".into(),
@@ -126,22 +149,26 @@ pub fn region_particles<V: Vector>(
         });
     };
     let profile = Profile::new(state, defs, V::D, gamma)?;
-    let (positions, volume) = place::<V>(r, spacing);
-    positions
-        .into_iter()
-        .enumerate()
-        .map(|(k, x)| {
-            let q = profile.at(three(x))?;
-            Ok(ParticleInit {
-                id: first_id + k as u64,
+    let bounds = r.shape.bounds().expect("a lattice region has bounds");
+    let (positions, volume) = place::<V>(r, &bounds, spacing);
+    let mut out = Vec::new();
+    let mut made = 0;
+    for (k, x) in positions.enumerate() {
+        let q = profile.at(three(x))?;
+        let id = first_id + k as u64;
+        made += 1;
+        if keep.contains(&id) {
+            out.push(ParticleInit {
+                id,
                 x,
                 v: V::from_fn(|a| q.velocity[a]),
                 m: q.density * volume,
                 u: q.u,
                 h: eta * spacing,
-            })
-        })
-        .collect()
+            });
+        }
+    }
+    Ok((out, made))
 }
 
 /// The particles of a file region, numbered from `first_id`: as the file gives them, each
@@ -218,31 +245,74 @@ impl std::fmt::Display for InitError {
 /// Every particle of a (validated) scenario, or the region and the problem that stops one
 /// being made.
 pub fn particles<V: Vector>(s: &Scenario) -> Result<Vec<ParticleInit<V>>, InitError> {
+    Ok(particles_kept(s, &(0..u64::MAX))?.0)
+}
+
+/// The particles of region `k`, read from the file at `path`, numbered from `first_id`.
+fn file_region<V: Vector>(
+    s: &Scenario,
+    k: usize,
+    path: &str,
+    first_id: u64,
+) -> Result<Vec<ParticleInit<V>>, InitError> {
+    let at = Path::default().field("regions").index(k);
+    file_particles::<V>(std::path::Path::new(path), s, first_id).map_err(|e| InitError {
+        path: at.field("shape").field("path"),
+        message: format!("{path}: {e}"),
+    })
+}
+
+/// How many particles a (validated) scenario makes, without making them: a lattice region's
+/// sites counted one at a time, a file region's rows read.
+pub fn count<V: Vector>(s: &Scenario) -> Result<u64, InitError> {
+    let mut total = 0;
+    for (k, r) in s.regions.iter().enumerate() {
+        total += match (&r.shape, r.spacing) {
+            (Shape::FromFile { path }, _) => file_region::<V>(s, k, path, 0)?.len() as u64,
+            (_, Some(spacing)) => {
+                let bounds = r.shape.bounds().expect("a lattice region has bounds");
+                place::<V>(r, &bounds, spacing).0.count() as u64
+            }
+            (_, None) => 0,
+        };
+    }
+    Ok(total)
+}
+
+/// The particles of a (validated) scenario whose ids are in `keep` (a rank's share: ids
+/// number the particles in the order [`particles`] makes them), and how many it makes in all.
+/// A lattice region's sites are made one at a time, so only the kept ones are held; a file
+/// region is read whole.
+pub fn particles_kept<V: Vector>(
+    s: &Scenario,
+    keep: &Range<u64>,
+) -> Result<(Vec<ParticleInit<V>>, u64), InitError> {
     let root = Path::default();
     let defs = Definitions::new(&s.definitions).map_err(|e| InitError {
         path: root.field("definitions"),
         message: e.message,
     })?;
     let mut out = Vec::new();
+    let mut next = 0;
     for (k, r) in s.regions.iter().enumerate() {
-        let next = out.len() as u64;
         let at = root.field("regions").index(k);
-        let made = match &r.shape {
-            Shape::FromFile { path } => file_particles::<V>(std::path::Path::new(path), s, next)
+        let (made, count) = match &r.shape {
+            Shape::FromFile { path } => {
+                let all = file_region::<V>(s, k, path, next)?;
+                let count = all.len() as u64;
+                let kept = all.into_iter().filter(|p| keep.contains(&p.id)).collect();
+                (kept, count)
+            }
+            _ => region_particles_kept::<V>(r, &defs, s.gamma, s.hydro.kernel_eta(), next, keep)
                 .map_err(|e| InitError {
-                    path: at.field("shape").field("path"),
-                    message: format!("{path}: {e}"),
-                })?,
-            _ => region_particles::<V>(r, &defs, s.gamma, s.hydro.kernel_eta(), next).map_err(
-                |e| InitError {
                     path: state_field(&at.field("state"), &e.field),
                     message: e.message,
-                },
-            )?,
+                })?,
         };
         out.extend(made);
+        next += count;
     }
-    Ok(out)
+    Ok((out, next))
 }
 
 #[cfg(test)]
@@ -482,5 +552,28 @@ mod tests {
         assert!(ps.iter().all(|p| (0.5..1.0).contains(&p.x.length())));
         let expect = 4.0 / 3.0 * std::f64::consts::PI * 0.875 / 0.05f64.powi(3);
         assert!((ps.len() as f64 - expect).abs() < 0.02 * expect);
+    }
+
+    #[test]
+    fn the_ranks_shares_made_apart_join_into_every_particle_and_the_count_is_theirs() {
+        let text = r#"Scenario(name: "two", dimension: 2, end_time: 1.0, regions: [
+            (shape: Ball(centre: [0.0, 0.0], radius: 0.3), spacing: 0.04,
+             lattice: StaggeredRandom(fraction: 0.3, seed: 7),
+             state: (density: "1 + x", velocity: [0.0, 0.0], pressure: 1.0)),
+            (shape: Box(min: [0.5, -0.2], max: [0.9, 0.2]), spacing: 0.05,
+             state: (density: 0.5, velocity: [1.0, 0.0], pressure: 0.1))])"#;
+        let s: Scenario = ron::from_str(text).unwrap();
+        let all = particles::<DVec2>(&s).unwrap();
+        assert_eq!(count::<DVec2>(&s).unwrap(), all.len() as u64);
+        assert!(all.len() > 200);
+        let n = all.len() as u64;
+        let mut joined = Vec::new();
+        for r in 0..3 {
+            let (mine, total) = particles_kept::<DVec2>(&s, &(r * n / 3..(r + 1) * n / 3)).unwrap();
+            assert_eq!(total, n);
+            joined.extend(mine);
+        }
+        // Debug prints every f64 to the bit.
+        assert_eq!(format!("{joined:?}"), format!("{all:?}"));
     }
 }
