@@ -63,9 +63,16 @@ impl<V: Vector> Simulation<V> {
             u64::MAX
         };
         let keep = share_of(&ranks, total);
-        let (mine, total) =
-            init::particles_kept::<V>(&scenario, &keep).map_err(RunError::Region)?;
-        Self::from_share(scenario, total as usize, &mine, extra)
+        let (mine, made) = init::particles_kept::<V>(&scenario, &keep).map_err(RunError::Region)?;
+        // Every rank finds the same two numbers: a file whose rows its header miscounts stops
+        // them all, before a share could miss a particle.
+        if ranks.shared() && made != total {
+            return Err(RunError::Setup(format!(
+                "{}: the regions were counted at {total} particles but made {made}",
+                scenario.name
+            )));
+        }
+        Self::from_share(scenario, made as usize, &mine, extra)
     }
 
     /// The world of `scenario`'s settings holding `particles` in place of its regions' (initial

@@ -255,20 +255,33 @@ fn file_region<V: Vector>(
     path: &str,
     first_id: u64,
 ) -> Result<Vec<ParticleInit<V>>, InitError> {
-    let at = Path::default().field("regions").index(k);
-    file_particles::<V>(std::path::Path::new(path), s, first_id).map_err(|e| InitError {
-        path: at.field("shape").field("path"),
+    file_particles::<V>(std::path::Path::new(path), s, first_id).map_err(file_error(k, path))
+}
+
+/// A problem with the file of region `k`, at its `path`.
+fn file_error(k: usize, path: &str) -> impl Fn(String) -> InitError + '_ {
+    move |e| InitError {
+        path: Path::default()
+            .field("regions")
+            .index(k)
+            .field("shape")
+            .field("path"),
         message: format!("{path}: {e}"),
-    })
+    }
 }
 
 /// How many particles a (validated) scenario makes, without making them: a lattice region's
-/// sites counted one at a time, a file region's rows read.
+/// sites counted one at a time, a file region's from its header (an HDF5 file's dataset
+/// shape, a CSV file's lines).
 pub fn count<V: Vector>(s: &Scenario) -> Result<u64, InitError> {
     let mut total = 0;
     for (k, r) in s.regions.iter().enumerate() {
         total += match (&r.shape, r.spacing) {
-            (Shape::FromFile { path }, _) => file_region::<V>(s, k, path, 0)?.len() as u64,
+            (Shape::FromFile { path }, _) => {
+                crate::io::ics::inspect(std::path::Path::new(path))
+                    .map_err(file_error(k, path))?
+                    .count as u64
+            }
             (_, Some(spacing)) => {
                 let bounds = r.shape.bounds().expect("a lattice region has bounds");
                 place::<V>(r, &bounds, spacing).0.count() as u64
