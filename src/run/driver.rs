@@ -57,16 +57,16 @@ impl<V: Vector> Simulation<V> {
     /// On several ranks each makes only its share of the lattice regions' particles.
     pub fn new(scenario: Scenario, extra: Vec<Box<dyn Plugin<V>>>) -> Result<Self, RunError> {
         let ranks = Ranks::default();
-        let total = if ranks.shared() {
-            init::count::<V>(&scenario).map_err(RunError::Region)?
+        let counted = if ranks.shared() {
+            Some(init::count::<V>(&scenario).map_err(RunError::Region)?)
         } else {
-            u64::MAX
+            None
         };
-        let keep = share_of(&ranks, total);
+        let keep = share_of(&ranks, counted.unwrap_or(0));
         let (mine, made) = init::particles_kept::<V>(&scenario, &keep).map_err(RunError::Region)?;
         // Every rank finds the same two numbers: a file whose rows its header miscounts stops
         // them all, before a share could miss a particle.
-        if ranks.shared() && made != total {
+        if let Some(total) = counted.filter(|&c| c != made) {
             return Err(RunError::Setup(format!(
                 "{}: the regions were counted at {total} particles but made {made}",
                 scenario.name

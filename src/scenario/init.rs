@@ -77,10 +77,7 @@ fn place<'a, V: Vector>(
 ) -> (Sites<'a, V>, f64) {
     let (min, max) = bounds;
     let (x, volume) = fill::<V>(r.lattice, spacing, min, max);
-    let inside = x.filter(|p| {
-        r.shape
-            .contains(&(0..V::D).map(|a| p.get(a)).collect::<Vec<_>>())
-    });
+    let inside = x.filter(|&p| r.shape.contains(&three(p)[..V::D]));
     (Box::new(inside), volume)
 }
 
@@ -153,9 +150,9 @@ fn region_particles_kept<V: Vector>(
     let (positions, volume) = place::<V>(r, &bounds, spacing);
     let mut out = Vec::new();
     let mut made = 0;
-    for (k, x) in positions.enumerate() {
+    for x in positions {
         let q = profile.at(three(x))?;
-        let id = first_id + k as u64;
+        let id = first_id + made;
         made += 1;
         if keep.contains(&id) {
             out.push(ParticleInit {
@@ -248,16 +245,6 @@ pub fn particles<V: Vector>(s: &Scenario) -> Result<Vec<ParticleInit<V>>, InitEr
     Ok(particles_kept(s, &(0..u64::MAX))?.0)
 }
 
-/// The particles of region `k`, read from the file at `path`, numbered from `first_id`.
-fn file_region<V: Vector>(
-    s: &Scenario,
-    k: usize,
-    path: &str,
-    first_id: u64,
-) -> Result<Vec<ParticleInit<V>>, InitError> {
-    file_particles::<V>(std::path::Path::new(path), s, first_id).map_err(file_error(k, path))
-}
-
 /// A problem with the file of region `k`, at its `path`.
 fn file_error(k: usize, path: &str) -> impl Fn(String) -> InitError + '_ {
     move |e| InitError {
@@ -311,7 +298,8 @@ pub fn particles_kept<V: Vector>(
         let at = root.field("regions").index(k);
         let (made, count) = match &r.shape {
             Shape::FromFile { path } => {
-                let all = file_region::<V>(s, k, path, next)?;
+                let all = file_particles::<V>(std::path::Path::new(path), s, next)
+                    .map_err(file_error(k, path))?;
                 let count = all.len() as u64;
                 let kept = all.into_iter().filter(|p| keep.contains(&p.id)).collect();
                 (kept, count)
