@@ -260,18 +260,13 @@ pub fn agree_health(world: &mut World) -> bool {
     if !ranks.shared() {
         return mine.is_none();
     }
-    let text = mine.as_ref().map_or(String::new(), |f| {
-        format!("{}\u{1}{}\u{1}{}", u8::from(f.limit), f.particle, f.what)
-    });
-    let mut bytes = crate::ranks::Bytes::new();
-    crate::ranks::push_values(&mut bytes, text.as_bytes());
-    let all = ranks.0.all_gather(&bytes);
-    let first = all.iter().enumerate().find(|(_, b)| !b.is_empty());
-    let Some((rank, b)) = first else {
+    let text = mine
+        .as_ref()
+        .map(|f| format!("{}\u{1}{}\u{1}{}", u8::from(f.limit), f.particle, f.what));
+    let Some((rank, text)) = ranks.first_text(text.as_deref()) else {
         return true;
     };
     if mine.is_none() {
-        let text = String::from_utf8_lossy(&crate::ranks::read_values::<u8>(b)).into_owned();
         let mut parts = text.splitn(3, '\u{1}');
         let limit = parts.next() == Some("1");
         let particle = parts.next().and_then(|p| p.parse().ok()).unwrap_or(0);

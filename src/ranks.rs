@@ -158,6 +158,33 @@ impl Ranks {
         }
     }
 
+    /// The first rank's text among those that have one, with that rank, on every rank.
+    pub fn first_text(&self, mine: Option<&str>) -> Option<(usize, String)> {
+        if !self.shared() {
+            return mine.map(|t| (0, t.to_string()));
+        }
+        let mut bytes = Bytes::new();
+        if let Some(t) = mine {
+            push_values(&mut bytes, &[1u8]);
+            push_values(&mut bytes, t.as_bytes());
+        }
+        let all = self.0.all_gather(&bytes);
+        let (rank, b) = all.iter().enumerate().find(|(_, b)| !b.is_empty())?;
+        let text = read_values::<u8>(&b[1..]);
+        Some((rank, String::from_utf8_lossy(&text).into_owned()))
+    }
+
+    /// The rows this rank holds of `total` numbered from 0, in a split into equal parts (all
+    /// of them alone, whatever `total`).
+    pub fn share_of(&self, total: u64) -> std::ops::Range<u64> {
+        if !self.shared() {
+            return 0..u64::MAX;
+        }
+        let (r, n) = (self.rank() as u128, self.size() as u128);
+        let part = |k: u128| (k * total as u128 / n) as u64;
+        part(r)..part(r + 1)
+    }
+
     /// The sum over the ranks.
     pub fn sum(&self, mine: u64) -> u64 {
         if self.shared() {
@@ -257,6 +284,29 @@ mod tests {
         });
         assert_eq!(got[0], vec![0, 10, 11, 20, 21, 22]);
         assert!(got[1].is_empty() && got[2].is_empty());
+    }
+
+    #[test]
+    fn every_rank_learns_the_first_text_and_its_rank_even_an_empty_one() {
+        let got = crate::testing::on_ranks(4, |r, ranks| {
+            let mine = match r {
+                2 => Some(""),
+                3 => Some("disk full"),
+                _ => None,
+            };
+            (ranks.first_text(mine), ranks.first_text(None))
+        });
+        for (first, none) in got {
+            assert_eq!(first, Some((2, String::new())));
+            assert_eq!(none, None);
+        }
+    }
+
+    #[test]
+    fn the_shares_cover_every_row_once_in_rank_order() {
+        let shares = crate::testing::on_ranks(3, |_, ranks| ranks.share_of(10));
+        assert_eq!(shares, [0..3, 3..6, 6..10]);
+        assert_eq!(Ranks::default().share_of(10), 0..u64::MAX);
     }
 
     #[test]

@@ -374,6 +374,10 @@ fn block_fan(spacing: f64, end: f64) -> Vec<String> {
     ]
 }
 
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
 /// Resume the run in `dir`, alone or on `ranks`.
 fn resume(ranks: Option<usize>, dir: &Path) {
     let done = nebula(ranks)
@@ -405,22 +409,28 @@ fn copy_dir(from: &Path, to: &Path) {
 fn a_run_stopped_on_two_ranks_resumes_on_three_and_alone_to_the_same_bytes() {
     let dir = tempfile_dir();
     let file = scenario("vacuum_staggered_random.ron");
-    let sets = block_fan(0.02, 0.05);
-    let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+    let mut sets = block_fan(0.02, 0.05);
+    // Checkpoints at t = 0.014 and 0.025 before the stop's, at 0.033: only its parts are kept.
+    sets.push("outputs.checkpoint_every=Some(Time(0.01))".into());
     let full = dir.join("full");
-    run(None, &file, &sets, &full);
+    run(None, &file, &strs(&sets), &full);
     let stopped = dir.join("stopped");
-    let mut c = run_command(Some(2), &file, &sets, &stopped);
+    let mut c = run_command(Some(2), &file, &strs(&sets), &stopped);
+    let done = c.args(["--max-steps", "12"]).output().unwrap();
     assert!(
-        c.args(["--max-steps", "7"])
-            .output()
-            .unwrap()
-            .status
-            .success()
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
     );
-    assert!(stopped.join("checkpoint").exists());
+    let mut names: Vec<String> = std::fs::read_dir(&stopped)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("checkpoint"))
+        .collect();
+    names.sort();
+    assert_eq!(names, ["checkpoint", "checkpoint.3.0", "checkpoint.3.1"]);
     let expected = outputs(&full);
-    for ranks in [Some(3), None] {
+    for ranks in [Some(2), Some(3), None] {
         let again = dir.join(format!("resumed_{ranks:?}"));
         copy_dir(&stopped, &again);
         resume(ranks, &again);

@@ -21,6 +21,16 @@
 //! sections (name, version, bytes) after the core state, and an FNV-1a checksum of everything
 //! before it at the end. A checkpoint of
 //! another version or format, cut short, or changed, is refused with what is wrong.
+//!
+//! **On several ranks** no rank gathers the gas: each writes its own particles, in its table
+//! order, to a part file `checkpoint.<n>.<rank>` (`NEBULA-CHECKPOINT-PART\n`, the same header,
+//! the checkpoint's number `n`, the rank, the gas, the checksum), and then the first rank writes
+//! `checkpoint` with every part's row count and checksum in place of the gas, and removes the
+//! parts of earlier checkpoints. The parts in rank order are the global order one process
+//! holds, so a run resumes at any rank count: each rank reads only the parts that overlap its
+//! share. The parts of checkpoint `n` are written beside those of `n - 1`, which stays whole
+//! until the new `checkpoint` replaces it; a part that is missing, or written by another
+//! checkpoint, is refused by name.
 
 use super::diagnostics::Totals;
 use crate::blocks::{BlockClock, BlockStep};
@@ -29,19 +39,44 @@ use crate::components::{
     SmoothingLength, Velocity, VelocityDivergence, ViscosityAlpha,
 };
 use crate::dim::Vector;
-use crate::halo::gather_own;
+use crate::halo::Halo;
 use crate::io::binary::{Reader, Writer, fnv1a};
 use crate::measure::{Record, Ring};
 use crate::plugins::persist::{Kept, Section};
+use crate::ranks::Ranks;
 use crate::resources::{GuardEvent, GuardLog, SimTime};
 use crate::systems::density::DensityClock;
 use bevy_ecs::prelude::World;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8] = b"NEBULA-CHECKPOINT\n";
-const FORMAT: u32 = 5;
+const PART_MAGIC: &[u8] = b"NEBULA-CHECKPOINT-PART\n";
+const FORMAT: u32 = 6;
 /// The checkpoint's name in a run's output folder.
 pub const FILE: &str = "checkpoint";
+
+/// The name of rank `rank`'s part of checkpoint number `n`.
+pub fn part_name(n: u64, rank: usize) -> String {
+    format!("{FILE}.{n}.{rank}")
+}
+
+/// Whether `name` is a part of a checkpoint other than number `n`.
+pub fn stale_part(name: &str, n: u64) -> bool {
+    let mut fields = name.split('.');
+    fields.next() == Some(FILE)
+        && matches!(
+            (fields.next().map(str::parse::<u64>), fields.next().map(str::parse::<u64>), fields.next()),
+            (Some(Ok(k)), Some(Ok(_)), None) if k != n
+        )
+}
+
+/// One rank's part of a checkpoint taken on several ranks.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Part {
+    pub rows: u64,
+    /// The checksum its file ends with.
+    pub sum: u64,
+}
 
 /// One gas particle as the next evaluation needs it: its state of record, and what warm-starts
 /// the `h` iteration.
@@ -79,6 +114,8 @@ pub struct Ledger<V: Vector> {
     pub momentum_scale: f64,
     /// Wall time of the run's earlier parts.
     pub wall_before: f64,
+    /// Checkpoints written, this one included (their number names the parts).
+    pub checkpoints: u64,
 }
 
 /// A checkpoint, read or to be written.
@@ -86,7 +123,11 @@ pub struct Ledger<V: Vector> {
 pub struct Checkpoint<V: Vector> {
     /// The resolved scenario, as RON.
     pub scenario: String,
+    /// This rank's share of the `total` particles, in the global order (all of them alone).
     pub gas: Vec<GasState<V>>,
+    pub total: u64,
+    /// Taken on several ranks: each rank's part, in rank order (the gas is in their files).
+    pub parts: Vec<Part>,
     pub bodies: Vec<BodyState<V>>,
     pub time: SimTime,
     pub density_clock: f64,
@@ -98,9 +139,8 @@ pub struct Checkpoint<V: Vector> {
 }
 
 impl<V: Vector> Checkpoint<V> {
-    /// The state of `world` and the driver's `ledger`. With several ranks, every rank's own
-    /// particles in the global order, one process's table order (a collective operation): the
-    /// checkpoint is the one one process writes, and resumes at any rank count.
+    /// The state of `world` and the driver's `ledger`, with this rank's own particles (a
+    /// collective operation, for their total).
     pub fn of(world: &mut World, scenario: String, ledger: Ledger<V>) -> Self {
         let mut q = world.query::<(
             &ParticleId,
@@ -114,8 +154,12 @@ impl<V: Vector> Checkpoint<V> {
             &OpeningRates<V>,
             &BlockStep,
         )>();
+        let halo = world.get_resource::<Halo>();
         let gas: Vec<GasState<V>> = q
             .iter(world)
+            .enumerate()
+            .filter(|(i, _)| halo.is_none_or(|h| h.owns(*i)))
+            .map(|(_, row)| row)
             .map(|(id, x, v, m, u, h, a, d, o, s)| GasState {
                 init: ParticleInit {
                     id: id.0,
@@ -131,7 +175,7 @@ impl<V: Vector> Checkpoint<V> {
                 step: *s,
             })
             .collect();
-        let gas = gather_own(world, gas.into_iter());
+        let total = world.resource::<Ranks>().sum(gas.len() as u64);
         let mut b = world.query::<(
             &PointMass,
             &Position<V>,
@@ -152,6 +196,8 @@ impl<V: Vector> Checkpoint<V> {
         Checkpoint {
             scenario,
             gas,
+            total,
+            parts: Vec::new(),
             bodies,
             time: world.resource::<SimTime>().clone(),
             density_clock: world.resource::<DensityClock>().evaluated_at,
@@ -226,6 +272,7 @@ impl<V: Vector> Checkpoint<V> {
         w.totals(&l.first);
         w.f64(l.momentum_scale);
         w.f64(l.wall_before);
+        w.u64(l.checkpoints);
         w.list(&self.bodies, |w, b| {
             w.u64(b.body.id);
             w.f64(b.body.softening);
@@ -240,33 +287,69 @@ impl<V: Vector> Checkpoint<V> {
             w.vector(b.opening.a);
             w.f64(b.opening.du);
         });
-        w.list(&self.gas, |w, g| {
-            let p = &g.init;
-            w.u64(p.id);
-            w.vector(p.x);
-            w.vector(p.v);
-            for x in [p.m, p.u, p.h, g.alpha, g.div_v] {
-                w.f64(x);
-            }
-            w.vector(g.opening.a);
-            w.f64(g.opening.du);
-            w.u64(g.step.start);
-            w.u64(g.step.end);
-            w.u64(u64::from(g.step.bin));
-        });
+        write_gas(&mut w, &self.gas);
         w.list(&self.sections, |w, s| {
             w.str(&s.name);
             w.u32(s.version);
             w.bytes(&s.bytes);
+        });
+        w.list(&self.parts, |w, p| {
+            w.u64(p.rows);
+            w.u64(p.sum);
         });
         let sum = fnv1a(&w.0);
         w.u64(sum);
         w.0
     }
 
-    /// Read a checkpoint, or say why it cannot be used.
+    /// The part file of rank `rank`, which holds this checkpoint's gas (its own particles).
+    pub fn part_bytes(&self, rank: usize) -> Vec<u8> {
+        let mut w = Writer(PART_MAGIC.to_vec());
+        w.u32(FORMAT);
+        w.str(env!("CARGO_PKG_VERSION"));
+        w.u64(V::D as u64);
+        w.u64(self.ledger.checkpoints);
+        w.u64(rank as u64);
+        write_gas(&mut w, &self.gas);
+        let sum = fnv1a(&w.0);
+        w.u64(sum);
+        w.0
+    }
+
+    /// This rank's share of the checkpoint in `file`: the top file of one taken on several
+    /// ranks and the parts beside it that overlap the share, or one file holding everything.
+    pub fn load(file: &Path, ranks: &Ranks) -> Result<Self, String> {
+        let bytes = std::fs::read(file).map_err(|e| format!("cannot read the checkpoint: {e}"))?;
+        let mut c = Self::from_bytes(&bytes)?;
+        let keep = ranks.share_of(c.total);
+        let keep = keep.start..keep.end.min(c.total);
+        if c.parts.is_empty() {
+            c.gas = c.gas[keep.start as usize..keep.end as usize].to_vec();
+            return Ok(c);
+        }
+        let n = c.ledger.checkpoints;
+        let mut gas = Vec::with_capacity((keep.end - keep.start) as usize);
+        let mut start = 0;
+        for (k, part) in c.parts.iter().enumerate() {
+            let end = start + part.rows;
+            if start.max(keep.start) < end.min(keep.end) {
+                let path = file.with_file_name(part_name(n, k));
+                let rows = read_part::<V>(&path, n, k, part)
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
+                let lo = (keep.start.max(start) - start) as usize;
+                let hi = (keep.end.min(end) - start) as usize;
+                gas.extend_from_slice(&rows[lo..hi]);
+            }
+            start = end;
+        }
+        c.gas = gas;
+        Ok(c)
+    }
+
+    /// Read a checkpoint's file, or say why it cannot be used. One taken on several ranks
+    /// holds no gas: [`Self::load`] reads its parts.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
-        let (pos, dim) = open(bytes)?;
+        let (pos, dim) = open(bytes, MAGIC)?;
         if dim != V::D {
             return Err(format!("a {dim}D checkpoint read as {}D", V::D));
         }
@@ -287,12 +370,25 @@ impl<V: Vector> Checkpoint<V> {
                 bytes: r.bytes()?,
             })
         })?;
+        let parts = r.list(|r| {
+            Ok(Part {
+                rows: r.u64()?,
+                sum: r.u64()?,
+            })
+        })?;
         if r.pos != r.bytes.len() {
             return Err("damaged: bytes left after the last section".into());
         }
+        let total = if parts.is_empty() {
+            gas.len() as u64
+        } else {
+            parts.iter().map(|p| p.rows).sum()
+        };
         Ok(Checkpoint {
             scenario,
             gas,
+            total,
+            parts,
             bodies,
             time,
             density_clock,
@@ -302,6 +398,53 @@ impl<V: Vector> Checkpoint<V> {
             sections,
         })
     }
+}
+
+/// The gas of a checkpoint or of its part.
+fn write_gas<V: Vector>(w: &mut Writer, gas: &[GasState<V>]) {
+    w.list(gas, |w, g| {
+        let p = &g.init;
+        w.u64(p.id);
+        w.vector(p.x);
+        w.vector(p.v);
+        for x in [p.m, p.u, p.h, g.alpha, g.div_v] {
+            w.f64(x);
+        }
+        w.vector(g.opening.a);
+        w.f64(g.opening.du);
+        w.u64(g.step.start);
+        w.u64(g.step.end);
+        w.u64(u64::from(g.step.bin));
+    });
+}
+
+/// The gas in the part file `path` of rank `rank`, which checkpoint `n` lists as `part`.
+fn read_part<V: Vector>(
+    path: &Path,
+    n: u64,
+    rank: usize,
+    part: &Part,
+) -> Result<Vec<GasState<V>>, String> {
+    let bytes =
+        std::fs::read(path).map_err(|e| format!("cannot read the checkpoint's part: {e}"))?;
+    let (pos, dim) = open(&bytes, PART_MAGIC)?;
+    let sum = u64::from_le_bytes(bytes[bytes.len() - 8..].try_into().expect("8 bytes"));
+    let r = &mut Reader {
+        bytes: &bytes[..bytes.len() - 8],
+        pos,
+    };
+    let (number, index) = (r.u64()?, r.u64()?);
+    if dim != V::D || number != n || index != rank as u64 || sum != part.sum {
+        return Err(format!(
+            "not the part of rank {rank} of this checkpoint (number {n}): it is rank \
+             {index}'s of checkpoint {number}"
+        ));
+    }
+    let gas = r.list(gas)?;
+    if r.pos != r.bytes.len() || gas.len() as u64 != part.rows {
+        return Err("damaged: not the rows the checkpoint lists".into());
+    }
+    Ok(gas)
 }
 
 /// The run's clocks: the time and step, the density's last solve, the block steps' cycle.
@@ -379,6 +522,7 @@ fn ledger<V: Vector>(r: &mut Reader) -> Result<Ledger<V>, String> {
         first,
         momentum_scale: r.f64()?,
         wall_before: r.f64()?,
+        checkpoints: r.u64()?,
     })
 }
 
@@ -431,20 +575,22 @@ fn opening<V: Vector>(r: &mut Reader) -> Result<OpeningRates<V>, String> {
 
 /// The dimension of a checkpoint (its header checked: format, version, checksum).
 pub fn dimension(bytes: &[u8]) -> Result<usize, String> {
-    open(bytes).map(|(_, d)| d)
+    open(bytes, MAGIC).map(|(_, d)| d)
 }
 
-/// Check the header and the checksum; the position after the dimension, and the dimension.
-fn open(bytes: &[u8]) -> Result<(usize, usize), String> {
-    if !bytes.starts_with(MAGIC) {
-        return Err("not a nebula checkpoint (no NEBULA-CHECKPOINT header)".into());
+/// Check the header (`magic`, format, version) and the checksum; the position after the
+/// dimension, and the dimension.
+fn open(bytes: &[u8], magic: &[u8]) -> Result<(usize, usize), String> {
+    if !bytes.starts_with(magic) {
+        let name = String::from_utf8_lossy(&magic[..magic.len() - 1]);
+        return Err(format!("not a nebula checkpoint (no {name} header)"));
     }
-    if bytes.len() < MAGIC.len() + 12 {
+    if bytes.len() < magic.len() + 12 {
         return Err("damaged: cut short".into());
     }
     let mut r = Reader {
         bytes,
-        pos: MAGIC.len(),
+        pos: magic.len(),
     };
     let format = r.u32()?;
     if format != FORMAT {
@@ -522,5 +668,177 @@ impl Reader<'_> {
         t.step = self.u64()?;
         t.momentum = self.vector()?;
         Ok(t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dim::DVec1;
+    use crate::testing::on_ranks;
+
+    fn particle(id: u64) -> GasState<DVec1> {
+        let x = DVec1(id as f64 * 0.01);
+        GasState {
+            init: ParticleInit {
+                id,
+                x,
+                v: -x,
+                m: 0.5,
+                u: 1.0 + x.0,
+                h: 0.02,
+            },
+            alpha: 0.1,
+            div_v: -x.0,
+            opening: OpeningRates::default(),
+            step: BlockStep {
+                start: id,
+                end: id + 8,
+                bin: (id % 3) as u32,
+            },
+        }
+    }
+
+    fn checkpoint(gas: Vec<GasState<DVec1>>, number: u64) -> Checkpoint<DVec1> {
+        let first = Totals {
+            t: 0.0,
+            dt: 0.0,
+            step: 0,
+            mass: 1.0,
+            e_kin: 0.0,
+            e_int: 1.0,
+            e_pot: 0.0,
+            e_acc: 0.0,
+            e_rad: 0.0,
+            momentum: DVec1::ZERO,
+            momentum_scale: 1.0,
+            lz: 0.0,
+            lz_scale: 0.0,
+            rho_min: 1.0,
+            rho_max: 1.0,
+        };
+        Checkpoint {
+            scenario: "()".into(),
+            total: gas.len() as u64,
+            gas,
+            parts: Vec::new(),
+            bodies: Vec::new(),
+            time: SimTime::default(),
+            density_clock: 0.0,
+            block_clock: BlockClock {
+                on: true,
+                cycle_start: 0.0,
+                cycle_end: 0.5,
+                tick: 3,
+                next: 4,
+                synchronised: false,
+            },
+            guards: GuardLog::default(),
+            ledger: Ledger {
+                next: 1,
+                snapshots: Vec::new(),
+                log: vec!["t".into()],
+                measurements: Vec::new(),
+                first,
+                momentum_scale: 1.0,
+                wall_before: 0.0,
+                checkpoints: number,
+            },
+            sections: Vec::new(),
+        }
+    }
+
+    /// Checkpoint `number` of `gas` as three ranks write it into `dir`: its top file's path.
+    fn written_by_three(dir: &Path, gas: &[GasState<DVec1>], number: u64) -> PathBuf {
+        std::fs::create_dir_all(dir).unwrap();
+        let cuts = [0, 7, 7, gas.len()];
+        let mut parts = Vec::new();
+        for rank in 0..3 {
+            let mine = checkpoint(gas[cuts[rank]..cuts[rank + 1]].to_vec(), number);
+            let bytes = mine.part_bytes(rank);
+            std::fs::write(dir.join(part_name(number, rank)), &bytes).unwrap();
+            let sum = u64::from_le_bytes(bytes[bytes.len() - 8..].try_into().unwrap());
+            parts.push(Part {
+                rows: mine.gas.len() as u64,
+                sum,
+            });
+        }
+        let mut top = checkpoint(Vec::new(), number);
+        top.parts = parts;
+        let file = dir.join(FILE);
+        std::fs::write(&file, top.to_bytes()).unwrap();
+        file
+    }
+
+    fn ids(gas: &[GasState<DVec1>]) -> Vec<u64> {
+        gas.iter().map(|g| g.init.id).collect()
+    }
+
+    #[test]
+    fn the_parts_of_three_ranks_resume_alone_and_on_two_and_four_ranks_in_the_global_order() {
+        let dir = std::env::temp_dir().join(format!("nebula-parts-{}", std::process::id()));
+        let gas: Vec<_> = (0..20).map(particle).collect();
+        let file = written_by_three(&dir, &gas, 4);
+        let alone = Checkpoint::<DVec1>::load(&file, &Ranks::default()).unwrap();
+        assert_eq!(alone.total, 20);
+        assert_eq!(ids(&alone.gas), ids(&gas));
+        let state = |g: &GasState<DVec1>| (g.init.u, g.div_v, g.step.end, g.step.bin);
+        let states: Vec<_> = alone.gas.iter().map(state).collect();
+        assert_eq!(states, gas.iter().map(state).collect::<Vec<_>>());
+        for size in [2, 4] {
+            let shares = on_ranks(size, |_, ranks| {
+                let c = Checkpoint::<DVec1>::load(&file, &ranks).unwrap();
+                assert_eq!(c.total, 20);
+                ids(&c.gas)
+            });
+            assert_eq!(shares.concat(), ids(&gas), "on {size} ranks");
+            assert!(shares.iter().all(|s| s.len() == 20 / size));
+        }
+        // One file holding every particle shares the same way.
+        std::fs::write(&file, checkpoint(gas.clone(), 4).to_bytes()).unwrap();
+        let shares = on_ranks(2, |_, ranks| {
+            ids(&Checkpoint::<DVec1>::load(&file, &ranks).unwrap().gas)
+        });
+        assert_eq!(shares, [ids(&gas[..10]), ids(&gas[10..])]);
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn a_missing_part_or_one_of_another_checkpoint_is_refused_by_name() {
+        let dir = std::env::temp_dir().join(format!("nebula-stale-{}", std::process::id()));
+        let gas: Vec<_> = (0..20).map(particle).collect();
+        written_by_three(&dir, &gas, 2);
+        let file = written_by_three(&dir, &gas, 3);
+        std::fs::rename(dir.join(part_name(2, 2)), dir.join(part_name(3, 2))).unwrap();
+        let e = Checkpoint::<DVec1>::load(&file, &Ranks::default()).unwrap_err();
+        assert!(e.contains("checkpoint.3.2: not the part of rank 2"), "{e}");
+        assert!(e.contains("checkpoint 2"), "{e}");
+        // The first rank's share lies in the first part alone, which is whole.
+        let first = on_ranks(3, |r, ranks| {
+            (
+                r,
+                Checkpoint::<DVec1>::load(&file, &ranks).map(|c| c.gas.len()),
+            )
+        });
+        assert!(matches!(first[0], (0, Ok(6))), "{first:?}");
+        std::fs::remove_file(dir.join(part_name(3, 0))).unwrap();
+        let e = Checkpoint::<DVec1>::load(&file, &Ranks::default()).unwrap_err();
+        assert!(e.contains("checkpoint.3.0: cannot read"), "{e}");
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn only_the_parts_of_other_checkpoints_are_stale() {
+        assert!(stale_part("checkpoint.3.1", 4));
+        assert!(!stale_part("checkpoint.4.1", 4));
+        for name in [
+            "checkpoint",
+            "checkpoint.x.1",
+            "checkpoint.3",
+            "checkpoint.3.1.tmp",
+        ] {
+            assert!(!stale_part(name, 4), "{name}");
+        }
+        assert!(!stale_part(".checkpoint.3.1.tmp", 4));
     }
 }

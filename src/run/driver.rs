@@ -62,7 +62,7 @@ impl<V: Vector> Simulation<V> {
         } else {
             None
         };
-        let keep = share_of(&ranks, counted.unwrap_or(0));
+        let keep = ranks.share_of(counted.unwrap_or(0));
         let (mine, made) = init::particles_kept::<V>(&scenario, &keep).map_err(RunError::Region)?;
         // Every rank finds the same two numbers: a file whose rows its header miscounts stops
         // them all, before a share could miss a particle.
@@ -190,7 +190,7 @@ impl<V: Vector> Simulation<V> {
         let scenario: Scenario = ron::from_str(&c.scenario)
             .map_err(|e| RunError::Input(format!("the checkpoint's scenario: {e}")))?;
         let particles: Vec<ParticleInit<V>> = c.gas.iter().map(|p| p.init).collect();
-        let mut sim = Self::with_particles(scenario, &particles, extra)?;
+        let mut sim = Self::from_share(scenario, c.total as usize, &particles, extra)?;
         let world = &mut sim.world;
         let mut q = world.query::<(
             &ParticleId,
@@ -199,9 +199,7 @@ impl<V: Vector> Simulation<V> {
             &mut OpeningRates<V>,
             &mut BlockStep,
         )>();
-        let ranks = world.resource::<Ranks>().clone();
-        let gas = share(&ranks, &c.gas);
-        for ((id, mut a, mut d, mut o, mut s), p) in q.iter_mut(world).zip(gas) {
+        for ((id, mut a, mut d, mut o, mut s), p) in q.iter_mut(world).zip(&c.gas) {
             if id.0 != p.init.id {
                 return Err(RunError::Input(
                     "the checkpoint's particles are not in table order".into(),
@@ -295,7 +293,8 @@ impl<V: Vector> Simulation<V> {
             }
             let due = due || self.failure().is_some_and(|f| f.system == "driver");
             if writes && due && self.time().t < end {
-                self.checkpoint(out, &book, wall.elapsed().as_secs_f64())?;
+                let dir = opts.out.as_deref();
+                self.checkpoint(dir, &mut book, wall.elapsed().as_secs_f64())?;
                 last_checkpoint = Instant::now();
                 checkpoint_t = self.time().t;
             }
@@ -340,6 +339,7 @@ impl<V: Vector> Simulation<V> {
             momentum_scale: first.momentum_scale,
             first,
             wall_before: 0.0,
+            checkpoints: 0,
         };
         self.snapshot(out, &rows, &extras, check, &mut book.snapshots)?;
         self.measure(&rows, &mut book.measurements);
@@ -580,22 +580,49 @@ impl<V: Vector> Simulation<V> {
     }
 
     /// Write the checkpoint of the state after a step (before its evaluation), `wall` seconds
-    /// into this part of the run, into `dir` (every rank takes part; the first one writes).
+    /// into this part of the run, into `dir`: alone one file, on several ranks every rank's
+    /// part and then the first rank's top file ([`checkpoint`]).
     fn checkpoint(
         &mut self,
         dir: Option<&std::path::Path>,
-        book: &Ledger<V>,
+        book: &mut Ledger<V>,
         wall: f64,
     ) -> Result<(), RunError> {
+        book.checkpoints += 1;
         let ledger = Ledger {
             wall_before: book.wall_before + wall,
             ..book.clone()
         };
-        let c = Checkpoint::of(&mut self.world, self.scenario.to_ron(), ledger);
-        match dir {
-            Some(dir) => write(&dir.join(checkpoint::FILE), &c.to_bytes()),
-            None => Ok(()),
+        let mut c = Checkpoint::of(&mut self.world, self.scenario.to_ron(), ledger);
+        let Some(dir) = dir else { return Ok(()) };
+        let ranks = self.ranks();
+        if !ranks.shared() {
+            return write(&dir.join(checkpoint::FILE), &c.to_bytes());
         }
+        let n = book.checkpoints;
+        let bytes = c.part_bytes(ranks.rank());
+        let failed = write(&dir.join(checkpoint::part_name(n, ranks.rank())), &bytes).err();
+        if let Some((rank, error)) = ranks.first_text(failed.map(|e| e.to_string()).as_deref()) {
+            return Err(RunError::Output {
+                path: dir.join(checkpoint::part_name(n, rank)),
+                error: format!("rank {rank}: {error}"),
+            });
+        }
+        let sum = u64::from_le_bytes(bytes[bytes.len() - 8..].try_into().expect("8 bytes"));
+        let rows = c.gas.len() as u64;
+        c.parts = ranks.gather_root(&[checkpoint::Part { rows, sum }]);
+        if !ranks.is_root() {
+            return Ok(());
+        }
+        c.gas.clear();
+        write(&dir.join(checkpoint::FILE), &c.to_bytes())?;
+        // The earlier checkpoints' parts, now replaced (a failure to remove one only leaves it).
+        for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            if checkpoint::stale_part(&entry.file_name().to_string_lossy(), n) {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+        Ok(())
     }
 }
 
@@ -630,21 +657,10 @@ fn not_yet_shared<V: Vector>(s: &Scenario, particles: usize, ranks: usize) -> Re
     Ok(())
 }
 
-/// A rank's share of the rows it starts with ([`share_of`], by index).
+/// A rank's share of the rows it starts with ([`Ranks::share_of`], by index).
 fn share<'a, T>(ranks: &Ranks, all: &'a [T]) -> &'a [T] {
-    let keep = share_of(ranks, all.len() as u64);
+    let keep = ranks.share_of(all.len() as u64);
     &all[keep.start as usize..keep.end.min(all.len() as u64) as usize]
-}
-
-/// The ids a rank starts with, of `total` particles numbered from 0: an equal part, which the
-/// first domain exchange sorts out (all of them alone, whatever `total`).
-fn share_of(ranks: &Ranks, total: u64) -> std::ops::Range<u64> {
-    if !ranks.shared() {
-        return 0..u64::MAX;
-    }
-    let (r, n) = (ranks.rank() as u128, ranks.size() as u128);
-    let part = |k: u128| (k * total as u128 / n) as u64;
-    part(r)..part(r + 1)
 }
 
 /// The fewest particles a rank may start with.

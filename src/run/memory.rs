@@ -4,10 +4,12 @@
 //! One process holds every particle at [`bytes_per_particle`]. On several ranks a rank holds
 //! its share and its ghosts at that rate, the initial conditions of its share (a lattice
 //! region's sites are made one at a time and the others' dropped) and of every particle read
-//! from a file (each rank reads the file whole), and rank 0 every particle's checkpoint row
-//! while it writes; the ranks on one machine share its memory.
+//! from a file (each rank reads the file whole), its own particles' checkpoint rows while it
+//! writes its part, and rank 0 every particle's snapshot row and the file made of them; the
+//! ranks on one machine share its memory.
 
 use crate::components::ParticleInit;
+use crate::io::snapshot::Row;
 use crate::run::checkpoint::GasState;
 use glam::DVec3;
 
@@ -67,9 +69,12 @@ pub fn ghost_fraction(own: f64, total: f64, d: usize, reach: f64) -> f64 {
 /// Bytes of the initial conditions of one particle.
 const INIT_BYTES: f64 = std::mem::size_of::<ParticleInit<DVec3>>() as f64;
 
-/// Bytes rank 0 holds per particle while it writes a checkpoint: the gathered rows and their
+/// Bytes rank 0 holds per particle while it writes a snapshot: the gathered rows and the file.
+const GATHERED_BYTES: f64 = 2.0 * std::mem::size_of::<Row<DVec3>>() as f64;
+
+/// Bytes a rank holds per own particle while it writes its checkpoint part: the rows and their
 /// encoding.
-const GATHERED_BYTES: f64 = 2.0 * std::mem::size_of::<GasState<DVec3>>() as f64;
+const PART_BYTES: f64 = 2.0 * std::mem::size_of::<GasState<DVec3>>() as f64;
 
 /// The rows, own and ghosts, of each of `ranks` ranks sharing `total` particles in `d`
 /// dimensions, imported as ghosts `reach` particle spacings deep.
@@ -92,8 +97,9 @@ pub fn rank_bytes(
     } else {
         0.0
     };
+    let own = total / ranks as f64;
     let made = (total - from_files) / ranks as f64 + from_files;
-    rows * bytes_per_particle(d) as f64 + made * INIT_BYTES + root
+    rows * bytes_per_particle(d) as f64 + made * INIT_BYTES + own * PART_BYTES + root
 }
 
 /// One machine's ranks and what they need: the first and the count of its ranks, the bytes
@@ -180,7 +186,7 @@ mod tests {
         let own = n / 4.0 * (1.0 + ghost_fraction(n / 4.0, n, d, reach));
         assert_eq!(
             other,
-            own * bytes_per_particle(d) as f64 + n / 4.0 * INIT_BYTES
+            own * bytes_per_particle(d) as f64 + n / 4.0 * (INIT_BYTES + PART_BYTES)
         );
         // A file's particles are read whole by every rank.
         let read = rank_bytes((n, 0.2 * n), (1, 4), d, reach);

@@ -18,6 +18,7 @@ pub use report::Report;
 
 use crate::dim::{DVec1, Vector};
 use crate::io::atomic::write_atomic;
+use crate::ranks::Ranks;
 use glam::{DVec2, DVec3};
 use std::path::{Path, PathBuf};
 
@@ -146,17 +147,20 @@ pub fn run_scenario(
 /// Go on with the run whose checkpoint is `file` (in its output folder, where the outputs
 /// continue), in the checkpoint's dimension.
 pub fn resume(file: &Path, opts: &RunOptions) -> Result<Report, RunError> {
-    let bytes = std::fs::read(file)
-        .map_err(|e| RunError::Input(format!("cannot read the checkpoint: {e}")))?;
-    fn go<V: Vector>(bytes: &[u8], opts: &RunOptions) -> Result<Report, RunError> {
-        let c = checkpoint::Checkpoint::<V>::from_bytes(bytes).map_err(RunError::Input)?;
+    let dimension = std::fs::read(file)
+        .map_err(|e| format!("cannot read the checkpoint: {e}"))
+        .and_then(|bytes| checkpoint::dimension(&bytes))
+        .map_err(RunError::Input)?;
+    fn go<V: Vector>(file: &Path, opts: &RunOptions) -> Result<Report, RunError> {
+        let c =
+            checkpoint::Checkpoint::<V>::load(file, &Ranks::default()).map_err(RunError::Input)?;
         let (mut sim, ledger) = Simulation::<V>::from_checkpoint(&c, Vec::new())?;
         sim.resume(opts, ledger)
     }
-    match checkpoint::dimension(&bytes).map_err(RunError::Input)? {
-        1 => go::<DVec1>(&bytes, opts),
-        2 => go::<DVec2>(&bytes, opts),
-        _ => go::<DVec3>(&bytes, opts),
+    match dimension {
+        1 => go::<DVec1>(file, opts),
+        2 => go::<DVec2>(file, opts),
+        _ => go::<DVec3>(file, opts),
     }
 }
 
