@@ -284,15 +284,17 @@ fn a_plugin_built_in_code_keeps_its_column_across_a_checkpoint() {
     assert_eq!(heat(&mut resumed), heat(&mut full));
 }
 
+/// A uniform gas at rest between two walls, periodic along y.
+const WALLED_BOX: &str = r#"Scenario(
+    name: "walls", dimension: 2, end_time: 0.05,
+    regions: [(shape: Box(min: [0.0, 0.0], max: [1.0, 0.5]), spacing: 0.025,
+               state: (density: 1.0, velocity: [0.0, 0.0], pressure: 1.0))],
+    boundaries: (x: Wall(min: Some(0.0), max: Some(1.0)), y: Periodic(min: 0.0, max: 0.5)),
+)"#;
+
 #[test]
 fn walls_hold_a_uniform_gas_at_rest() {
-    let boxed = r#"Scenario(
-        name: "walls", dimension: 2, end_time: 0.05,
-        regions: [(shape: Box(min: [0.0, 0.0], max: [1.0, 0.5]), spacing: 0.025,
-                   state: (density: 1.0, velocity: [0.0, 0.0], pressure: 1.0))],
-        boundaries: (x: Wall(min: Some(0.0), max: Some(1.0)), y: Periodic(min: 0.0, max: 0.5)),
-    )"#;
-    let mut sim = Simulation::<DVec2>::new(parse(boxed, &[]), Vec::new()).unwrap();
+    let mut sim = Simulation::<DVec2>::new(parse(WALLED_BOX, &[]), Vec::new()).unwrap();
     sim.run(&quiet(None)).unwrap();
     let rows = sim.rows();
     let vmax = rows.iter().map(|r| r.v.length()).fold(0.0, f64::max);
@@ -329,4 +331,30 @@ fn a_collapsing_time_step_stops_the_run_with_a_final_snapshot() {
     assert!(last.exists(), "final snapshot {}", last.display());
     let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
     assert!(summary.contains("stopped: timestep"), "{summary}");
+}
+
+#[test]
+fn a_step_lets_go_of_the_rows_despawned_before_it() {
+    let mut sim = Simulation::<DVec2>::new(parse(WALLED_BOX, &[]), Vec::new()).unwrap();
+    sim.evaluate();
+    let gone: Vec<Entity> = sim
+        .world
+        .query_filtered::<Entity, Gas>()
+        .iter(&sim.world)
+        .take(10)
+        .collect();
+    for e in gone {
+        sim.world.despawn(e);
+    }
+    let kept = |sim: &Simulation<DVec2>| -> usize {
+        let removed = sim.world.removed_components();
+        removed.iter().map(|(_, m)| m.len()).sum()
+    };
+    assert!(kept(&sim) >= 10, "bevy records the removals");
+    // A removal is kept for one clearing of the trackers (bevy's double buffer); what the last
+    // step removed itself is kept until the next.
+    sim.step(0.05);
+    sim.step(0.05);
+    assert!(kept(&sim) < 10, "{} removals kept", kept(&sim));
+    assert!(sim.failure().is_none());
 }

@@ -145,6 +145,10 @@ impl<V: Vector> Simulation<V> {
         self.world.resource_mut::<SimTime>().next_stop = next_stop;
         self.world.run_schedule(Step);
         agree_health(&mut self.world);
+        // Bevy keeps every removed component of a despawned row (the ghosts the domain
+        // exchange drops, the gas a sink takes) for `RemovedComponents` readers until its
+        // trackers are cleared, which only an app's frame loop does; nothing here reads them.
+        self.world.clear_trackers();
     }
 
     pub(super) fn ranks(&self) -> Ranks {
