@@ -302,8 +302,9 @@ impl<V: Vector> Checkpoint<V> {
         w.0
     }
 
-    /// The part file of rank `rank`, which holds this checkpoint's gas (its own particles).
-    pub fn part_bytes(&self, rank: usize) -> Vec<u8> {
+    /// The part file of rank `rank`, which holds this checkpoint's gas (its own particles), and
+    /// the entry the top file lists for it.
+    pub fn part_bytes(&self, rank: usize) -> (Vec<u8>, Part) {
         let mut w = Writer(PART_MAGIC.to_vec());
         w.u32(FORMAT);
         w.str(env!("CARGO_PKG_VERSION"));
@@ -313,14 +314,15 @@ impl<V: Vector> Checkpoint<V> {
         write_gas(&mut w, &self.gas);
         let sum = fnv1a(&w.0);
         w.u64(sum);
-        w.0
+        let rows = self.gas.len() as u64;
+        (w.0, Part { rows, sum })
     }
 
-    /// This rank's share of the checkpoint in `file`: the top file of one taken on several
-    /// ranks and the parts beside it that overlap the share, or one file holding everything.
-    pub fn load(file: &Path, ranks: &Ranks) -> Result<Self, String> {
-        let bytes = std::fs::read(file).map_err(|e| format!("cannot read the checkpoint: {e}"))?;
-        let mut c = Self::from_bytes(&bytes)?;
+    /// This rank's share of the checkpoint `bytes` read from `file`: the top file of one taken
+    /// on several ranks and the parts beside it that overlap the share, or one file holding
+    /// everything.
+    pub fn load(file: &Path, bytes: &[u8], ranks: &Ranks) -> Result<Self, String> {
+        let mut c = Self::from_bytes(bytes)?;
         let keep = ranks.share_of(c.total);
         let keep = keep.start..keep.end.min(c.total);
         if c.parts.is_empty() {
@@ -428,7 +430,7 @@ fn read_part<V: Vector>(
     let bytes =
         std::fs::read(path).map_err(|e| format!("cannot read the checkpoint's part: {e}"))?;
     let (pos, dim) = open(&bytes, PART_MAGIC)?;
-    let sum = u64::from_le_bytes(bytes[bytes.len() - 8..].try_into().expect("8 bytes"));
+    let sum = stored_sum(&bytes);
     let r = &mut Reader {
         bytes: &bytes[..bytes.len() - 8],
         pos,
@@ -607,8 +609,7 @@ fn open(bytes: &[u8], magic: &[u8]) -> Result<(usize, usize), String> {
         ));
     }
     let body = bytes.len() - 8;
-    let stored = u64::from_le_bytes(bytes[body..].try_into().expect("8 bytes"));
-    if fnv1a(&bytes[..body]) != stored {
+    if fnv1a(&bytes[..body]) != stored_sum(bytes) {
         return Err("damaged: the checksum does not match (changed or cut short)".into());
     }
     let mut r = Reader {
@@ -620,6 +621,11 @@ fn open(bytes: &[u8], magic: &[u8]) -> Result<(usize, usize), String> {
         return Err(format!("damaged: dimension {dim}"));
     }
     Ok((r.pos, dim as usize))
+}
+
+/// The checksum a file ends with (its length checked by [`open`]).
+fn stored_sum(bytes: &[u8]) -> u64 {
+    u64::from_le_bytes(bytes[bytes.len() - 8..].try_into().expect("8 bytes"))
 }
 
 impl Writer {
@@ -755,19 +761,19 @@ mod tests {
         let mut parts = Vec::new();
         for rank in 0..3 {
             let mine = checkpoint(gas[cuts[rank]..cuts[rank + 1]].to_vec(), number);
-            let bytes = mine.part_bytes(rank);
+            let (bytes, part) = mine.part_bytes(rank);
             std::fs::write(dir.join(part_name(number, rank)), &bytes).unwrap();
-            let sum = u64::from_le_bytes(bytes[bytes.len() - 8..].try_into().unwrap());
-            parts.push(Part {
-                rows: mine.gas.len() as u64,
-                sum,
-            });
+            parts.push(part);
         }
         let mut top = checkpoint(Vec::new(), number);
         top.parts = parts;
         let file = dir.join(FILE);
         std::fs::write(&file, top.to_bytes()).unwrap();
         file
+    }
+
+    fn load(file: &Path, ranks: &Ranks) -> Result<Checkpoint<DVec1>, String> {
+        Checkpoint::load(file, &std::fs::read(file).unwrap(), ranks)
     }
 
     fn ids(gas: &[GasState<DVec1>]) -> Vec<u64> {
@@ -779,7 +785,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("nebula-parts-{}", std::process::id()));
         let gas: Vec<_> = (0..20).map(particle).collect();
         let file = written_by_three(&dir, &gas, 4);
-        let alone = Checkpoint::<DVec1>::load(&file, &Ranks::default()).unwrap();
+        let alone = load(&file, &Ranks::default()).unwrap();
         assert_eq!(alone.total, 20);
         assert_eq!(ids(&alone.gas), ids(&gas));
         let state = |g: &GasState<DVec1>| (g.init.u, g.div_v, g.step.end, g.step.bin);
@@ -787,7 +793,7 @@ mod tests {
         assert_eq!(states, gas.iter().map(state).collect::<Vec<_>>());
         for size in [2, 4] {
             let shares = on_ranks(size, |_, ranks| {
-                let c = Checkpoint::<DVec1>::load(&file, &ranks).unwrap();
+                let c = load(&file, &ranks).unwrap();
                 assert_eq!(c.total, 20);
                 ids(&c.gas)
             });
@@ -796,9 +802,7 @@ mod tests {
         }
         // One file holding every particle shares the same way.
         std::fs::write(&file, checkpoint(gas.clone(), 4).to_bytes()).unwrap();
-        let shares = on_ranks(2, |_, ranks| {
-            ids(&Checkpoint::<DVec1>::load(&file, &ranks).unwrap().gas)
-        });
+        let shares = on_ranks(2, |_, ranks| ids(&load(&file, &ranks).unwrap().gas));
         assert_eq!(shares, [ids(&gas[..10]), ids(&gas[10..])]);
         let _ = std::fs::remove_dir_all(dir);
     }
@@ -810,19 +814,14 @@ mod tests {
         written_by_three(&dir, &gas, 2);
         let file = written_by_three(&dir, &gas, 3);
         std::fs::rename(dir.join(part_name(2, 2)), dir.join(part_name(3, 2))).unwrap();
-        let e = Checkpoint::<DVec1>::load(&file, &Ranks::default()).unwrap_err();
+        let e = load(&file, &Ranks::default()).unwrap_err();
         assert!(e.contains("checkpoint.3.2: not the part of rank 2"), "{e}");
         assert!(e.contains("checkpoint 2"), "{e}");
         // The first rank's share lies in the first part alone, which is whole.
-        let first = on_ranks(3, |r, ranks| {
-            (
-                r,
-                Checkpoint::<DVec1>::load(&file, &ranks).map(|c| c.gas.len()),
-            )
-        });
+        let first = on_ranks(3, |r, ranks| (r, load(&file, &ranks).map(|c| c.gas.len())));
         assert!(matches!(first[0], (0, Ok(6))), "{first:?}");
         std::fs::remove_file(dir.join(part_name(3, 0))).unwrap();
-        let e = Checkpoint::<DVec1>::load(&file, &Ranks::default()).unwrap_err();
+        let e = load(&file, &Ranks::default()).unwrap_err();
         assert!(e.contains("checkpoint.3.0: cannot read"), "{e}");
         let _ = std::fs::remove_dir_all(dir);
     }

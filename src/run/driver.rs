@@ -604,7 +604,7 @@ impl<V: Vector> Simulation<V> {
             return write(&dir.join(checkpoint::FILE), &c.to_bytes());
         }
         let n = book.checkpoints;
-        let bytes = c.part_bytes(ranks.rank());
+        let (bytes, part) = c.part_bytes(ranks.rank());
         let failed = write(&dir.join(checkpoint::part_name(n, ranks.rank())), &bytes).err();
         if let Some((rank, error)) = ranks.first_text(failed.map(|e| e.to_string()).as_deref()) {
             return Err(RunError::Output {
@@ -612,9 +612,7 @@ impl<V: Vector> Simulation<V> {
                 error: format!("rank {rank}: {error}"),
             });
         }
-        let sum = u64::from_le_bytes(bytes[bytes.len() - 8..].try_into().expect("8 bytes"));
-        let rows = c.gas.len() as u64;
-        c.parts = ranks.gather_root(&[checkpoint::Part { rows, sum }]);
+        c.parts = ranks.gather_root(&[part]);
         if !ranks.is_root() {
             return Ok(());
         }

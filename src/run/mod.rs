@@ -147,20 +147,21 @@ pub fn run_scenario(
 /// Go on with the run whose checkpoint is `file` (in its output folder, where the outputs
 /// continue), in the checkpoint's dimension.
 pub fn resume(file: &Path, opts: &RunOptions) -> Result<Report, RunError> {
-    let dimension = std::fs::read(file)
-        .map_err(|e| format!("cannot read the checkpoint: {e}"))
-        .and_then(|bytes| checkpoint::dimension(&bytes))
-        .map_err(RunError::Input)?;
-    fn go<V: Vector>(file: &Path, opts: &RunOptions) -> Result<Report, RunError> {
-        let c =
-            checkpoint::Checkpoint::<V>::load(file, &Ranks::default()).map_err(RunError::Input)?;
+    let bytes = std::fs::read(file)
+        .map_err(|e| RunError::Input(format!("cannot read the checkpoint: {e}")))?;
+    // The file and the checkpoint read from it are let go before the run goes on.
+    fn go<V: Vector>(file: &Path, bytes: Vec<u8>, opts: &RunOptions) -> Result<Report, RunError> {
+        let c = checkpoint::Checkpoint::<V>::load(file, &bytes, &Ranks::default())
+            .map_err(RunError::Input)?;
+        drop(bytes);
         let (mut sim, ledger) = Simulation::<V>::from_checkpoint(&c, Vec::new())?;
+        drop(c);
         sim.resume(opts, ledger)
     }
-    match dimension {
-        1 => go::<DVec1>(file, opts),
-        2 => go::<DVec2>(file, opts),
-        _ => go::<DVec3>(file, opts),
+    match checkpoint::dimension(&bytes).map_err(RunError::Input)? {
+        1 => go::<DVec1>(file, bytes, opts),
+        2 => go::<DVec2>(file, bytes, opts),
+        _ => go::<DVec3>(file, bytes, opts),
     }
 }
 
