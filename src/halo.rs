@@ -235,15 +235,22 @@ impl Share<'_> {
 /// On several ranks the first rank, which writes the outputs, gets them all and the others
 /// nothing (a collective operation).
 pub fn gather_own<T: Copy>(world: &World, rows: impl Iterator<Item = T>) -> Vec<T> {
+    let mine = own(world, rows);
+    match world.get_resource::<Ranks>() {
+        Some(ranks) if world.contains_resource::<Halo>() => ranks.gather_root(&mine),
+        _ => mine,
+    }
+}
+
+/// The values of this rank's own rows among `rows` (one per row, in row order).
+pub fn own<T>(world: &World, rows: impl Iterator<Item = T>) -> Vec<T> {
     let Some(halo) = world.get_resource::<Halo>() else {
         return rows.collect();
     };
-    let mine: Vec<T> = rows
-        .enumerate()
+    rows.enumerate()
         .filter(|(i, _)| halo.owns(*i))
         .map(|(_, r)| r)
-        .collect();
-    world.resource::<Ranks>().gather_root(&mine)
+        .collect()
 }
 
 /// The owned rows' mask, when some rows are ghosts.

@@ -151,7 +151,13 @@ fn fits_the_ranks(
         .filter(|r| matches!(r.shape, scenario::Shape::FromFile { .. }))
         .map(|r| scenario::validate::estimated_particles(r, d))
         .sum();
-    let need = memory::rank_bytes((total, from_files), (ranks.rank(), ranks.size()), d, reach);
+    let gathered = nebula::run::gathers(&s);
+    let need = memory::rank_bytes(
+        (total, from_files),
+        (ranks.rank(), ranks.size()),
+        d,
+        (reach, gathered),
+    );
     let mine = (
         memory::machine(),
         memory::available().unwrap_or(u64::MAX),
@@ -164,7 +170,8 @@ fn fits_the_ranks(
     Err(format!(
         "{}{at}: regions: the regions would make about {total:.3e} particles; on {} ranks, \
          the {} on the machine of rank {} would need {:.1} GiB (their shares with ghosts \
-         and initial conditions, files read whole, rank 0's gathered rows), above the \
+         and initial conditions, files read whole, rank 0's gathered rows if the outputs \
+         read them together), above the \
          {:.1} GiB available there: run on more machines, or see --max-particles",
         file.display(),
         ranks.size(),

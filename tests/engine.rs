@@ -230,7 +230,7 @@ fn a_plugin_from_outside_uses_every_hook() {
     {
         assert!((u.0 - 1.3).abs() < 1e-12, "particle {}: u = {}", id.0, u.0);
     }
-    let extras = sim.extras();
+    let extras = sim.snapshot();
     let (info, values) = &extras.fields[0];
     assert_eq!(info.name, "Heat");
     let FieldValues::Scalars(v) = values else {

@@ -285,7 +285,7 @@ fn hdf5_snapshots_hold_the_gravity_fields_and_the_point_masses() {
     let text = text.replace("outputs: (snapshots: false)", "outputs: (format: Both)");
     let mut sim = Simulation::<DVec2>::new(parse(&text, &[]), Vec::new()).unwrap();
     let report = sim.run(&quiet(Some(out.clone()))).unwrap();
-    let extras = sim.extras();
+    let extras = sim.snapshot();
     let field = |name: &str| {
         extras
             .fields

@@ -287,7 +287,12 @@ fn a_3d_blast_in_a_periodic_box_gives_the_same_bytes_with_global_and_block_steps
  outputs: (every: Some(0.01)))"#,
     );
     same_at_every_rank_count(&file, &[]);
-    same_at_every_rank_count(&file, &["integrator=Leapfrog(courant: 0.6, block: true)"]);
+    // HDF5 alone: the snapshots stream from every rank into the file.
+    let block = [
+        "integrator=Leapfrog(courant: 0.6, block: true)",
+        "outputs.format=Hdf5",
+    ];
+    same_at_every_rank_count(&file, &block);
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -337,8 +342,9 @@ fn a_self_gravitating_3d_sphere_gives_the_same_bytes_with_block_steps() {
    state: (density: 1.0, velocity: [0.0, 0.0, 0.0], internal_energy: 0.05))],
  gravity: Some((opening: Relative(alpha: 0.0025))),
  integrator: Leapfrog(courant: 0.6, block: true),
- outputs: (every: Some(0.15)))"#,
+ outputs: (every: Some(0.15), format: Hdf5))"#,
     );
+    // The snapshots stream the gravity's fields from every rank too.
     same_at_every_rank_count(&file, &[]);
     let _ = std::fs::remove_dir_all(dir);
 }

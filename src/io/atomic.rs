@@ -3,9 +3,20 @@
 
 use std::fs;
 use std::io::{self, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let (mut f, tmp) = begin(path)?;
+    let written = f.write_all(bytes).and_then(|_| finish(f, &tmp, path));
+    if written.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    written
+}
+
+/// The temporary file to write `path` through (open to read back too), and its name; [`finish`] puts it in place
+/// (the caller removes it when writing fails).
+pub fn begin(path: &Path) -> io::Result<(fs::File, PathBuf)> {
     if let Some(dir) = path.parent() {
         fs::create_dir_all(dir)?;
     }
@@ -13,16 +24,19 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
         .file_name()
         .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "no file name"))?;
     let tmp = path.with_file_name(format!(".{}.tmp", name.to_string_lossy()));
-    let written = (|| {
-        let mut f = fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        fs::rename(&tmp, path)
-    })();
-    if written.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    written
+    let f = fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .open(&tmp)?;
+    Ok((f, tmp))
+}
+
+/// Put the written temporary `tmp` in place of `path`.
+pub fn finish(f: fs::File, tmp: &Path, path: &Path) -> io::Result<()> {
+    f.sync_all()?;
+    fs::rename(tmp, path)
 }
 
 #[cfg(test)]

@@ -4,9 +4,11 @@
 
 use crate::components::{Column, ParticleId, values};
 use crate::dim::Vector;
-use crate::halo::gather_own;
+use crate::halo::own;
+use crate::ranks::Ranks;
 use crate::table::{Gas, one_table};
 use bevy_ecs::prelude::*;
+use std::ops::Range;
 
 /// A dataset's name, description and SWIFT unit exponents `(U_M, U_L, U_t)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -24,7 +26,19 @@ pub enum FieldValues {
     Vectors(Vec<[f64; 3]>),
 }
 
-/// A snapshot field: its metadata and how to read it from the world.
+impl FieldValues {
+    /// The values of `rows` on every rank, concatenated in rank order on the first rank (a
+    /// collective operation, [`Ranks::gather_root`]).
+    pub fn gather_root(&self, rows: Range<usize>, ranks: &Ranks) -> Self {
+        match self {
+            Self::Scalars(v) => Self::Scalars(ranks.gather_root(&v[rows])),
+            Self::Vectors(v) => Self::Vectors(ranks.gather_root(&v[rows])),
+        }
+    }
+}
+
+/// A snapshot field: its metadata and how to read this rank's own particles' values from the
+/// world, in id order.
 #[derive(Clone, Copy, Debug)]
 pub struct OutputField {
     pub info: FieldInfo,
@@ -44,13 +58,12 @@ impl OutputFields {
     }
 }
 
-/// The values of column `C` of every gas particle, in id order (with several ranks, of every
-/// rank's own particles, on the first rank only).
+/// The values of column `C` of this rank's own gas particles (every one, alone), in id order.
 pub fn by_id<C: Column>(world: &mut World) -> Vec<C::Value> {
     let mut q = world.query_filtered::<(&ParticleId, &C), Gas>();
     let (id, c) = one_table(q.contiguous_iter(world)).unwrap_or((&[], &[]));
     let pairs = values(id).iter().copied().zip(values(c).iter().copied());
-    let mut rows = gather_own(world, pairs);
+    let mut rows = own(world, pairs);
     rows.sort_by_key(|r| r.0);
     rows.into_iter().map(|r| r.1).collect()
 }

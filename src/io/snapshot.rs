@@ -5,8 +5,9 @@
 
 use crate::components::*;
 use crate::dim::Vector;
-use crate::halo::gather_own;
+use crate::halo::own;
 use crate::io::fields::{FieldInfo, FieldValues, OutputFields};
+use crate::ranks::Ranks;
 use bevy_ecs::prelude::World;
 use std::fmt::Write;
 
@@ -23,9 +24,8 @@ pub struct Row<V: Vector> {
     pub u: f64,
 }
 
-/// Every particle's state, sorted by id (with several ranks, on the first rank only: every
-/// rank's own particles; the others get none).
-pub fn rows<V: Vector>(world: &mut World) -> Vec<Row<V>> {
+/// This rank's own particles' states (every particle's, alone), sorted by id.
+pub fn own_rows<V: Vector>(world: &mut World) -> Vec<Row<V>> {
     let mut q = world.query::<(
         &ParticleId,
         &Position<V>,
@@ -46,13 +46,25 @@ pub fn rows<V: Vector>(world: &mut World) -> Vec<Row<V>> {
         p: p.0,
         u: u.0,
     });
-    let mut out = gather_own(world, rows);
+    let mut out = own(world, rows);
+    out.sort_by_key(|r| r.id);
+    out
+}
+
+/// Every particle's state, sorted by id (with several ranks, on the first rank only: every
+/// rank's own particles; the others get none; a collective operation).
+pub fn rows<V: Vector>(world: &mut World) -> Vec<Row<V>> {
+    let mine = own_rows::<V>(world);
+    let Some(ranks) = world.get_resource::<Ranks>().filter(|r| r.shared()) else {
+        return mine;
+    };
+    let mut out = ranks.gather_root(&mine);
     out.sort_by_key(|r| r.id);
     out
 }
 
 /// A point mass as written to a snapshot.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BodyRow<V: Vector> {
     pub id: u64,
     pub x: V,
@@ -60,36 +72,76 @@ pub struct BodyRow<V: Vector> {
     pub m: f64,
 }
 
-/// What a snapshot holds besides the gas rows: the plug-ins' fields (each in the rows' order)
-/// and the point masses.
+/// What a snapshot holds: gas rows sorted by id, the plug-ins' fields (each in the rows'
+/// order) and the point masses (which every rank holds). [`Snapshot::own`] takes a rank's
+/// own gas; [`Snapshot::gathered`] puts every rank's on the first.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Extras<V: Vector> {
+pub struct Snapshot<V: Vector> {
+    pub rows: Vec<Row<V>>,
     pub fields: Vec<(FieldInfo, FieldValues)>,
     pub bodies: Vec<BodyRow<V>>,
 }
 
-/// The [`Extras`] of a world.
-pub fn extras<V: Vector>(world: &mut World) -> Extras<V> {
-    let registered = world
-        .get_resource::<OutputFields>()
-        .map(|f| f.0.clone())
-        .unwrap_or_default();
-    let fields = registered
-        .iter()
-        .map(|f| (f.info, (f.read)(world)))
-        .collect();
-    let mut q = world.query::<(&PointMass, &Position<V>, &Velocity<V>, &Mass)>();
-    let mut bodies: Vec<BodyRow<V>> = q
-        .iter(world)
-        .map(|(b, x, v, m)| BodyRow {
-            id: b.id,
-            x: x.0,
-            v: v.0,
-            m: m.0,
-        })
-        .collect();
-    bodies.sort_by_key(|b| b.id);
-    Extras { fields, bodies }
+impl<V: Vector> Snapshot<V> {
+    /// This rank's own gas particles (every one, alone) and the point masses.
+    pub fn own(world: &mut World) -> Self {
+        let registered = world
+            .get_resource::<OutputFields>()
+            .map(|f| f.0.clone())
+            .unwrap_or_default();
+        let fields = registered
+            .iter()
+            .map(|f| (f.info, (f.read)(world)))
+            .collect();
+        let mut q = world.query::<(&PointMass, &Position<V>, &Velocity<V>, &Mass)>();
+        let mut bodies: Vec<BodyRow<V>> = q
+            .iter(world)
+            .map(|(b, x, v, m)| BodyRow {
+                id: b.id,
+                x: x.0,
+                v: v.0,
+                m: m.0,
+            })
+            .collect();
+        bodies.sort_by_key(|b| b.id);
+        Self {
+            rows: own_rows(world),
+            fields,
+            bodies,
+        }
+    }
+
+    /// Every rank's gas on the first rank, sorted by id, and none on the others (a collective
+    /// operation); alone, the same snapshot.
+    pub fn gathered(self, ranks: &Ranks) -> Self {
+        if !ranks.shared() {
+            return self;
+        }
+        let all = 0..self.rows.len();
+        let rows = ranks.gather_root(&self.rows);
+        let mut order: Vec<usize> = (0..rows.len()).collect();
+        order.sort_by_key(|&k| rows[k].id);
+        let fields = self
+            .fields
+            .iter()
+            .map(|(info, v)| {
+                let v = match v.gather_root(all.clone(), ranks) {
+                    FieldValues::Scalars(v) => {
+                        FieldValues::Scalars(order.iter().map(|&k| v[k]).collect())
+                    }
+                    FieldValues::Vectors(v) => {
+                        FieldValues::Vectors(order.iter().map(|&k| v[k]).collect())
+                    }
+                };
+                (*info, v)
+            })
+            .collect();
+        Self {
+            rows: order.iter().map(|&k| rows[k]).collect(),
+            fields,
+            bodies: self.bodies,
+        }
+    }
 }
 
 /// The point masses as CSV, header `id,x[,y,z],vx[,vy,vz],m`.

@@ -8,7 +8,7 @@ use super::diagnostics::{Drift, Totals};
 use super::progress::Progress;
 use super::registry;
 use super::report::{RankStat, Report};
-use super::{RunError, RunOptions, write};
+use super::{RunError, RunOptions, outputs, write};
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{
     OpeningRates, ParticleId, ParticleInit, PointMass, VelocityDivergence, ViscosityAlpha,
@@ -18,7 +18,7 @@ use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
 use crate::gravity::Opening;
 use crate::halo::{Halo, HaloReach, agree_health};
-use crate::io::snapshot::{self, Row};
+use crate::io::snapshot::{self, Row, Snapshot};
 use crate::plugins::{Plugin, Summaries};
 use crate::ranks::{Bytes, Ranks, push_values, read_values};
 use crate::resources::{
@@ -169,9 +169,31 @@ impl<V: Vector> Simulation<V> {
         snapshot::rows::<V>(&mut self.world)
     }
 
-    /// The plug-ins' fields and the point masses for the snapshot.
-    pub fn extras(&mut self) -> snapshot::Extras<V> {
-        snapshot::extras::<V>(&mut self.world)
+    /// Every particle's state with the plug-ins' fields, sorted by id, and the point masses;
+    /// on several ranks the gas on the first rank only (a collective operation).
+    pub fn snapshot(&mut self) -> Snapshot<V> {
+        Snapshot::own(&mut self.world).gathered(&self.ranks())
+    }
+
+    /// This rank's part of a snapshot: its own particles, or all of them on the first rank
+    /// when the outputs read them together ([`outputs::gathers`]; a collective operation).
+    fn snapshot_part(&mut self) -> Snapshot<V> {
+        let own = Snapshot::own(&mut self.world);
+        if outputs::gathers(&self.scenario) {
+            own.gathered(&self.ranks())
+        } else {
+            own
+        }
+    }
+
+    /// How many gas particles are this rank's own (every one, alone).
+    fn own_particles(&mut self) -> usize {
+        let rows = self
+            .world
+            .query_filtered::<(), Gas>()
+            .iter(&self.world)
+            .count();
+        rows - self.world.get_resource::<Halo>().map_or(0, Halo::ghosts)
     }
 
     /// Run to the end time, writing outputs as the scenario asks.
@@ -332,8 +354,7 @@ impl<V: Vector> Simulation<V> {
             write(&dir.join("scenario.ron"), text.as_bytes())?;
         }
         self.evaluate();
-        let rows = self.rows();
-        let extras = self.extras();
+        let snap = self.snapshot_part();
         let first = Totals::<V>::of_world(&mut self.world, 0.0, 0.0, 0);
         let mut book = Ledger {
             next: 0,
@@ -345,9 +366,19 @@ impl<V: Vector> Simulation<V> {
             wall_before: 0.0,
             checkpoints: 0,
         };
-        self.snapshot(out, &rows, &extras, check, &mut book.snapshots)?;
-        self.measure(&rows, &mut book.measurements);
-        Ok((book, rows))
+        self.write_snapshot(out, &snap, check, &mut book.snapshots)?;
+        self.measure(&snap.rows, &mut book.measurements);
+        Ok((book, self.kept(snap)))
+    }
+
+    /// The rows of snapshot `snap` that the run's end reads: every particle's on the first
+    /// rank when the outputs read them together, none otherwise.
+    fn kept(&self, snap: Snapshot<V>) -> Vec<Row<V>> {
+        if outputs::gathers(&self.scenario) {
+            snap.rows
+        } else {
+            Vec::new()
+        }
     }
 
     /// Whether `outputs.checkpoint_every` has come round since the last checkpoint.
@@ -376,7 +407,7 @@ impl<V: Vector> Simulation<V> {
         Report {
             name: self.scenario.name.clone(),
             dimension: V::D,
-            particles: rows.len(),
+            particles: self.ranks().sum(self.own_particles() as u64) as usize,
             steps: self.time().step,
             end_time: self.time().t,
             wall_seconds: book.wall_before + wall.elapsed().as_secs_f64(),
@@ -488,11 +519,7 @@ impl<V: Vector> Simulation<V> {
             return Vec::new();
         }
         let widened = self.world.resource::<HaloReach>().widened;
-        let rows = self
-            .world
-            .query_filtered::<(), Gas>()
-            .iter(&self.world)
-            .count();
+        let own = self.own_particles();
         let ghosts = self.world.resource::<Halo>().ghosts();
         let timings = self.world.resource::<Timings>();
         let exchange_seconds: f64 = timings
@@ -502,7 +529,7 @@ impl<V: Vector> Simulation<V> {
             .map(|s| s.time.as_secs_f64())
             .sum();
         let mine = (
-            (rows - ghosts) as u64,
+            own as u64,
             ghosts as u64,
             exchange_seconds,
             ranks.0.seconds(),
@@ -567,10 +594,9 @@ impl<V: Vector> Simulation<V> {
         if !(landed || failed) {
             return Ok(Vec::new());
         }
-        let rows = self.rows();
-        let extras = self.extras();
-        self.snapshot(out, &rows, &extras, check, &mut book.snapshots)?;
-        self.measure(&rows, &mut book.measurements);
+        let snap = self.snapshot_part();
+        self.write_snapshot(out, &snap, check, &mut book.snapshots)?;
+        self.measure(&snap.rows, &mut book.measurements);
         if let Some(dir) = out {
             write(
                 &dir.join("diagnostics.csv"),
@@ -580,7 +606,7 @@ impl<V: Vector> Simulation<V> {
         if landed {
             book.next += 1;
         }
-        Ok(rows)
+        Ok(self.kept(snap))
     }
 
     /// Write the checkpoint of the state after a step (before its evaluation), `wall` seconds

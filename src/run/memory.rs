@@ -5,8 +5,9 @@
 //! its share and its ghosts at that rate, the initial conditions of its share (a lattice
 //! region's sites are made one at a time and the others' dropped) and of every particle read
 //! from a file (each rank reads the file whole), its own particles' checkpoint rows while it
-//! writes its part, and rank 0 every particle's snapshot row and the file made of them; the
-//! ranks on one machine share its memory.
+//! writes its part (more than its snapshot rows, which stream into the snapshot's file), and
+//! rank 0, when the outputs read every particle at once ([`crate::run::gathers`]), every
+//! particle's snapshot row; the ranks on one machine share its memory.
 
 use crate::components::ParticleInit;
 use crate::io::snapshot::Row;
@@ -69,7 +70,7 @@ pub fn ghost_fraction(own: f64, total: f64, d: usize, reach: f64) -> f64 {
 /// Bytes of the initial conditions of one particle.
 const INIT_BYTES: f64 = std::mem::size_of::<ParticleInit<DVec3>>() as f64;
 
-/// Bytes rank 0 holds per particle while it writes a snapshot: the gathered rows and the file.
+/// Bytes rank 0 holds per particle when it gathers a snapshot: the rows, and as they arrive.
 const GATHERED_BYTES: f64 = 2.0 * std::mem::size_of::<Row<DVec3>>() as f64;
 
 /// Bytes a rank holds per own particle while it writes its checkpoint part: the rows and their
@@ -84,15 +85,15 @@ pub fn rank_rows(total: f64, ranks: usize, d: usize, reach: f64) -> f64 {
 }
 
 /// The bytes rank `rank` of `ranks` needs for `total` particles (as [`rank_rows`]), of which
-/// `from_files` are read from files.
+/// `from_files` are read from files, when the outputs gather every particle on rank 0 or not.
 pub fn rank_bytes(
     (total, from_files): (f64, f64),
     (rank, ranks): (usize, usize),
     d: usize,
-    reach: f64,
+    (reach, gathered): (f64, bool),
 ) -> f64 {
     let rows = rank_rows(total, ranks, d, reach);
-    let root = if rank == 0 {
+    let root = if rank == 0 && gathered {
         total * GATHERED_BYTES
     } else {
         0.0
@@ -178,18 +179,21 @@ mod tests {
     }
 
     #[test]
-    fn the_first_rank_needs_the_gathered_rows_and_a_rank_its_share_of_the_initial_conditions() {
+    fn the_first_rank_needs_the_gathered_rows_if_any_and_a_rank_its_share_of_the_initial_conditions()
+     {
         let (n, d, reach) = (1e6, 3, 5.0);
-        let root = rank_bytes((n, 0.0), (0, 4), d, reach);
-        let other = rank_bytes((n, 0.0), (1, 4), d, reach);
+        let root = rank_bytes((n, 0.0), (0, 4), d, (reach, true));
+        let other = rank_bytes((n, 0.0), (1, 4), d, (reach, true));
         assert_eq!(root - other, n * GATHERED_BYTES);
+        // Streamed snapshots leave rank 0 like the others.
+        assert_eq!(rank_bytes((n, 0.0), (0, 4), d, (reach, false)), other);
         let own = n / 4.0 * (1.0 + ghost_fraction(n / 4.0, n, d, reach));
         assert_eq!(
             other,
             own * bytes_per_particle(d) as f64 + n / 4.0 * (INIT_BYTES + PART_BYTES)
         );
         // A file's particles are read whole by every rank.
-        let read = rank_bytes((n, 0.2 * n), (1, 4), d, reach);
+        let read = rank_bytes((n, 0.2 * n), (1, 4), d, (reach, true));
         assert_eq!(read - other, (0.2 * n - 0.2 * n / 4.0) * INIT_BYTES);
     }
 

@@ -13,6 +13,7 @@ pub mod report;
 
 pub use driver::Simulation;
 pub use memory::default_max_particles;
+pub use outputs::gathers;
 pub use progress::ProgressMode;
 pub use report::Report;
 

@@ -8,13 +8,25 @@ use crate::domain::{AxisBoundary, Domain};
 use crate::io::hdf5;
 use crate::io::plot::{self, Panel};
 use crate::io::render;
-use crate::io::snapshot::{self, Row};
+use crate::io::snapshot::{self, Row, Snapshot};
 use crate::measure::Record;
-use crate::scenario::{FieldKind, SnapshotFormat};
+use crate::scenario::{FieldKind, Scenario, SnapshotFormat};
 use crate::verify::Check;
 use glam::DVec2;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+/// Whether the outputs of `s` read every particle at once on the first rank (the CSV
+/// snapshots, the maps, the measurements, the profile plot and the check): else a snapshot
+/// streams each rank's particles into its file ([`hdf5::write`]) and no rank holds them all.
+pub fn gathers(s: &Scenario) -> bool {
+    let o = &s.outputs;
+    (o.snapshots && o.format != SnapshotFormat::Hdf5)
+        || (s.dimension == 2 && !o.maps.is_empty())
+        || !s.measure.is_empty()
+        || o.profile_plot
+        || s.verify.is_some()
+}
 
 impl<V: Vector> Simulation<V> {
     /// What the HDF5 snapshots record of the scenario.
@@ -77,50 +89,60 @@ impl<V: Vector> Simulation<V> {
         }
     }
 
-    pub(super) fn snapshot(
+    /// Write snapshot `written.len()` of `snap` into `out` (the first rank's, where the run
+    /// writes; a collective operation). `snap` is every rank's own part, or everything
+    /// gathered on the first rank when the outputs need it ([`gathers`]).
+    pub(super) fn write_snapshot(
         &self,
         out: Option<&Path>,
-        rows: &[Row<V>],
-        extras: &snapshot::Extras<V>,
+        snap: &Snapshot<V>,
         check: Option<&Check>,
         written: &mut Vec<PathBuf>,
     ) -> Result<(), RunError> {
-        let Some(dir) = out else { return Ok(()) };
-        if !self.scenario.outputs.snapshots {
+        if !self.scenario.outputs.snapshots || !self.ranks().any(out.is_some()) {
             return Ok(());
         }
-        let stem = dir
-            .join("snapshots")
-            .join(format!("snap_{:04}", written.len()));
+        let stem = |dir: &Path| {
+            dir.join("snapshots")
+                .join(format!("snap_{:04}", written.len()))
+        };
         let format = self.scenario.outputs.format;
         let mut first = None;
-        if format != SnapshotFormat::Hdf5 {
-            let path = stem.with_extension("csv");
-            write(&path, snapshot::to_csv(rows).as_bytes())?;
+        if let Some(dir) = out.filter(|_| format != SnapshotFormat::Hdf5) {
+            let path = stem(dir).with_extension("csv");
+            write(&path, snapshot::to_csv(&snap.rows).as_bytes())?;
             first = Some(path);
-            if !extras.bodies.is_empty() {
+            if !snap.bodies.is_empty() {
                 let bodies = dir
                     .join("snapshots")
                     .join(format!("snap_{:04}_bodies.csv", written.len()));
-                write(&bodies, snapshot::bodies_csv(&extras.bodies).as_bytes())?;
+                write(&bodies, snapshot::bodies_csv(&snap.bodies).as_bytes())?;
             }
         }
         if format != SnapshotFormat::Csv {
-            let path = stem.with_extension("hdf5");
-            let bytes =
-                hdf5::to_hdf5(rows, extras, self.time().t, &self.run_info()).map_err(|error| {
-                    RunError::Output {
-                        path: path.clone(),
-                        error,
-                    }
-                })?;
-            write(&path, &bytes)?;
-            first.get_or_insert(path);
+            let path = out.map(|dir| stem(dir).with_extension("hdf5"));
+            let ranks = self.ranks();
+            hdf5::write(
+                path.as_deref(),
+                snap,
+                self.time().t,
+                &self.run_info(),
+                &ranks,
+                hdf5::WINDOW,
+            )
+            .map_err(|error| RunError::Output {
+                path: path.clone().unwrap_or_default(),
+                error,
+            })?;
+            if let Some(path) = path {
+                first.get_or_insert(path);
+            }
         }
+        let Some(dir) = out else { return Ok(()) };
         let index = written.len();
         written.extend(first);
         if V::D == 2 {
-            self.maps(dir, index, rows, check)?;
+            self.maps(dir, index, &snap.rows, check)?;
         }
         Ok(())
     }
