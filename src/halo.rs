@@ -230,18 +230,6 @@ impl Share<'_> {
     }
 }
 
-/// The values of this rank's own rows among `rows` (one per row, in row order), and then
-/// every rank's, concatenated in rank order: the global order, as one process holds them.
-/// On several ranks the first rank, which writes the outputs, gets them all and the others
-/// nothing (a collective operation).
-pub fn gather_own<T: Copy>(world: &World, rows: impl Iterator<Item = T>) -> Vec<T> {
-    let mine = own(world, rows);
-    match world.get_resource::<Ranks>() {
-        Some(ranks) if world.contains_resource::<Halo>() => ranks.gather_root(&mine),
-        _ => mine,
-    }
-}
-
 /// The values of this rank's own rows among `rows` (one per row, in row order).
 pub fn own<T>(world: &World, rows: impl Iterator<Item = T>) -> Vec<T> {
     let Some(halo) = world.get_resource::<Halo>() else {
