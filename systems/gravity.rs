@@ -20,8 +20,9 @@
 //! evaluation, as Gadget-2 does. The others keep their rows; `PotentialEnergy` sums the
 //! potentials as they stand (every one fresh where the particles are synchronised).
 //!
-//! On several ranks the walk runs over one process's tree, each rank holding the part its
-//! groups reach ([`crate::gravity::shared`]; not the FMM), and the ghosts take their owners'
+//! On several ranks the walk or the FMM runs over one process's tree, each rank holding the
+//! part its particles reach ([`crate::gravity::shared`], [`crate::gravity::fmm::shared`]), and
+//! the ghosts take their owners'
 //! fresh `zeta / Omega` between the softening term's two sums: every owned particle's field
 //! has one process's bits.
 //!

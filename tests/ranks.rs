@@ -350,22 +350,21 @@ fn a_self_gravitating_3d_sphere_gives_the_same_bytes_with_block_steps() {
 }
 
 #[test]
-fn the_fast_multipole_method_is_refused_on_several_ranks_with_the_walk_named() {
+fn the_fast_multipole_method_gives_the_same_bytes_with_block_steps() {
     let dir = tempfile_dir();
+    // The 3D default opening: the FMM, with its relative tolerance.
     let file = written(
         &dir,
         "fmm.ron",
-        r#"Scenario(name: "fmm_3d", dimension: 3, end_time: 0.01,
- regions: [(shape: Ball(centre: [0.0, 0.0, 0.0], radius: 1.0), spacing: 0.125,
+        r#"Scenario(name: "fmm_3d", dimension: 3, gamma: 1.6666666666666667, end_time: 0.3,
+ regions: [(shape: Ball(centre: [0.0, 0.0, 0.0], radius: 1.0), spacing: 0.1,
+   lattice: StaggeredRandom(fraction: 0.25, seed: 3),
    state: (density: 1.0, velocity: [0.0, 0.0, 0.0], internal_energy: 0.05))],
- gravity: Some(()))"#,
+ gravity: Some(()),
+ integrator: Leapfrog(courant: 0.6, block: true),
+ outputs: (every: Some(0.15), format: Hdf5))"#,
     );
-    let done = run_command::<&str>(Some(2), &file, &[], &dir.join("out"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&done.stderr);
-    assert!(!done.status.success());
-    assert!(err.contains("Relative(alpha"), "{err}");
+    same_at_every_rank_count(&file, &[]);
     let _ = std::fs::remove_dir_all(dir);
 }
 

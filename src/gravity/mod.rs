@@ -24,7 +24,7 @@
 //! in parallel over the groups and each group's result is independent of the thread count.
 //! The field of a group is summed [`crate::lanes::LANES`] targets at a time in vector registers
 //! ([`lanes`]). On several ranks [`shared`] walks the same tree, each rank holding the part of
-//! it its groups reach, to the same bits.
+//! it its groups reach, to the same bits, and [`fmm::shared`] runs the FMM's dual walk so.
 
 pub mod expansion;
 pub mod external;

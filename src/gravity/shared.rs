@@ -54,8 +54,8 @@ pub struct Own<'a, V: Vector> {
 }
 
 /// Self-gravity `(a_i, phi_i)` of this rank's particles, as [`super::accelerations_of`]
-/// gives them in one process over every rank's particles (a collective operation; the walk
-/// only, not the FMM). Inactive particles' rows are zero.
+/// gives them in one process over every rank's particles (a collective operation; the FMM
+/// by [`super::fmm::shared`]). Inactive particles' rows are zero.
 pub fn accelerations<V: Vector>(
     ranks: &Ranks,
     own: Own<V>,
@@ -66,6 +66,9 @@ pub fn accelerations<V: Vector>(
         opening: params.opening.for_dimension(V::D),
         ..*params
     };
+    if let Opening::Fmm { alpha, theta } = params.opening {
+        return super::fmm::shared::accelerations(ranks, own, leaf_size, &params, (theta, alpha));
+    }
     let tree = SharedTree::new(ranks, own, leaf_size);
     if matches!(params.opening, Opening::Relative { .. }) {
         let first = Solver {
@@ -101,18 +104,18 @@ pub type SharedField<V> = (Vec<V>, Vec<f64>, WalkStats, Imported);
 
 /// A node of the top of the tree: the key interval `lo..=hi` of its particles.
 #[derive(Clone, Debug)]
-struct Top {
+pub(super) struct Top {
     /// Every rank's particles in it.
-    count: u64,
-    kind: Kind,
+    pub(super) count: u64,
+    pub(super) kind: Kind,
     /// This rank's particles in it (indices into [`Own`]).
-    mine: Range<usize>,
+    pub(super) mine: Range<usize>,
     /// A straddling leaf's particles on each rank (empty for other nodes).
     parts: Vec<u64>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Kind {
+pub(super) enum Kind {
     /// Straddles ranks and splits, into these top nodes.
     Split(usize, usize),
     /// Straddles ranks and does not split.
@@ -233,18 +236,18 @@ fn preorder(nodes: Vec<Top>) -> Vec<Top> {
 }
 
 /// A subtree of this rank's: its tree over the particles from `offset` on, and the moments.
-struct Subtree<V: Vector> {
-    tree: Tree<V>,
+pub(super) struct Subtree<V: Vector> {
+    pub(super) tree: Tree<V>,
     moments: Vec<Moments<V>>,
-    offset: usize,
+    pub(super) offset: usize,
 }
 
 /// A node as it travels: its box, largest `h`, moments and how much of it follows.
 #[derive(Clone, Copy, Debug)]
-struct Sent<V: Vector> {
-    lo: V,
-    hi: V,
-    hmax: f64,
+pub(super) struct Sent<V: Vector> {
+    pub(super) lo: V,
+    pub(super) hi: V,
+    pub(super) hmax: f64,
     mom: Moments<V>,
     /// [`CLOSED`], [`OPEN_LEAF`] (its particles follow) or [`OPEN`] (its children follow).
     kind: u32,
@@ -261,11 +264,11 @@ const OPEN: u32 = 2;
 /// A particle as it travels: its index on its rank, and what the walk reads of it (in a
 /// straddling leaf also the `h` of its node's `hmax`).
 #[derive(Clone, Copy, Debug)]
-struct Particle<V: Vector> {
-    index: u64,
-    x: V,
-    m: f64,
-    h: f64,
+pub(super) struct Particle<V: Vector> {
+    pub(super) index: u64,
+    pub(super) x: V,
+    pub(super) m: f64,
+    pub(super) h: f64,
     hmax_of: f64,
 }
 
@@ -283,20 +286,20 @@ struct Walker<V: Vector> {
 const WALKER_SHARE: usize = 256;
 
 /// The top of the tree, this rank's subtrees, and what every rank holds of the top.
-struct SharedTree<V: Vector> {
-    top: Vec<Top>,
+pub(super) struct SharedTree<V: Vector> {
+    pub(super) top: Vec<Top>,
     /// By top node: this rank's subtree, where it owns the node.
-    subtrees: Vec<Option<Subtree<V>>>,
+    pub(super) subtrees: Vec<Option<Subtree<V>>>,
     /// By top node: its box, largest `h` and moments.
-    summits: Vec<Sent<V>>,
+    pub(super) summits: Vec<Sent<V>>,
     /// By straddling leaf (in top order): its particles, by rank.
-    straddling: Vec<Vec<Vec<Particle<V>>>>,
+    pub(super) straddling: Vec<Vec<Vec<Particle<V>>>>,
     /// By top node: what it is to the target groups.
     role: Vec<Role>,
 }
 
 impl<V: Vector> SharedTree<V> {
-    fn new(ranks: &Ranks, own: Own<V>, leaf_size: usize) -> Self {
+    pub(super) fn new(ranks: &Ranks, own: Own<V>, leaf_size: usize) -> Self {
         let top = top(ranks, own.keys, leaf_size);
         let me = ranks.rank();
         let subtrees = own_subtrees(&top, own, leaf_size, me);
@@ -921,13 +924,13 @@ fn pieces<V: Vector>(bytes: &[std::mem::MaybeUninit<u8>]) -> Pieces<V> {
 }
 
 /// Append `values` with their count ahead.
-fn push_section<T: Copy>(out: &mut Bytes, values: &[T]) {
+pub(super) fn push_section<T: Copy>(out: &mut Bytes, values: &[T]) {
     push_values(out, &[values.len() as u64]);
     push_values(out, values);
 }
 
 /// The values of a [`push_section`], and the bytes after it.
-fn read_section<T: Copy>(
+pub(super) fn read_section<T: Copy>(
     bytes: &[std::mem::MaybeUninit<u8>],
 ) -> (Vec<T>, &[std::mem::MaybeUninit<u8>]) {
     let n = crate::ranks::value_at::<u64>(bytes, 0) as usize;
@@ -1039,6 +1042,10 @@ mod tests {
         let active: Vec<bool> = (0..n).map(|_| lcg(s) < 0.2).collect();
         let geometric = Opening::Geometric { theta: 0.6 };
         let relative = Opening::Relative { alpha: 0.0025 };
+        let fmm = Opening::Fmm {
+            alpha: 0.001,
+            theta: 0.7,
+        };
         for cuts in [vec![n / 2], vec![7, n / 3, n - 5], vec![1, 2, n / 2 + 13]] {
             same_bits(c, &cuts, &solver(geometric, Softening::Adaptive), &[], None);
             same_bits(
@@ -1060,6 +1067,15 @@ mod tests {
                 c,
                 &cuts,
                 &solver(relative, Softening::Adaptive),
+                &a_old,
+                Some(&active),
+            );
+            same_bits(c, &cuts, &solver(fmm, Softening::Adaptive), &[], None);
+            same_bits(c, &cuts, &solver(fmm, Softening::Fixed(0.02)), &a_old, None);
+            same_bits(
+                c,
+                &cuts,
+                &solver(fmm, Softening::Adaptive),
                 &a_old,
                 Some(&active),
             );

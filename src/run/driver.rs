@@ -16,7 +16,6 @@ use crate::components::{
 };
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
-use crate::gravity::Opening;
 use crate::halo::{Halo, HaloReach, agree_health};
 use crate::io::snapshot::{self, Row, Snapshot};
 use crate::plugins::{Plugin, Summaries};
@@ -103,7 +102,7 @@ impl<V: Vector> Simulation<V> {
         let mut plugins = registry::plugins::<V>(&scenario);
         plugins.extend(extra);
         if ranks.shared() {
-            not_yet_shared::<V>(&scenario, total, ranks.size()).map_err(RunError::Setup)?;
+            too_few(&scenario, total, ranks.size()).map_err(RunError::Setup)?;
         }
         let mut world = World::new();
         spawn_particles(&mut world, mine, scenario.hydro.viscosity.alpha);
@@ -665,19 +664,10 @@ fn peak_mb() -> f64 {
         .map_or(0.0, |kb| kb / 1024.0)
 }
 
-/// What a run on several ranks cannot do yet, or `Ok`.
-fn not_yet_shared<V: Vector>(s: &Scenario, particles: usize, ranks: usize) -> Result<(), String> {
-    let name = &s.name;
-    if let Some(g) = &s.gravity
-        && g.self_gravity
-        && let Opening::Fmm { .. } = g.opening.for_dimension(V::D)
-    {
-        return Err(format!(
-            "{name}: gravity.opening: the fast multipole method (the 3D default) does not run on \
-             several ranks yet: give the walk's `opening: Relative(alpha: 0.0025)`"
-        ));
-    }
+/// Whether the particles are too few for the ranks, or `Ok`.
+fn too_few(s: &Scenario, particles: usize, ranks: usize) -> Result<(), String> {
     if particles < MIN_PER_RANK * ranks {
+        let name = &s.name;
         return Err(format!(
             "{name}: {particles} particles on {ranks} ranks: at least {MIN_PER_RANK} a rank"
         ));

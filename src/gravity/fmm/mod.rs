@@ -46,6 +46,9 @@ use crate::dim::Vector;
 use crate::lanes::{LANES, with_avx};
 use crate::tree::Tree;
 use rayon::prelude::*;
+use std::borrow::Cow;
+
+pub mod shared;
 
 /// The expansion of every node.
 struct Cells {
@@ -59,71 +62,121 @@ fn norm(r: [f64; 3]) -> f64 {
     (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt()
 }
 
+/// One node's expansion: its multipole about its centre of mass, and the radius of the ball
+/// about that centre that holds its particles.
+#[derive(Clone, Copy, Debug)]
+struct Cell {
+    centre: [f64; 3],
+    radius: f64,
+    mass: f64,
+    multipole: Coefficients,
+}
+
+impl Cells {
+    fn with_len(n: usize) -> Self {
+        Cells {
+            centre: vec![[0.0; 3]; n],
+            radius: vec![0.0; n],
+            mass: vec![0.0; n],
+            multipole: vec![[0.0; TERMS]; n],
+        }
+    }
+
+    fn get(&self, k: usize) -> Cell {
+        Cell {
+            centre: self.centre[k],
+            radius: self.radius[k],
+            mass: self.mass[k],
+            multipole: self.multipole[k],
+        }
+    }
+
+    fn set(&mut self, k: usize, c: &Cell) {
+        self.centre[k] = c.centre;
+        self.radius[k] = c.radius;
+        self.mass[k] = c.mass;
+        self.multipole[k] = c.multipole;
+    }
+
+    fn push(&mut self, c: &Cell) {
+        self.centre.push(c.centre);
+        self.radius.push(c.radius);
+        self.mass.push(c.mass);
+        self.multipole.push(c.multipole);
+    }
+}
+
+/// The expansion of a leaf's particles `x`, `m` in the box `lo..hi` (P2M).
+fn leaf_cell<V: Vector>(x: &[V], m: &[f64], (lo, hi): (V, V)) -> Cell {
+    let box_centre = padded((lo + hi) * 0.5);
+    let mut mass = 0.0;
+    let mut mx = [0.0; 3];
+    for (x, &m) in x.iter().zip(m) {
+        let x = padded(*x);
+        mass += m;
+        for a in 0..3 {
+            mx[a] += m * x[a];
+        }
+    }
+    let z = if mass > 0.0 {
+        mx.map(|v| v / mass)
+    } else {
+        box_centre
+    };
+    let mut multipole = [0.0; TERMS];
+    let mut radius: f64 = 0.0;
+    for (x, &m) in x.iter().zip(m) {
+        let x = padded(*x);
+        expansion::add_point(&mut multipole, m, x, z);
+        radius = radius.max(norm(expansion::sub(x, z)));
+    }
+    Cell {
+        centre: z,
+        radius,
+        mass,
+        multipole,
+    }
+}
+
+/// The expansion of a node in the box `lo..hi` from its children's (M2M).
+fn parent_cell<V: Vector>(l: &Cell, r: &Cell, (lo, hi): (V, V)) -> Cell {
+    let mass = l.mass + r.mass;
+    let z = if mass > 0.0 {
+        std::array::from_fn(|a| (l.mass * l.centre[a] + r.mass * r.centre[a]) / mass)
+    } else {
+        padded((lo + hi) * 0.5)
+    };
+    let mut multipole = [0.0; TERMS];
+    let mut radius: f64 = 0.0;
+    for child in [l, r] {
+        let t = expansion::sub(child.centre, z);
+        expansion::add_shifted_multipole(&mut multipole, &child.multipole, t);
+        radius = radius.max(norm(t) + child.radius);
+    }
+    // The ball about z through the box's farthest corner holds the particles too.
+    let corner = padded(V::from_fn(|a| (z[a] - lo.get(a)).max(hi.get(a) - z[a])));
+    Cell {
+        centre: z,
+        radius: radius.min(norm(corner)),
+        mass,
+        multipole,
+    }
+}
+
 /// The multipoles of every node, children before parents (P2M at the leaves, M2M above).
 fn cells<V: Vector>(tree: &Tree<V>, src: Sources<V>) -> Cells {
     let n = tree.nodes.len();
-    let mut c = Cells {
-        centre: vec![[0.0; 3]; n],
-        radius: vec![0.0; n],
-        mass: vec![0.0; n],
-        multipole: vec![[0.0; TERMS]; n],
-    };
+    let mut c = Cells::with_len(n);
     for k in (0..n).rev() {
         let node = &tree.nodes[k];
-        let box_centre = padded((node.lo + node.hi) * 0.5);
-        if node.is_leaf() {
+        let cell = if node.is_leaf() {
             let range = node.start as usize..node.end as usize;
-            let mut mass = 0.0;
-            let mut mx = [0.0; 3];
-            for j in range.clone() {
-                let x = padded(src.x[j]);
-                mass += src.m[j];
-                for a in 0..3 {
-                    mx[a] += src.m[j] * x[a];
-                }
-            }
-            let z = if mass > 0.0 {
-                mx.map(|v| v / mass)
-            } else {
-                box_centre
-            };
-            let mut mult = [0.0; TERMS];
-            let mut radius: f64 = 0.0;
-            for j in range {
-                let x = padded(src.x[j]);
-                expansion::add_point(&mut mult, src.m[j], x, z);
-                radius = radius.max(norm(expansion::sub(x, z)));
-            }
-            c.centre[k] = z;
-            c.mass[k] = mass;
-            c.radius[k] = radius;
-            c.multipole[k] = mult;
+            leaf_cell(&src.x[range.clone()], &src.m[range], (node.lo, node.hi))
         } else {
-            let (l, r) = (node.left as usize, node.right as usize);
-            let mass = c.mass[l] + c.mass[r];
-            let z = if mass > 0.0 {
-                std::array::from_fn(|a| {
-                    (c.mass[l] * c.centre[l][a] + c.mass[r] * c.centre[r][a]) / mass
-                })
-            } else {
-                box_centre
-            };
-            let mut mult = [0.0; TERMS];
-            let mut radius: f64 = 0.0;
-            for child in [l, r] {
-                let t = expansion::sub(c.centre[child], z);
-                expansion::add_shifted_multipole(&mut mult, &c.multipole[child], t);
-                radius = radius.max(norm(t) + c.radius[child]);
-            }
-            // The ball about z through the box's farthest corner holds the particles too.
-            let corner = padded(V::from_fn(|a| {
-                (z[a] - node.lo.get(a)).max(node.hi.get(a) - z[a])
-            }));
-            c.centre[k] = z;
-            c.mass[k] = mass;
-            c.radius[k] = radius.min(norm(corner));
-            c.multipole[k] = mult;
-        }
+            let (l, r) = (c.get(node.left as usize), c.get(node.right as usize));
+            parent_cell(&l, &r, (node.lo, node.hi))
+        };
+        c.set(k, &cell);
     }
     c
 }
@@ -154,21 +207,92 @@ struct Lists {
     /// A leaf whose particles each interact with a node's expansion: the symmetric M2L of
     /// every particle (a cell of radius 0) with the node.
     points: Vec<(u32, u32)>,
+    /// On several ranks, while the walk finds what it needs: the nodes whose children or
+    /// particles it lacks (`true` for particles), and the pairs it left for when they come.
+    needs: Vec<(u32, bool)>,
+    deferred: Vec<(u32, u32)>,
+}
+
+impl Lists {
+    fn append(&mut self, other: &mut Lists) {
+        self.far.append(&mut other.far);
+        self.near.append(&mut other.near);
+        self.points.append(&mut other.points);
+        self.needs.append(&mut other.needs);
+        self.deferred.append(&mut other.deferred);
+    }
+}
+
+/// What a rank holds of one process's tree ([`shared`]), by node: whether it holds some of
+/// this rank's particles, whether it is a leaf of the multipole tree (whose children it may
+/// not hold), and whether all its particles are held.
+struct Held<'a> {
+    mine: &'a [bool],
+    leaf: &'a [bool],
+    parts: &'a [bool],
+}
+
+/// What the walk holds of the tree: all of it in one process ([`Whole`]), a rank's part
+/// on several ([`Held`]).
+trait Holds<V: Vector>: Sync {
+    /// Whether node `k` is a leaf of the multipole tree.
+    fn leaf(&self, tree: &Tree<V>, k: usize) -> bool;
+    /// Whether node `k` holds particles whose field this process sums.
+    fn overlaps(&self, k: usize) -> bool;
+    /// Whether node `k`'s particles (`particles`) or children are not held.
+    fn lacks(&self, tree: &Tree<V>, k: usize, particles: bool) -> bool;
+}
+
+/// One process's tree, all of it held.
+struct Whole;
+
+impl<V: Vector> Holds<V> for Whole {
+    #[inline(always)]
+    fn leaf(&self, tree: &Tree<V>, k: usize) -> bool {
+        is_leaf(tree, k)
+    }
+    #[inline(always)]
+    fn overlaps(&self, _: usize) -> bool {
+        true
+    }
+    #[inline(always)]
+    fn lacks(&self, _: &Tree<V>, _: usize, _: bool) -> bool {
+        false
+    }
+}
+
+impl<V: Vector> Holds<V> for Held<'_> {
+    fn leaf(&self, _: &Tree<V>, k: usize) -> bool {
+        self.leaf[k]
+    }
+    fn overlaps(&self, k: usize) -> bool {
+        self.mine[k]
+    }
+    fn lacks(&self, tree: &Tree<V>, k: usize, particles: bool) -> bool {
+        if particles {
+            !self.parts[k]
+        } else {
+            tree.nodes[k].is_leaf()
+        }
+    }
 }
 
 /// The acceptance test's settings, and what it reads of each node.
-struct Walk<'a, V: Vector> {
+struct Walk<'a, V: Vector, H: Holds<V> = Whole> {
     tree: &'a Tree<V>,
     params: &'a Solver,
     cells: &'a Cells,
     theta: f64,
     alpha: f64,
     /// The smallest previous acceleration in each node (with `alpha > 0`).
-    a_min: Vec<f64>,
+    a_min: Cow<'a, [f64]>,
     /// How many active particles each node holds.
-    live: Vec<u32>,
+    live: Cow<'a, [u32]>,
     /// Each node's parent (the root's is itself).
-    parent: Vec<u32>,
+    parent: Cow<'a, [u32]>,
+    /// What this process holds of the tree. On several ranks the tree's nodes span the
+    /// particles' indices in the global order, of which the rank holds only some.
+    held: H,
 }
 
 /// What the acceptance test found for a pair of disjoint nodes.
@@ -215,7 +339,7 @@ impl<'a, V: Vector> Walk<'a, V> {
             cells,
             theta,
             alpha,
-            a_min: if alpha > 0.0 {
+            a_min: Cow::Owned(if alpha > 0.0 {
                 tree.fold_up(
                     f64::INFINITY,
                     |r| a_old[r].iter().fold(f64::INFINITY, |x, &y| x.min(y)),
@@ -223,21 +347,53 @@ impl<'a, V: Vector> Walk<'a, V> {
                 )
             } else {
                 Vec::new()
-            },
-            live: tree.fold_up(0, |r| r.filter(|&i| wanted(i)).count() as u32, |x, y| x + y),
-            parent: parents(tree),
+            }),
+            live: Cow::Owned(tree.fold_up(
+                0,
+                |r| r.filter(|&i| wanted(i)).count() as u32,
+                |x, y| x + y,
+            )),
+            parent: Cow::Owned(parents(tree)),
+            held: Whole,
         }
+    }
+}
+
+impl<V: Vector, H: Holds<V>> Walk<'_, V, H> {
+    #[inline(always)]
+    fn leaf(&self, k: usize) -> bool {
+        self.held.leaf(self.tree, k)
+    }
+
+    #[inline(always)]
+    fn overlaps(&self, k: usize) -> bool {
+        self.held.overlaps(k)
+    }
+
+    /// Whether this process lacks node `k`'s particles (`particles`) or children; if so,
+    /// they are listed as needed.
+    #[inline(always)]
+    fn lacks(&self, k: usize, particles: bool, lists: &mut Lists) -> bool {
+        let lacking = self.held.lacks(self.tree, k, particles);
+        if lacking {
+            lists.needs.push((k as u32, particles));
+        }
+        lacking
     }
 
     /// Node `a` with itself, listed into `lists`. Large nodes list their two halves in
     /// parallel and append them in order, so the lists do not depend on the thread count.
     fn own(&self, a: usize, lists: &mut Lists) {
-        if self.live[a] == 0 {
+        if self.live[a] == 0 || !self.overlaps(a) {
             return;
         }
         let node = &self.tree.nodes[a];
-        if is_leaf(self.tree, a) {
-            lists.near.push((a as u32, a as u32));
+        if self.leaf(a) {
+            if self.lacks(a, true, lists) {
+                lists.deferred.push((a as u32, a as u32));
+            } else {
+                lists.near.push((a as u32, a as u32));
+            }
             return;
         }
         let (l, r) = (node.left as usize, node.right as usize);
@@ -248,11 +404,8 @@ impl<'a, V: Vector> Walk<'a, V> {
                 out
             };
             let (mut left, mut right) = rayon::join(|| half(l), || half(r));
-            for part in [&mut left, &mut right] {
-                lists.far.append(&mut part.far);
-                lists.near.append(&mut part.near);
-                lists.points.append(&mut part.points);
-            }
+            lists.append(&mut left);
+            lists.append(&mut right);
         } else {
             self.own(l, lists);
             self.own(r, lists);
@@ -340,37 +493,51 @@ impl<'a, V: Vector> Walk<'a, V> {
         if c.mass[a] == 0.0 || c.mass[b] == 0.0 || self.live[a] + self.live[b] == 0 {
             return;
         }
+        if !self.overlaps(a) && !self.overlaps(b) {
+            return;
+        }
         let verdict = self.verdict(a, b);
         if let Verdict::Far = verdict {
             lists.far.push((a as u32, b as u32));
             return;
         }
-        let (la, lb) = (is_leaf(self.tree, a), is_leaf(self.tree, b));
+        let pair = (a as u32, b as u32);
+        let (la, lb) = (self.leaf(a), self.leaf(b));
         if la && lb {
-            lists.near.push((a as u32, b as u32));
+            if self.lacks(a, true, lists) | self.lacks(b, true, lists) {
+                lists.deferred.push(pair);
+            } else {
+                lists.near.push(pair);
+            }
             return;
         }
         // A leaf whose local expansion would not converge takes the other node particle by
         // particle.
         if let Verdict::Spread(sa, sb) = verdict {
-            if sa && !sb && la && self.points_accept(a, b) {
-                lists.points.push((a as u32, b as u32));
-                return;
-            }
-            if sb && !sa && lb && self.points_accept(b, a) {
-                lists.points.push((b as u32, a as u32));
-                return;
+            for (x, y, sx, sy, lx) in [(a, b, sa, sb, la), (b, a, sb, sa, lb)] {
+                if sx && !sy && lx && self.points_accept(x, y) {
+                    if self.lacks(x, true, lists) {
+                        lists.deferred.push(pair);
+                    } else {
+                        lists.points.push((x as u32, y as u32));
+                    }
+                    return;
+                }
             }
         }
-        let (na, nb) = (&self.tree.nodes[a], &self.tree.nodes[b]);
-        if !la && (lb || c.radius[a] >= c.radius[b]) {
-            let (l, r) = (na.left as usize, na.right as usize);
-            self.mutual(l, b, lists);
-            self.mutual(r, b, lists);
-        } else {
-            let (l, r) = (nb.left as usize, nb.right as usize);
-            self.mutual(a, l, lists);
-            self.mutual(a, r, lists);
+        let split_a = !la && (lb || c.radius[a] >= c.radius[b]);
+        let split = if split_a { a } else { b };
+        if self.lacks(split, false, lists) {
+            lists.deferred.push(pair);
+            return;
+        }
+        let node = &self.tree.nodes[split];
+        for child in [node.left as usize, node.right as usize] {
+            if split_a {
+                self.mutual(child, b, lists);
+            } else {
+                self.mutual(a, child, lists);
+            }
         }
     }
 }
@@ -519,7 +686,8 @@ fn near_field<V: Vector>(
     wanted: &(impl Fn(usize) -> bool + Sync),
     (acc, phi): (&mut [V], &mut [f64]),
 ) {
-    near.sort_by_key(|p| p.0);
+    // By the first leaf's place in the order: its index in one process's tree.
+    near.sort_by_key(|p| tree.nodes[p.0 as usize].start);
     let groups: Vec<&[(u32, u32)]> = near.chunk_by(|p, q| p.0 == q.0).collect();
     let range = |k: u32| {
         let node = &tree.nodes[k as usize];
@@ -592,35 +760,51 @@ pub fn accelerations<V: Vector>(
     active: Option<&[bool]>,
 ) -> (Vec<V>, Vec<f64>, WalkStats) {
     let n = src.x.len();
-    let (mut acc, mut phi) = (vec![V::ZERO; n], vec![0.0; n]);
     if tree.nodes.is_empty() {
-        return (acc, phi, WalkStats::default());
+        return (vec![V::ZERO; n], vec![0.0; n], WalkStats::default());
     }
     let cells = cells(tree, src);
     let wanted = |i: usize| active.is_none_or(|a| a[i]);
     let walk = Walk::new(tree, params, &cells, (theta, alpha), a_old, &wanted);
     let mut lists = Lists::default();
     walk.own(0, &mut lists);
+    let down = |k: usize| !is_leaf(tree, k);
+    let stats = stats(tree, &walk.live, &lists, |_, _| true);
+    let (acc, phi) = field(&cells, tree, src, params, &mut lists, &wanted, &down);
+    (acc, phi, stats)
+}
+
+/// `(a_i, phi_i)` of the `wanted` particles from the listed interactions: the M2Ls, the
+/// particles' with nodes, the local expansions carried down through the nodes `down` lets
+/// by (parents before children), and the leaves' pairs and local expansions.
+fn field<V: Vector>(
+    cells: &Cells,
+    tree: &Tree<V>,
+    src: Sources<V>,
+    params: &Solver,
+    lists: &mut Lists,
+    wanted: &(impl Fn(usize) -> bool + Sync),
+    down: &impl Fn(usize) -> bool,
+) -> (Vec<V>, Vec<f64>) {
+    let n = src.x.len();
+    let (mut acc, mut phi) = (vec![V::ZERO; n], vec![0.0; n]);
     let mut local = vec![[0.0; TERMS]; tree.nodes.len()];
-    far_field(&cells, &lists.far, &mut local);
+    far_field(cells, &lists.far, &mut local);
     point_field(
-        &cells,
+        cells,
         tree,
         src,
         &lists.points,
-        &wanted,
+        wanted,
         &mut local,
         (&mut acc, &mut phi),
     );
-    // Down the tree: parents come before their children.
-    for k in 0..tree.nodes.len() {
+    for k in (0..tree.nodes.len()).filter(|&k| down(k)) {
         let node = &tree.nodes[k];
-        if !is_leaf(tree, k) {
-            let parent = local[k];
-            for child in [node.left as usize, node.right as usize] {
-                let t = expansion::sub(cells.centre[child], cells.centre[k]);
-                expansion::add_shifted_local(&mut local[child], &parent, t);
-            }
+        let parent = local[k];
+        for child in [node.left as usize, node.right as usize] {
+            let t = expansion::sub(cells.centre[child], cells.centre[k]);
+            expansion::add_shifted_local(&mut local[child], &parent, t);
         }
     }
     near_field(
@@ -628,41 +812,54 @@ pub fn accelerations<V: Vector>(
         src,
         params,
         &mut lists.near,
-        &wanted,
+        wanted,
         (&mut acc, &mut phi),
     );
+    // Each live leaf is listed with itself once: its local expansion at its particles.
+    for &(a, _) in lists.near.iter().filter(|(a, b)| a == b) {
+        let leaf = &tree.nodes[a as usize];
+        for i in (leaf.start as usize..leaf.end as usize).filter(|&i| wanted(i)) {
+            let s = expansion::sub(padded(src.x[i]), cells.centre[a as usize]);
+            let (fa, fp) = expansion::evaluate(&local[a as usize], s);
+            acc[i] = (acc[i] + V::from_fn(|axis| fa[axis])) * params.g;
+            phi[i] = (phi[i] + fp) * params.g;
+        }
+    }
+    (acc, phi)
+}
+
+/// The interactions of the listed pairs that `counted` keeps, from the nodes' particles and
+/// `live` ones.
+fn stats<V: Vector>(
+    tree: &Tree<V>,
+    live: &[u32],
+    lists: &Lists,
+    counted: impl Fn(u32, u32) -> bool,
+) -> WalkStats {
+    let count = |k: u32| {
+        let node = &tree.nodes[k as usize];
+        (live[k as usize] as u64, (node.end - node.start) as u64)
+    };
+    let far = lists.far.iter().filter(|&&(a, b)| counted(a, b)).count() as u64;
     let points: u64 = lists
         .points
         .iter()
-        .map(|&(x, _)| (tree.nodes[x as usize].end - tree.nodes[x as usize].start) as u64)
+        .filter(|&&(x, y)| counted(x, y))
+        .map(|&(x, _)| count(x).1)
         .sum();
     let mut stats = WalkStats {
-        nodes: 2 * (lists.far.len() as u64 + points),
+        nodes: 2 * (far + points),
         pairs: 0,
     };
-    let count = |k: u32| {
-        let node = &tree.nodes[k as usize];
-        (walk.live[k as usize] as u64, (node.end - node.start) as u64)
-    };
-    for &(a, b) in &lists.near {
+    for &(a, b) in lists.near.iter().filter(|&&(a, b)| counted(a, b)) {
         let ((live_a, n_a), (live_b, n_b)) = (count(a), count(b));
         stats.pairs += if a == b {
             live_a * n_a
         } else {
             live_a * n_b + live_b * n_a
         };
-        if a == b {
-            // Each live leaf is listed with itself once: its local expansion at its particles.
-            let leaf = &tree.nodes[a as usize];
-            for i in (leaf.start as usize..leaf.end as usize).filter(|&i| wanted(i)) {
-                let s = expansion::sub(padded(src.x[i]), cells.centre[a as usize]);
-                let (fa, fp) = expansion::evaluate(&local[a as usize], s);
-                acc[i] = (acc[i] + V::from_fn(|axis| fa[axis])) * params.g;
-                phi[i] = (phi[i] + fp) * params.g;
-            }
-        }
     }
-    (acc, phi, stats)
+    stats
 }
 
 #[cfg(test)]
