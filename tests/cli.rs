@@ -476,12 +476,17 @@ fn a_run_writes_its_outputs_and_prints_the_summary() {
     let err = String::from_utf8_lossy(&refused.stderr);
     assert_eq!(refused.status.code(), Some(2), "{err}");
     assert!(err.contains("the output folder is not empty"), "{err}");
+    assert!(!err.contains("  "), "{err}");
     assert!(out_dir.join("snapshots/snap_0001.csv").exists());
-    // ... and with --overwrite the old outputs go first: no stale snapshot stays beside the new.
+    // ... and with --overwrite the old outputs go first: no stale snapshot, nor a part of a
+    // checkpoint taken on several ranks, stays beside the new.
     let stale = out_dir.join("snapshots/snap_0099.csv");
     std::fs::write(&stale, "id,x\n").unwrap();
+    let part = out_dir.join("checkpoint.3.1");
+    std::fs::write(&part, "part").unwrap();
     assert!(again(&["--overwrite"]).status.success());
     assert!(!stale.exists() && out_dir.join("snapshots/snap_0001.csv").exists());
+    assert!(!part.exists());
     // A folder holding something a run does not write is never cleared.
     std::fs::write(out_dir.join("notes.txt"), "mine").unwrap();
     let kept = again(&["--overwrite"]);

@@ -60,14 +60,23 @@ pub fn part_name(n: u64, rank: usize) -> String {
     format!("{FILE}.{n}.{rank}")
 }
 
+/// The number of the checkpoint that `name` is a part of ([`part_name`]), if it is one.
+pub fn part_of(name: &str) -> Option<u64> {
+    let mut fields = name.split('.');
+    match (
+        fields.next(),
+        fields.next().map(str::parse::<u64>),
+        fields.next().map(str::parse::<u64>),
+        fields.next(),
+    ) {
+        (Some(FILE), Some(Ok(n)), Some(Ok(_)), None) => Some(n),
+        _ => None,
+    }
+}
+
 /// Whether `name` is a part of a checkpoint other than number `n`.
 pub fn stale_part(name: &str, n: u64) -> bool {
-    let mut fields = name.split('.');
-    fields.next() == Some(FILE)
-        && matches!(
-            (fields.next().map(str::parse::<u64>), fields.next().map(str::parse::<u64>), fields.next()),
-            (Some(Ok(k)), Some(Ok(_)), None) if k != n
-        )
+    part_of(name).is_some_and(|k| k != n)
 }
 
 /// One rank's part of a checkpoint taken on several ranks.

@@ -71,7 +71,8 @@ impl std::fmt::Display for RunError {
 
 impl std::error::Error for RunError {}
 
-/// What a run writes into its output folder: only these are cleared by `--overwrite`.
+/// What a run writes into its output folder: only these, and the checkpoint's parts on
+/// several ranks ([`checkpoint::part_of`]), are cleared by `--overwrite`.
 pub const OUTPUT_ENTRIES: [&str; 8] = [
     "checkpoint",
     "scenario.ron",
@@ -99,18 +100,24 @@ pub fn prepare_output(dir: &Path, overwrite: bool) -> Result<(), String> {
     }
     if !overwrite {
         return Err(format!(
-            "{}: the output folder is not empty ({} entries): choose another --out, or pass              --overwrite to clear a previous run's outputs",
+            "{}: the output folder is not empty ({} entries): choose another --out, or pass \
+             --overwrite to clear a previous run's outputs",
             dir.display(),
             names.len()
         ));
     }
     let foreign: Vec<&String> = names
         .iter()
-        .filter(|n| !OUTPUT_ENTRIES.contains(&n.as_str()) && !n.ends_with(".tmp"))
+        .filter(|n| {
+            !OUTPUT_ENTRIES.contains(&n.as_str())
+                && !n.ends_with(".tmp")
+                && checkpoint::part_of(n).is_none()
+        })
         .collect();
     if let Some(first) = foreign.first() {
         return Err(format!(
-            "{}: --overwrite clears only a run's outputs, and `{first}` is not one ({} such              entries): choose another --out",
+            "{}: --overwrite clears only a run's outputs, and `{first}` is not one ({} such \
+             entries): choose another --out",
             dir.display(),
             foreign.len()
         ));
