@@ -38,6 +38,9 @@
 //! the pairs' to the bit, so the total momentum is conserved to round-off as well (Dehnen
 //! 2002). With individual time steps only interactions that reach an active particle are
 //! listed and evaluated.
+//!
+//! On several ranks [`shared`] runs the same walk, each rank listing the pairs that reach its
+//! particles, to the same bits.
 
 use super::expansion::{self, Coefficients, ORDER, TERMS};
 use super::lanes::{self, padded};
