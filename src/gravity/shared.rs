@@ -75,19 +75,32 @@ pub fn accelerations<V: Vector>(
             opening: Opening::Geometric { theta: FIRST_THETA },
             ..params
         };
-        if !ranks.any(own.a_old.iter().any(|&a| a != 0.0)) {
-            let a: Vec<f64> = tree
-                .walk(ranks, own, &first, &[])
-                .0
-                .iter()
-                .map(|a| a.norm2().sqrt())
-                .collect();
-            if ranks.any(a.iter().any(|&a| a > 0.0)) {
-                return tree.walk(ranks, own, &params, &a);
-            }
-        }
+        return with_first_pass(
+            ranks,
+            own.a_old,
+            || tree.walk(ranks, own, &first, &[]),
+            |a| tree.walk(ranks, own, &params, a),
+        );
     }
     tree.walk(ranks, own, &params, own.a_old)
+}
+
+/// `run(a_old)` on every rank; where no rank has a previous acceleration (a first
+/// evaluation), the relative test is given those of the geometric evaluation `geometric()`
+/// (a collective operation, as [`super::accelerations_of`]'s first pass is alone).
+pub(super) fn with_first_pass<V: Vector>(
+    ranks: &Ranks,
+    a_old: &[f64],
+    geometric: impl FnOnce() -> SharedField<V>,
+    run: impl Fn(&[f64]) -> SharedField<V>,
+) -> SharedField<V> {
+    if !ranks.any(a_old.iter().any(|&a| a != 0.0)) {
+        let a: Vec<f64> = geometric().0.iter().map(|a| a.norm2().sqrt()).collect();
+        if ranks.any(a.iter().any(|&a| a > 0.0)) {
+            return run(&a);
+        }
+    }
+    run(a_old)
 }
 
 /// What a rank's walk took of the others' subtrees: their nodes and particles, and the

@@ -28,7 +28,7 @@ use super::{Cell, Cells, Held, LEAF_SIZE, Lists, Walk, cells, field, is_leaf, le
 use super::{parent_cell, stats};
 use crate::dim::Vector;
 use crate::gravity::shared::{
-    Imported, Kind, Own, SharedField, SharedTree, push_section, read_section,
+    Imported, Kind, Own, SharedField, SharedTree, push_section, read_section, with_first_pass,
 };
 use crate::gravity::{FIRST_THETA, Solver, Sources, WalkStats, smallest};
 use crate::ranks::{Bytes, Ranks};
@@ -88,14 +88,12 @@ pub fn accelerations<V: Vector>(
 ) -> SharedField<V> {
     let shared = SharedTree::new(ranks, own, leaf_size);
     let base = Base::new(ranks, own, &shared);
-    if !ranks.any(own.a_old.iter().any(|&a| a != 0.0)) {
-        let first = base.field(ranks, own, &shared, params, (FIRST_THETA, 0.0), &[]);
-        let a: Vec<f64> = first.0.iter().map(|a| a.norm2().sqrt()).collect();
-        if ranks.any(a.iter().any(|&a| a > 0.0)) {
-            return base.field(ranks, own, &shared, params, (theta, alpha), &a);
-        }
-    }
-    base.field(ranks, own, &shared, params, (theta, alpha), own.a_old)
+    with_first_pass(
+        ranks,
+        own.a_old,
+        || base.field(ranks, own, &shared, params, (FIRST_THETA, 0.0), &[]),
+        |a| base.field(ranks, own, &shared, params, (theta, alpha), a),
+    )
 }
 
 /// What the passes share: where the ranks' particles start in the global order, and the
