@@ -23,22 +23,30 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NEBULA = os.path.join(ROOT, "target", "release", "nebula")
 
 COND = "hydro.conductivity=Some((alpha_u: 1.0, signal: Velocity))"
+BLOCK = "integrator=Leapfrog(courant: 0.6, block: true, limiter: 2)"
+BETA2 = "hydro.viscosity.beta=2.0"
+# The paper's scheme written out, so that the columns mean the same runs whatever the defaults.
+PAPER = ["integrator=Rk2(courant: 0.3)", "hydro.viscosity.beta=0.5", "hydro.conductivity=None"]
 CD = "hydro.viscosity.switch=CullenDehnen(alpha_min: 0.0)"
 WC4 = "hydro.kernel=WendlandC4"
 WC6 = "hydro.kernel=WendlandC6"
 
-# The paper's scheme is the M4 cubic spline with the Balsara switch; each column adds one
-# option, and the last the combination that measured best: conductivity in 1D (where the
-# cubic spline on its lattice is exact and the Wendland kernels are not), conductivity and
-# Wendland C6 in 2D.
+# The paper's scheme is RK2 and the M4 cubic spline with the Balsara switch at beta = 0.5; each
+# column adds one option, and `best` the combination that measured best: conductivity in 1D
+# (where the cubic spline on its lattice is exact and the Wendland kernels are not),
+# conductivity and Wendland C6 in 2D. The `block` columns are the defaults' candidates:
+# individual time steps, then beta = 2, then conductivity.
 COLUMNS = {
-    "paper": [],
-    "+cond": [COND],
-    "+CD": [CD],
-    "+C4": [WC4],
-    "best": [COND],
+    "paper": PAPER,
+    "+cond": PAPER + [COND],
+    "+CD": PAPER + [CD],
+    "+C4": PAPER + [WC4],
+    "best": PAPER + [COND],
+    "block": PAPER[1:] + [BLOCK],
+    "block+beta2": PAPER[2:] + [BLOCK, BETA2],
+    "block+beta2+cond": [BLOCK, BETA2, COND],
 }
-BEST_2D = [COND, WC6]
+BEST_2D = PAPER + [COND, WC6]
 
 
 def toro(left, right, end_time):
@@ -104,6 +112,23 @@ def sedov(run, summary):
     return f"R_peak {r:.4f} ({100 * (r / 0.3 - 1):+.1f}%), peak rho {rho:.2f} (jump 6)"
 
 
+def sedov_3d(run, summary):
+    # Bins 0.005 wide; the similarity radius at t = 0.0669 (E = 1, rho = 1, gamma = 5/3) is
+    # 1.15167 (E t^2 / rho)^(1/5).
+    r_exact = 1.15167 * (0.0669 ** 2) ** 0.2
+    bins = 100
+    sums, counts = [0.0] * bins, [0] * bins
+    for row in last_snapshot(run):
+        d = math.dist((row["x"], row["y"], row["z"]), (0.5, 0.5, 0.5))
+        k = int(d / 0.5 * bins)
+        if k < bins:
+            sums[k] += row["rho"]
+            counts[k] += 1
+    prof = [(0.5 * (k + 0.5) / bins, s / c) for k, (s, c) in enumerate(zip(sums, counts)) if c]
+    r, rho = max(prof, key=lambda p: p[1])
+    return f"R_peak {r:.4f} ({100 * (r / r_exact - 1):+.2f}% of {r_exact:.4f}), peak rho {rho:.2f} (jump 4)"
+
+
 def noh(run, summary):
     rows = last_snapshot(run)
     centre = [r["u"] for r in rows if math.hypot(r["x"], r["y"]) < 0.03]
@@ -155,6 +180,8 @@ PROBLEMS = [
     ("gresho128", "Gresho 128^2", "gresho.ron",
      ["outputs.maps=[]", "regions.0.spacing=0.0078125"], gresho),
     ("sedov", "Sedov 2D 128^2, t = 0.08928", "sedov_2d.ron", ["outputs.maps=[]"], sedov),
+    ("sedov3d", "Sedov 3D 32^3 lattice, t = 0.0669", "../benches/sedov_3d_32.ron",
+     ["outputs.every=null"], sedov_3d),
     ("noh", "Noh 2D 100^2, t = 0.6", "noh.ron", ["outputs.maps=[]", "regions.0.spacing=0.02"], noh),
     ("kh", "Kelvin-Helmholtz, v_y mode at t = 0, 0.5, 1", "kelvin_helmholtz.ron",
      ["outputs.maps=[]", "end_time=1.0"], kh),

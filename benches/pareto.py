@@ -28,13 +28,14 @@ from accuracy import NEBULA, ROOT  # noqa: E402
 LEAPFROG = "integrator=Leapfrog(courant: 0.6)"
 BLOCK = "integrator=Leapfrog(courant: 0.6, block: true)"
 BLOCK_LIMITER_0 = "integrator=Leapfrog(courant: 0.7, block: true, limiter: 0)"
+RK2 = "integrator=Rk2(courant: 0.3)"
 RK2_PAIRWISE = "integrator=Rk2(courant: 0.3, signal: Pairwise)"
 C4 = "hydro.kernel=WendlandC4"
 GEOMETRIC = "gravity.opening=Geometric(theta: 0.5)"
 
-# name -> the --set options of the choice (empty: the scenario as shipped, the paper's RK2).
+# name -> the --set options of the choice; `rk2` is the paper's, written out.
 CHOICES = {
-    "rk2": [],
+    "rk2": [RK2],
     "rk2+pairwise": [RK2_PAIRWISE],
     "leapfrog": [LEAPFROG],
     "leapfrog+C4": [LEAPFROG, C4],
