@@ -91,6 +91,17 @@ fn default_min_dt() -> f64 {
 }
 
 impl Integrator {
+    /// The paper's `Rk2(courant: 0.3)`, with its signal speed and the default factors.
+    pub fn paper() -> Self {
+        Integrator::Rk2 {
+            courant: default_courant(),
+            acceleration: default_acceleration(),
+            energy: default_energy(),
+            min_dt: default_min_dt(),
+            signal: CourantSignal::Viscous,
+        }
+    }
+
     /// The Courant factor `C_cour`.
     pub fn courant(&self) -> f64 {
         match self {
@@ -152,14 +163,22 @@ impl Integrator {
     }
 }
 
+/// A scenario that leaves `integrator` out gets `Leapfrog(courant: 0.6, block: true,
+/// limiter: 2)`: individual time steps with SWIFT's limiter are on the run-time-against-error
+/// front of BENCHMARKS.md in nine of its twelve measured problems and resolutions (Toro 5, the
+/// vacuum fan, Sedov, the disk), the global leapfrog in six, the paper's RK2 in none.
+/// `limiter: 0` is more accurate behind strong shocks and dearer around a gravitating
+/// pile-up, so it stays a choice. The paper's scenarios write out its `Rk2(courant: 0.3)`.
 impl Default for Integrator {
     fn default() -> Self {
-        Integrator::Rk2 {
-            courant: default_courant(),
+        Integrator::Leapfrog {
+            courant: default_leapfrog_courant(),
             acceleration: default_acceleration(),
             energy: default_energy(),
             min_dt: default_min_dt(),
-            signal: CourantSignal::Viscous,
+            signal: CourantSignal::Pairwise,
+            block: true,
+            limiter: default_limiter(),
         }
     }
 }

@@ -21,7 +21,8 @@ pub fn lcg(s: &mut u64) -> f64 {
     (*s >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// A world holding `init` and every resource the systems need, with default settings.
+/// A world holding `init` and every resource the systems need, with default settings but
+/// the paper's global RK2 step ([`Integrator::paper`]), which each system's tests take.
 pub fn world_with<V: Vector>(init: &[ParticleInit<V>], domain: Domain<V>) -> World {
     let mut world = World::new();
     spawn_particles(&mut world, init, 1.0);
@@ -32,7 +33,7 @@ pub fn world_with<V: Vector>(init: &[ParticleInit<V>], domain: Domain<V>) -> Wor
         domain,
         EquationOfState::default(),
         &Hydro::default(),
-        &Integrator::default(),
+        &Integrator::paper(),
         1.0,
     );
     world

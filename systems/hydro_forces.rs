@@ -258,7 +258,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     };
     let active = clock.active_rows(steps);
     let ctx = PairContext::new(values(x), values(v), &list, &domain);
-    let visc = Monaghan::from(&hydro.viscosity);
+    let visc = Monaghan::new(&hydro.viscosity, V::D);
     let (acc, du, vsig) = (value_slice(acc), value_slice(du), value_slice(vsig));
     let cols = Columns {
         m: values(m),
@@ -381,7 +381,7 @@ mod tests {
             world.resource::<NeighbourList>(),
             world.resource::<Domain<DVec2>>(),
         );
-        let visc = Monaghan::from(&world.resource::<Hydro>().viscosity);
+        let visc = Monaghan::new(&world.resource::<Hydro>().viscosity, 2);
         let cols = Columns {
             m: &p.m,
             u: &p.u,

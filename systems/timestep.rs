@@ -139,7 +139,7 @@ mod tests {
 
     #[test]
     fn courant_and_acceleration_limits() {
-        let s = Integrator::default();
+        let s = Integrator::paper();
         assert_eq!(particle_dt(0.1, 2.0, 0.0, &s), 0.3 * 0.1 / 2.0);
         assert_eq!(
             particle_dt(0.1, 0.0, 1000.0, &s),
@@ -150,7 +150,7 @@ mod tests {
 
     #[test]
     fn cooling_particles_lose_at_most_c_u_of_their_energy() {
-        let s = Integrator::default();
+        let s = Integrator::paper();
         assert_eq!(energy_dt(2.0, -10.0, &s), 0.3 * 2.0 / 10.0);
         assert_eq!(energy_dt(2.0, 10.0, &s), f64::INFINITY);
         assert_eq!(energy_dt(0.0, 0.0, &s), f64::INFINITY);

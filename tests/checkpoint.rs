@@ -198,7 +198,12 @@ fn interrupted(args: &[String], signal: &str, delay: Duration) -> Output {
 fn sigint_and_sigterm_stop_with_a_checkpoint_that_resumes_to_the_same_bytes() {
     let dir = common::scratch("checkpoint_signals");
     let full = dir.join("full");
-    assert_eq!(nebula(&strs(&run_args(0.02, &full))).status.code(), Some(0));
+    // 40 000 particles: about 4 s with block steps, so that the signals come mid-run.
+    let spacing = 0.01;
+    assert_eq!(
+        nebula(&strs(&run_args(spacing, &full))).status.code(),
+        Some(0)
+    );
     let mut stopped = 0;
     for (k, (signal, code, ms)) in [
         ("-INT", 130, 400),
@@ -209,7 +214,7 @@ fn sigint_and_sigterm_stop_with_a_checkpoint_that_resumes_to_the_same_bytes() {
     .enumerate()
     {
         let part: PathBuf = dir.join(format!("signal_{k}"));
-        let out = interrupted(&run_args(0.02, &part), signal, Duration::from_millis(ms));
+        let out = interrupted(&run_args(spacing, &part), signal, Duration::from_millis(ms));
         if out.status.code() == Some(0) {
             // The run finished before the signal came: nothing to resume.
             continue;

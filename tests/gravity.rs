@@ -25,6 +25,9 @@ const CLOUD: &str = r#"Scenario(
          state: (density: 4.0, velocity: [0.0, 0.0], pressure: 0.05), superpose: true),
     ],
     gravity: Some(()),
+    // A global step: under individual steps two ends of a pair kick over different steps,
+    // and momentum is kept to the steps' mismatch only (the stress suite's bound).
+    integrator: Rk2(courant: 0.3),
     outputs: (snapshots: false),
 )"#;
 
@@ -86,6 +89,9 @@ const CLOUD_3D: &str = r#"Scenario(
          state: (density: 4.0, velocity: [0.0, 0.0, 0.0], pressure: 0.05), superpose: true),
     ],
     gravity: Some(()),
+    // A global step: under individual steps two ends of a pair kick over different steps,
+    // and momentum is kept to the steps' mismatch only (the stress suite's bound).
+    integrator: Rk2(courant: 0.3),
     outputs: (snapshots: false),
 )"#;
 

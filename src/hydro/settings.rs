@@ -134,7 +134,9 @@ impl Hydro {
         }
         let v = at.field("viscosity");
         non_negative(out, v.field("alpha"), "alpha", self.viscosity.alpha);
-        non_negative(out, v.field("beta"), "beta", self.viscosity.beta);
+        if let Some(beta) = self.viscosity.beta {
+            non_negative(out, v.field("beta"), "beta", beta);
+        }
         positive(out, v.field("epsilon"), "epsilon", self.viscosity.epsilon);
         if let Some((alpha_min, decay)) = self.viscosity.switch.time_dependent() {
             let alpha = self.viscosity.alpha;
@@ -176,7 +178,10 @@ impl Hydro {
 #[serde(deny_unknown_fields, default)]
 pub struct Viscosity {
     pub alpha: f64,
-    pub beta: f64,
+    /// The quadratic term's strength; left out, [`Viscosity::default_beta`] of the run's
+    /// dimension, which loading a scenario writes in ([`Viscosity::resolve`]).
+    #[serde(with = "number_or_none")]
+    pub beta: Option<f64>,
     pub epsilon: f64,
     pub switch: SwitchKind,
 }
@@ -185,10 +190,74 @@ impl Default for Viscosity {
     fn default() -> Self {
         Viscosity {
             alpha: 1.0,
-            beta: 0.5,
+            beta: None,
             epsilon: 0.01,
             switch: SwitchKind::Balsara,
         }
+    }
+}
+
+impl Viscosity {
+    /// `beta` left out: 2 in 3D (Monaghan's `beta = 2 alpha`, as Phantom), which brings the
+    /// Sedov shell on a 32^3 lattice from 13.6% behind the similarity radius to 4.6%; the
+    /// paper's 0.5 in 1D and 2D, where 2 gives no better shocks and 1.2x the wall heating of
+    /// Noh's problem (BENCHMARKS.md, "The defaults on the measured front").
+    pub fn default_beta(dimension: usize) -> f64 {
+        if dimension == 3 { 2.0 } else { 0.5 }
+    }
+
+    /// `beta` of a run in `dimension` dimensions.
+    pub fn beta(&self, dimension: usize) -> f64 {
+        self.beta.unwrap_or_else(|| Self::default_beta(dimension))
+    }
+
+    /// Write the dimension's default into a `beta` left out, so that the resolved scenario
+    /// records it.
+    pub fn resolve(&mut self, dimension: usize) {
+        self.beta = Some(self.beta(dimension));
+    }
+}
+
+/// `beta` is written as a bare number (`beta: 2.0`), or left out.
+mod number_or_none {
+    use serde::de::{self, Deserializer, Visitor};
+    use serde::ser::Serializer;
+    use std::fmt;
+
+    pub fn serialize<S: Serializer>(value: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+        match value {
+            Some(x) => s.serialize_f64(*x),
+            None => s.serialize_none(),
+        }
+    }
+
+    struct Number;
+
+    impl<'de> Visitor<'de> for Number {
+        type Value = Option<f64>;
+
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a number")
+        }
+        fn visit_f64<E: de::Error>(self, x: f64) -> Result<Self::Value, E> {
+            Ok(Some(x))
+        }
+        fn visit_i64<E: de::Error>(self, x: i64) -> Result<Self::Value, E> {
+            Ok(Some(x as f64))
+        }
+        fn visit_u64<E: de::Error>(self, x: u64) -> Result<Self::Value, E> {
+            Ok(Some(x as f64))
+        }
+        fn visit_none<E: de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_unit<E: de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+        d.deserialize_any(Number)
     }
 }
 

@@ -19,11 +19,12 @@ pub struct Monaghan {
     pub epsilon: f64,
 }
 
-impl From<&Viscosity> for Monaghan {
-    fn from(v: &Viscosity) -> Self {
+impl Monaghan {
+    /// The parameters of `v` in a run of `dimension` dimensions.
+    pub fn new(v: &Viscosity, dimension: usize) -> Self {
         Monaghan {
             alpha: v.alpha,
-            beta: v.beta,
+            beta: v.beta(dimension),
             epsilon: v.epsilon,
         }
     }

@@ -116,6 +116,7 @@ pub fn parse(file: &FsPath, source: &str, sets: &[String]) -> Result<Scenario, S
         })?
     };
     resolve_files(&mut scenario, file.parent().unwrap_or(FsPath::new("")));
+    scenario.hydro.viscosity.resolve(scenario.dimension.into());
     // One adiabatic index for the ideal gas: an `eos: Some(IdealGas(gamma))` is the `gamma`.
     if let Some(Eos::IdealGas { gamma }) = scenario.eos {
         scenario.gamma = gamma;
@@ -248,6 +249,36 @@ mod tests {
         let again = parse_str(&s.to_ron(), &[]).unwrap();
         assert_eq!(s, again);
         assert_eq!(s.output_times(), vec![0.05, 0.1, 0.15, 0.2]);
+    }
+
+    #[test]
+    fn left_out_the_integrator_is_block_steps_and_beta_follows_the_dimension() {
+        let s = parse_str(GOOD, &[]).unwrap();
+        assert!(s.integrator.is_block() && s.integrator.limiter() == 2);
+        assert_eq!(
+            (s.integrator.courant(), s.integrator.signal()),
+            (0.6, crate::integrator::CourantSignal::Pairwise)
+        );
+        assert_eq!(s.hydro.viscosity.beta, Some(0.5));
+        assert!(s.to_ron().contains("beta: 0.5"), "{}", s.to_ron());
+        let three = r#"Scenario(name: "box", dimension: 3, end_time: 0.1,
+            regions: [(shape: Box(min: [0.0, 0.0, 0.0], max: [1.0, 1.0, 1.0]), spacing: 0.1,
+                       state: (density: 1.0, velocity: [0.0, 0.0, 0.0], pressure: 1.0))],
+            outputs: (every: None))"#;
+        let s = parse_str(three, &[]).unwrap();
+        assert_eq!(s.hydro.viscosity.beta, Some(2.0));
+        // Given, in the file or on the command line, it is kept in any dimension.
+        let given = three.replace(
+            "outputs:",
+            "hydro: (viscosity: (beta: 1)), integrator: Rk2(), outputs:",
+        );
+        let s = parse_str(&given, &[]).unwrap();
+        assert_eq!(s.hydro.viscosity.beta, Some(1.0));
+        assert_eq!(s.integrator, crate::integrator::Integrator::paper());
+        let s = parse_str(three, &["hydro.viscosity.beta=0.25"]).unwrap();
+        assert_eq!(s.hydro.viscosity.beta, Some(0.25));
+        let e = parse_str(three, &["hydro.viscosity.beta=\"x\""]).unwrap_err();
+        assert!(e.to_string().contains("a number"), "{e}");
     }
 
     #[test]

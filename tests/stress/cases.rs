@@ -64,6 +64,8 @@ pub struct Outcome {
     pub all_finite: bool,
     /// The guards that acted, as the report counts them.
     pub guards: String,
+    /// Whether the case ran individual time steps (the default integrator).
+    pub block_steps: bool,
     pub figures: Vec<Figure>,
 }
 
@@ -152,7 +154,19 @@ fn shipped(name: &str, sets: &[String]) -> Scenario {
     scenario::load(&path, sets).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn drift_figures(report: &Report, energy: f64, momentum: f64) -> Vec<Figure> {
+/// The momentum drift of individual time steps: the two ends of a pair in different bins
+/// kick over different steps (as in Gadget-2, SWIFT and Phantom). At most 1.5e-3 measured on
+/// these cases (Toro 3 and 4 at CI size), where a global step keeps it to round-off.
+const BLOCK_MOMENTUM: f64 = 5e-3;
+
+/// The energy and momentum drifts within `energy` and `momentum`, the latter a global step's
+/// bound, [`BLOCK_MOMENTUM`] under block steps.
+fn drift_figures(report: &Report, block_steps: bool, energy: f64, momentum: f64) -> Vec<Figure> {
+    let (what, momentum) = if block_steps {
+        ("momentum drift (block steps)", momentum.max(BLOCK_MOMENTUM))
+    } else {
+        ("momentum drift", momentum)
+    };
     vec![
         Figure {
             what: "energy drift",
@@ -160,7 +174,7 @@ fn drift_figures(report: &Report, energy: f64, momentum: f64) -> Vec<Figure> {
             bound: energy,
         },
         Figure {
-            what: "momentum drift",
+            what,
             value: report.drift.momentum,
             bound: momentum,
         },
@@ -169,8 +183,8 @@ fn drift_figures(report: &Report, energy: f64, momentum: f64) -> Vec<Figure> {
 
 /// [`drift_figures`] of a tree-gravity run: its multipoles are not pairwise symmetric, so
 /// momentum is kept to the force-error level, 1e-3.
-fn tree_drift_figures(report: &Report, energy: f64) -> Vec<Figure> {
-    let mut figures = drift_figures(report, energy, 1e-3);
+fn tree_drift_figures(report: &Report, block_steps: bool, energy: f64) -> Vec<Figure> {
+    let mut figures = drift_figures(report, block_steps, energy, 1e-3);
     figures[1].what = "momentum drift (tree)";
     figures
 }
@@ -187,6 +201,7 @@ fn finish<V: Vector>(
         max_steps: None,
         interrupt: None,
     };
+    let block_steps = sim.scenario.integrator.is_block();
     let report = match sim.run(&opts) {
         Ok(r) => r,
         Err(RunError::Unphysical(r)) => *r,
@@ -227,6 +242,7 @@ fn finish<V: Vector>(
                 && r.h.is_finite()
         }),
         guards,
+        block_steps,
         figures: Vec::new(),
     };
     (outcome, report, rows)
@@ -354,7 +370,8 @@ impl Tube {
                 bound: position,
             });
         }
-        out.figures.extend(drift_figures(&report, 2e-3, 1e-12));
+        out.figures
+            .extend(drift_figures(&report, out.block_steps, 2e-3, 1e-12));
         (out, rows)
     }
 }
@@ -665,7 +682,8 @@ fn sedov<V: Vector>(name: &'static str, e: f64, size: Size, (bound, l1): (f64, f
         value: verify.l1.rho,
         bound: l1,
     });
-    out.figures.extend(drift_figures(&report, 1e-2, 1e-10));
+    out.figures
+        .extend(drift_figures(&report, out.block_steps, 1e-2, 1e-10));
     out
 }
 
@@ -724,7 +742,8 @@ fn noh_2d(size: Size) -> Outcome {
         value: (shock / (t / 3.0) - 1.0).abs(),
         bound: 0.15,
     });
-    out.figures.extend(drift_figures(&report, 2e-2, 1e-10));
+    out.figures
+        .extend(drift_figures(&report, out.block_steps, 2e-2, 1e-10));
     out
 }
 
@@ -758,7 +777,8 @@ fn random_velocities(size: Size) -> Outcome {
     let sim = Simulation::<DVec2>::with_particles(s, &ps, Vec::new()).unwrap();
     let (mut out, report, _) = finish("random_velocities", sim, None);
     // Measured 2.5e-3: the RK2 error of strong shocks heating cold gas.
-    out.figures.extend(drift_figures(&report, 5e-3, 1e-12));
+    out.figures
+        .extend(drift_figures(&report, out.block_steps, 5e-3, 1e-12));
     out
 }
 
@@ -813,7 +833,8 @@ fn cold_collapse(size: Size) -> Outcome {
         value: (t_stop / t_exact - 1.0).abs(),
         bound: 0.05,
     });
-    out.figures.extend(tree_drift_figures(&report, 1e-2));
+    out.figures
+        .extend(tree_drift_figures(&report, out.block_steps, 1e-2));
     out
 }
 
@@ -870,6 +891,7 @@ fn plummer(size: Size) -> Outcome {
         value: (r_half_1 / r_half_0 - 1.0).abs(),
         bound: 0.1,
     });
-    out.figures.extend(tree_drift_figures(&report, 2e-2));
+    out.figures
+        .extend(tree_drift_figures(&report, out.block_steps, 2e-2));
     out
 }
