@@ -95,9 +95,10 @@ def gresho(run, summary):
 
 
 def radial_bins(rows, key, centre, r_max, bins):
+    axes = "xyz"[:len(centre)]
     sums, counts = [0.0] * bins, [0] * bins
     for r in rows:
-        d = math.hypot(r["x"] - centre[0], r["y"] - centre[1])
+        d = math.dist([r[a] for a in axes], centre)
         k = int(d / r_max * bins)
         if k < bins:
             sums[k] += r[key]
@@ -116,15 +117,7 @@ def sedov_3d(run, summary):
     # Bins 0.005 wide; the similarity radius at t = 0.0669 (E = 1, rho = 1, gamma = 5/3) is
     # 1.15167 (E t^2 / rho)^(1/5).
     r_exact = 1.15167 * (0.0669 ** 2) ** 0.2
-    bins = 100
-    sums, counts = [0.0] * bins, [0] * bins
-    for row in last_snapshot(run):
-        d = math.dist((row["x"], row["y"], row["z"]), (0.5, 0.5, 0.5))
-        k = int(d / 0.5 * bins)
-        if k < bins:
-            sums[k] += row["rho"]
-            counts[k] += 1
-    prof = [(0.5 * (k + 0.5) / bins, s / c) for k, (s, c) in enumerate(zip(sums, counts)) if c]
+    prof = radial_bins(last_snapshot(run), "rho", (0.5, 0.5, 0.5), 0.5, 100)
     r, rho = max(prof, key=lambda p: p[1])
     return f"R_peak {r:.4f} ({100 * (r / r_exact - 1):+.2f}% of {r_exact:.4f}), peak rho {rho:.2f} (jump 4)"
 

@@ -381,7 +381,7 @@ mod tests {
             world.resource::<NeighbourList>(),
             world.resource::<Domain<DVec2>>(),
         );
-        let visc = Monaghan::new(&world.resource::<Hydro>().viscosity, 2);
+        let visc = Monaghan::new(&world.resource::<Hydro>().viscosity, DVec2::D);
         let cols = Columns {
             m: &p.m,
             u: &p.u,
