@@ -6,7 +6,8 @@
 //! ([`crate::systems::leapfrog_kick`]) over the run's step.
 //!
 //! Reads: `Acceleration, EnergyRate, OpeningRates`, `BlockStep` of the gas, `BlockClock`,
-//! `SimTime` (the run's step). Writes: `Velocity, InternalEnergy`.
+//! `SimTime` (the run's step). Writes: `Velocity, InternalEnergy`, `Timings` (the particles
+//! kicked, the step's active ones).
 
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
@@ -37,12 +38,15 @@ pub fn block_kick<V: Vector>(
 ) {
     let start = Instant::now();
     let clock = *clock;
+    let mut kicked = 0;
     for (mut v, mut u, open, a, du, step) in gas.iter_mut() {
         if clock.active(step) {
             let half = 0.5 * clock.span(step.start, step.end);
             kick(&mut v.0, &mut u.0, open, (a.0, du.0), half);
+            kicked += 1;
         }
     }
+    timings.count(NAME, kicked);
     let half = 0.5 * (time.t - time.step_start);
     for (mut v, mut u, open, a, du) in bodies.iter_mut() {
         kick(&mut v.0, &mut u.0, open, (a.0, du.0), half);

@@ -87,8 +87,13 @@ fn resumed(dir: &Path, threads: &str) -> Output {
 }
 
 /// Noh's implosion with `options`, once through and once stopped after `steps` steps and
-/// resumed on `threads` threads: the same bytes.
-fn stopped_and_resumed(name: &str, options: &[&str], steps: u32, threads: &str) {
+/// resumed on `threads` threads: the same bytes. Gives the two output folders.
+fn stopped_and_resumed(
+    name: &str,
+    options: &[&str],
+    steps: u32,
+    threads: &str,
+) -> (PathBuf, PathBuf) {
     let dir = common::scratch(name);
     let options: Vec<String> = options
         .iter()
@@ -105,6 +110,7 @@ fn stopped_and_resumed(name: &str, options: &[&str], steps: u32, threads: &str) 
     assert_eq!(nebula(&strs(&args)).status.code(), Some(0));
     resumed(&part, threads);
     same_outputs(&full, &part);
+    (full, part)
 }
 
 #[test]
@@ -138,12 +144,47 @@ fn a_leapfrog_run_resumes_to_the_same_bytes() {
 #[test]
 fn a_run_with_individual_time_steps_resumes_to_the_same_bytes() {
     // The stop waits for the end of a cycle; the bins and the block clock carry over.
-    stopped_and_resumed(
+    let (full, part) = stopped_and_resumed(
         "checkpoint_block",
-        &["integrator=Leapfrog(courant: 0.6, block: true)"],
+        &[
+            "integrator=Leapfrog(courant: 0.6, block: true)",
+            "outputs.timesteps=true",
+        ],
         37,
         "2",
     );
+    // timesteps.csv: a line per step, the same steps whether resumed or not (the wall times
+    // aside), each with its active particles among its density solves.
+    let steps = |dir: &Path| -> Vec<Vec<String>> {
+        let text = std::fs::read_to_string(dir.join("timesteps.csv")).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("step,t,dt,active,updates,wall"));
+        lines
+            .map(|l| l.split(',').take(5).map(String::from).collect())
+            .collect()
+    };
+    let (a, b) = (steps(&full), steps(&part));
+    assert_eq!(a, b);
+    let summary = std::fs::read_to_string(full.join("summary.json")).unwrap();
+    assert!(
+        summary.contains(&format!("\"steps\": {}", a.len())),
+        "{summary}"
+    );
+    let particles: u64 = a
+        .iter()
+        .map(|l| l[3].parse::<u64>().unwrap())
+        .max()
+        .unwrap();
+    for (k, line) in a.iter().enumerate() {
+        assert_eq!(line[0], (k + 1).to_string());
+        let (active, updates): (u64, u64) = (line[3].parse().unwrap(), line[4].parse().unwrap());
+        assert!(active >= 1 && active <= updates, "{line:?}");
+    }
+    assert!(
+        a.iter()
+            .any(|l| l[3].parse::<u64>().unwrap() < particles / 4)
+    );
+    assert!(full.join("timesteps.png").exists());
 }
 
 #[test]

@@ -9,4 +9,5 @@ pub mod map_spec;
 pub mod plot;
 pub mod render;
 pub mod snapshot;
+pub mod step_plot;
 pub mod units;

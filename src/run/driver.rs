@@ -8,6 +8,7 @@ use super::diagnostics::{Drift, Totals};
 use super::progress::Progress;
 use super::registry;
 use super::report::{RankStat, Report};
+use super::step_log::{self, StepLog};
 use super::{RunError, RunOptions, outputs, write};
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::{
@@ -281,10 +282,13 @@ impl<V: Vector> Simulation<V> {
         let stops = self.scenario.output_times();
         let end = self.scenario.end_time;
         let mut progress = Progress::new(shown, end);
+        let logged = self.scenario.outputs.timesteps;
+        let mut steps = StepLog::new(logged, out, self.time().step);
         let (mut book, mut rows) = match resumed {
             // The checkpoint was taken after a step, before its evaluation: finish that step.
             Some(mut book) => {
-                let rows = self.after_step(&mut book, &stops, out, check, &mut progress)?;
+                let rows =
+                    self.after_step(&mut book, &stops, out, check, &mut progress, &mut steps)?;
                 (book, rows)
             }
             None => self.start(out, check)?,
@@ -294,6 +298,7 @@ impl<V: Vector> Simulation<V> {
         // Every rank takes the decisions the first one, which writes, takes.
         let writes = opts.out.is_some();
         while self.failure().is_none() && book.next < stops.len() {
+            steps.start(&self.world);
             self.step(stops[book.next]);
             let step = self.time().step;
             let stop = stop_asked(opts, step, &ranks);
@@ -302,7 +307,7 @@ impl<V: Vector> Simulation<V> {
             // (a step that ends every particle's), so that the run goes on as if it had not.
             let clock = self.world.resource::<BlockClock>();
             if clock.on && !clock.synchronised && (stop.is_some() || (due && writes)) {
-                rows = self.after_step(&mut book, &stops, out, check, &mut progress)?;
+                rows = self.after_step(&mut book, &stops, out, check, &mut progress, &mut steps)?;
                 continue;
             }
             if let Some(what) = stop.filter(|_| self.failure().is_none() && self.time().t < end) {
@@ -323,13 +328,16 @@ impl<V: Vector> Simulation<V> {
                 last_checkpoint = Instant::now();
                 checkpoint_t = self.time().t;
             }
-            rows = self.after_step(&mut book, &stops, out, check, &mut progress)?;
+            rows = self.after_step(&mut book, &stops, out, check, &mut progress, &mut steps)?;
         }
         progress.finish();
 
         let report = self.report(&book, &rows, check, wall);
         if let Some(dir) = out {
             self.final_outputs(dir, &book.log, &report, &rows, check)?;
+            if steps.on() {
+                self.step_outputs(dir, &steps)?;
+            }
         }
         if report.failure.as_ref().is_some_and(|f| !f.limit) {
             return Err(RunError::Unphysical(Box::new(report)));
@@ -564,6 +572,7 @@ impl<V: Vector> Simulation<V> {
         out: Option<&std::path::Path>,
         check: Option<&Check>,
         progress: &mut Progress,
+        steps: &mut StepLog,
     ) -> Result<Vec<Row<V>>, RunError> {
         match self.failure() {
             None => self.finish_step(),
@@ -576,6 +585,7 @@ impl<V: Vector> Simulation<V> {
             }
             Some(_) => {}
         }
+        steps.record(&mut self.world);
         let time = self.time().clone();
         let landed = time.t == stops[book.next];
         let failed = self.failure().is_some();
@@ -601,6 +611,9 @@ impl<V: Vector> Simulation<V> {
                 &dir.join("diagnostics.csv"),
                 (book.log.join("\n") + "\n").as_bytes(),
             )?;
+            if steps.on() {
+                write(&dir.join(step_log::FILE), steps.csv().as_bytes())?;
+            }
         }
         if landed {
             book.next += 1;

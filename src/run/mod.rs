@@ -10,6 +10,7 @@ pub mod outputs;
 pub mod progress;
 pub mod registry;
 pub mod report;
+pub mod step_log;
 
 pub use driver::Simulation;
 pub use memory::default_max_particles;

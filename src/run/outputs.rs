@@ -2,6 +2,7 @@
 //! each through a temporary file renamed into place.
 
 use super::driver::Simulation;
+use super::step_log::{self, StepLog};
 use super::{Report, RunError, write};
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain};
@@ -9,6 +10,7 @@ use crate::io::hdf5;
 use crate::io::plot::{self, Panel};
 use crate::io::render;
 use crate::io::snapshot::{self, Row, Snapshot};
+use crate::io::step_plot;
 use crate::measure::Record;
 use crate::scenario::{FieldKind, Scenario, SnapshotFormat};
 use crate::verify::Check;
@@ -69,6 +71,19 @@ impl<V: Vector> Simulation<V> {
             self.plot(&dir.join("profiles.png"), rows, check)?;
         }
         Ok(())
+    }
+
+    /// `timesteps.csv` and its picture, `timesteps.png` ([`crate::io::step_plot`]).
+    pub(super) fn step_outputs(&self, dir: &Path, steps: &StepLog) -> Result<(), RunError> {
+        write(&dir.join(step_log::FILE), steps.csv().as_bytes())?;
+        let points: Vec<(f64, f64)> = steps
+            .points()
+            .into_iter()
+            .map(|(_, updates, wall)| (updates as f64, wall))
+            .collect();
+        let path = dir.join("timesteps.png");
+        step_plot::draw(&path, &self.scenario.name, &points)
+            .map_err(|error| RunError::Output { path, error })
     }
 
     /// The scenario's measurements of `rows` (on the first rank, which holds them).

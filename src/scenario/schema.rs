@@ -337,6 +337,9 @@ pub struct Outputs {
     pub format: SnapshotFormat,
     /// Draw `profiles.png` (rho, u, p, v against x) at the end, with the exact solution.
     pub profile_plot: bool,
+    /// Write `timesteps.csv`, a line per step with its active particles and wall time, and
+    /// draw `timesteps.png` from it at the end ([`crate::run::step_log`]).
+    pub timesteps: bool,
     /// 2D maps (with cuts, and the particles if asked) drawn at every snapshot into
     /// `maps/map_NNNN.png` and `maps/particles_NNNN.png`.
     pub maps: Vec<MapSpec>,
@@ -364,6 +367,7 @@ impl Default for Outputs {
             snapshots: true,
             format: SnapshotFormat::Both,
             profile_plot: false,
+            timesteps: false,
             maps: Vec::new(),
             checkpoint_every: None,
         }
