@@ -234,6 +234,28 @@ pub fn par_fill<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send)
         .for_each(|(i, o)| f(i, o));
 }
 
+/// `out[i] = f(i)` for the `rows` given (ascending and distinct), in parallel; for every
+/// slot when `None`. The work is the rows' whatever the column's length.
+pub fn par_set_rows<T: Send>(
+    out: &mut [T],
+    rows: Option<&[u32]>,
+    f: impl Fn(usize) -> T + Sync + Send,
+) {
+    let Some(rows) = rows else {
+        return par_fill(out, |i, o| *o = f(i));
+    };
+    if rows.len() < PARALLEL_MIN {
+        for &i in rows {
+            out[i as usize] = f(i as usize);
+        }
+        return;
+    }
+    let values = par_map(rows.len(), |k| f(rows[k] as usize));
+    for (&i, v) in rows.iter().zip(values) {
+        out[i as usize] = v;
+    }
+}
+
 /// `f(i, &mut a[i], &mut b[i])` for every slot, in parallel: two columns written together.
 pub fn par_fill2<A: Send, B: Send>(
     a: &mut [A],

@@ -143,6 +143,12 @@ pub struct NeighbourList {
     pub reach_h: Vec<f64>,
     /// The rows whose lists were built (`None`: every row); the others' lists are empty.
     pub rows: Option<Vec<bool>>,
+    /// With `rows`: the rows listed, ascending.
+    pub listed_rows: Vec<u32>,
+    /// With `rows`: the rows listed and every row their lists name, ascending. These are the
+    /// rows an evaluation reads: a quantity that is a function of a row's own state (the
+    /// pressure, the switch factor, the force terms) is needed on these only.
+    pub reached: Vec<u32>,
     /// A particle outgrew its list in the density iteration, and the lists are to be searched
     /// again once the ghosts hold their owners' new `h` (several ranks only).
     pub outgrown: bool,
@@ -152,6 +158,17 @@ impl NeighbourList {
     /// Whether row `i`'s list was built.
     pub fn listed(&self, i: usize) -> bool {
         self.rows.as_ref().is_none_or(|r| r[i])
+    }
+
+    /// The rows listed, ascending; `None` when every row is.
+    pub fn listed_rows(&self) -> Option<&[u32]> {
+        self.rows.as_ref().map(|_| &self.listed_rows[..])
+    }
+
+    /// The rows an evaluation reads ([`NeighbourList::reached`]); `None` when every row is
+    /// listed.
+    pub fn reached_rows(&self) -> Option<&[u32]> {
+        self.rows.as_ref().map(|_| &self.reached[..])
     }
 
     #[inline(always)]

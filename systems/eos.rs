@@ -10,8 +10,8 @@
 use crate::components::*;
 use crate::hydro::settings::EquationOfState;
 use crate::hydro::settings::Hydro;
-use crate::pairs::par_fill2;
-use crate::resources::{GuardLog, Health, SimTime, Timings, Unphysical};
+use crate::pairs::{par_fill2, par_map};
+use crate::resources::{GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -32,6 +32,7 @@ pub fn eos(
     eos: Res<EquationOfState>,
     hydro: Res<Hydro>,
     time: Res<SimTime>,
+    list: Res<NeighbourList>,
     mut guards: ResMut<GuardLog>,
     mut health: ResMut<Health>,
     mut timings: ResMut<Timings>,
@@ -54,8 +55,25 @@ pub fn eos(
     let u = &*u;
     let (p, c) = (value_slice(p), value_slice(c));
     let law = eos.law;
-    par_fill2(p, c, |i, p, c| (*p, *c) = law.pressure(rho[i], u[i]));
-    if let Some(i) = u.iter().position(|u| !(u.is_finite() && *u >= 0.0)) {
+    let rows = list.reached_rows();
+    match rows {
+        None => par_fill2(p, c, |i, p, c| (*p, *c) = law.pressure(rho[i], u[i])),
+        Some(rows) => {
+            let pc = par_map(rows.len(), |k| {
+                let i = rows[k] as usize;
+                law.pressure(rho[i], u[i])
+            });
+            for (&i, pc) in rows.iter().zip(pc) {
+                (p[i as usize], c[i as usize]) = pc;
+            }
+        }
+    }
+    let unphysical = |u: f64| !(u.is_finite() && u >= 0.0);
+    let bad = match rows {
+        None => u.iter().position(|&u| unphysical(u)),
+        Some(rows) => rows.iter().map(|&i| i as usize).find(|&i| unphysical(u[i])),
+    };
+    if let Some(i) = bad {
         health.fail(Unphysical {
             system: NAME,
             particle: id[i].0,

@@ -34,7 +34,7 @@ use crate::integrator::CourantSignal;
 use crate::integrator::Integrator;
 use crate::kernel::Kernel;
 use crate::lanes::{LANES, with_avx};
-use crate::pairs::{PairBlock, PairContext, par_fill3};
+use crate::pairs::{PairBlock, PairContext, par_fill3, par_map};
 use crate::resources::{NeighbourList, Reporting, Unphysical};
 use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
@@ -75,12 +75,15 @@ struct Columns<'a> {
     p: &'a [f64],
     c: &'a [f64],
     f: &'a [f64],
-    /// The rows to compute (all when `None`).
-    active: Option<&'a [bool]>,
+    /// The rows to compute, ascending (all when `None`).
+    active: Option<&'a [u32]>,
+    /// The rows the computed ones read, themselves included (all when `None`).
+    reached: Option<&'a [u32]>,
 }
 
 /// The per-particle factors of the pair terms.
-fn terms<P: PressureForm>(cols: &Columns) -> Vec<ForceTerms> {
+/// The factors of the rows reached into `terms` (its other rows are not read).
+fn terms<P: PressureForm>(cols: &Columns, terms: &mut Vec<ForceTerms>) {
     let Columns {
         m,
         u,
@@ -92,21 +95,31 @@ fn terms<P: PressureForm>(cols: &Columns) -> Vec<ForceTerms> {
         f,
         ..
     } = cols;
-    (0..m.len())
-        .map(|i| {
-            let omega = if P::GRAD_H { omega[i] } else { 1.0 };
-            ForceTerms {
-                h: h[i],
-                inv_h: 1.0 / h[i],
-                pressure: p[i] / (omega * rho[i] * rho[i]),
-                c: c[i],
-                rho: rho[i],
-                f: f[i],
-                m: m[i],
-                u: u[i],
+    let term = |i: usize| {
+        let omega = if P::GRAD_H { omega[i] } else { 1.0 };
+        ForceTerms {
+            h: h[i],
+            inv_h: 1.0 / h[i],
+            pressure: p[i] / (omega * rho[i] * rho[i]),
+            c: c[i],
+            rho: rho[i],
+            f: f[i],
+            m: m[i],
+            u: u[i],
+        }
+    };
+    match cols.reached {
+        None => {
+            terms.clear();
+            terms.extend((0..m.len()).map(term));
+        }
+        Some(rows) => {
+            terms.resize(m.len(), ForceTerms::default());
+            for &i in rows {
+                terms[i as usize] = term(i as usize);
             }
-        })
-        .collect()
+        }
+    }
 }
 
 /// A block's pair terms, lane by lane.
@@ -179,33 +192,44 @@ fn sum_forces<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion, const P
     (acc, du, vsig)
 }
 
-/// Every slot's forces, written into its columns.
+/// The columns the forces are written to, and the force terms' buffer.
+type Out<'a, V> = (
+    &'a mut [V],
+    &'a mut [f64],
+    &'a mut [f64],
+    &'a mut Vec<ForceTerms>,
+);
+
+/// The active rows' forces (every row's without individual steps), written into their
+/// columns.
 fn fill<V: Vector, K: Kernel, P: PressureForm, C: EnergyDiffusion>(
     ctx: &PairContext<V>,
     cols: &Columns,
     (visc, conduction, signal): (&Monaghan, &C, CourantSignal),
-    (acc, du, vsig): (&mut [V], &mut [f64], &mut [f64]),
+    (acc, du, vsig, scratch): Out<V>,
 ) {
-    let terms = terms::<P>(cols);
+    terms::<P>(cols, scratch);
+    let terms = &scratch[..];
     let physics = (visc, conduction);
-    let skip = |i: usize| cols.active.is_some_and(|a| !a[i]);
-    match signal {
-        CourantSignal::Pairwise => par_fill3(acc, du, vsig, |i, a, d, s| {
-            if !skip(i) {
-                (*a, *d, *s) = with_avx(
-                    #[inline(always)]
-                    || sum_forces::<V, K, P, C, true>(ctx, &terms, physics, i),
-                )
+    let sum = |i: usize| match signal {
+        CourantSignal::Pairwise => with_avx(
+            #[inline(always)]
+            || sum_forces::<V, K, P, C, true>(ctx, terms, physics, i),
+        ),
+        CourantSignal::Viscous => with_avx(
+            #[inline(always)]
+            || sum_forces::<V, K, P, C, false>(ctx, terms, physics, i),
+        ),
+    };
+    match cols.active {
+        None => par_fill3(acc, du, vsig, |i, a, d, s| (*a, *d, *s) = sum(i)),
+        Some(rows) => {
+            let sums = par_map(rows.len(), |k| sum(rows[k] as usize));
+            for (&i, (a, d, s)) in rows.iter().zip(sums) {
+                let i = i as usize;
+                (acc[i], du[i], vsig[i]) = (a, d, s);
             }
-        }),
-        CourantSignal::Viscous => par_fill3(acc, du, vsig, |i, a, d, s| {
-            if !skip(i) {
-                (*a, *d, *s) = with_avx(
-                    #[inline(always)]
-                    || sum_forces::<V, K, P, C, false>(ctx, &terms, physics, i),
-                )
-            }
-        }),
+        }
     }
 }
 
@@ -215,7 +239,7 @@ fn fill_chosen<V: Vector, K: Kernel>(
     cols: &Columns,
     (visc, signal): (&Monaghan, CourantSignal),
     (hydro, gamma): (&Hydro, f64),
-    out: (&mut [V], &mut [f64], &mut [f64]),
+    out: Out<V>,
 ) {
     match (hydro.grad_h, hydro.conductivity) {
         (true, None) => fill::<V, K, GradHForm, _>(ctx, cols, (visc, &NoConduction, signal), out),
@@ -248,6 +272,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     settings: Settings,
     clock: Res<BlockClock>,
     mut report: Reporting,
+    mut scratch: Local<Vec<ForceTerms>>,
 ) {
     let (hydro, eos, integrator) = (&*settings.hydro, &*settings.eos, &*settings.integrator);
     let start = Instant::now();
@@ -256,7 +281,13 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     else {
         return;
     };
-    let active = clock.active_rows(steps);
+    // The listed rows whose step ends now (with `limiter: 0` their neighbours are listed too).
+    let active: Option<Vec<u32>> = list.listed_rows().filter(|_| clock.on).map(|rows| {
+        rows.iter()
+            .copied()
+            .filter(|&i| clock.active(&steps[i as usize]))
+            .collect()
+    });
     let ctx = PairContext::new(values(x), values(v), &list, &domain);
     let visc = Monaghan::new(&hydro.viscosity, V::D);
     let (acc, du, vsig) = (value_slice(acc), value_slice(du), value_slice(vsig));
@@ -270,11 +301,17 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
         c: values(c),
         f: values(f),
         active: active.as_deref(),
+        reached: list.reached_rows(),
     };
-    let out = (&mut *acc, &mut *du, &mut *vsig);
+    let out = (&mut *acc, &mut *du, &mut *vsig, &mut *scratch);
     let signal = integrator.signal();
     fill_chosen::<V, K>(&ctx, &cols, (&visc, signal), (hydro, eos.gamma), out);
-    if let Some(i) = (0..acc.len()).find(|&i| !(acc[i].norm2().is_finite() && du[i].is_finite())) {
+    let unphysical = |i: usize| !(acc[i].norm2().is_finite() && du[i].is_finite());
+    let bad = match &active {
+        None => (0..acc.len()).find(|&i| unphysical(i)),
+        Some(rows) => rows.iter().map(|&i| i as usize).find(|&i| unphysical(i)),
+    };
+    if let Some(i) = bad {
         report.health.fail(Unphysical {
             system: NAME,
             particle: id[i].0,

@@ -138,7 +138,8 @@ pub fn build<V: Vector, K: Kernel>(
     let scale = K::support(V::D) * (1.0 + margin);
     let hmax = tree.nodes.first().map_or(0.0, |root| root.hmax);
     let leaves = tree.leaves();
-    let chunks: Vec<(Vec<u32>, Vec<u32>)> = leaves
+    // Per task: the listed rows with their counts, and their entries.
+    let chunks: Vec<(Vec<(u32, u32)>, Vec<u32>)> = leaves
         .par_chunks(LEAVES_PER_TASK)
         .map(|chunk| {
             let mut counts = Vec::new();
@@ -150,7 +151,6 @@ pub fn build<V: Vector, K: Kernel>(
                 let node = &tree.nodes[leaf];
                 let rows = node.start as usize..node.end as usize;
                 if !rows.clone().any(wanted) {
-                    counts.extend(rows.map(|_| 0));
                     continue;
                 }
                 let centre = (node.lo + node.hi) * 0.5;
@@ -179,11 +179,7 @@ pub fn build<V: Vector, K: Kernel>(
                     let (j, image) = decode(c);
                     (c, domain.image_near(centre, x[j], image), scale * h[j])
                 }));
-                for i in rows {
-                    if !wanted(i) {
-                        counts.push(0);
-                        continue;
-                    }
+                for i in rows.filter(|&i| wanted(i)) {
                     let before = entries.len();
                     let (xi, ri) = (x[i], scale * h[i]);
                     let own = encode(i, 0);
@@ -193,26 +189,40 @@ pub fn build<V: Vector, K: Kernel>(
                             entries.push(c);
                         }
                     }
-                    counts.push((entries.len() - before) as u32);
+                    counts.push((i as u32, (entries.len() - before) as u32));
                 }
             }
             (counts, entries)
         })
         .collect();
 
+    // The offsets of the rows not listed repeat the last listed row's end (empty lists).
     list.offsets.clear();
+    list.offsets.resize(n + 1, 0);
     list.entries.clear();
-    list.offsets.push(0);
-    let mut total = 0u32;
+    list.listed_rows.clear();
+    list.reach_h.resize(n, 0.0);
+    let (mut total, mut unset) = (0u32, 0usize);
     for (counts, entries) in chunks {
-        for c in counts {
+        for (i, c) in counts {
+            let i = i as usize;
+            list.offsets[unset..=i].fill(total);
             total += c;
-            list.offsets.push(total);
+            unset = i + 1;
+            list.listed_rows.push(i as u32);
+            // Read for the listed rows only (the density's test of an outgrown list).
+            list.reach_h[i] = h[i] * (1.0 + margin);
         }
         list.entries.extend_from_slice(&entries);
     }
-    list.reach_h.clear();
-    list.reach_h.extend(h.iter().map(|h| h * (1.0 + margin)));
+    list.offsets[unset..].fill(total);
+    list.reached.clear();
+    if active.is_some() {
+        list.reached.extend_from_slice(&list.listed_rows);
+        list.reached.extend(list.entries.iter().map(|&e| decode(e).0 as u32));
+        list.reached.sort_unstable();
+        list.reached.dedup();
+    }
     list.rows = active.map(<[bool]>::to_vec);
 }
 

@@ -1,13 +1,15 @@
 //! Balsara switch: `f_i = |div v|_i / (|div v|_i + |curl v|_i + 0.0001 c_i / h_i)`, from the
 //! velocity derivatives the density pass computed (the curl vanishes identically in 1D).
-//! Runs only when the scenario asks for the switch; otherwise `f_i = 1`.
+//! Runs only when the scenario asks for the switch; otherwise `f_i = 1`. With individual time
+//! steps only the rows the evaluation reads ([`NeighbourList::reached`]) take their factor;
+//! another row's is taken afresh when it is next read.
 //!
-//! Reads: `VelocityDivergence, VelocityCurl, SoundSpeed, SmoothingLength`.
+//! Reads: `VelocityDivergence, VelocityCurl, SoundSpeed, SmoothingLength`, `NeighbourList`.
 //! Writes: `SwitchFactor`.
 
 use crate::components::*;
-use crate::pairs::par_fill;
-use crate::resources::Timings;
+use crate::pairs::par_set_rows;
+use crate::resources::{NeighbourList, Timings};
 use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
@@ -33,12 +35,16 @@ type Row<'a> = (
     &'a mut SwitchFactor,
 );
 
-pub fn viscosity_switch(mut gas: Query<Row, Gas>, mut timings: ResMut<Timings>) {
+pub fn viscosity_switch(
+    mut gas: Query<Row, Gas>,
+    list: Res<NeighbourList>,
+    mut timings: ResMut<Timings>,
+) {
     let start = Instant::now();
     if let Some((div, curl, c, h, f)) = one_table(gas.contiguous_iter_mut()) {
         let (div, curl, c, h) = (values(div), values(curl), values(c), values(h));
-        par_fill(value_slice(f), |i, f| {
-            *f = balsara(div[i], curl[i], c[i], h[i])
+        par_set_rows(value_slice(f), list.reached_rows(), |i| {
+            balsara(div[i], curl[i], c[i], h[i])
         });
     }
     timings.record(NAME, start);

@@ -29,7 +29,7 @@ use crate::pairs::Pair;
 
 /// Per-particle factors of the force pair terms, computed once per evaluation. Packed in one
 /// record, so a pair reads its neighbour's factors from one place.
-#[derive(Copy, Clone, Debug, PartialEq)]
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
 pub struct ForceTerms {
     pub h: f64,
     pub inv_h: f64,
