@@ -234,7 +234,7 @@ pub fn par_fill<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send)
         .for_each(|(i, o)| f(i, o));
 }
 
-/// `out[i] = f(i)` for the `rows` given (ascending and distinct), in parallel; for every
+/// `out[i] = f(i)` for the `rows` given (distinct, in any order), in parallel; for every
 /// slot when `None`. The work is the rows' whatever the column's length.
 pub fn par_set_rows<T: Send>(
     out: &mut [T],

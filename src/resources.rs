@@ -145,10 +145,12 @@ pub struct NeighbourList {
     pub rows: Option<Vec<bool>>,
     /// With `rows`: the rows listed, ascending.
     pub listed_rows: Vec<u32>,
-    /// With `rows`: the rows listed and every row their lists name, ascending. These are the
+    /// With `rows`: the rows listed and every row their lists name, each once. These are the
     /// rows an evaluation reads: a quantity that is a function of a row's own state (the
     /// pressure, the switch factor, the force terms) is needed on these only.
     pub reached: Vec<u32>,
+    /// Every row `false`: the search's scratch mask for `reached`.
+    pub seen: Vec<bool>,
     /// A particle outgrew its list in the density iteration, and the lists are to be searched
     /// again once the ghosts hold their owners' new `h` (several ranks only).
     pub outgrown: bool,
@@ -165,8 +167,8 @@ impl NeighbourList {
         self.rows.as_ref().map(|_| &self.listed_rows[..])
     }
 
-    /// The rows an evaluation reads ([`NeighbourList::reached`]); `None` when every row is
-    /// listed.
+    /// The rows an evaluation reads ([`NeighbourList::reached`]), each once, in no particular
+    /// order; `None` when every row is listed.
     pub fn reached_rows(&self) -> Option<&[u32]> {
         self.rows.as_ref().map(|_| &self.reached[..])
     }

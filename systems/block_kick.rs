@@ -12,9 +12,10 @@
 use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
-use crate::resources::{SimTime, Timings};
+use crate::halo::Halo;
+use crate::resources::{NeighbourList, SimTime, Timings};
 use crate::systems::leapfrog_kick::{self, kick};
-use crate::table::Gas;
+use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
@@ -34,16 +35,29 @@ pub fn block_kick<V: Vector>(
     mut bodies: Query<leapfrog_kick::State<V>, With<PointMass>>,
     clock: Res<BlockClock>,
     time: Res<SimTime>,
+    list: Res<NeighbourList>,
+    halo: Option<Res<Halo>>,
     mut timings: ResMut<Timings>,
 ) {
     let start = Instant::now();
     let clock = *clock;
     let mut kicked = 0;
-    for (mut v, mut u, open, a, du, step) in gas.iter_mut() {
-        if clock.active(step) {
-            let half = 0.5 * clock.span(step.start, step.end);
-            kick(&mut v.0, &mut u.0, open, (a.0, du.0), half);
-            kicked += 1;
+    if let Some((v, u, open, a, du, steps)) = one_table(gas.contiguous_iter_mut()) {
+        let (v, u, a, du) = (value_slice(v), value_slice(u), values(a), values(du));
+        let mut close = |i: usize| {
+            let step = &steps[i];
+            if clock.active(step) {
+                let half = 0.5 * clock.span(step.start, step.end);
+                kick(&mut v[i], &mut u[i], &open[i], (a[i], du[i]), half);
+                kicked += 1;
+            }
+        };
+        // The active rows are among the evaluation's listed ones (on one process: on several
+        // the active ghosts, not listed, are kicked too).
+        let alone = halo.is_none() && list.len() == steps.len();
+        match list.listed_rows().filter(|_| alone) {
+            Some(rows) => rows.iter().for_each(|&i| close(i as usize)),
+            None => (0..steps.len()).for_each(close),
         }
     }
     timings.count(NAME, kicked);

@@ -182,7 +182,18 @@ pub fn block_timestep<V: Vector>(
     let integrator = &*integrator;
     // The ghosts' starters only lend their wanted bins to the limiter: a particle's own rank
     // opens its step.
-    let starters: Vec<usize> = (0..steps.len()).filter(|&i| steps[i].end == now).collect();
+    // Whose step ended on the last evaluation's tick: on one process, among its listed rows.
+    let listed = list
+        .listed_rows()
+        .filter(|_| !fresh && share.halo().is_none() && list.len() == steps.len());
+    let starters: Vec<usize> = match listed {
+        Some(rows) => rows
+            .iter()
+            .map(|&i| i as usize)
+            .filter(|&i| steps[i].end == now)
+            .collect(),
+        None => (0..steps.len()).filter(|&i| steps[i].end == now).collect(),
+    };
     let own = own_limits(&inp, &starters, &r.limit, integrator);
     let mine: Vec<usize> = starters
         .iter()
@@ -197,30 +208,25 @@ pub fn block_timestep<V: Vector>(
     }
     let cycle = r.clock.cycle_end - r.clock.cycle_start;
     let (run_bin, mut stable) = run_limit(run, cycle, r.limit.every_particle);
-    let (bin, starting) = wanted_bins(&inp, steps, (&starters, &own), &share, cycle, &mut stable);
+    wanted_bins(&inp, steps, (&starters, &own), &share, cycle, &mut stable);
+    let steps_now = &*steps;
     let stable = agree(&share.ranks, stable);
     // Within `limiter` bins of the deepest neighbour, on a step that may start now.
     let limiter = integrator.limiter();
     let bins: Vec<u32> = par_map(mine.len(), |k| {
         let i = mine[k];
-        let deepest = list.of(i).iter().map(|&e| bin[decode(e).0]).max();
+        let deepest = list.of(i).iter().map(|&e| steps_now[decode(e).0].bin).max();
         blocks::aligned(
             now,
-            bin[i].max(deepest.unwrap_or(0).saturating_sub(limiter)),
+            steps_now[i]
+                .bin
+                .max(deepest.unwrap_or(0).saturating_sub(limiter)),
         )
     });
     let woken = {
         let ctx = PairContext::new(&*x, inp.v, &list, &domain);
         let allowed = |k: usize| bins[k].saturating_sub(limiter);
-        wakes(
-            &ctx,
-            &inp,
-            steps,
-            (&mine, &starting),
-            allowed,
-            cycle,
-            integrator,
-        )
+        wakes(&ctx, &inp, steps, (&mine, now), allowed, cycle, integrator)
     };
     let span = |from: u64, to: u64| r.clock.span(from, to);
     for (&i, &b) in mine.iter().zip(&bins) {
@@ -236,10 +242,18 @@ pub fn block_timestep<V: Vector>(
     }
     wake(steps, open, x, &in_order(&share, woken), (now, span));
     let run_len = blocks::length(run_bin.unwrap_or(blocks::MAX_BIN));
-    let ends = steps.iter().enumerate().filter(|(i, _)| share.owns(*i));
+    let end = match share.halo() {
+        None => steps.iter().map(|s| s.end).min(),
+        Some(halo) => steps
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| halo.owns(*i))
+            .map(|(_, s)| s.end)
+            .min(),
+    };
     let next = share
         .ranks
-        .min(ends.map(|(_, s)| s.end).min().unwrap_or(TICKS))
+        .min(end.unwrap_or(TICKS))
         .min(TICKS)
         .min((now / run_len + 1) * run_len);
     r.limit.reset();
@@ -363,28 +377,24 @@ fn run_limit(run: f64, cycle: f64, particle: u64) -> (Option<u32>, Stable) {
     (run_bin, stable)
 }
 
-/// Every particle's bin: the first within its limit for the starters, the current one for the
-/// others; and which particles start. The limits of the starters this rank owns enter
-/// `stable`.
+/// The starters' bins, the first within their limits, written into their steps (whose
+/// ends still say that they start: `end == now`); the others keep their current ones. The
+/// limits of the starters this rank owns enter `stable`.
 fn wanted_bins<V>(
     inp: &Inputs<V>,
-    steps: &[BlockStep],
+    steps: &mut [BlockStep],
     (starters, own): (&[usize], &[f64]),
     share: &Share,
     cycle: f64,
     stable: &mut Stable,
-) -> (Vec<u32>, Vec<bool>) {
-    let mut bin: Vec<u32> = steps.iter().map(|s| s.bin).collect();
-    let mut starting = vec![false; steps.len()];
+) {
     for (&i, &dt) in starters.iter().zip(own) {
         let wanted = blocks::bin_for(dt, cycle);
         if share.owns(i) {
             stable.take(inp.id[i], dt, wanted.is_none());
         }
-        bin[i] = wanted.unwrap_or(blocks::MAX_BIN);
-        starting[i] = true;
+        steps[i].bin = wanted.unwrap_or(blocks::MAX_BIN);
     }
-    (bin, starting)
 }
 
 /// The neighbours each starter `k` wakes, with the bin they are allowed: at least
@@ -394,7 +404,7 @@ fn wakes<V: Vector>(
     ctx: &PairContext<V>,
     inp: &Inputs<V>,
     steps: &[BlockStep],
-    (starters, starting): (&[usize], &[bool]),
+    (starters, now): (&[usize], u64),
     floor: impl Fn(usize) -> u32 + Sync,
     cycle: f64,
     integrator: &Integrator,
@@ -405,7 +415,7 @@ fn wakes<V: Vector>(
         let mut out = Vec::new();
         ctx.for_each_pair(i, |pair| {
             let j = pair.j;
-            if starting[j] {
+            if steps[j].end == now {
                 return;
             }
             let w = if pair.r > 0.0 {

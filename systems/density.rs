@@ -175,8 +175,8 @@ pub fn density<V: Vector, K: Kernel>(
     );
     let since = report.time.t - clock.evaluated_at;
     // The listed rows only: with individual time steps, a few of the table's.
-    let rows: Vec<usize> = match &list.rows {
-        Some(listed) => (0..listed.len()).filter(|&i| listed[i]).collect(),
+    let rows: Vec<usize> = match list.listed_rows() {
+        Some(listed) => listed.iter().map(|&i| i as usize).collect(),
         None => (0..x.len()).collect(),
     };
     let solved: Vec<Solved> = {

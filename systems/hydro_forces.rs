@@ -23,6 +23,7 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
+use crate::halo::Halo;
 use crate::hydro::conductivity::{Conduction, EnergyDiffusion, NoConduction};
 use crate::hydro::force::{
     ForceTerms, GradH as GradHForm, KernelAverage, PressureForm, TermLanes, force_pair,
@@ -271,6 +272,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     domain: Res<Domain<V>>,
     settings: Settings,
     clock: Res<BlockClock>,
+    halo: Option<Res<Halo>>,
     mut report: Reporting,
     mut scratch: Local<Vec<ForceTerms>>,
 ) {
@@ -282,12 +284,20 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
         return;
     };
     // The listed rows whose step ends now (with `limiter: 0` their neighbours are listed too).
-    let active: Option<Vec<u32>> = list.listed_rows().filter(|_| clock.on).map(|rows| {
-        rows.iter()
-            .copied()
-            .filter(|&i| clock.active(&steps[i as usize]))
-            .collect()
-    });
+    // On several ranks the active ghosts take theirs as well (their lists are empty), as
+    // every row does without individual steps.
+    let shared = halo.is_some();
+    let active: Option<Vec<u32>> = match list.listed_rows() {
+        Some(rows) if !shared => Some(
+            rows.iter()
+                .copied()
+                .filter(|&i| clock.active(&steps[i as usize]))
+                .collect(),
+        ),
+        _ => clock
+            .active_rows(steps)
+            .map(|a| (0..a.len() as u32).filter(|&i| a[i as usize]).collect()),
+    };
     let ctx = PairContext::new(values(x), values(v), &list, &domain);
     let visc = Monaghan::new(&hydro.viscosity, V::D);
     let (acc, du, vsig) = (value_slice(acc), value_slice(du), value_slice(vsig));
@@ -301,7 +311,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
         c: values(c),
         f: values(f),
         active: active.as_deref(),
-        reached: list.reached_rows(),
+        reached: list.reached_rows().filter(|_| !shared),
     };
     let out = (&mut *acc, &mut *du, &mut *vsig, &mut *scratch);
     let signal = integrator.signal();

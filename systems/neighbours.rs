@@ -218,10 +218,24 @@ pub fn build<V: Vector, K: Kernel>(
     list.offsets[unset..].fill(total);
     list.reached.clear();
     if active.is_some() {
-        list.reached.extend_from_slice(&list.listed_rows);
-        list.reached.extend(list.entries.iter().map(|&e| decode(e).0 as u32));
-        list.reached.sort_unstable();
-        list.reached.dedup();
+        // Marked in a mask kept between searches, so the work is the entries'.
+        let NeighbourList {
+            listed_rows,
+            entries,
+            reached,
+            seen,
+            ..
+        } = list;
+        seen.resize(n, false);
+        let rows = listed_rows.iter().copied();
+        for j in rows.chain(entries.iter().map(|&e| decode(e).0 as u32)) {
+            if !std::mem::replace(&mut seen[j as usize], true) {
+                reached.push(j);
+            }
+        }
+        for &j in reached.iter() {
+            seen[j as usize] = false;
+        }
     }
     list.rows = active.map(<[bool]>::to_vec);
 }
