@@ -318,8 +318,7 @@ mod tests {
                 offsets: vec![0, count as u32],
                 entries,
                 reach_h: vec![1.0],
-                rows: None,
-                outgrown: false,
+                ..NeighbourList::default()
             };
             let ctx = PairContext::new(&x, &v, &list, &domain);
             let mut pairs = Vec::new();
@@ -340,6 +339,20 @@ mod tests {
                 k += b.n;
             }
             assert_eq!(k, count);
+        }
+    }
+
+    #[test]
+    fn set_rows_writes_the_rows_given_and_only_those_at_any_count() {
+        for n in [10, 3 * PARALLEL_MIN] {
+            let rows: Vec<u32> = (0..n as u32).rev().filter(|i| i % 3 == 1).collect();
+            let mut out = vec![-1.0; n];
+            par_set_rows(&mut out, Some(&rows), |i| 2.0 * i as f64);
+            for (i, &o) in out.iter().enumerate() {
+                assert_eq!(o, if i % 3 == 1 { 2.0 * i as f64 } else { -1.0 });
+            }
+            par_set_rows(&mut out, None, |i| i as f64);
+            assert!(out.iter().enumerate().all(|(i, &o)| o == i as f64));
         }
     }
 }

@@ -5,8 +5,11 @@
 //! predicted. Point masses take every step of the run: their kick is the global leapfrog's
 //! ([`crate::systems::leapfrog_kick`]) over the run's step.
 //!
+//! The active rows are found among the evaluation's listed ones (`NeighbourList`), so the
+//! kick costs what they do.
+//!
 //! Reads: `Acceleration, EnergyRate, OpeningRates`, `BlockStep` of the gas, `BlockClock`,
-//! `SimTime` (the run's step). Writes: `Velocity, InternalEnergy`, `Timings` (the particles
+//! `SimTime` (the run's step), `NeighbourList`, `Halo`. Writes: `Velocity, InternalEnergy`, `Timings` (the particles
 //! kicked, the step's active ones).
 
 use crate::blocks::{BlockClock, BlockStep};

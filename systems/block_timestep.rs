@@ -11,7 +11,9 @@
 //! An inactive neighbour more than `limiter` bins shallower is woken: its step is cut to end
 //! on the next tick of the step length it is allowed. At the close of a cycle a new one
 //! starts ([`blocks::cycle_end`]). A step below `min_dt`, or one no bin can hold, marks the
-//! run as collapsed.
+//! run as collapsed. On one process the starters are found among the last evaluation's listed
+//! rows, and their wanted bins are kept in their steps until they open (the limiter and the
+//! wakes read a neighbour's bin there), so no pass copies every row.
 //!
 //! Reads: `ParticleId, SmoothingLength, SignalSpeed, Acceleration, InternalEnergy,
 //! EnergyRate, Velocity, SoundSpeed`, `NeighbourList` (the lists of the last evaluation's

@@ -1,9 +1,12 @@
 //! The equation of state ([`crate::hydro::eos`]): `p, c` of every particle from its density
 //! and `u` (the ideal gas `p = (gamma - 1) rho u`, `c = sqrt(gamma p / rho)`, by default). With
 //! `hydro.u_min` set, `u` is first raised to it (counted, with the energy added, in `GuardLog`).
+//! With individual time steps only the rows the evaluation reads ([`NeighbourList::reached`])
+//! take their `p, c` and have their `u` checked; another row's are taken afresh, from its
+//! state then, when it is next read (every row is at a cycle's end, where outputs are written).
 //!
 //! Reads: `Density, InternalEnergy, Mass, ParticleId`, `EquationOfState` (`law`), `Hydro`
-//! (`u_min`), `SimTime`.
+//! (`u_min`), `SimTime`, `NeighbourList`.
 //! Writes: `Pressure`, `SoundSpeed`, `InternalEnergy` and `GuardLog` under a floor, `Health` on
 //! a negative or non-finite internal energy.
 
@@ -141,6 +144,54 @@ mod tests {
         assert!(world.resource::<Health>().is_ok());
         let (p, c) = crate::hydro::eos::Eos::IdealGas { gamma: 5.0 / 3.0 }.pressure(2.0, 0.9);
         assert!((p - 1.2).abs() < 1e-15 && (c - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn with_individual_steps_only_the_rows_the_evaluation_reads_take_their_pressure() {
+        // Every tenth particle active, with limiter 2: the active rows are listed, and their
+        // neighbours are reached; the rest keep the pressure they had (here, none).
+        let init = lattice_1d(60, 0.1, 2.0, 3.0);
+        let mut world = world_with(&init, Domain::<DVec1>::open());
+        crate::testing::block_mid_cycle(&mut world, 2, |id| id.is_multiple_of(10));
+        // The densities of an earlier evaluation, which the rows not solved now keep.
+        for mut d in world
+            .query::<&mut crate::components::Density>()
+            .iter_mut(&mut world)
+        {
+            d.0 = 2.0;
+        }
+        let mut schedule = Schedule::default();
+        schedule.add_systems(
+            (
+                tree_rebuild::<DVec1>,
+                neighbours::<DVec1, CubicSpline>,
+                density::<DVec1, CubicSpline>,
+                eos,
+            )
+                .chain(),
+        );
+        schedule.run(&mut world);
+        let list = world.resource::<NeighbourList>().clone();
+        let reached = list
+            .reached_rows()
+            .expect("individual steps list some rows");
+        let mut q = world.query::<(&crate::components::Density, &Pressure, &SoundSpeed)>();
+        let rows: Vec<(f64, f64, f64)> = q.iter(&world).map(|(d, p, c)| (d.0, p.0, c.0)).collect();
+        let mut taken = 0;
+        for (i, &(rho, p, c)) in rows.iter().enumerate() {
+            if reached.contains(&(i as u32)) {
+                assert!((p - 0.4 * rho * 3.0).abs() < 1e-13 * p, "row {i}");
+                assert!((c - (1.4f64 * 0.4 * 3.0).sqrt()).abs() < 1e-13, "row {i}");
+                taken += 1;
+            } else {
+                assert_eq!((p, c), (0.0, 0.0), "row {i}");
+            }
+        }
+        assert!(
+            taken > 12 && taken < rows.len() - 12,
+            "{taken} of {}",
+            rows.len()
+        );
     }
 
     #[test]

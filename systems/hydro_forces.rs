@@ -9,12 +9,15 @@
 //! (Monaghan 1992) or `max_j (c_i + c_j - 3 min(0, w_ij))` (Monaghan 1997).
 //!
 //! With individual time steps ([`crate::blocks`]) only the active particles' sums are taken
-//! (their neighbours, active or not, as they stand); the others keep theirs.
+//! (their neighbours, active or not, as they stand); the others keep theirs. The active rows
+//! are found among the search's listed ones and the per-particle factors are taken for the
+//! rows they reach ([`NeighbourList::reached`]), so the work is theirs whatever the table's
+//! length (on several ranks, every active row's, the ghosts' included).
 //!
 //! Reads: `ParticleId, Position, Velocity, Mass, InternalEnergy, SmoothingLength, Density,
 //! GradH, Pressure, SoundSpeed, SwitchFactor, BlockStep`, `NeighbourList`, `Domain`, `Hydro`
 //! (`grad_h`, `conductivity`, `viscosity`), `EquationOfState`, `Integrator` (`signal`),
-//! `SimTime`, `BlockClock`.
+//! `SimTime`, `BlockClock`, `Halo`.
 //! Writes: `Acceleration`,
 //! `EnergyRate`, `SignalSpeed` (the first force system: later ones add to the first two),
 //! `Health` on a non-finite result.
@@ -439,8 +442,11 @@ mod tests {
             c: &p.c,
             f: &p.f,
             active: None,
+            reached: None,
         };
-        let terms = terms::<GradHForm>(&cols);
+        let mut factors = Vec::new();
+        terms::<GradHForm>(&cols, &mut factors);
+        let terms = factors;
         let ctx = PairContext::new(&p.x, &p.v, list, domain);
         let (mut approaching, mut short_blocks) = (0, 0);
         for i in 0..p.len() {

@@ -9,7 +9,10 @@
 //! With individual time steps ([`crate::blocks`]) the rows listed are the active particles,
 //! and with `limiter: 0` their neighbours too: the density solves every listed row, the forces
 //! and kicks only the active ones. On several ranks a neighbour that is a ghost is listed by
-//! its owner, told so by the rank whose active particle names it ([`mark_owners`]).
+//! its owner, told so by the rank whose active particle names it ([`mark_owners`]). The search
+//! also gives the listed rows as an index list and the rows they reach (the listed ones and
+//! every row their lists name, [`NeighbourList::reached`]), so that the systems after it
+//! work on those and not on every row.
 //!
 //! Which particles a list holds, and in what order, does not depend on the tree: each
 //! candidate is tested at its image nearest the leaf ([`Domain::image_near`]), which is the
@@ -374,6 +377,23 @@ mod tests {
             }
         }
         assert_eq!(limiter == 0, listed != active);
+        // The listed rows as an index list, and the rows they reach: each once, the listed
+        // rows and every row their lists name.
+        let rows: Vec<u32> = (0..listed.len() as u32)
+            .filter(|&i| listed[i as usize])
+            .collect();
+        assert_eq!(list.listed_rows(), Some(&rows[..]));
+        let mut reached = list.reached_rows().unwrap().to_vec();
+        reached.sort_unstable();
+        let mut expect: Vec<u32> = rows.clone();
+        for &i in &rows {
+            expect.extend(list.of(i as usize).iter().map(|&e| decode(e).0 as u32));
+        }
+        expect.sort_unstable();
+        expect.dedup();
+        assert_eq!(reached, expect);
+        assert!(reached.len() > rows.len());
+        assert!(list.seen.iter().all(|s| !s));
         (listed, if limiter == 0 { near_active } else { active })
     }
 
