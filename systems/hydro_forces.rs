@@ -274,8 +274,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     list: Res<NeighbourList>,
     domain: Res<Domain<V>>,
     settings: Settings,
-    clock: Res<BlockClock>,
-    halo: Option<Res<Halo>>,
+    (clock, halo): (Res<BlockClock>, Option<Res<Halo>>),
     mut report: Reporting,
     mut scratch: Local<Vec<ForceTerms>>,
 ) {

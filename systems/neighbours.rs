@@ -119,6 +119,9 @@ fn with_neighbours(mut rows: Vec<bool>, list: &NeighbourList) -> Vec<bool> {
     rows
 }
 
+/// A task's listed rows with their counts, and their entries.
+type Listed = (Vec<(u32, u32)>, Vec<u32>);
+
 /// Build the lists for the current `h` (the tree's `hmax` must be up to date), of the
 /// `active` rows only when given.
 ///
@@ -141,8 +144,7 @@ pub fn build<V: Vector, K: Kernel>(
     let scale = K::support(V::D) * (1.0 + margin);
     let hmax = tree.nodes.first().map_or(0.0, |root| root.hmax);
     let leaves = tree.leaves();
-    // Per task: the listed rows with their counts, and their entries.
-    let chunks: Vec<(Vec<(u32, u32)>, Vec<u32>)> = leaves
+    let chunks: Vec<Listed> = leaves
         .par_chunks(LEAVES_PER_TASK)
         .map(|chunk| {
             let mut counts = Vec::new();
