@@ -61,6 +61,8 @@ pub fn draw(path: &Path, name: &str, points: &[(f64, f64)]) -> Result<(), String
             .disable_mesh()
             .x_desc("density solves in the step")
             .y_desc("wall seconds of the step")
+            .x_label_formatter(&|n| format!("{n:.0}"))
+            .y_label_formatter(&|w| format!("{w:.1e}"))
             .label_style(("sans-serif", 15))
             .draw()
             .map_err(|e| e.to_string())?;
