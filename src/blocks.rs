@@ -144,6 +144,21 @@ impl BlockClock {
     pub fn active_rows(&self, steps: &[BlockStep]) -> Option<Vec<bool>> {
         (self.on && !self.synchronised).then(|| steps.iter().map(|s| self.active(s)).collect())
     }
+
+    /// The active rows among `among` (every row when `None`), ascending as `among` is;
+    /// `None` when every particle is active (block steps off, or synchronised).
+    pub fn active_among(&self, steps: &[BlockStep], among: Option<&[u32]>) -> Option<Vec<u32>> {
+        (self.on && !self.synchronised).then(|| ending(steps, among, self.tick))
+    }
+}
+
+/// The rows among `among` (every row when `None`) whose step ends on `tick`.
+pub fn ending(steps: &[BlockStep], among: Option<&[u32]>, tick: u64) -> Vec<u32> {
+    let ends = |&i: &u32| steps[i as usize].end == tick;
+    match among {
+        Some(rows) => rows.iter().copied().filter(ends).collect(),
+        None => (0..steps.len() as u32).filter(ends).collect(),
+    }
 }
 
 /// Most bins above the shortest step at a cycle's start: a cycle spans at most `2^12` of the

@@ -244,16 +244,19 @@ pub fn par_set_rows<T: Send>(
     let Some(rows) = rows else {
         return par_fill(out, |i, o| *o = f(i));
     };
-    if rows.len() < PARALLEL_MIN {
-        for &i in rows {
-            out[i as usize] = f(i as usize);
-        }
-        return;
-    }
     let values = par_map(rows.len(), |k| f(rows[k] as usize));
     for (&i, v) in rows.iter().zip(values) {
         out[i as usize] = v;
     }
+}
+
+/// The `rows` given, or every slot of `n` when `None`.
+pub fn each_row(n: usize, rows: Option<&[u32]>) -> impl Iterator<Item = usize> + '_ {
+    let (all, some) = match rows {
+        None => (Some(0..n), None),
+        Some(rows) => (None, Some(rows.iter().map(|&i| i as usize))),
+    };
+    all.into_iter().flatten().chain(some.into_iter().flatten())
 }
 
 /// `f(i, &mut a[i], &mut b[i])` for every slot, in parallel: two columns written together.

@@ -167,6 +167,36 @@ impl NeighbourList {
         self.rows.as_ref().map(|_| &self.listed_rows[..])
     }
 
+    /// The listed rows when they hold every active row of a table of `rows` rows: the lists
+    /// are of that table, on one process (`!shared`; on several ranks the active ghosts are
+    /// not listed). `None` otherwise, or when every row is listed.
+    pub fn listed_for(&self, rows: usize, shared: bool) -> Option<&[u32]> {
+        self.listed_rows().filter(|_| !shared && self.len() == rows)
+    }
+
+    /// Set `reached` from the listed rows and their entries, in a table of `n` rows: each row
+    /// once, marked in `seen`, which is left clear.
+    pub fn mark_reached(&mut self, n: usize) {
+        let NeighbourList {
+            listed_rows,
+            entries,
+            reached,
+            seen,
+            ..
+        } = self;
+        reached.clear();
+        seen.resize(n, false);
+        let named = entries.iter().map(|&e| crate::domain::decode(e).0 as u32);
+        for j in listed_rows.iter().copied().chain(named) {
+            if !std::mem::replace(&mut seen[j as usize], true) {
+                reached.push(j);
+            }
+        }
+        for &j in reached.iter() {
+            seen[j as usize] = false;
+        }
+    }
+
     /// The rows an evaluation reads ([`NeighbourList::reached`]), each once, in no particular
     /// order; `None` when every row is listed.
     pub fn reached_rows(&self) -> Option<&[u32]> {
@@ -250,6 +280,14 @@ impl Timings {
             .iter()
             .find(|s| s.name == name)
             .map_or(0, |s| s.calls)
+    }
+
+    /// The particles `name` has counted so far.
+    pub fn particles(&self, name: &str) -> u64 {
+        self.systems
+            .iter()
+            .find(|s| s.name == name)
+            .map_or(0, |s| s.particles)
     }
 }
 

@@ -12,7 +12,7 @@
 //! `SimTime` (the run's step), `NeighbourList`, `Halo`. Writes: `Velocity, InternalEnergy`, `Timings` (the particles
 //! kicked, the step's active ones).
 
-use crate::blocks::{BlockClock, BlockStep};
+use crate::blocks::{self, BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::halo::Halo;
@@ -47,20 +47,14 @@ pub fn block_kick<V: Vector>(
     let mut kicked = 0;
     if let Some((v, u, open, a, du, steps)) = one_table(gas.contiguous_iter_mut()) {
         let (v, u, a, du) = (value_slice(v), value_slice(u), values(a), values(du));
-        let mut close = |i: usize| {
-            let step = &steps[i];
-            if clock.active(step) {
-                let half = 0.5 * clock.span(step.start, step.end);
-                kick(&mut v[i], &mut u[i], &open[i], (a[i], du[i]), half);
-                kicked += 1;
-            }
-        };
         // The active rows are among the evaluation's listed ones (on one process: on several
         // the active ghosts, not listed, are kicked too).
-        let alone = halo.is_none() && list.len() == steps.len();
-        match list.listed_rows().filter(|_| alone) {
-            Some(rows) => rows.iter().for_each(|&i| close(i as usize)),
-            None => (0..steps.len()).for_each(close),
+        let listed = list.listed_for(steps.len(), halo.is_some());
+        for i in blocks::ending(steps, listed, clock.tick) {
+            let (i, step) = (i as usize, &steps[i as usize]);
+            let half = 0.5 * clock.span(step.start, step.end);
+            kick(&mut v[i], &mut u[i], &open[i], (a[i], du[i]), half);
+            kicked += 1;
         }
     }
     timings.count(NAME, kicked);

@@ -186,16 +186,12 @@ pub fn block_timestep<V: Vector>(
     // opens its step.
     // Whose step ended on the last evaluation's tick: on one process, among its listed rows.
     let listed = list
-        .listed_rows()
-        .filter(|_| !fresh && share.halo().is_none() && list.len() == steps.len());
-    let starters: Vec<usize> = match listed {
-        Some(rows) => rows
-            .iter()
-            .map(|&i| i as usize)
-            .filter(|&i| steps[i].end == now)
-            .collect(),
-        None => (0..steps.len()).filter(|&i| steps[i].end == now).collect(),
-    };
+        .listed_for(steps.len(), share.halo().is_some())
+        .filter(|_| !fresh);
+    let starters: Vec<usize> = blocks::ending(steps, listed, now)
+        .into_iter()
+        .map(|i| i as usize)
+        .collect();
     let own = own_limits(&inp, &starters, &r.limit, integrator);
     let mine: Vec<usize> = starters
         .iter()

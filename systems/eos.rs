@@ -13,7 +13,7 @@
 use crate::components::*;
 use crate::hydro::settings::EquationOfState;
 use crate::hydro::settings::Hydro;
-use crate::pairs::{par_fill2, par_map};
+use crate::pairs::{each_row, par_fill2, par_map};
 use crate::resources::{GuardLog, Health, NeighbourList, SimTime, Timings, Unphysical};
 use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
@@ -71,11 +71,7 @@ pub fn eos(
         }
     }
     let unphysical = |u: f64| !(u.is_finite() && u >= 0.0);
-    let bad = match rows {
-        None => u.iter().position(|&u| unphysical(u)),
-        Some(rows) => rows.iter().map(|&i| i as usize).find(|&i| unphysical(u[i])),
-    };
-    if let Some(i) = bad {
+    if let Some(i) = each_row(u.len(), rows).find(|&i| unphysical(u[i])) {
         health.fail(Unphysical {
             system: NAME,
             particle: id[i].0,
@@ -101,9 +97,15 @@ mod tests {
     }
 
     fn run_with(u: f64, u_min: Option<f64>) -> World {
-        let init = lattice_1d(30, 0.1, 2.0, u);
-        let mut world = world_with(&init, Domain::<DVec1>::open());
-        world.resource_mut::<Hydro>().u_min = u_min;
+        evaluated(&lattice_1d(30, 0.1, 2.0, u), |world| {
+            world.resource_mut::<Hydro>().u_min = u_min
+        })
+    }
+
+    /// The world of `init`, `prepare`d, after a tree, a search, the density and the EOS.
+    fn evaluated(init: &[ParticleInit<DVec1>], prepare: impl FnOnce(&mut World)) -> World {
+        let mut world = world_with(init, Domain::<DVec1>::open());
+        prepare(&mut world);
         let mut schedule = Schedule::default();
         schedule.add_systems(
             (
@@ -149,27 +151,16 @@ mod tests {
     fn with_individual_steps_only_the_rows_the_evaluation_reads_take_their_pressure() {
         // Every tenth particle active, with limiter 2: the active rows are listed, and their
         // neighbours are reached; the rest keep the pressure they had (here, none).
-        let init = lattice_1d(60, 0.1, 2.0, 3.0);
-        let mut world = world_with(&init, Domain::<DVec1>::open());
-        crate::testing::block_mid_cycle(&mut world, 2, |id| id.is_multiple_of(10));
-        // The densities of an earlier evaluation, which the rows not solved now keep.
-        for mut d in world
-            .query::<&mut crate::components::Density>()
-            .iter_mut(&mut world)
-        {
-            d.0 = 2.0;
-        }
-        let mut schedule = Schedule::default();
-        schedule.add_systems(
-            (
-                tree_rebuild::<DVec1>,
-                neighbours::<DVec1, CubicSpline>,
-                density::<DVec1, CubicSpline>,
-                eos,
-            )
-                .chain(),
-        );
-        schedule.run(&mut world);
+        let mut world = evaluated(&lattice_1d(60, 0.1, 2.0, 3.0), |world| {
+            crate::testing::block_mid_cycle(world, 2, |id| id.is_multiple_of(10));
+            // The densities of an earlier evaluation, which the rows not solved now keep.
+            for mut d in world
+                .query::<&mut crate::components::Density>()
+                .iter_mut(world)
+            {
+                d.0 = 2.0;
+            }
+        });
         let list = world.resource::<NeighbourList>().clone();
         let reached = list
             .reached_rows()

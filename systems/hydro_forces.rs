@@ -38,7 +38,7 @@ use crate::integrator::CourantSignal;
 use crate::integrator::Integrator;
 use crate::kernel::Kernel;
 use crate::lanes::{LANES, with_avx};
-use crate::pairs::{PairBlock, PairContext, par_fill3, par_map};
+use crate::pairs::{PairBlock, PairContext, each_row, par_fill3, par_map};
 use crate::resources::{NeighbourList, Reporting, Unphysical};
 use crate::table::{Gas, one_table, value_slice};
 use bevy_ecs::prelude::*;
@@ -85,8 +85,8 @@ struct Columns<'a> {
     reached: Option<&'a [u32]>,
 }
 
-/// The per-particle factors of the pair terms.
-/// The factors of the rows reached into `terms` (its other rows are not read).
+/// The per-particle factors of the pair terms of the rows reached, into `terms` (its other
+/// rows are not read).
 fn terms<P: PressureForm>(cols: &Columns, terms: &mut Vec<ForceTerms>) {
     let Columns {
         m,
@@ -289,17 +289,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     // On several ranks the active ghosts take theirs as well (their lists are empty), as
     // every row does without individual steps.
     let shared = halo.is_some();
-    let active: Option<Vec<u32>> = match list.listed_rows() {
-        Some(rows) if !shared => Some(
-            rows.iter()
-                .copied()
-                .filter(|&i| clock.active(&steps[i as usize]))
-                .collect(),
-        ),
-        _ => clock
-            .active_rows(steps)
-            .map(|a| (0..a.len() as u32).filter(|&i| a[i as usize]).collect()),
-    };
+    let active = clock.active_among(steps, list.listed_for(steps.len(), shared));
     let ctx = PairContext::new(values(x), values(v), &list, &domain);
     let visc = Monaghan::new(&hydro.viscosity, V::D);
     let (acc, du, vsig) = (value_slice(acc), value_slice(du), value_slice(vsig));
@@ -319,11 +309,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
     let signal = integrator.signal();
     fill_chosen::<V, K>(&ctx, &cols, (&visc, signal), (hydro, eos.gamma), out);
     let unphysical = |i: usize| !(acc[i].norm2().is_finite() && du[i].is_finite());
-    let bad = match &active {
-        None => (0..acc.len()).find(|&i| unphysical(i)),
-        Some(rows) => rows.iter().map(|&i| i as usize).find(|&i| unphysical(i)),
-    };
-    if let Some(i) = bad {
+    if let Some(i) = each_row(acc.len(), active.as_deref()).find(|&i| unphysical(i)) {
         report.health.fail(Unphysical {
             system: NAME,
             particle: id[i].0,

@@ -107,14 +107,10 @@ pub fn neighbours<V: Vector, K: Kernel>(
     timings.record(NAME, start);
 }
 
-/// The `rows` and every particle the lists of `rows` name.
+/// The `rows` listed and every particle their lists name: the search's reached rows.
 fn with_neighbours(mut rows: Vec<bool>, list: &NeighbourList) -> Vec<bool> {
-    for i in 0..rows.len() {
-        if list.listed(i) {
-            for &e in list.of(i) {
-                rows[decode(e).0] = true;
-            }
-        }
+    for &j in &list.reached {
+        rows[j as usize] = true;
     }
     rows
 }
@@ -200,8 +196,19 @@ pub fn build<V: Vector, K: Kernel>(
             (counts, entries)
         })
         .collect();
+    assemble(list, chunks, h, margin);
+    if active.is_some() {
+        list.mark_reached(n);
+    } else {
+        list.reached.clear();
+    }
+    list.rows = active.map(<[bool]>::to_vec);
+}
 
-    // The offsets of the rows not listed repeat the last listed row's end (empty lists).
+/// The lists of the tasks' chunks, in order, into `list`: the offsets of the rows not listed
+/// repeat the last listed row's end (empty lists); the listed rows and their `reach_h`.
+fn assemble(list: &mut NeighbourList, chunks: Vec<Listed>, h: &[f64], margin: f64) {
+    let n = h.len();
     list.offsets.clear();
     list.offsets.resize(n + 1, 0);
     list.entries.clear();
@@ -221,28 +228,6 @@ pub fn build<V: Vector, K: Kernel>(
         list.entries.extend_from_slice(&entries);
     }
     list.offsets[unset..].fill(total);
-    list.reached.clear();
-    if active.is_some() {
-        // Marked in a mask kept between searches, so the work is the entries'.
-        let NeighbourList {
-            listed_rows,
-            entries,
-            reached,
-            seen,
-            ..
-        } = list;
-        seen.resize(n, false);
-        let rows = listed_rows.iter().copied();
-        for j in rows.chain(entries.iter().map(|&e| decode(e).0 as u32)) {
-            if !std::mem::replace(&mut seen[j as usize], true) {
-                reached.push(j);
-            }
-        }
-        for &j in reached.iter() {
-            seen[j as usize] = false;
-        }
-    }
-    list.rows = active.map(<[bool]>::to_vec);
 }
 
 #[cfg(test)]

@@ -28,15 +28,6 @@ pub struct StepLog {
     started: Option<(Instant, u64, u64)>,
 }
 
-/// The counts `name` has made so far.
-fn counted(timings: &Timings, name: &str) -> u64 {
-    timings
-        .systems
-        .iter()
-        .find(|s| s.name == name)
-        .map_or(0, |s| s.particles)
-}
-
 impl StepLog {
     /// A log when `on`; a run resumed at `step` keeps the earlier lines of `dir`'s file.
     pub fn new(on: bool, dir: Option<&Path>, step: u64) -> Self {
@@ -74,8 +65,8 @@ impl StepLog {
             let timings = world.resource::<Timings>();
             self.started = Some((
                 Instant::now(),
-                counted(timings, density::NAME),
-                counted(timings, block_kick::NAME),
+                timings.particles(density::NAME),
+                timings.particles(block_kick::NAME),
             ));
         }
     }
@@ -88,12 +79,12 @@ impl StepLog {
         let wall = start.elapsed().as_secs_f64();
         let block = world.resource::<BlockClock>().on;
         let active = if block {
-            counted(world.resource::<Timings>(), block_kick::NAME) - kicked
+            world.resource::<Timings>().particles(block_kick::NAME) - kicked
         } else {
             world.query_filtered::<(), Gas>().iter(world).len() as u64
         };
         let timings = world.resource::<Timings>();
-        let updates = counted(timings, density::NAME) - updates;
+        let updates = timings.particles(density::NAME) - updates;
         let time = world.resource::<SimTime>();
         self.lines.push(format!(
             "{},{},{},{active},{updates},{wall:.6e}",
