@@ -242,48 +242,63 @@ unsafe impl<V: Vector> Column for GravityAcceleration<V> {
 }
 
 /// Spawn one particle with every component (one archetype for all), each starting with the
-/// viscosity `alpha` (a time-dependent switch's `alpha_i` starts at full strength).
+/// viscosity `alpha` (a time-dependent switch's `alpha_i` starts at full strength), and with
+/// RK2's saved state only when the integrator is RK2 (no other reads it). Every column is
+/// spawned here, at once: bevy sizes a table exactly only when it spawns a batch into it.
 pub fn spawn_particles<V: Vector>(
     world: &mut bevy_ecs::world::World,
     init: &[ParticleInit<V>],
     alpha: f64,
+    integrator: &crate::integrator::Integrator,
 ) {
-    world.spawn_batch(init.iter().map(|p| {
+    if integrator.is_rk2() {
+        world.spawn_batch(init.iter().map(|p| {
+            let saved = SavedState {
+                x: p.x,
+                v: p.v,
+                u: p.u,
+            };
+            (core_bundle(p, alpha), saved)
+        }));
+    } else {
+        world.spawn_batch(init.iter().map(|p| core_bundle(p, alpha)));
+    }
+}
+
+/// The components every gas particle has.
+fn core_bundle<V: Vector>(
+    p: &ParticleInit<V>,
+    alpha: f64,
+) -> impl bevy_ecs::bundle::Bundle<Effect: bevy_ecs::bundle::NoBundleEffect> {
+    (
         (
-            (
-                ParticleId(p.id),
-                Position(p.x),
-                Velocity(p.v),
-                Mass(p.m),
-                InternalEnergy(p.u),
-                SmoothingLength(p.h),
-                Density(0.0),
-                Pressure(0.0),
-                GradH(1.0),
-                VelocityDivergence(0.0),
-                VelocityCurl(0.0),
-            ),
-            (
-                SoundSpeed(0.0),
-                Acceleration(V::ZERO),
-                EnergyRate(0.0),
-                SwitchFactor(1.0),
-                ViscosityAlpha(alpha),
-                DivergenceRate(0.0),
-                SignalSpeed(0.0),
-                GravityAcceleration(V::ZERO),
-                Potential(0.0),
-                SofteningZeta(0.0),
-                SavedState {
-                    x: p.x,
-                    v: p.v,
-                    u: p.u,
-                },
-                OpeningRates::<V>::default(),
-                crate::blocks::BlockStep::default(),
-            ),
-        )
-    }));
+            ParticleId(p.id),
+            Position(p.x),
+            Velocity(p.v),
+            Mass(p.m),
+            InternalEnergy(p.u),
+            SmoothingLength(p.h),
+            Density(0.0),
+            Pressure(0.0),
+            GradH(1.0),
+            VelocityDivergence(0.0),
+            VelocityCurl(0.0),
+        ),
+        (
+            SoundSpeed(0.0),
+            Acceleration(V::ZERO),
+            EnergyRate(0.0),
+            SwitchFactor(1.0),
+            ViscosityAlpha(alpha),
+            DivergenceRate(0.0),
+            SignalSpeed(0.0),
+            GravityAcceleration(V::ZERO),
+            Potential(0.0),
+            SofteningZeta(0.0),
+            OpeningRates::<V>::default(),
+            crate::blocks::BlockStep::default(),
+        ),
+    )
 }
 
 /// Spawn a point mass at `x` moving with `v`.

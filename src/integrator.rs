@@ -139,6 +139,10 @@ impl Integrator {
         }
     }
 
+    pub fn is_rk2(&self) -> bool {
+        matches!(self, Integrator::Rk2 { .. })
+    }
+
     pub fn is_leapfrog(&self) -> bool {
         matches!(self, Integrator::Leapfrog { .. })
     }

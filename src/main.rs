@@ -14,6 +14,10 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
+/// The heap counted, for the memory figures of every run's summary.
+#[global_allocator]
+static HEAP: nebula::heap::Counting = nebula::heap::Counting;
+
 #[derive(Parser)]
 #[command(
     name = "nebula",

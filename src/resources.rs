@@ -231,6 +231,9 @@ impl NeighbourList {
 #[derive(Resource, Clone, Debug, Default)]
 pub struct Timings {
     pub systems: Vec<SystemStat>,
+    /// The most heap live in each span of the run outside the systems (the setup, the
+    /// outputs), by name ([`crate::heap`]).
+    pub heap_marks: Vec<(&'static str, u64)>,
 }
 
 #[derive(Clone, Debug)]
@@ -239,6 +242,10 @@ pub struct SystemStat {
     pub calls: u64,
     pub time: Duration,
     pub particles: u64,
+    /// Bytes the system keeps from call to call (its scratch buffers), as it last said.
+    pub held: u64,
+    /// The most heap live during any of its calls ([`crate::heap`]; 0 when not counted).
+    pub heap_peak: u64,
 }
 
 impl Timings {
@@ -250,29 +257,50 @@ impl Timings {
                 calls: 0,
                 time: Duration::ZERO,
                 particles: 0,
+                held: 0,
+                heap_peak: 0,
             });
         }
     }
 
-    /// Record one call of `name` that began at `start`.
+    /// Record one call of `name` that began at `start`. The heap's mark since the last
+    /// record is this call's: the systems run one at a time, and nothing between them holds
+    /// much.
     pub fn record(&mut self, name: &'static str, start: Instant) {
         let elapsed = start.elapsed();
-        self.register(name);
-        let stat = self
-            .systems
-            .iter_mut()
-            .find(|s| s.name == name)
-            .expect("registered above");
+        let stat = self.stat(name);
         stat.calls += 1;
         stat.time += elapsed;
+        stat.heap_peak = stat
+            .heap_peak
+            .max(crate::heap::counters().take_window() as u64);
+    }
+
+    /// Record the heap's mark since the last record as that of the span `name`.
+    pub fn mark_heap(&mut self, name: &'static str) {
+        let mark = crate::heap::counters().take_window() as u64;
+        match self.heap_marks.iter_mut().find(|(n, _)| *n == name) {
+            Some((_, m)) => *m = (*m).max(mark),
+            None => self.heap_marks.push((name, mark)),
+        }
+    }
+
+    /// Say that `name` keeps `bytes` from call to call.
+    pub fn hold(&mut self, name: &'static str, bytes: u64) {
+        self.stat(name).held = bytes;
+    }
+
+    fn stat(&mut self, name: &'static str) -> &mut SystemStat {
+        self.register(name);
+        self.systems
+            .iter_mut()
+            .find(|s| s.name == name)
+            .expect("registered above")
     }
 
     /// Count `n` particles evaluated by `name`.
     pub fn count(&mut self, name: &'static str, n: u64) {
-        self.register(name);
-        if let Some(stat) = self.systems.iter_mut().find(|s| s.name == name) {
-            stat.particles += n;
-        }
+        self.stat(name).particles += n;
     }
 
     pub fn calls(&self, name: &str) -> u64 {

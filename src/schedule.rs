@@ -78,7 +78,7 @@ fn block(integrator: Res<Integrator>) -> bool {
 }
 
 fn rk2(integrator: Res<Integrator>) -> bool {
-    !integrator.is_leapfrog()
+    integrator.is_rk2()
 }
 
 /// The core `Derivatives` schedule for dimension `V` and kernel `K`.
@@ -200,7 +200,8 @@ pub const CORE_SYSTEMS: [&str; 20] = [
 /// column (it would not move with its particle).
 pub fn install<V: Vector>(world: &mut World, plugins: &[Box<dyn Plugin<V>>]) {
     let kernel = world.resource::<Hydro>().kernel;
-    let columns = ParticleColumns::core::<V>(world);
+    let integrator = world.resource::<Integrator>().clone();
+    let columns = ParticleColumns::core::<V>(world, &integrator);
     world.insert_resource(columns);
     world.init_resource::<Kept>();
     let block_steps = world.resource::<Integrator>().is_block();

@@ -23,6 +23,7 @@
 
 use crate::components::*;
 use crate::dim::Vector;
+use crate::integrator::Integrator;
 use crate::ranks::{Bytes, push_values, value_at};
 use bevy_ecs::change_detection::ContiguousMut;
 use bevy_ecs::component::{Component, ComponentId, Mutable};
@@ -84,8 +85,9 @@ pub struct ParticleColumns {
 }
 
 impl ParticleColumns {
-    /// The core columns of a run in dimension `V`.
-    pub fn core<V: Vector>(world: &mut World) -> Self {
+    /// The core columns of a run in dimension `V` with `integrator` (RK2's saved state with
+    /// RK2 only).
+    pub fn core<V: Vector>(world: &mut World, integrator: &Integrator) -> Self {
         let mut c = ParticleColumns::default();
         // The state, and what the next evaluation starts from (h, div v for the h guess).
         c.register::<ParticleId>(world);
@@ -94,7 +96,9 @@ impl ParticleColumns {
         c.register::<Mass>(world);
         c.register::<InternalEnergy>(world);
         c.register::<SmoothingLength>(world);
-        c.register::<SavedState<V>>(world);
+        if integrator.is_rk2() {
+            c.register::<SavedState<V>>(world);
+        }
         c.register::<OpeningRates<V>>(world);
         c.register::<crate::blocks::BlockStep>(world);
         c.register::<VelocityDivergence>(world);
@@ -175,7 +179,7 @@ impl ParticleColumns {
         out
     }
 
-    /// Bytes [`Self::pack`] takes per row.
+    /// Bytes of one row's values over every column: what [`Self::pack`] takes per row.
     pub fn row_bytes(&self) -> usize {
         self.columns.iter().map(|c| c.size).sum()
     }
@@ -274,7 +278,7 @@ mod tests {
         {
             u.0 = 100.0 + k as f64;
         }
-        let columns = ParticleColumns::core::<DVec1>(&mut world);
+        let columns = world.resource::<ParticleColumns>().clone();
         assert!(columns.check(&mut world).is_empty());
         let order: Vec<u32> = (0..10).rev().collect();
         columns.reorder(&mut world, &order);
@@ -301,7 +305,7 @@ mod tests {
         for e in entities {
             world.entity_mut(e).insert(Extra);
         }
-        let columns = ParticleColumns::core::<DVec1>(&mut world);
+        let columns = world.resource::<ParticleColumns>().clone();
         assert_eq!(columns.check(&mut world).len(), 1);
         let mut columns = columns;
         columns.register::<Extra>(&mut world);

@@ -25,8 +25,8 @@ pub fn lcg(s: &mut u64) -> f64 {
 /// the paper's global RK2 step ([`Integrator::paper`]), which each system's tests take.
 pub fn world_with<V: Vector>(init: &[ParticleInit<V>], domain: Domain<V>) -> World {
     let mut world = World::new();
-    spawn_particles(&mut world, init, 1.0);
-    let columns = ParticleColumns::core::<V>(&mut world);
+    spawn_particles(&mut world, init, 1.0, &Integrator::paper());
+    let columns = ParticleColumns::core::<V>(&mut world, &Integrator::paper());
     world.insert_resource(columns);
     insert_core_resources(
         &mut world,
@@ -213,6 +213,7 @@ pub fn oscillator(steps: u32) -> World {
             h: 1.0,
         }],
         1.0,
+        &Integrator::paper(),
     );
     world.insert_resource(SimTime {
         dt: 1.0 / steps as f64,

@@ -26,6 +26,7 @@ use crate::blocks::{BlockClock, BlockStep};
 use crate::components::*;
 use crate::dim::Vector;
 use crate::domain::Domain;
+use crate::footprint::vec_bytes;
 use crate::halo::Halo;
 use crate::hydro::conductivity::{Conduction, EnergyDiffusion, NoConduction};
 use crate::hydro::force::{
@@ -318,6 +319,7 @@ pub fn hydro_forces<V: Vector, K: Kernel>(
             limit: false,
         });
     }
+    report.timings.hold(NAME, vec_bytes(&scratch));
     report.timings.record(NAME, start);
 }
 

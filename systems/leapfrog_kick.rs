@@ -114,6 +114,7 @@ mod tests {
                 h: 1.0,
             }],
             1.0,
+            &crate::integrator::Integrator::paper(),
         );
         world.insert_resource(SimTime {
             dt: 0.5,

@@ -331,7 +331,12 @@ mod tests {
                 h: 0.05,
             })
             .collect();
-        spawn_particles(&mut world, &init, 1.0);
+        spawn_particles(
+            &mut world,
+            &init,
+            1.0,
+            &crate::integrator::Integrator::paper(),
+        );
         let mut q = world.query::<(&ParticleId, &mut Density)>();
         for (id, mut rho) in q.iter_mut(&mut world) {
             rho.0 = gas[id.0 as usize].2;

@@ -24,6 +24,7 @@
 use crate::blocks::BlockClock;
 use crate::components::{Layout, ParticleId, Position, SmoothingLength, values};
 use crate::dim::Vector;
+use crate::footprint::vec_bytes;
 use crate::halo::Halo;
 use crate::ranks::Ranks;
 use crate::resources::Timings;
@@ -96,6 +97,8 @@ pub fn tree_rebuild<V: Vector>(world: &mut World, mut anchor: Local<Anchor<V>>) 
         let (ids, x) = one_table(q.contiguous_iter(world)).unwrap_or((&[], &[]));
         anchor.ids = ids.iter().map(|id| id.0).collect();
         anchor.x = values(x).to_vec();
+        let held = vec_bytes(&anchor.ids) + vec_bytes(&anchor.x);
+        world.resource_mut::<Timings>().hold(NAME, held);
     }
     world.resource_mut::<Timings>().record(NAME, start);
 }

@@ -457,6 +457,7 @@ fn a_run_writes_its_outputs_and_prints_the_summary() {
     let resolved = std::fs::read_to_string(out_dir.join("scenario.ron")).unwrap();
     assert!(resolved.contains("alpha: 0.8"), "{resolved}");
     assert!(out_dir.join("snapshots/snap_0001.csv").exists());
+    memory_is_accounted(&text, &out_dir);
 
     // The folder now holds a run: a second run into it is refused, nothing touched ...
     let again = |extra: &[&str]| {
@@ -494,6 +495,45 @@ fn a_run_writes_its_outputs_and_prints_the_summary() {
     assert_eq!(kept.status.code(), Some(2), "{err}");
     assert!(err.contains("`notes.txt` is not one"), "{err}");
     assert!(out_dir.join("notes.txt").exists());
+}
+
+/// The summary's memory: the structures the run holds at its end are live heap the
+/// allocator counted, and the run of `GOOD` (the default leapfrog) holds no RK2 state.
+fn memory_is_accounted(text: &str, out: &Path) {
+    assert!(
+        text.contains("memory, bytes per particle: accounted"),
+        "{text}"
+    );
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    let memory = &json["memory"];
+    let bytes = |v: &serde_json::Value| v.as_u64().unwrap();
+    let parts = memory["structures"].as_array().unwrap();
+    let part = |name: &str| {
+        parts
+            .iter()
+            .find(|p| p["name"] == name)
+            .map_or(0, |p| bytes(&p["bytes"]))
+    };
+    let accounted: u64 = parts.iter().map(|p| bytes(&p["bytes"])).sum();
+    let (live, peak) = (
+        bytes(&memory["heap_bytes"]),
+        bytes(&memory["heap_peak_bytes"]),
+    );
+    assert!(
+        0 < accounted && accounted <= live && live <= peak,
+        "{memory}"
+    );
+    assert!(bytes(&memory["rss_peak_bytes"]) > 0, "{memory}");
+    // A row in 1D: the 23 core columns, 208 bytes, with a pair of ticks each.
+    let rows = bytes(&memory["rows"]);
+    assert_eq!(rows, json["particles"].as_u64().unwrap());
+    let capacity = bytes(&memory["capacity"]);
+    assert!(capacity >= rows, "{memory}");
+    assert_eq!(part("change ticks"), capacity * 8 * 23, "{memory}");
+    assert_eq!(part("columns"), capacity * 208, "{memory}");
+    assert!(part("neighbour lists") > 0 && part("tree") > 0, "{memory}");
+    assert!(!memory["heap_peak_in"].as_str().unwrap().is_empty());
 }
 
 #[test]

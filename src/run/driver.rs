@@ -17,6 +17,7 @@ use crate::components::{
 };
 use crate::dim::Vector;
 use crate::domain::{AxisBoundary, Domain, MAX_PARTICLES};
+use crate::footprint::Memory;
 use crate::halo::{Halo, HaloReach, agree_health};
 use crate::io::snapshot::{self, Row, Snapshot};
 use crate::plugins::{Plugin, Summaries};
@@ -106,7 +107,8 @@ impl<V: Vector> Simulation<V> {
             too_few(&scenario, total, ranks.size()).map_err(RunError::Setup)?;
         }
         let mut world = World::new();
-        spawn_particles(&mut world, mine, scenario.hydro.viscosity.alpha);
+        let alpha = scenario.hydro.viscosity.alpha;
+        spawn_particles(&mut world, mine, alpha, &scenario.integrator);
         let b = &scenario.boundaries;
         crate::systems::insert_core_resources(
             &mut world,
@@ -268,6 +270,7 @@ impl<V: Vector> Simulation<V> {
         resumed: Option<Ledger<V>>,
     ) -> Result<Report, RunError> {
         let wall = Instant::now();
+        self.world.resource_mut::<Timings>().mark_heap("setup");
         let ranks = self.ranks();
         // The first rank writes the outputs and shows the progress.
         let out = opts.out.as_deref().filter(|_| ranks.is_root());
@@ -325,6 +328,9 @@ impl<V: Vector> Simulation<V> {
             if writes && due && self.time().t < end {
                 let dir = opts.out.as_deref();
                 self.checkpoint(dir, &mut book, wall.elapsed().as_secs_f64())?;
+                self.world
+                    .resource_mut::<Timings>()
+                    .mark_heap("checkpoints");
                 last_checkpoint = Instant::now();
                 checkpoint_t = self.time().t;
             }
@@ -375,6 +381,7 @@ impl<V: Vector> Simulation<V> {
         };
         self.write_snapshot(out, &snap, check, &mut book.snapshots)?;
         self.measure(&snap.rows, &mut book.measurements);
+        self.world.resource_mut::<Timings>().mark_heap("outputs");
         Ok((book, self.kept(snap)))
     }
 
@@ -430,6 +437,7 @@ impl<V: Vector> Simulation<V> {
             plugins: self.plugins.clone(),
             guards: self.shared_guards(),
             ranks: self.rank_stats(),
+            memory: Memory::of::<V>(&mut self.world, rows.len()),
         }
     }
 
@@ -606,6 +614,7 @@ impl<V: Vector> Simulation<V> {
         let snap = self.snapshot_part();
         self.write_snapshot(out, &snap, check, &mut book.snapshots)?;
         self.measure(&snap.rows, &mut book.measurements);
+        self.world.resource_mut::<Timings>().mark_heap("outputs");
         if let Some(dir) = out {
             write(
                 &dir.join("diagnostics.csv"),
@@ -666,15 +675,9 @@ impl<V: Vector> Simulation<V> {
     }
 }
 
-/// This process's peak resident memory in MB, from `/proc/self/status` (0 without it).
+/// This process's peak resident memory in MB (0 without `/proc`).
 fn peak_mb() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-            line.split_whitespace().nth(1)?.parse::<f64>().ok()
-        })
-        .map_or(0.0, |kb| kb / 1024.0)
+    crate::footprint::rss_peak() as f64 / (1024.0 * 1024.0)
 }
 
 /// Whether the particles are too few for the ranks, or `Ok`.

@@ -2,6 +2,7 @@
 //! `summary.json`.
 
 use super::diagnostics::Drift;
+use crate::footprint::Memory;
 use crate::measure::Record;
 use crate::plugins::Summary;
 use crate::resources::{GuardLog, SystemStat, Unphysical};
@@ -35,6 +36,8 @@ pub struct Report {
     pub guards: GuardLog,
     /// With several ranks, each one's share and what it spent on the others.
     pub ranks: Vec<RankStat>,
+    /// What this process (the first rank's, on several) holds, by structure.
+    pub memory: Memory,
 }
 
 /// One rank's share of a run on several ranks.
@@ -84,7 +87,11 @@ impl Report {
             .map(|s| {
                 (
                     s.name.to_string(),
-                    serde_json::json!({"calls": s.calls, "seconds": s.time.as_secs_f64()}),
+                    serde_json::json!({
+                        "calls": s.calls,
+                        "seconds": s.time.as_secs_f64(),
+                        "heap_peak_bytes": s.heap_peak,
+                    }),
                 )
             })
             .collect();
@@ -109,6 +116,7 @@ impl Report {
             "kernel": self.kernel,
             "plugins": self.plugins,
             "guards": self.guards,
+            "memory": self.memory,
         });
         if !self.ranks.is_empty() {
             json["ranks"] = serde_json::json!(self.ranks);
@@ -154,6 +162,7 @@ impl Report {
         };
         writeln!(s, "  kernel {}; plug-ins: {plugins}", self.kernel).unwrap();
         self.systems_table(&mut s);
+        writeln!(s, "{}", self.memory.text()).unwrap();
         for (r, st) in self.ranks.iter().enumerate() {
             writeln!(
                 s,
