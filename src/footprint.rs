@@ -32,14 +32,14 @@ pub const TICK_BYTES: u64 = 8;
 pub const ENTITY_BYTES: u64 = 8 + 12 + 4 + size_of::<Option<EntityLocation>>() as u64 + 4;
 
 /// One structure and the bytes it holds.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, Serialize)]
 pub struct Part {
     pub name: String,
     pub bytes: u64,
 }
 
 /// What the run holds, and what the process took.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Serialize)]
 pub struct Memory {
     /// The gas table's rows (own particles and ghosts), and the rows it has room for.
     pub rows: usize,

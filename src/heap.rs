@@ -3,7 +3,7 @@
 //! one output), which [`crate::resources::Timings`] reads to say which system holds the peak.
 //!
 //! The `nebula` command installs [`Counting`] as its global allocator; a program that does not
-//! reads zeros everywhere ([`counting`] is false). The counts are of the bytes asked for
+//! reads zeros everywhere. The counts are of the bytes asked for
 //! (`Layout::size`), not of the allocator's rounding or of its free pages, so they sit below
 //! the resident memory; [`crate::footprint`] puts the two side by side.
 
@@ -102,11 +102,6 @@ unsafe impl GlobalAlloc for Counting {
     }
 }
 
-/// Whether this process counts its heap ([`Counting`] is its allocator).
-pub fn counting() -> bool {
-    COUNTERS.peak() > 0
-}
-
 /// The process's counters.
 pub fn counters() -> &'static Counters {
     &COUNTERS
@@ -146,6 +141,6 @@ mod tests {
             *q.add(8191) = 7;
             a.dealloc(q, Layout::from_size_align(8192, 64).unwrap());
         }
-        assert!(counting());
+        assert!(counters().peak() >= 8192);
     }
 }

@@ -204,7 +204,7 @@ pub fn install<V: Vector>(world: &mut World, plugins: &[Box<dyn Plugin<V>>]) {
     let columns = ParticleColumns::core::<V>(world, &integrator);
     world.insert_resource(columns);
     world.init_resource::<Kept>();
-    let block_steps = world.resource::<Integrator>().is_block();
+    let block_steps = integrator.is_block();
     let (mut derivatives, mut step) =
         with_kernel!(kernel, K => (derivatives::<V, K>(), step::<V>()));
     for plugin in plugins {

@@ -25,15 +25,16 @@ pub fn lcg(s: &mut u64) -> f64 {
 /// the paper's global RK2 step ([`Integrator::paper`]), which each system's tests take.
 pub fn world_with<V: Vector>(init: &[ParticleInit<V>], domain: Domain<V>) -> World {
     let mut world = World::new();
-    spawn_particles(&mut world, init, 1.0, &Integrator::paper());
-    let columns = ParticleColumns::core::<V>(&mut world, &Integrator::paper());
+    let rk2 = Integrator::paper();
+    spawn_particles(&mut world, init, 1.0, &rk2);
+    let columns = ParticleColumns::core::<V>(&mut world, &rk2);
     world.insert_resource(columns);
     insert_core_resources(
         &mut world,
         domain,
         EquationOfState::default(),
         &Hydro::default(),
-        &Integrator::paper(),
+        &rk2,
         1.0,
     );
     world

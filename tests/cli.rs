@@ -350,6 +350,10 @@ fn sizes_and_counts_are_bounded_before_any_work() {
             "{file}: no place in {err}"
         );
     }
+}
+
+#[test]
+fn a_superposed_overlap_passes_and_the_command_line_bounds_hold() {
     let sod = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/sod.ron");
     let sod = sod.to_str().unwrap();
     let superposed = [
