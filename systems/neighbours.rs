@@ -147,7 +147,7 @@ pub fn build<V: Vector, K: Kernel>(
             let mut entries = Vec::new();
             let mut points = Vec::new();
             let mut candidates = Vec::new();
-            let mut resolved: Vec<(u32, V, f64)> = Vec::new();
+            let mut near = Near::default();
             for &leaf in chunk {
                 let node = &tree.nodes[leaf];
                 let rows = node.start as usize..node.end as usize;
@@ -175,22 +175,14 @@ pub fn build<V: Vector, K: Kernel>(
                     candidates.sort_unstable();
                     candidates.dedup();
                 }
-                resolved.clear();
-                resolved.extend(candidates.iter().map(|&c| {
+                near.resolve(&candidates, |c| {
                     let (j, image) = decode(c);
-                    (c, domain.image_near(centre, x[j], image), scale * h[j])
-                }));
+                    (domain.image_near(centre, x[j], image), scale * h[j])
+                });
                 for i in rows.filter(|&i| wanted(i)) {
-                    let before = entries.len();
-                    let (xi, ri) = (x[i], scale * h[i]);
-                    let own = encode(i, 0);
-                    for &(c, xj, rj) in &resolved {
-                        let r = ri.max(rj);
-                        if (xi - xj).norm2() < r * r && c != own {
-                            entries.push(c);
-                        }
-                    }
-                    counts.push((i as u32, (entries.len() - before) as u32));
+                    let kept = near.within(x[i], scale * h[i], encode(i, 0));
+                    entries.extend_from_slice(kept);
+                    counts.push((i as u32, kept.len() as u32));
                 }
             }
             (counts, entries)
@@ -203,6 +195,46 @@ pub fn build<V: Vector, K: Kernel>(
         list.reached.clear();
     }
     list.rows = active.map(<[bool]>::to_vec);
+}
+
+/// A leaf's candidates, each at its image nearest the leaf with its reach, and the buffer
+/// that one particle's neighbours among them are gathered in.
+#[derive(Default)]
+struct Near<V> {
+    codes: Vec<u32>,
+    x: Vec<V>,
+    reach: Vec<f64>,
+    kept: Vec<u32>,
+}
+
+impl<V: Vector> Near<V> {
+    fn resolve(&mut self, candidates: &[u32], at: impl Fn(u32) -> (V, f64)) {
+        self.codes.clear();
+        self.x.clear();
+        self.reach.clear();
+        for &c in candidates {
+            let (x, r) = at(c);
+            self.codes.push(c);
+            self.x.push(x);
+            self.reach.push(r);
+        }
+        self.kept.resize(candidates.len(), 0);
+    }
+
+    /// The candidates within `max(ri, r_j)` of `xi`, other than `own`, in candidate order.
+    /// About a third are kept, at random: the test is written without a branch, each code
+    /// stored and the end moved past it only when kept.
+    #[inline]
+    fn within(&mut self, xi: V, ri: f64, own: u32) -> &[u32] {
+        let mut n = 0;
+        for ((&c, &xj), &rj) in self.codes.iter().zip(&self.x).zip(&self.reach) {
+            let r = ri.max(rj);
+            let keep = ((xi - xj).norm2() < r * r) & (c != own);
+            self.kept[n] = c;
+            n += keep as usize;
+        }
+        &self.kept[..n]
+    }
 }
 
 /// The lists of the tasks' chunks, in order, into `list`: the offsets of the rows not listed

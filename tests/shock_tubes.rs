@@ -5,6 +5,7 @@ use crate::common;
 use common::quiet;
 use nebula::run::run_scenario;
 use nebula::scenario::{ConductionSignal, Conductivity, CourantSignal, Integrator, SwitchKind};
+use nebula::verify::L1;
 
 /// Momentum to round-off, and energy to `energy` of the total.
 fn conserves(r: &nebula::run::Report, energy: f64) {
@@ -78,25 +79,31 @@ fn the_leapfrog_matches_rk2_on_toro5_with_half_the_evaluations() {
     conserves(&lf, 1e-3);
 }
 
+/// A shipped two-region tube with both lattices `k` times as coarse (`spacings` as shipped),
+/// without snapshots.
+fn coarser_tube(file: &str, spacings: [f64; 2], k: f64) -> nebula::run::Report {
+    let s = common::shipped(
+        file,
+        &[
+            &format!("regions.0.spacing={}", k * spacings[0]),
+            &format!("regions.1.spacing={}", k * spacings[1]),
+            "outputs.every=null",
+        ],
+    );
+    run_scenario(s, &quiet(None)).unwrap()
+}
+
+/// The L1s of a tube at 4 and 2 times its spacing, with their runs.
+fn tube_at_4_and_2(file: &str, spacings: [f64; 2]) -> [(L1, nebula::run::Report); 2] {
+    [4.0, 2.0].map(|k| {
+        let r = coarser_tube(file, spacings, k);
+        (r.verify.as_ref().unwrap().l1, r)
+    })
+}
+
 #[test]
 fn the_2d_sod_tube_converges_with_the_leapfrog() {
-    // The shipped 2D tube (leapfrog) at 4 and 2 times its spacing.
-    let run = |k: f64| {
-        let s = common::shipped(
-            "sod_2d.ron",
-            &[
-                &format!("regions.0.spacing={}", k / 396.0),
-                &format!("regions.1.spacing={}", k / 140.0),
-                "outputs.every=null",
-            ],
-        );
-        run_scenario(s, &quiet(None)).unwrap()
-    };
-    let (coarse, fine) = (run(4.0), run(2.0));
-    let (c, f) = (
-        coarse.verify.as_ref().unwrap().l1,
-        fine.verify.as_ref().unwrap().l1,
-    );
+    let [(c, coarse), (f, fine)] = tube_at_4_and_2("sod_2d.ron", [1.0 / 396.0, 1.0 / 140.0]);
     // Measured: rho 0.0191 -> 0.0142, p 0.0197 -> 0.0153 (2790 and 10 892 particles).
     assert!(c.rho < 0.021 && c.p < 0.022, "{c:?}");
     assert!(
@@ -105,6 +112,29 @@ fn the_2d_sod_tube_converges_with_the_leapfrog() {
     );
     for r in [&coarse, &fine] {
         conserves(r, 1e-4);
+    }
+}
+
+#[test]
+fn the_3d_sod_tube_converges_on_individual_time_steps() {
+    // The shipped 3D tube runs the default integrator.
+    let [(c, coarse), (f, fine)] = tube_at_4_and_2("sod_3d.ron", [1.0 / 64.0, 1.0 / 32.0]);
+    assert_eq!((coarse.particles, fine.particles), (1152, 9216));
+    // Measured: rho 0.0316 -> 0.0268, p 0.0477 -> 0.0364 (the full 73 728: 0.0258, 0.0327).
+    assert!(c.rho < 0.035 && c.p < 0.053, "{c:?}");
+    assert!(
+        f.rho < 0.9 * c.rho && f.p < 0.85 * c.p && f.u < c.u,
+        "{c:?} -> {f:?}"
+    );
+    // Individual time steps keep momentum to the bins' splitting only (CHANGELOG.md);
+    // measured: energy 1.2e-4 and 6.8e-5, momentum 2.7e-6 and 6.6e-7.
+    for r in [&coarse, &fine] {
+        assert!(r.drift.energy < 3e-4, "energy drift {}", r.drift.energy);
+        assert!(
+            r.drift.momentum < 1e-5,
+            "momentum drift {}",
+            r.drift.momentum
+        );
     }
 }
 
