@@ -32,6 +32,7 @@ use crate::halo::{Halo, mark_owners, owned_mask};
 use crate::hydro::settings::Hydro;
 use crate::integrator::Integrator;
 use crate::kernel::Kernel;
+use crate::lanes::with_avx;
 use crate::ranks::Ranks;
 use crate::resources::{NeighbourList, Timings};
 use crate::table::{Gas, one_table};
@@ -197,43 +198,82 @@ pub fn build<V: Vector, K: Kernel>(
     list.rows = active.map(<[bool]>::to_vec);
 }
 
-/// A leaf's candidates, each at its image nearest the leaf with its reach, and the buffer
-/// that one particle's neighbours among them are gathered in.
+/// A leaf's candidates, each at its image nearest the leaf with its reach, one array per
+/// coordinate ([`crate::lanes`]), and the buffers that one particle's neighbours among them
+/// are marked and gathered in.
 #[derive(Default)]
 struct Near<V> {
     codes: Vec<u32>,
-    x: Vec<V>,
+    x: [Vec<f64>; 3],
     reach: Vec<f64>,
+    d2: Vec<f64>,
+    inside: Vec<bool>,
     kept: Vec<u32>,
+    _dimension: std::marker::PhantomData<V>,
 }
 
 impl<V: Vector> Near<V> {
     fn resolve(&mut self, candidates: &[u32], at: impl Fn(u32) -> (V, f64)) {
         self.codes.clear();
-        self.x.clear();
+        self.x.iter_mut().for_each(Vec::clear);
         self.reach.clear();
         for &c in candidates {
             let (x, r) = at(c);
             self.codes.push(c);
-            self.x.push(x);
+            for a in 0..V::D {
+                self.x[a].push(x.get(a));
+            }
             self.reach.push(r);
         }
+        self.d2.resize(candidates.len(), 0.0);
+        self.inside.resize(candidates.len(), false);
         self.kept.resize(candidates.len(), 0);
     }
 
-    /// The candidates within `max(ri, r_j)` of `xi`, other than `own`, in candidate order.
-    /// About a third are kept, at random: the test is written without a branch, each code
-    /// stored and the end moved past it only when kept.
-    #[inline]
+    /// The candidates within `max(ri, r_j)` of `xi`, other than `own`, in candidate order:
+    /// the distances tested side by side, then the codes of those inside gathered without a
+    /// branch (about a third are kept, at random), each stored and the end moved past it
+    /// only when kept.
     fn within(&mut self, xi: V, ri: f64, own: u32) -> &[u32] {
+        with_avx(
+            #[inline(always)]
+            || {
+                mark_inside(
+                    (xi, ri),
+                    (&self.x, &self.reach),
+                    &mut self.d2,
+                    &mut self.inside,
+                )
+            },
+        );
         let mut n = 0;
-        for ((&c, &xj), &rj) in self.codes.iter().zip(&self.x).zip(&self.reach) {
-            let r = ri.max(rj);
-            let keep = ((xi - xj).norm2() < r * r) & (c != own);
+        for (&c, &inside) in self.codes.iter().zip(&self.inside) {
             self.kept[n] = c;
-            n += keep as usize;
+            n += (inside & (c != own)) as usize;
         }
         &self.kept[..n]
+    }
+}
+
+/// `inside[j] = |xi - x_j|^2 < max(ri, reach_j)^2`, the squared distance summed axis by axis
+/// in `d2`, as `Vector::norm2` sums it.
+#[inline(always)]
+fn mark_inside<V: Vector>(
+    (xi, ri): (V, f64),
+    (x, reach): (&[Vec<f64>; 3], &[f64]),
+    d2: &mut [f64],
+    inside: &mut [bool],
+) {
+    for (a, x) in x.iter().enumerate().take(V::D) {
+        let xa = xi.get(a);
+        for (d2, &xj) in d2.iter_mut().zip(x) {
+            let d = xa - xj;
+            *d2 = if a == 0 { d * d } else { *d2 + d * d };
+        }
+    }
+    for ((inside, &d2), &rj) in inside.iter_mut().zip(&*d2).zip(reach) {
+        let r = ri.max(rj);
+        *inside = d2 < r * r;
     }
 }
 
