@@ -312,6 +312,51 @@ mod tests {
     use crate::testing::{block_mid_cycle, world_with};
     use glam::DVec2;
 
+    /// A leaf's filter keeps, in candidate order, exactly the candidates the scalar test
+    /// `(xi - xj).norm2() < max(ri, rj)^2` keeps, the particle itself left out, in 1D, 2D and
+    /// 3D, with candidate counts that fill the lanes and leave a remainder.
+    #[test]
+    fn the_side_by_side_filter_keeps_what_the_scalar_test_keeps() {
+        fn one<V: Vector>(seed: u64) {
+            let (mut kept, mut tested) = (0, 0);
+            let mut s = seed;
+            let mut next = move || crate::testing::lcg(&mut s);
+            for count in [0, 1, 3, 4, 5, 64, 131] {
+                let x: Vec<V> = (0..count).map(|_| V::from_fn(|_| next())).collect();
+                let reach: Vec<f64> = (0..count).map(|_| 0.2 + 0.4 * next()).collect();
+                let codes: Vec<u32> = (0..count as u32)
+                    .map(|j| encode(j as usize, j % 3))
+                    .collect();
+                let mut near = Near::<V>::default();
+                near.resolve(&codes, |c| (x[decode(c).0], reach[decode(c).0]));
+                for i in 0..count {
+                    let (xi, ri, own) = (x[i], 0.1 + 0.5 * next(), codes[i]);
+                    let expect: Vec<u32> = (0..count)
+                        .filter(|&j| {
+                            let r = ri.max(reach[j]);
+                            (xi - x[j]).norm2() < r * r && codes[j] != own
+                        })
+                        .map(|j| codes[j])
+                        .collect();
+                    assert_eq!(
+                        near.within(xi, ri, own),
+                        &expect[..],
+                        "{count} candidates, row {i}"
+                    );
+                    (kept, tested) = (kept + expect.len(), tested + count);
+                }
+            }
+            // Both outcomes occur.
+            assert!(
+                kept > tested / 10 && kept < tested * 9 / 10,
+                "{kept} of {tested}"
+            );
+        }
+        one::<crate::dim::DVec1>(1);
+        one::<DVec2>(2);
+        one::<glam::DVec3>(3);
+    }
+
     fn random_set(n: usize, seed: u64) -> Vec<ParticleInit<DVec2>> {
         let mut s = seed;
         let mut next = move || crate::testing::lcg(&mut s);
