@@ -34,6 +34,14 @@ fn succeeds(args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// The command's error text, after checking that it exits with status 2 (a refused input).
+fn refused_with_usage(args: &[&str]) -> String {
+    let out = nebula(args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    err
+}
+
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
@@ -249,7 +257,7 @@ fn bad_override() {
 
 #[test]
 fn sizes_and_counts_are_bounded_before_any_work() {
-    let cases: [(&str, &[&str], &str); 18] = [
+    check_refuses(&[
         (
             "vacuum_rows.ron",
             &["regions.0.shape.Box.max=[1e308,1]"],
@@ -295,6 +303,12 @@ fn sizes_and_counts_are_bounded_before_any_work() {
             &["measure.0.Modes.m_max=4000000000"],
             "m_max must be in 1..=1000",
         ),
+    ]);
+}
+
+#[test]
+fn names_ranges_and_placements_are_checked_before_any_work() {
+    check_refuses(&[
         (
             "sod.ron",
             &["name=\"../../escape\""],
@@ -328,8 +342,13 @@ fn sizes_and_counts_are_bounded_before_any_work() {
             "energy must be < 1",
         ),
         ("vacuum_rows.ron", &["hydro.u_min=-1"], "u_min must be > 0"),
-    ];
-    for (file, sets, expect) in cases {
+    ]);
+}
+
+/// `nebula check` of each shipped scenario with its `--set`s fails with the file's name and
+/// the expected message.
+fn check_refuses(cases: &[(&str, &[&str], &str)]) {
+    for (file, sets, expect) in cases.iter().copied() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("scenarios")
             .join(file);
@@ -589,9 +608,8 @@ fn set_takes_ron_values_and_switches_sections_on() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("finite numbers only"));
 }
 
-#[test]
-fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
-    let dir = common::scratch("cli_render");
+/// A small vacuum fan's output folder in `dir`, with its t = 0.01 snapshot in CSV and HDF5.
+fn vacuum_outputs(dir: &Path) -> PathBuf {
     let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/vacuum_staggered.ron");
     let out_dir = dir.join("out");
     let run = nebula(&[
@@ -618,6 +636,13 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
         "{}",
         String::from_utf8_lossy(&run.stderr)
     );
+    out_dir
+}
+
+#[test]
+fn render_draws_a_2d_snapshot_from_csv_and_hdf5_with_cuts() {
+    let dir = common::scratch("cli_render");
+    let out_dir = vacuum_outputs(&dir);
     let snap = out_dir.join("snapshots/snap_0001.csv");
     // The HDF5 snapshot draws the same map (its coordinates shifted back); without cuts the
     // picture is the map alone.
@@ -639,14 +664,6 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
     assert_eq!(size(&from_csv), size(&from_h5));
     let (w, h) = size(&from_csv);
     assert!(w <= 800 && h <= 800, "{w} x {h}: room left for cuts");
-    let ics = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/swift_sod.hdf5");
-    let out = nebula(&["render", ics.to_str().unwrap()]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("swift_sod.hdf5: the file is 1-dimensional"),
-        "{err}"
-    );
     let png = dir.join("map.png");
     let ok = nebula(&[
         "render",
@@ -664,6 +681,18 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
         String::from_utf8_lossy(&ok.stderr)
     );
     assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+}
+
+#[test]
+fn render_refuses_bad_arguments_and_files() {
+    let dir = common::scratch("cli_render_refusals");
+    let snap = vacuum_outputs(&dir).join("snapshots/snap_0001.csv");
+    let ics = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/swift_sod.hdf5");
+    let err = refused_with_usage(&["render", ics.to_str().unwrap()]);
+    assert!(
+        err.contains("swift_sod.hdf5: the file is 1-dimensional"),
+        "{err}"
+    );
     for (args, expect) in [
         (vec!["--cut", "z=1"], "the axis is x or y"),
         (
@@ -680,17 +709,13 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
     ] {
         let mut all = vec!["render", snap.to_str().unwrap()];
         all.extend(args);
-        let out = nebula(&all);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{err}");
+        let err = refused_with_usage(&all);
         assert!(err.contains(expect) && !err.contains("panicked"), "{err}");
     }
     let text = std::fs::read_to_string(&snap).unwrap();
     let cut = dir.join("cut.csv");
     std::fs::write(&cut, &text[..text.len() - 3]).unwrap();
-    let out = nebula(&["render", cut.to_str().unwrap()]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let err = refused_with_usage(&["render", cut.to_str().unwrap()]);
     assert!(
         err.contains("cut.csv:") && err.contains("cut short"),
         "{err}"
@@ -700,7 +725,6 @@ fn render_draws_a_2d_snapshot_and_refuses_bad_arguments() {
     assert!(String::from_utf8_lossy(&missing.stderr).contains("nothing.csv"));
 }
 
-/// A scenario running the gas of `file` in the periodic tube [0, 2).
 fn file_scenario(dir: &Path, name: &str, file: &str, end: f64) -> PathBuf {
     write(
         dir,
